@@ -1,0 +1,175 @@
+"""Chaining level-set segments by mesh topology.
+
+Two segments of one level join where their triangles share a mesh edge: the
+end node of one is the start node of the next (``levelset`` makes nodes per
+(level, edge), so this is an index lookup, never a coordinate comparison).
+Chains are then ranked with pointer doubling, which gives every segment its
+arc-length position along its chain in O(s log L) vectorised steps instead of
+a Python walk over segments.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import sparse
+from scipy.sparse import csgraph
+
+
+@dataclass
+class Chains:
+    """Segments grouped into chains, with arc-length positions.
+
+    seg_chain:    (s,) int64, chain index of every segment.
+    seg_s0:       (s,) float64, arc length (mm) from the chain start to the
+                  segment start.
+    seg_s1:       (s,) float64, arc length to the segment end; equal, bit for
+                  bit, to ``seg_s0`` of the next segment.
+    seg_next:     (s,) int64, next segment in the chain, -1 at the end.
+    chain_level:  (C,) int64, level index of each chain.
+    chain_length: (C,) float64, total arc length, mm.
+    chain_closed: (C,) bool, True for loops (end node == start node).
+    chain_head:   (C,) int64, first segment of each chain.
+    report:       dict with counts (chains, closed, breaks not on a boundary).
+    """
+
+    seg_chain: np.ndarray
+    seg_s0: np.ndarray
+    seg_s1: np.ndarray
+    seg_next: np.ndarray
+    chain_level: np.ndarray
+    chain_length: np.ndarray
+    chain_closed: np.ndarray
+    chain_head: np.ndarray
+    report: dict
+
+    @property
+    def n_chains(self):
+        return len(self.chain_level)
+
+    def ordered_segments(self):
+        """(s,) int64 segment indices sorted by chain, then along the chain."""
+        return np.lexsort((self.seg_s0, self.seg_chain))
+
+
+def _rank(prev, weight):
+    """Pointer doubling along ``prev`` links (acyclic).
+
+    prev:   (s,) int64, predecessor of each item or -1 at a chain head.
+    weight: (s,) float64, weight of each item.
+    Returns ``(head (s,) int64, before (s,) float64)``: the head of each
+    item's chain and the sum of the weights of all items before it.
+    """
+    n = len(prev)
+    idx = np.arange(n, dtype=np.int64)
+    has = prev >= 0
+    ptr = np.where(has, prev, idx)
+    acc = np.where(has, weight[np.where(has, prev, 0)], 0.0)
+    active = np.nonzero(ptr != idx)[0]
+    while len(active):
+        p = ptr[active]
+        acc[active] = acc[active] + acc[p]
+        ptr[active] = ptr[p]
+        active = active[ptr[active] != ptr[ptr[active]]]
+    return ptr, acc
+
+
+def chain_segments(segs, topology=None, each_segment_alone=False):
+    """Join the segments of :class:`~.levelset.LevelSegments` into chains.
+
+    segs:     level segments (oriented, node-indexed).
+    topology: optional, used only to tell chain breaks on the mesh boundary
+              from breaks at non-manifold or inconsistently wound edges.
+    each_segment_alone: make every segment its own open chain (the thesis'
+              plain ``slicing`` method, section 2.4).
+    Returns :class:`Chains`.
+    """
+    s = segs.n_segments
+    k = len(segs.node_edge)
+    lengths = segs.segment_lengths()
+    seg_ids = np.arange(s, dtype=np.int64)
+    if each_segment_alone:
+        nxt = np.full(s, -1, dtype=np.int64)
+        prv = np.full(s, -1, dtype=np.int64)
+        n_breaks = 0
+    else:
+        start_count = np.bincount(segs.seg_start, minlength=k)
+        end_count = np.bincount(segs.seg_end, minlength=k)
+        out_seg = np.full(k, -1, dtype=np.int64)
+        out_seg[segs.seg_start] = seg_ids
+        out_seg[start_count != 1] = -1    # a node shared by more segments: break
+        nxt = out_seg[segs.seg_end]
+        # s -> n only when s is the one segment ending at the node and n the
+        # one starting there (a non-manifold node breaks the chain).
+        ok = (nxt >= 0) & (end_count[segs.seg_end] == 1)
+        nxt = np.where(ok, nxt, -1)
+        prv = np.full(s, -1, dtype=np.int64)
+        prv[nxt[nxt >= 0]] = seg_ids[nxt >= 0]
+        n_breaks = 0
+        if topology is not None:
+            # A chain should only end on a boundary edge.
+            ends = segs.seg_end[nxt < 0]
+            starts = segs.seg_start[prv < 0]
+            nodes = np.concatenate([ends, starts])
+            counts = topology.edge_count[segs.node_edge[nodes]]
+            n_breaks = int(np.count_nonzero(counts != 1))
+
+    # Cycles: components whose every segment has a predecessor.
+    closed_head = np.zeros(0, dtype=np.int64)
+    if s and np.any(prv >= 0):
+        linked = nxt >= 0
+        g = sparse.coo_matrix((np.ones(int(linked.sum()), dtype=np.int8),
+                               (seg_ids[linked], nxt[linked])), shape=(s, s))
+        _, labels = csgraph.connected_components(g, directed=False)
+        n_lab = labels.max() + 1
+        open_comp = np.zeros(n_lab, dtype=bool)
+        open_comp[labels[prv < 0]] = True
+        in_cycle = ~open_comp[labels]
+        if np.any(in_cycle):
+            rep = np.full(n_lab, s, dtype=np.int64)
+            np.minimum.at(rep, labels[in_cycle], seg_ids[in_cycle])
+            closed_head = rep[~open_comp]
+            cut_prev = prv[closed_head]
+            nxt[cut_prev] = -1
+            prv[closed_head] = -1
+
+    head, before = _rank(prv, lengths)
+    heads = np.nonzero(prv < 0)[0]
+    # Order chains by level, then by head index (deterministic).
+    order = np.lexsort((heads, segs.seg_level[heads]))
+    heads = heads[order]
+    chain_of_head = np.full(s, -1, dtype=np.int64)
+    chain_of_head[heads] = np.arange(len(heads), dtype=np.int64)
+    seg_chain = chain_of_head[head]
+    seg_s0 = before
+    seg_s1 = np.where(nxt >= 0, seg_s0[np.where(nxt >= 0, nxt, 0)], seg_s0 + lengths)
+    tails = nxt < 0
+    chain_length = np.zeros(len(heads))
+    chain_length[seg_chain[tails]] = seg_s1[tails]
+    chain_closed = np.zeros(len(heads), dtype=bool)
+    chain_closed[chain_of_head[closed_head]] = True
+    report = {
+        "segments": int(s),
+        "chains": int(len(heads)),
+        "closed_chains": int(chain_closed.sum()),
+        "breaks_off_boundary": int(n_breaks),
+    }
+    return Chains(seg_chain, seg_s0, seg_s1, nxt, segs.seg_level[heads].astype(np.int64),
+                  chain_length, chain_closed, heads, report)
+
+
+def chain_polylines(segs, chains):
+    """List of (p, 3) float64 polylines, one per chain, in chain order.
+
+    Closed chains repeat their first point at the end.  Meant for tests,
+    previews and direction curves, not for the hot path.
+    """
+    order = chains.ordered_segments()
+    cid = chains.seg_chain[order]
+    bounds = np.searchsorted(cid, np.arange(chains.n_chains + 1))
+    out = []
+    for c in range(chains.n_chains):
+        sl = order[bounds[c]:bounds[c + 1]]
+        pts = np.concatenate([segs.node_points[segs.seg_start[sl]],
+                              segs.node_points[segs.seg_end[sl[-1:]]]])
+        out.append(pts)
+    return out

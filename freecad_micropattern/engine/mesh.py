@@ -1,0 +1,71 @@
+"""The triangle mesh the engine works on."""
+
+from dataclasses import dataclass, field
+from typing import Optional
+
+import numpy as np
+
+
+@dataclass
+class TriMesh:
+    """A triangle mesh in millimetres.
+
+    vertices:  (n, 3) float64, mm.
+    triangles: (m, 3) int64 indices into ``vertices``; the winding gives the
+               facet normal by the right-hand rule.
+    face_ids:  optional (m,) int64, the CAD face each triangle came from
+               (0-based index into the list of faces that were tessellated).
+    source:    a short text naming where the mesh came from (file path).
+    """
+
+    vertices: np.ndarray
+    triangles: np.ndarray
+    face_ids: Optional[np.ndarray] = None
+    source: str = ""
+    meta: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        self.vertices = np.ascontiguousarray(self.vertices, dtype=np.float64).reshape(-1, 3)
+        self.triangles = np.ascontiguousarray(self.triangles, dtype=np.int64).reshape(-1, 3)
+        if self.face_ids is not None:
+            self.face_ids = np.ascontiguousarray(self.face_ids, dtype=np.int64).reshape(-1)
+            if len(self.face_ids) != len(self.triangles):
+                raise ValueError("face_ids has %d entries for %d triangles"
+                                 % (len(self.face_ids), len(self.triangles)))
+
+    @property
+    def n_vertices(self):
+        return len(self.vertices)
+
+    @property
+    def n_triangles(self):
+        return len(self.triangles)
+
+    def corners(self):
+        """(m, 3, 3) float64: the three corner points of every triangle."""
+        return self.vertices[self.triangles]
+
+    def facet_normals(self):
+        """(m, 3) float64 unit normals by the winding (zero for degenerate triangles)."""
+        c = self.corners()
+        n = np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0])
+        length = np.linalg.norm(n, axis=1)
+        out = np.zeros_like(n)
+        ok = length > 0
+        out[ok] = n[ok] / length[ok, None]
+        return out
+
+    def triangle_areas(self):
+        """(m,) float64 triangle areas, mm²."""
+        c = self.corners()
+        return 0.5 * np.linalg.norm(np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0]), axis=1)
+
+    def area(self):
+        """Total surface area, mm²."""
+        return float(self.triangle_areas().sum())
+
+    def bounds(self):
+        """(2, 3) float64: minimum and maximum corner of the bounding box."""
+        if len(self.vertices) == 0:
+            return np.zeros((2, 3))
+        return np.array([self.vertices.min(axis=0), self.vertices.max(axis=0)])

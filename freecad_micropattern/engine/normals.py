@@ -1,0 +1,56 @@
+"""Surface normals at pattern points.
+
+``facet``: the normal of the triangle the point lies in (the thesis' choice;
+it jumps at every triangle edge).  ``smooth``: area-weighted vertex normals
+interpolated with the point's barycentric coordinates, so the normal varies
+continuously and agrees on both sides of an edge.  Both follow the mesh
+winding (made consistent by ``topology``); ``invert`` flips them.
+"""
+
+import numpy as np
+
+
+def vertex_normals(mesh):
+    """(n, 3) float64 unit vertex normals, weighted by triangle area.
+
+    The cross product of two sides is the area-weighted facet normal, so a
+    sum over the incident triangles needs no separate weights.
+    """
+    c = mesh.corners()
+    raw = np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0])         # (m, 3), |raw| = 2·area
+    acc = np.zeros((mesh.n_vertices, 3))
+    for k in range(3):
+        for j in range(3):
+            acc[:, j] += np.bincount(mesh.triangles[:, k], weights=raw[:, j],
+                                     minlength=mesh.n_vertices)
+    return _unit(acc)
+
+
+def _unit(v):
+    length = np.linalg.norm(v, axis=1)
+    out = np.zeros_like(v)
+    ok = length > 0
+    out[ok] = v[ok] / length[ok, None]
+    return out
+
+
+def normals_at(mesh, tri, bary, mode="smooth", invert=False, vnormals=None):
+    """(N, 3) float64 unit normals at points given by triangle and barycentrics.
+
+    mesh: :class:`~.mesh.TriMesh`; tri: (N,) int64; bary: (N, 3) float64.
+    mode: ``"facet"`` or ``"smooth"``; vnormals: optional precomputed
+    :func:`vertex_normals` (reuse it across calls on one mesh).
+    """
+    if mode == "facet":
+        n = mesh.facet_normals()[tri]
+    elif mode == "smooth":
+        vn = vertex_normals(mesh) if vnormals is None else vnormals
+        corners = mesh.triangles[tri]                               # (N, 3)
+        n = np.einsum("ik,ikj->ij", bary, vn[corners])
+        n = _unit(n)
+        bad = ~np.any(n != 0, axis=1)
+        if np.any(bad):
+            n[bad] = mesh.facet_normals()[tri[bad]]
+    else:
+        raise ValueError("unknown normal mode %r" % (mode,))
+    return -n if invert else n

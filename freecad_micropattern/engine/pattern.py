@@ -1,0 +1,175 @@
+"""``pattern(mesh, settings)``: the engine's one entry point."""
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import methods
+from .errors import SettingsError
+from .mesh import TriMesh
+from .normals import normals_at, vertex_normals
+from .settings import Settings, parse_direction
+from .topology import Topology, build_topology
+
+
+@dataclass
+class PatternResult:
+    """A pattern on a mesh.
+
+    points:    (N, 3) float64 mm.
+    normals:   (N, 3) float64 unit vectors (orientation: mesh winding, or
+               flipped by ``invert_normals``).
+    tri:       (N,) int64 triangle of each point in ``topology.mesh``.
+    bary:      (N, 3) float64 barycentric coordinates in that triangle.
+    face_ids:  (N,) int64 CAD face index of each point, or None.
+    row:       (N,) int64 row (slicing level) of each point.
+    chain:     (N,) int64 chain of each point.
+    direction: (3,) float64 slicing direction used (None for ``direct``).
+    quality:   dict of the quality figures (``quality.measure``).
+    timings:   dict of seconds per stage.
+    info:      dict of counts (levels, chains, topology report, candidates tried).
+    settings:  the :class:`Settings` used.
+    topology:  the :class:`Topology` the points lie on.
+    """
+
+    points: np.ndarray
+    normals: np.ndarray
+    tri: np.ndarray
+    bary: np.ndarray
+    face_ids: object
+    row: np.ndarray
+    chain: np.ndarray
+    direction: object
+    quality: dict
+    timings: dict
+    info: dict
+    settings: Settings
+    topology: Topology = field(repr=False, default=None)
+
+    @property
+    def count(self):
+        return len(self.points)
+
+
+def estimate_points(area, settings):
+    """Rough number of points a run will make: area / d²."""
+    return float(area) / (settings.pitch ** 2)
+
+
+def candidate_directions(topology):
+    """Directions tried by ``direction="auto"``: x, y, z and the principal axes.
+
+    The principal axes of the area-weighted triangle centroids are added when
+    they differ from every world axis by more than 1°.  (k, 3) float64.
+    """
+    mesh = topology.mesh
+    cands = [np.eye(3)[i] for i in range(3)]
+    w = mesh.triangle_areas()
+    if w.sum() > 0:
+        cen = mesh.corners().mean(axis=1)
+        mu = (cen * w[:, None]).sum(axis=0) / w.sum()
+        x = cen - mu
+        cov = (x * w[:, None]).T @ x / w.sum()
+        _, vecs = np.linalg.eigh(cov)
+        for v in vecs.T:
+            if all(abs(v @ c) < np.cos(np.radians(1.0)) for c in cands):
+                cands.append(v / np.linalg.norm(v))
+    return np.array(cands)
+
+
+def direction_score(quality):
+    """Higher is better: coverage discounted by crowding and holes."""
+    cov = quality.get("coverage") or 0.0
+    crowded = quality.get("crowded") or 0.0
+    holes = quality.get("holes") or 0.0
+    return cov * (1.0 - crowded) * (1.0 - holes)
+
+
+def _run_method(topology, settings, direction):
+    d = settings.pitch
+    m = settings.margin_mm
+    mode = settings.placement
+    if settings.method == "direct":
+        return methods.direct(topology, d, m)
+    if settings.method == "slicing":
+        return methods.slicing(topology, direction, d, m, mode)
+    if settings.method == "slicing-chain":
+        return methods.slicing_chain(topology, direction, d, m, mode)
+    if settings.method == "slicing-chain-modified":
+        cut = parse_direction(settings.cut_direction, "cut_direction")
+        return methods.slicing_chain_modified(topology, direction, d, m, mode, cut)
+    raise SettingsError("unknown method %r" % settings.method)
+
+
+def pattern(mesh, settings, quality=True):
+    """Place a uniform pattern of points on a mesh.
+
+    mesh:     :class:`TriMesh` (raw, as read) or a prepared :class:`Topology`.
+    settings: :class:`Settings`.
+    quality:  compute the quality report (``False`` skips it, for speed).
+    Returns :class:`PatternResult`.  Raises :class:`SettingsError` before any
+    work when the run would exceed ``settings.max_points``.
+    """
+    from . import quality as quality_mod
+
+    timings = {}
+    t0 = time.perf_counter()
+    topology = mesh if isinstance(mesh, Topology) else build_topology(mesh)
+    timings["topology"] = time.perf_counter() - t0
+    area = topology.mesh.area()
+    est = estimate_points(area, settings)
+    if est > settings.max_points:
+        raise SettingsError(
+            "pitch %g mm on %.6g mm² would make about %.3g points, more than the limit of %d; "
+            "use a larger pitch or raise max_points" % (settings.pitch, area, est, settings.max_points))
+
+    fixed = settings.direction_vector()
+    if settings.method == "direct":
+        tried = [None]
+    elif fixed is not None:
+        tried = [np.asarray(fixed, float)]
+    else:
+        tried = list(candidate_directions(topology))
+
+    best = None
+    candidates = []
+    t1 = time.perf_counter()
+    for u in tried:
+        samples = _run_method(topology, settings, u)
+        q = None
+        if len(tried) > 1:
+            q = quality_mod.measure(samples.points, settings.pitch, topology)
+            score = direction_score(q)
+            candidates.append({"direction": [float(c) for c in u], "points": int(len(samples.points)),
+                               "coverage": q["coverage"], "holes": q["holes"],
+                               "crowded": q["crowded"], "score": score})
+        else:
+            score = 0.0
+        if best is None or score > best[0]:
+            best = (score, u, samples, q)
+    timings["place"] = time.perf_counter() - t1
+    _, direction, samples, q = best
+
+    t2 = time.perf_counter()
+    mode = "facet" if settings.normals == "facet" else "smooth"
+    vn = vertex_normals(topology.mesh) if mode == "smooth" else None
+    normals = normals_at(topology.mesh, samples.tri, samples.bary, mode,
+                         settings.invert_normals, vn)
+    timings["normals"] = time.perf_counter() - t2
+
+    t3 = time.perf_counter()
+    if quality and q is None:
+        q = quality_mod.measure(samples.points, settings.pitch, topology)
+    timings["quality"] = time.perf_counter() - t3 if quality else 0.0
+    face_ids = topology.mesh.face_ids[samples.tri] if topology.mesh.face_ids is not None else None
+    info = dict(samples.info)
+    info["topology"] = topology.report
+    info["normal_mode"] = mode
+    if candidates:
+        info["candidates"] = candidates
+    timings["total"] = time.perf_counter() - t0
+    return PatternResult(samples.points, normals, samples.tri, samples.bary, face_ids,
+                         samples.row, samples.chain,
+                         None if direction is None else np.asarray(direction, float),
+                         q if quality else {}, timings, info, settings, topology)

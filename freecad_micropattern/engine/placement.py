@@ -1,0 +1,118 @@
+"""Placing points at equal arc length along chains.
+
+Two rules, chosen by ``mode``:
+
+``"centred"`` (default)
+    Open chains get ``n = floor((L - 2m) / d) + 1`` points d apart, the group
+    centred on the chain, so both ends keep at least the margin m (d/2 by
+    default) and the left-over length is shared equally.  Closed loops get
+    ``n = round(L / d)`` points exactly L/n apart, so the seam is neither a gap
+    nor a crowd.
+
+``"thesis"``
+    The thesis' section 2.5 rule: the first point at the margin (d/2) from the
+    chain start, then every d, as long as the margin is left at the end (the
+    remainder of each segment is carried into the next, which is what arc
+    length along the chain means).  Loops are treated as open chains cut at
+    an arbitrary seam, as the thesis does.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+_EPS = 1e-9
+
+
+@dataclass
+class Placed:
+    """Points placed on level-set segments.
+
+    seg:    (N,) int64, segment each point lies on.
+    frac:   (N,) float64, position along that segment, 0 at its start node.
+    points: (N, 3) float64, mm.
+    chain:  (N,) int64, chain of each point.
+    index:  (N,) int64, position of the point along its chain (0, 1, ...).
+    """
+
+    seg: np.ndarray
+    frac: np.ndarray
+    points: np.ndarray
+    chain: np.ndarray
+    index: np.ndarray
+
+
+def chain_layout(length, closed, pitch, margin, mode="centred"):
+    """First position, step and count of the points on each chain.
+
+    length: (C,) float64 mm; closed: (C,) bool; pitch, margin: mm.
+    Returns ``(first (C,) float64, step (C,) float64, count (C,) int64)``:
+    point k of chain c sits at arc length ``first[c] + k * step[c]``.
+    """
+    length = np.asarray(length, dtype=np.float64)
+    closed = np.asarray(closed, dtype=bool)
+    d = float(pitch)
+    m = float(margin)
+    tol = _EPS * max(d, 1.0)
+    first = np.zeros(len(length))
+    step = np.full(len(length), d)
+    usable = length - 2.0 * m
+    count = np.where(usable >= -tol, np.floor((usable + tol) / d).astype(np.int64) + 1, 0)
+    count = np.maximum(count, 0)
+    if mode == "thesis":
+        first[:] = m
+    elif mode == "centred":
+        first = (length - (count - 1) * d) / 2.0
+        loops = closed
+        n_loop = np.rint(length[loops] / d).astype(np.int64)
+        count[loops] = n_loop
+        with np.errstate(divide="ignore", invalid="ignore"):
+            step[loops] = np.where(n_loop > 0, length[loops] / np.maximum(n_loop, 1), d)
+        first[loops] = 0.0
+    else:
+        raise ValueError("unknown placement mode %r" % (mode,))
+    return first, step, count
+
+
+def place_along_chains(segs, chains, pitch, margin=None, mode="centred", phase=None):
+    """Points every ``pitch`` mm of arc length along every chain.
+
+    segs: :class:`~.levelset.LevelSegments`; chains: :class:`~.chains.Chains`.
+    margin: mm kept free at open chain ends (default pitch / 2).
+    phase:  optional (C,) float64 shift (mm) of the loop seam per chain, for
+            layouts that align neighbouring rows.
+    Returns :class:`Placed`.  Vectorised: each segment computes the range of
+    point indices that fall on it, then ``np.repeat`` expands them.
+    """
+    d = float(pitch)
+    m = d / 2.0 if margin is None else float(margin)
+    first, step, count = chain_layout(chains.chain_length, chains.chain_closed, d, m, mode)
+    if phase is not None:
+        first = first + np.where(chains.chain_closed, np.mod(phase, step), 0.0)
+    c = chains.seg_chain
+    a = first[c]
+    h = step[c]
+    n = count[c]
+    s0 = chains.seg_s0
+    s1 = chains.seg_s1
+    tail = chains.seg_next < 0
+    # Half-open [s0, s1) per segment; the last segment of a chain includes s1.
+    k_lo = np.ceil((s0 - a) / h - _EPS)
+    k_hi = np.where(tail, np.floor((s1 - a) / h + _EPS) + 1, np.ceil((s1 - a) / h - _EPS))
+    k_lo = np.clip(k_lo, 0, n).astype(np.int64)
+    k_hi = np.clip(k_hi, 0, n).astype(np.int64)
+    per = np.maximum(k_hi - k_lo, 0)
+    total = int(per.sum())
+    seg = np.repeat(np.arange(len(per), dtype=np.int64), per)
+    k = np.repeat(k_lo, per) + (np.arange(total, dtype=np.int64) - np.repeat(np.cumsum(per) - per, per))
+    pos = first[c[seg]] + k * step[c[seg]]
+    span = s1[seg] - s0[seg]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        frac = np.where(span > 0, (pos - s0[seg]) / span, 0.0)
+    frac = np.clip(frac, 0.0, 1.0)
+    pa = segs.node_points[segs.seg_start[seg]]
+    pb = segs.node_points[segs.seg_end[seg]]
+    points = pa + frac[:, None] * (pb - pa)
+    # Points sorted by chain, then along it (segments are not stored in order).
+    order = np.lexsort((k, c[seg]))
+    return Placed(seg[order], frac[order], points[order], c[seg][order], k[order])

@@ -1,0 +1,160 @@
+"""The one settings object of a pattern run.
+
+Every parameter is defined once here, with its unit, default, choices and
+help text in the field metadata; the command line, the task panel and the
+feature's properties are generated from :data:`FIELDS`.  ``Settings`` is
+frozen and validated on construction: an invalid value raises
+:class:`~.errors.SettingsError` with a message a designer can act on.
+"""
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Optional, Tuple, Union
+
+from .errors import SettingsError
+
+METHODS = ("slicing-chain", "slicing-chain-modified", "slicing", "direct")
+DIRECTIONS = ("auto", "x", "y", "z")
+NORMAL_MODES = ("exact", "smooth", "facet")
+PLACEMENTS = ("centred", "thesis")
+
+AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
+
+
+def _meta(unit, help, choices=None, cli=None):
+    return {"unit": unit, "help": help, "choices": choices, "cli": cli}
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Parameters of one pattern run (millimetres and degrees)."""
+
+    pitch: float = field(metadata=_meta(
+        "mm", "distance d between neighbouring points"))
+    method: str = field(default="slicing-chain", metadata=_meta(
+        None, "placement method (thesis names)", METHODS))
+    direction: Union[str, Tuple[float, float, float]] = field(default="auto", metadata=_meta(
+        None, "slicing direction: x, y, z, auto (try candidates, keep the best) or ux,uy,uz"))
+    margin: Optional[float] = field(default=None, metadata=_meta(
+        "mm", "free length kept at open row ends (default: pitch/2)"))
+    placement: str = field(default="centred", metadata=_meta(
+        None, "centred: even margins and loops; thesis: the thesis' exact rule", PLACEMENTS))
+    normals: str = field(default="exact", metadata=_meta(
+        None, "exact (on CAD faces; smooth on meshes), smooth or facet (thesis)", NORMAL_MODES))
+    invert_normals: bool = field(default=False, metadata=_meta(
+        None, "flip every normal (pattern the other side of the surface)"))
+    cut_direction: Union[str, Tuple[float, float, float]] = field(default="auto", metadata=_meta(
+        None, "slicing-chain-modified: normal of the plane that cuts the direction curve"))
+    deflection: Optional[float] = field(default=None, metadata=_meta(
+        "mm", "tessellation deflection for CAD faces (default tied to the pitch)"))
+    max_a: Optional[float] = field(default=None, metadata=_meta(
+        "deg", "exclude points whose A (tilt) angle exceeds this"))
+    max_points: int = field(default=20_000_000, metadata=_meta(
+        None, "refuse runs estimated to make more points than this"))
+
+    def __post_init__(self):
+        validate(self)
+
+    def replace(self, **changes):
+        """A copy with some fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+    @property
+    def margin_mm(self):
+        """The margin in mm, with the default (pitch / 2) resolved."""
+        return self.pitch / 2.0 if self.margin is None else float(self.margin)
+
+    def direction_vector(self):
+        """(3,) tuple unit vector, or None for ``auto``."""
+        return parse_direction(self.direction, "direction")
+
+    def as_dict(self):
+        """JSON-serialisable dict of every field."""
+        out = {}
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            out[f.name] = list(v) if isinstance(v, tuple) else v
+        return out
+
+
+FIELDS = {f.name: f for f in dataclasses.fields(Settings)}
+
+
+def _number(name, value, unit):
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise SettingsError("%s must be a number%s, got %r"
+                            % (name, " in " + unit if unit else "", value))
+    value = float(value)
+    if not math.isfinite(value):
+        raise SettingsError("%s must be a finite number, got %r" % (name, value))
+    return value
+
+
+def parse_direction(value, name="direction"):
+    """Turn ``"x"``, ``"auto"``, ``"1,0,1"`` or a 3-sequence into a unit vector.
+
+    Returns a tuple of three floats, or None for ``"auto"``.
+    """
+    if isinstance(value, str):
+        text = value.strip().lower()
+        if text == "auto":
+            return None
+        if text in AXES:
+            return AXES[text]
+        if text.startswith("-") and text[1:] in AXES:
+            return tuple(-c for c in AXES[text[1:]])
+        parts = [p for p in text.replace(";", ",").split(",") if p.strip()]
+        try:
+            vec = [float(p) for p in parts]
+        except ValueError:
+            vec = None
+        if vec is None or len(vec) != 3:
+            raise SettingsError("%s must be x, y, z, auto or three numbers ux,uy,uz, got %r"
+                                % (name, value))
+    else:
+        try:
+            vec = [float(c) for c in value]
+        except (TypeError, ValueError):
+            raise SettingsError("%s must be x, y, z, auto or three numbers, got %r" % (name, value))
+        if len(vec) != 3:
+            raise SettingsError("%s needs three components, got %d" % (name, len(vec)))
+    if not all(math.isfinite(c) for c in vec):
+        raise SettingsError("%s must be finite, got %r" % (name, value))
+    norm = math.sqrt(sum(c * c for c in vec))
+    if norm < 1e-12:
+        raise SettingsError("%s must not be the zero vector" % name)
+    return tuple(c / norm for c in vec)
+
+
+def validate(s):
+    """Check every field of ``s``; raise :class:`SettingsError` on the first problem."""
+    pitch = _number("pitch", s.pitch, "mm")
+    if pitch <= 0:
+        raise SettingsError("pitch must be > 0 mm, got %g" % pitch)
+    if s.method not in METHODS:
+        raise SettingsError("method must be one of %s, got %r" % (", ".join(METHODS), s.method))
+    if s.placement not in PLACEMENTS:
+        raise SettingsError("placement must be one of %s, got %r"
+                            % (", ".join(PLACEMENTS), s.placement))
+    if s.normals not in NORMAL_MODES:
+        raise SettingsError("normals must be one of %s, got %r"
+                            % (", ".join(NORMAL_MODES), s.normals))
+    parse_direction(s.direction, "direction")
+    parse_direction(s.cut_direction, "cut_direction")
+    if s.margin is not None:
+        margin = _number("margin", s.margin, "mm")
+        if margin < 0:
+            raise SettingsError("margin must be >= 0 mm, got %g" % margin)
+    if s.deflection is not None:
+        defl = _number("deflection", s.deflection, "mm")
+        if defl <= 0:
+            raise SettingsError("deflection must be > 0 mm, got %g" % defl)
+    if s.max_a is not None:
+        a = _number("max_a", s.max_a, "deg")
+        if not 0 <= a <= 180:
+            raise SettingsError("max_a must be between 0 and 180 deg, got %g" % a)
+    if not isinstance(s.invert_normals, bool):
+        raise SettingsError("invert_normals must be true or false, got %r" % (s.invert_normals,))
+    if isinstance(s.max_points, bool) or not isinstance(s.max_points, int) or s.max_points < 1:
+        raise SettingsError("max_points must be a positive whole number, got %r" % (s.max_points,))

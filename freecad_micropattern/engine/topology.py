@@ -1,0 +1,315 @@
+"""Mesh topology: welding, degenerate triangles, the edge table, orientation.
+
+Everything the slicer and the chainer need is computed once here and kept in
+a :class:`Topology`.  Chaining is topological: two level-set segments join
+where their triangles share a mesh edge, so the edge table is the single
+source of truth for adjacency.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import sparse
+from scipy.sparse import csgraph
+
+from .errors import TopologyError
+from .mesh import TriMesh
+
+
+@dataclass
+class Topology:
+    """A welded, cleaned, consistently oriented mesh and its edge table.
+
+    mesh:         the cleaned :class:`TriMesh` (welded vertices, no degenerate
+                  or duplicate triangles, winding made consistent where the
+                  surface is orientable).
+    tri_edges:    (m, 3) int64, edge id of each triangle side; side k joins
+                  corners k and (k + 1) % 3.
+    edge_verts:   (E, 2) int64, the two vertices of each edge, lower index first.
+    edge_tris:    (E, 2) int64, the (first two) triangles of each edge, -1 if none.
+    edge_count:   (E,) int64, how many triangles use each edge (1 boundary,
+                  2 interior, more: non-manifold).
+    vertex_map:   (n_input,) int64, input vertex -> welded vertex.
+    kept_triangles: (m,) int64, index of each kept triangle in the input mesh.
+    report:       dict of what was found and done (counts), JSON-serialisable.
+    """
+
+    mesh: TriMesh
+    tri_edges: np.ndarray
+    edge_verts: np.ndarray
+    edge_tris: np.ndarray
+    edge_count: np.ndarray
+    vertex_map: np.ndarray
+    kept_triangles: np.ndarray
+    report: dict = field(default_factory=dict)
+
+    @property
+    def boundary_edges(self):
+        """(k, 2) int64 vertex pairs of the edges used by exactly one triangle."""
+        return self.edge_verts[self.edge_count == 1]
+
+    @property
+    def nonmanifold_edges(self):
+        """(k, 2) int64 vertex pairs of the edges used by three or more triangles."""
+        return self.edge_verts[self.edge_count > 2]
+
+    def boundary_segments(self):
+        """(k, 2, 3) float64: the end points of every boundary edge, mm."""
+        return self.mesh.vertices[self.boundary_edges]
+
+
+def unique_rows(a):
+    """Unique rows of a 2-D array, sorted, and the inverse index.
+
+    a: (n, k).  Returns ``(unique (u, k), inverse (n,) int64)``.  Uses one
+    lexsort, which is several times faster than ``np.unique(axis=0)``.
+    """
+    a = np.asarray(a)
+    if len(a) == 0:
+        return a.copy(), np.zeros(0, dtype=np.int64)
+    order = np.lexsort(a.T[::-1])
+    s = a[order]
+    new = np.ones(len(a), dtype=bool)
+    new[1:] = np.any(s[1:] != s[:-1], axis=1)
+    group = np.cumsum(new) - 1
+    inverse = np.empty(len(a), dtype=np.int64)
+    inverse[order] = group
+    return s[new], inverse
+
+
+def weld_vertices(vertices, tolerance):
+    """Merge vertices closer than ``tolerance`` (mm).
+
+    vertices: (n, 3) float64.  Returns ``(unique (u, 3) float64, index (n,) int64)``
+    with ``unique[index] ~= vertices``.  Exact duplicates (what STL repeats) are
+    merged by ``np.unique``; near duplicates by a k-d tree pair search and
+    connected components, so two points straddling a rounding boundary are
+    still merged.
+    """
+    vertices = np.asarray(vertices, dtype=np.float64)
+    if len(vertices) == 0:
+        return vertices.reshape(0, 3), np.zeros(0, dtype=np.int64)
+    unique, index = unique_rows(vertices)
+    if tolerance > 0 and len(unique) > 1:
+        from scipy.spatial import cKDTree
+
+        pairs = cKDTree(unique).query_pairs(tolerance, output_type="ndarray")
+        if len(pairs):
+            n = len(unique)
+            graph = sparse.coo_matrix(
+                (np.ones(len(pairs), dtype=np.int8), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+            _, labels = csgraph.connected_components(graph, directed=False)
+            # Representative of each cluster: its lowest member (deterministic).
+            first = np.full(labels.max() + 1, n, dtype=np.int64)
+            np.minimum.at(first, labels, np.arange(n))
+            merged = unique[first]
+            index = labels[index]
+            unique = merged
+    return unique, index.astype(np.int64)
+
+
+def build_edges(triangles):
+    """Edge table of a triangle list.
+
+    triangles: (m, 3) int64.  Returns ``(tri_edges (m, 3), edge_verts (E, 2),
+    edge_count (E,))``; side k of triangle t is edge ``tri_edges[t, k]`` and
+    joins corners k and (k + 1) % 3.
+    """
+    m = len(triangles)
+    sides = np.stack([triangles, np.roll(triangles, -1, axis=1)], axis=2).reshape(-1, 2)
+    sides = np.sort(sides, axis=1)
+    if m == 0:
+        return (np.zeros((0, 3), np.int64), np.zeros((0, 2), np.int64), np.zeros(0, np.int64))
+    n = int(triangles.max()) + 1
+    keys = sides[:, 0] * n + sides[:, 1]
+    uniq, inverse, count = np.unique(keys, return_inverse=True, return_counts=True)
+    edge_verts = np.stack([uniq // n, uniq % n], axis=1).astype(np.int64)
+    return inverse.reshape(m, 3).astype(np.int64), edge_verts, count.astype(np.int64)
+
+
+def _edge_triangles(tri_edges, n_edges):
+    """(E, 2) int64: the first two triangles of each edge (-1 where missing)."""
+    m = len(tri_edges)
+    flat = tri_edges.reshape(-1)
+    owner = np.repeat(np.arange(m, dtype=np.int64), 3)
+    order = np.argsort(flat, kind="stable")
+    sorted_edges = flat[order]
+    sorted_owner = owner[order]
+    start = np.searchsorted(sorted_edges, np.arange(n_edges))
+    count = np.bincount(flat, minlength=n_edges)
+    out = np.full((n_edges, 2), -1, dtype=np.int64)
+    has1 = count >= 1
+    out[has1, 0] = sorted_owner[start[has1]]
+    has2 = count >= 2
+    out[has2, 1] = sorted_owner[start[has2] + 1]
+    return out
+
+
+def _side_direction(triangles, tri_edges, edge_verts):
+    """(m, 3) bool: True where side k runs from the edge's lower to higher vertex."""
+    a = triangles
+    b = np.roll(triangles, -1, axis=1)
+    return a == edge_verts[tri_edges, 0]
+
+
+def orient_consistently(triangles, tri_edges, edge_verts, edge_tris, edge_count):
+    """Flip triangles so that neighbours across every manifold edge agree.
+
+    Works per connected patch: a breadth-first tree over the triangles, and
+    the parity of flips along the tree path from the patch's root (pointer
+    doubling, so no Python loop over triangles).  Within each patch the
+    orientation of the majority of the area is kept, so a mostly correct file
+    keeps its normals.  Returns ``(triangles, flipped (m,) bool,
+    n_inconsistent_after)``; a non-orientable patch (a Möbius band) leaves
+    some edges inconsistent, and they are counted.
+    """
+    m = len(triangles)
+    if m == 0:
+        return triangles, np.zeros(0, bool), 0
+    forward = _side_direction(triangles, tri_edges, edge_verts)
+    interior = np.nonzero(edge_count == 2)[0]
+    t0, t1 = edge_tris[interior, 0], edge_tris[interior, 1]
+
+    def side_forward(tris, edges):
+        # which side of triangle `tris` is edge `edges`, and its direction
+        k = np.argmax(tri_edges[tris] == edges[:, None], axis=1)
+        return forward[tris, k]
+
+    f0 = side_forward(t0, interior)
+    f1 = side_forward(t1, interior)
+    # Consistent neighbours traverse their shared edge in opposite directions.
+    disagree = (f0 == f1).astype(np.int8)
+    graph = sparse.coo_matrix((disagree + 1, (t0, t1)), shape=(m, m)).tocsr()
+    graph = graph + graph.T
+    n_comp, labels = csgraph.connected_components(graph, directed=False)
+
+    # One breadth-first tree over all patches: a virtual root (index m) is
+    # joined to the first triangle of every patch, so one scipy call suffices
+    # however many patches there are.
+    first = np.full(n_comp, m, dtype=np.int64)
+    np.minimum.at(first, labels, np.arange(m))
+    link = sparse.coo_matrix((np.ones(n_comp), (np.full(n_comp, m), first)), shape=(m + 1, m + 1))
+    big = sparse.bmat([[graph, None], [None, sparse.csr_matrix((1, 1))]]).tocsr() + link + link.T
+    _, pred = csgraph.breadth_first_order(big, m, directed=False, return_predecessors=True)
+    parent = pred[:m].astype(np.int64)
+    parent[(parent == m) | (parent < 0)] = -1
+    # Parity bit of the tree edge (t, parent[t]).
+    has_parent = parent >= 0
+    child = np.nonzero(has_parent)[0]
+    g = graph.tocsr()
+    bit = np.zeros(m, dtype=np.int8)
+    if len(child):
+        vals = np.asarray(g[child, parent[child]]).reshape(-1)
+        bit[child] = (vals - 1).astype(np.int8)
+    # Pointer doubling: parity of the path to the root.
+    ptr = np.where(has_parent, parent, np.arange(m))
+    parity = bit.copy()
+    while True:
+        nxt = ptr[ptr]
+        if np.array_equal(nxt, ptr):
+            break
+        parity ^= parity[ptr]
+        ptr = nxt
+    # parity[t] now XORs the bits along the path t -> root (root has 0).
+    flip = parity.astype(bool)
+    # Keep the orientation of the larger area of each patch.
+    tri = triangles
+    flipped_area = np.bincount(labels, weights=flip.astype(float), minlength=n_comp)
+    total = np.bincount(labels, minlength=n_comp)
+    invert_comp = flipped_area > total / 2.0
+    flip = flip ^ invert_comp[labels]
+    out = tri.copy()
+    out[flip] = out[flip][:, ::-1]
+    # Count what is still inconsistent (non-orientable patches).
+    fwd_new = forward.copy()
+    fwd_new[flip] = ~forward[flip]
+    # Reversing corner order changes which side index holds which edge.
+    new_tri_edges = tri_edges.copy()
+    new_tri_edges[flip] = tri_edges[flip][:, [1, 0, 2]]
+    fwd_after = _side_direction(out, new_tri_edges, edge_verts)
+    k0 = np.argmax(new_tri_edges[t0] == interior[:, None], axis=1)
+    k1 = np.argmax(new_tri_edges[t1] == interior[:, None], axis=1)
+    bad = int(np.count_nonzero(fwd_after[t0, k0] == fwd_after[t1, k1]))
+    return out, flip, bad
+
+
+def build_topology(mesh, weld_tolerance=None):
+    """Clean a raw mesh and build its edge table.
+
+    mesh: :class:`TriMesh` as read (STL repeats every vertex).
+    weld_tolerance: mm; ``None`` means 1e-9 of the bounding-box diagonal.
+    Raises :class:`TopologyError` when no triangle is left.
+    """
+    verts = mesh.vertices
+    tris = mesh.triangles
+    report = {"input_vertices": int(len(verts)), "input_triangles": int(len(tris))}
+    if len(tris) == 0:
+        raise TopologyError("%s: the mesh has no triangles" % (mesh.source or "mesh"))
+    if tris.min() < 0 or tris.max() >= len(verts):
+        raise TopologyError("%s: a triangle refers to a vertex that does not exist"
+                            % (mesh.source or "mesh"))
+    # Weld only the vertices that triangles use.
+    used = np.unique(tris)
+    diag = float(np.linalg.norm(np.ptp(verts[used], axis=0))) if len(used) else 0.0
+    tol = diag * 1e-9 if weld_tolerance is None else float(weld_tolerance)
+    unique, index = weld_vertices(verts[used], tol)
+    vertex_map = np.full(len(verts), -1, dtype=np.int64)
+    vertex_map[used] = index
+    tris = vertex_map[tris]
+    # Degenerate: two corners welded together.  Zero-area triangles with three
+    # distinct corners are kept: removing them would cut the edge adjacency.
+    degenerate = (tris[:, 0] == tris[:, 1]) | (tris[:, 1] == tris[:, 2]) | (tris[:, 2] == tris[:, 0])
+    keep = np.nonzero(~degenerate)[0]
+    tris = tris[keep]
+    # Duplicate triangles (same three vertices) would make non-manifold edges.
+    key = np.sort(tris, axis=1)
+    _, inv = unique_rows(key)
+    first_idx = np.sort(np.unique(inv, return_index=True)[1])
+    report["degenerate_triangles"] = int(np.count_nonzero(degenerate))
+    report["duplicate_triangles"] = int(len(tris) - len(first_idx))
+    tris = tris[first_idx]
+    keep = keep[first_idx]
+    if len(tris) == 0:
+        raise TopologyError("%s: every triangle is degenerate" % (mesh.source or "mesh"))
+    # Drop unused vertices (compact).
+    used2, tris_c = np.unique(tris, return_inverse=True)
+    tris = tris_c.reshape(-1, 3).astype(np.int64)
+    unique = unique[used2]
+    remap = np.full(len(used2) and (int(used2.max()) + 1), -1, dtype=np.int64)
+    remap[used2] = np.arange(len(used2))
+    vertex_map = np.where(vertex_map >= 0, remap[np.clip(vertex_map, 0, len(remap) - 1)], -1)
+
+    tri_edges, edge_verts, edge_count = build_edges(tris)
+    edge_tris = _edge_triangles(tri_edges, len(edge_verts))
+    n_inconsistent_before = _count_inconsistent(tris, tri_edges, edge_verts, edge_tris, edge_count)
+    tris2, flipped, n_bad = orient_consistently(tris, tri_edges, edge_verts, edge_tris, edge_count)
+    if np.any(flipped):
+        tris = tris2
+        tri_edges, edge_verts, edge_count = build_edges(tris)
+        edge_tris = _edge_triangles(tri_edges, len(edge_verts))
+    face_ids = mesh.face_ids[keep] if mesh.face_ids is not None else None
+    clean = TriMesh(unique, tris, face_ids=face_ids, source=mesh.source, meta=dict(mesh.meta))
+    report.update({
+        "vertices": int(len(unique)),
+        "triangles": int(len(tris)),
+        "edges": int(len(edge_verts)),
+        "boundary_edges": int(np.count_nonzero(edge_count == 1)),
+        "nonmanifold_edges": int(np.count_nonzero(edge_count > 2)),
+        "inconsistent_edges_found": int(n_inconsistent_before),
+        "triangles_flipped": int(np.count_nonzero(flipped)),
+        "inconsistent_edges_left": int(n_bad),
+        "weld_tolerance_mm": tol,
+    })
+    return Topology(clean, tri_edges, edge_verts, edge_tris, edge_count, vertex_map, keep, report)
+
+
+def _count_inconsistent(tris, tri_edges, edge_verts, edge_tris, edge_count):
+    """Number of interior edges whose two triangles traverse it the same way."""
+    interior = np.nonzero(edge_count == 2)[0]
+    if len(interior) == 0:
+        return 0
+    t0, t1 = edge_tris[interior, 0], edge_tris[interior, 1]
+    fwd = _side_direction(tris, tri_edges, edge_verts)
+    k0 = np.argmax(tri_edges[t0] == interior[:, None], axis=1)
+    k1 = np.argmax(tri_edges[t1] == interior[:, None], axis=1)
+    return int(np.count_nonzero(fwd[t0, k0] == fwd[t1, k1]))
