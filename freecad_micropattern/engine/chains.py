@@ -73,6 +73,108 @@ def _rank(prev, weight):
     return ptr, acc
 
 
+def _walk(nxt, lengths, starts, seg_chain, seg_s0, first_chain, budget):
+    """Walk from ``starts`` along ``nxt`` in lock step, one segment per step.
+
+    Fills ``seg_chain`` and ``seg_s0`` for every segment reached; a walk stops
+    at the end of an open chain or when it comes back to its start (a loop).
+    Returns ``(closed (k,) bool, finished)``; ``finished`` is False when the
+    step budget ran out (very long chains: the caller falls back to pointer
+    doubling).  Cost: (longest chain) numpy steps on arrays of (number of
+    chains), so thousands of rows of similar length take milliseconds.
+    """
+    k = len(starts)
+    closed = np.zeros(k, dtype=bool)
+    cur = starts.copy()
+    chain = np.arange(first_chain, first_chain + k, dtype=np.int64)
+    origin = starts.copy()
+    acc = np.zeros(k)
+    for _ in range(budget):
+        seg_chain[cur] = chain
+        seg_s0[cur] = acc
+        acc = acc + lengths[cur]
+        cur = nxt[cur]
+        alive = cur >= 0
+        back = alive & (cur == origin)
+        if back.any():
+            closed[chain[back] - first_chain] = True
+            alive &= ~back
+        if not alive.all():
+            cur, chain, origin, acc = cur[alive], chain[alive], origin[alive], acc[alive]
+        if len(cur) == 0:
+            return closed, True
+    return closed, False
+
+
+def _walk_all(nxt, prv, lengths, seg_level, budget=None, max_rounds=8):
+    """Chains by lock-step walks: open chains from their heads, then loops.
+
+    Loops have no head: each round starts one walk per level from the
+    lowest-numbered segment not yet reached (two loops of one level are
+    never started together, so no loop is walked twice).  Returns
+    ``(seg_chain, seg_s0, heads, closed)`` or None when a budget is exceeded.
+    """
+    s = len(nxt)
+    if budget is None:
+        budget = max(4096, 64 * int(np.sqrt(max(s, 1))))
+    seg_chain = np.full(s, -1, dtype=np.int64)
+    seg_s0 = np.zeros(s)
+    heads_open = np.nonzero(prv < 0)[0]
+    closed_open, ok = _walk(nxt, lengths, heads_open, seg_chain, seg_s0, 0, budget)
+    if not ok:
+        return None
+    heads = [heads_open]
+    closed = [closed_open]
+    n = len(heads_open)
+    for _ in range(max_rounds):
+        left = np.nonzero(seg_chain < 0)[0]
+        if len(left) == 0:
+            break
+        _, first = np.unique(seg_level[left], return_index=True)
+        starts = left[first]
+        c, ok = _walk(nxt, lengths, starts, seg_chain, seg_s0, n, budget)
+        if not ok:
+            return None
+        heads.append(starts)
+        closed.append(c)
+        n += len(starts)
+    else:
+        if np.any(seg_chain < 0):
+            return None
+    return seg_chain, seg_s0, np.concatenate(heads), np.concatenate(closed)
+
+
+def _rank_all(nxt, prv, lengths):
+    """Chains by pointer doubling (any chain length); loops found with csgraph."""
+    s = len(nxt)
+    seg_ids = np.arange(s, dtype=np.int64)
+    nxt = nxt.copy()
+    prv = prv.copy()
+    closed_head = np.zeros(0, dtype=np.int64)
+    if s and np.any(prv >= 0):
+        linked = nxt >= 0
+        g = sparse.coo_matrix((np.ones(int(linked.sum()), dtype=np.int8),
+                               (seg_ids[linked], nxt[linked])), shape=(s, s))
+        _, labels = csgraph.connected_components(g, directed=False)
+        n_lab = labels.max() + 1
+        open_comp = np.zeros(n_lab, dtype=bool)
+        open_comp[labels[prv < 0]] = True
+        in_cycle = ~open_comp[labels]
+        if np.any(in_cycle):
+            rep = np.full(n_lab, s, dtype=np.int64)
+            np.minimum.at(rep, labels[in_cycle], seg_ids[in_cycle])
+            closed_head = rep[~open_comp]
+            nxt[prv[closed_head]] = -1
+            prv[closed_head] = -1
+    head, before = _rank(prv, lengths)
+    heads = np.nonzero(prv < 0)[0]
+    chain_of_head = np.full(s, -1, dtype=np.int64)
+    chain_of_head[heads] = np.arange(len(heads), dtype=np.int64)
+    closed = np.zeros(len(heads), dtype=bool)
+    closed[chain_of_head[closed_head]] = True
+    return chain_of_head[head], before, heads, closed
+
+
 def chain_segments(segs, topology=None, each_segment_alone=False):
     """Join the segments of :class:`~.levelset.LevelSegments` into chains.
 
@@ -113,40 +215,27 @@ def chain_segments(segs, topology=None, each_segment_alone=False):
             counts = topology.edge_count[segs.node_edge[nodes]]
             n_breaks = int(np.count_nonzero(counts != 1))
 
-    # Cycles: components whose every segment has a predecessor.
-    closed_head = np.zeros(0, dtype=np.int64)
-    if s and np.any(prv >= 0):
-        linked = nxt >= 0
-        g = sparse.coo_matrix((np.ones(int(linked.sum()), dtype=np.int8),
-                               (seg_ids[linked], nxt[linked])), shape=(s, s))
-        _, labels = csgraph.connected_components(g, directed=False)
-        n_lab = labels.max() + 1
-        open_comp = np.zeros(n_lab, dtype=bool)
-        open_comp[labels[prv < 0]] = True
-        in_cycle = ~open_comp[labels]
-        if np.any(in_cycle):
-            rep = np.full(n_lab, s, dtype=np.int64)
-            np.minimum.at(rep, labels[in_cycle], seg_ids[in_cycle])
-            closed_head = rep[~open_comp]
-            cut_prev = prv[closed_head]
-            nxt[cut_prev] = -1
-            prv[closed_head] = -1
-
-    head, before = _rank(prv, lengths)
-    heads = np.nonzero(prv < 0)[0]
+    walked = _walk_all(nxt, prv, lengths, segs.seg_level)
+    if walked is None:
+        walked = _rank_all(nxt, prv, lengths)
+    seg_chain, seg_s0, heads, closed = walked
     # Order chains by level, then by head index (deterministic).
     order = np.lexsort((heads, segs.seg_level[heads]))
+    renumber = np.empty(len(heads), dtype=np.int64)
+    renumber[order] = np.arange(len(heads), dtype=np.int64)
     heads = heads[order]
-    chain_of_head = np.full(s, -1, dtype=np.int64)
-    chain_of_head[heads] = np.arange(len(heads), dtype=np.int64)
-    seg_chain = chain_of_head[head]
-    seg_s0 = before
+    chain_closed = closed[order]
+    seg_chain = renumber[seg_chain]
+    nxt = nxt.copy()
+    # A loop's last segment has no successor inside the chain.
+    last = np.nonzero(nxt >= 0)[0]
+    last = last[nxt[last] == heads[seg_chain[last]]]
+    last = last[chain_closed[seg_chain[last]]]
+    nxt[last] = -1
     seg_s1 = np.where(nxt >= 0, seg_s0[np.where(nxt >= 0, nxt, 0)], seg_s0 + lengths)
     tails = nxt < 0
     chain_length = np.zeros(len(heads))
     chain_length[seg_chain[tails]] = seg_s1[tails]
-    chain_closed = np.zeros(len(heads), dtype=bool)
-    chain_closed[chain_of_head[closed_head]] = True
     report = {
         "segments": int(s),
         "chains": int(len(heads)),

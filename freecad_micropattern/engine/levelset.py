@@ -37,6 +37,8 @@ class LevelSegments:
     seg_start:   (s,) int64, node where the segment starts.
     seg_end:     (s,) int64, node where it ends.
     levels:      (L,) float64, the level values (sorted ascending).
+    seg_k_start: (s,) int64, side of ``seg_tri`` (corner k -> k+1) holding the start node.
+    seg_k_end:   (s,) int64, side holding the end node.
     """
 
     node_edge: np.ndarray
@@ -48,6 +50,8 @@ class LevelSegments:
     seg_start: np.ndarray
     seg_end: np.ndarray
     levels: np.ndarray
+    seg_k_start: np.ndarray = None
+    seg_k_end: np.ndarray = None
 
     @property
     def n_segments(self):
@@ -70,71 +74,94 @@ def plane_field(vertices, direction):
     return vertices @ u
 
 
+def _expand(lo, count):
+    """For ranges [lo_i, lo_i + count_i): (owner (s,), value (s,)) int64 arrays."""
+    total = int(count.sum())
+    owner = np.repeat(np.arange(len(count), dtype=np.int64), count)
+    value = np.repeat(lo - (np.cumsum(count) - count), count) + np.arange(total, dtype=np.int64)
+    return owner, value
+
+
 def level_segments(topology, field, levels):
     """Cut a mesh with levels of a per-vertex scalar field.
 
     topology: :class:`~.topology.Topology` (consistent winding expected).
     field:    (n,) float64 value at each vertex of ``topology.mesh``.
     levels:   (L,) float64 level values; sorted here if they are not.
-    Returns :class:`LevelSegments`.  Interval based: each triangle is paired
-    only with the levels in ``(min f, max f]`` (two ``searchsorted`` calls), so
-    the cost is proportional to the number of segments, not triangles × levels.
+    Returns :class:`LevelSegments`.
+
+    Interval based, with no per-(triangle, level) geometry: nodes are made per
+    edge for the levels in ``(min f, max f]`` of its two ends, so a node's
+    index is arithmetic (``node_offset[edge] + level - first_level[edge]``)
+    and needs no sort.  A triangle's levels split at its middle corner value
+    into two ranges; in each range the pair of crossed sides, and which one
+    the segment starts from, is the same, so it is decided once per triangle.
     """
     mesh = topology.mesh
     tris = mesh.triangles
     field = np.asarray(field, dtype=np.float64)
     levels = np.sort(np.asarray(levels, dtype=np.float64).reshape(-1))
-    ft = field[tris]                                   # (m, 3)
-    fmin = ft.min(axis=1)
-    fmax = ft.max(axis=1)
-    lo = np.searchsorted(levels, fmin, side="right")   # first level > fmin
-    hi = np.searchsorted(levels, fmax, side="right")   # first level > fmax
-    count = np.maximum(hi - lo, 0)
-    total = int(count.sum())
-    seg_tri = np.repeat(np.arange(len(tris), dtype=np.int64), count)
-    # level index for each pair: lo[t] + running offset inside the triangle
-    offset = np.arange(total, dtype=np.int64) - np.repeat(np.cumsum(count) - count, count)
-    seg_level = np.repeat(lo, count) + offset
-    lv = levels[seg_level]                             # (s,)
-    above = ft[seg_tri] >= lv[:, None]                  # (s, 3) bool
-    nxt = np.roll(above, -1, axis=1)
-    up = (~above) & nxt          # side k goes below -> above along the winding
-    down = above & (~nxt)        # side k goes above -> below
-    k_start = np.argmax(up, axis=1)
-    k_end = np.argmax(down, axis=1)
-    e_start = topology.tri_edges[seg_tri, k_start]
-    e_end = topology.tri_edges[seg_tri, k_end]
 
-    # Nodes: unique (level, edge) pairs.
-    n_edges = len(topology.edge_verts)
-    keys = np.concatenate([seg_level * n_edges + e_start, seg_level * n_edges + e_end])
-    ukeys, inverse = np.unique(keys, return_inverse=True)
-    seg_start = inverse[:total].astype(np.int64)
-    seg_end = inverse[total:].astype(np.int64)
-    node_level = (ukeys // n_edges).astype(np.int64)
-    node_edge = (ukeys % n_edges).astype(np.int64)
-    ev = topology.edge_verts[node_edge]
+    # Nodes, edge by edge.
+    ev = topology.edge_verts
     fa = field[ev[:, 0]]
     fb = field[ev[:, 1]]
-    node_t = (levels[node_level] - fa) / (fb - fa)     # fb != fa: the edge is crossed
-    va = mesh.vertices[ev[:, 0]]
-    vb = mesh.vertices[ev[:, 1]]
-    node_points = va + node_t[:, None] * (vb - va)
-    return LevelSegments(node_edge, node_level, node_t, node_points,
-                         seg_tri, seg_level, seg_start, seg_end, levels)
+    e_lo = np.searchsorted(levels, np.minimum(fa, fb), side="right")
+    e_hi = np.searchsorted(levels, np.maximum(fa, fb), side="right")
+    e_cnt = e_hi - e_lo
+    e_off = np.cumsum(e_cnt) - e_cnt
+    node_edge, node_level = _expand(e_lo, e_cnt)
+    fa_n = fa[node_edge]
+    node_t = (levels[node_level] - fa_n) / (fb[node_edge] - fa_n)   # never 0/0: the edge is crossed
+    va = mesh.vertices[ev[node_edge, 0]]
+    node_points = va + node_t[:, None] * (mesh.vertices[ev[node_edge, 1]] - va)
+
+    # Segments, triangle by triangle, in two ranges split at the middle value.
+    ft = field[tris]                                        # (m, 3)
+    order = np.argsort(ft, axis=1, kind="stable")
+    rows = np.arange(len(tris))
+    i_min, i_max = order[:, 0], order[:, 2]
+    f_min, f_mid, f_max = ft[rows, i_min], ft[rows, order[:, 1]], ft[rows, i_max]
+    lo = np.searchsorted(levels, f_min, side="right")
+    mid = np.searchsorted(levels, f_mid, side="right")
+    hi = np.searchsorted(levels, f_max, side="right")
+    # (f_min, f_mid]: only the min corner is below; the side leaving it (along
+    # the winding) goes below->above, the side arriving at it above->below.
+    tA, lA = _expand(lo, mid - lo)
+    ksA = i_min[tA]
+    keA = (ksA + 2) % 3
+    # (f_mid, f_max]: only the max corner is above.
+    tB, lB = _expand(mid, hi - mid)
+    keB = i_max[tB]
+    ksB = (keB + 2) % 3
+    seg_tri = np.concatenate([tA, tB])
+    seg_level = np.concatenate([lA, lB])
+    seg_k_start = np.concatenate([ksA, ksB])
+    seg_k_end = np.concatenate([keA, keB])
+    e_s = topology.tri_edges[seg_tri, seg_k_start]
+    e_e = topology.tri_edges[seg_tri, seg_k_end]
+    seg_start = e_off[e_s] + (seg_level - e_lo[e_s])
+    seg_end = e_off[e_e] + (seg_level - e_lo[e_e])
+    return LevelSegments(node_edge, node_level, node_t, node_points, seg_tri, seg_level,
+                         seg_start, seg_end, levels, seg_k_start, seg_k_end)
 
 
-def barycentric_at_nodes(topology, segs, tri, node):
-    """(k, 3) float64 barycentric coordinates of crossing nodes in triangles.
+def segment_end_weights(topology, segs, seg, at_end):
+    """Barycentric coordinates of segment start (or end) nodes.
 
-    tri: (k,) triangle indices; node: (k,) node indices, each node lying on a
-    side of its triangle.
+    seg: (k,) segment indices; at_end: False for start nodes, True for end
+    nodes.  Returns (k, 3) float64 barycentric coordinates in ``seg_tri[seg]``:
+    a node on side k (corner k -> k+1) is ``(1 - t) c_k + t c_(k+1)``.
     """
-    tris = topology.mesh.triangles[tri]
-    ev = topology.edge_verts[segs.node_edge[node]]
+    side = segs.seg_k_end[seg] if at_end else segs.seg_k_start[seg]
+    node = segs.seg_end[seg] if at_end else segs.seg_start[seg]
+    tri = segs.seg_tri[seg]
+    corner = topology.mesh.triangles[tri, side]
     t = segs.node_t[node]
-    bary = np.zeros((len(tri), 3))
-    for c in range(3):
-        bary[:, c] += np.where(tris[:, c] == ev[:, 0], 1.0 - t, 0.0)
-        bary[:, c] += np.where(tris[:, c] == ev[:, 1], t, 0.0)
+    forward = corner == topology.edge_verts[segs.node_edge[node], 0]
+    t_side = np.where(forward, t, 1.0 - t)
+    bary = np.zeros((len(seg), 3))
+    r = np.arange(len(seg))
+    bary[r, side] = 1.0 - t_side
+    bary[r, (side + 1) % 3] = t_side
     return bary

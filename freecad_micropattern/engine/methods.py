@@ -36,14 +36,30 @@ class Samples:
     row:    (N,) int64 row (level index; triangle index for ``direct``).
     chain:  (N,) int64 chain index (triangle index for ``direct``).
     info:   dict with counts (levels, chains, closed loops, ...).
+    seg, frac, segs: for slicing methods, the segment each point lies on, its
+            position along it and the :class:`~.levelset.LevelSegments`; then
+            ``bary`` is computed only when asked for.
     """
 
     tri: np.ndarray
-    bary: np.ndarray
+    bary_: object
     points: np.ndarray
     row: np.ndarray
     chain: np.ndarray
     info: dict = field(default_factory=dict)
+    seg: object = None
+    frac: object = None
+    segs: object = None
+    topology: object = None
+
+    @property
+    def bary(self):
+        if self.bary_ is None:
+            b0 = levelset.segment_end_weights(self.topology, self.segs, self.seg, at_end=False)
+            b1 = levelset.segment_end_weights(self.topology, self.segs, self.seg, at_end=True)
+            f = self.frac[:, None]
+            self.bary_ = (1.0 - f) * b0 + f * b1
+        return self.bary_
 
 
 def plane_levels(field_values, pitch, margin, mode="centred"):
@@ -71,12 +87,9 @@ def plane_levels(field_values, pitch, margin, mode="centred"):
 def samples_from_placed(topology, segs, placed):
     """Turn :class:`~.placement.Placed` points into :class:`Samples`."""
     tri = segs.seg_tri[placed.seg]
-    b0 = levelset.barycentric_at_nodes(topology, segs, tri, segs.seg_start[placed.seg])
-    b1 = levelset.barycentric_at_nodes(topology, segs, tri, segs.seg_end[placed.seg])
-    f = placed.frac[:, None]
-    bary = (1.0 - f) * b0 + f * b1
     row = segs.seg_level[placed.seg]
-    return Samples(tri, bary, placed.points, row, placed.chain)
+    return Samples(tri, None, placed.points, row, placed.chain, {}, placed.seg, placed.frac,
+                   segs, topology)
 
 
 def slice_and_place(topology, field_values, levels, pitch, margin, mode, alone=False, phase=None):

@@ -54,3 +54,26 @@ def normals_at(mesh, tri, bary, mode="smooth", invert=False, vnormals=None):
     else:
         raise ValueError("unknown normal mode %r" % (mode,))
     return -n if invert else n
+
+
+def normals_on_segments(topology, segs, seg, frac, vnormals, invert=False):
+    """(N, 3) smooth normals of points on level-set segments.
+
+    Normals are interpolated at the crossing nodes first (one per node, along
+    its edge) and then along each segment, which is the same as barycentric
+    interpolation of the vertex normals but touches fewer arrays.
+    seg: (N,) int64; frac: (N,) float64; vnormals: (n, 3) from :func:`vertex_normals`.
+    """
+    ev = topology.edge_verts[segs.node_edge]
+    t = segs.node_t[:, None]
+    node_n = vnormals[ev[:, 0]] * (1.0 - t) + vnormals[ev[:, 1]] * t
+    na = node_n[segs.seg_start[seg]]
+    nb = node_n[segs.seg_end[seg]]
+    na += frac[:, None] * (nb - na)
+    length = np.sqrt(np.einsum("ij,ij->i", na, na))
+    bad = length == 0
+    if np.any(bad):
+        na[bad] = topology.mesh.facet_normals()[segs.seg_tri[seg[bad]]]
+        length[bad] = 1.0
+    na /= length[:, None]
+    return -na if invert else na

@@ -8,7 +8,7 @@ import numpy as np
 from . import methods
 from .errors import SettingsError
 from .mesh import TriMesh
-from .normals import normals_at, vertex_normals
+from .normals import normals_at, normals_on_segments, vertex_normals
 from .settings import Settings, parse_direction
 from .topology import Topology, build_topology
 
@@ -21,7 +21,8 @@ class PatternResult:
     normals:   (N, 3) float64 unit vectors (orientation: mesh winding, or
                flipped by ``invert_normals``).
     tri:       (N,) int64 triangle of each point in ``topology.mesh``.
-    bary:      (N, 3) float64 barycentric coordinates in that triangle.
+    bary:      (N, 3) float64 barycentric coordinates in that triangle
+               (computed on first access).
     face_ids:  (N,) int64 CAD face index of each point, or None.
     row:       (N,) int64 row (slicing level) of each point.
     chain:     (N,) int64 chain of each point.
@@ -36,7 +37,7 @@ class PatternResult:
     points: np.ndarray
     normals: np.ndarray
     tri: np.ndarray
-    bary: np.ndarray
+    samples: object
     face_ids: object
     row: np.ndarray
     chain: np.ndarray
@@ -48,8 +49,30 @@ class PatternResult:
     topology: Topology = field(repr=False, default=None)
 
     @property
+    def bary(self):
+        return self.samples.bary
+
+    @property
     def count(self):
         return len(self.points)
+
+
+def topology_vertex_normals(topology):
+    """Vertex normals of a topology's mesh, computed once and kept on it."""
+    vn = getattr(topology, "_vertex_normals", None)
+    if vn is None:
+        vn = vertex_normals(topology.mesh)
+        topology._vertex_normals = vn
+    return vn
+
+
+def topology_area(topology):
+    """Area of a topology's mesh (mm²), computed once and kept on it."""
+    a = getattr(topology, "_area", None)
+    if a is None:
+        a = topology.mesh.area()
+        topology._area = a
+    return a
 
 
 def estimate_points(area, settings):
@@ -117,7 +140,7 @@ def pattern(mesh, settings, quality=True):
     t0 = time.perf_counter()
     topology = mesh if isinstance(mesh, Topology) else build_topology(mesh)
     timings["topology"] = time.perf_counter() - t0
-    area = topology.mesh.area()
+    area = topology_area(topology)
     est = estimate_points(area, settings)
     if est > settings.max_points:
         raise SettingsError(
@@ -153,9 +176,13 @@ def pattern(mesh, settings, quality=True):
 
     t2 = time.perf_counter()
     mode = "facet" if settings.normals == "facet" else "smooth"
-    vn = vertex_normals(topology.mesh) if mode == "smooth" else None
-    normals = normals_at(topology.mesh, samples.tri, samples.bary, mode,
-                         settings.invert_normals, vn)
+    if mode == "smooth" and samples.segs is not None:
+        normals = normals_on_segments(topology, samples.segs, samples.seg, samples.frac,
+                                      topology_vertex_normals(topology), settings.invert_normals)
+    else:
+        vn = topology_vertex_normals(topology) if mode == "smooth" else None
+        normals = normals_at(topology.mesh, samples.tri, samples.bary, mode,
+                             settings.invert_normals, vn)
     timings["normals"] = time.perf_counter() - t2
 
     t3 = time.perf_counter()
@@ -169,7 +196,7 @@ def pattern(mesh, settings, quality=True):
     if candidates:
         info["candidates"] = candidates
     timings["total"] = time.perf_counter() - t0
-    return PatternResult(samples.points, normals, samples.tri, samples.bary, face_ids,
+    return PatternResult(samples.points, normals, samples.tri, samples, face_ids,
                          samples.row, samples.chain,
                          None if direction is None else np.asarray(direction, float),
                          q if quality else {}, timings, info, settings, topology)

@@ -103,16 +103,27 @@ def place_along_chains(segs, chains, pitch, margin=None, mode="centred", phase=N
     k_hi = np.clip(k_hi, 0, n).astype(np.int64)
     per = np.maximum(k_hi - k_lo, 0)
     total = int(per.sum())
-    seg = np.repeat(np.arange(len(per), dtype=np.int64), per)
-    k = np.repeat(k_lo, per) + (np.arange(total, dtype=np.int64) - np.repeat(np.cumsum(per) - per, per))
-    pos = first[c[seg]] + k * step[c[seg]]
-    span = s1[seg] - s0[seg]
+    # frac = (a + k h - s0) / span = alpha + k beta, per segment
+    span = s1 - s0
     with np.errstate(divide="ignore", invalid="ignore"):
-        frac = np.where(span > 0, (pos - s0[seg]) / span, 0.0)
-    frac = np.clip(frac, 0.0, 1.0)
+        inv = np.where(span > 0, 1.0 / span, 0.0)
+    alpha = (a - s0) * inv
+    beta = h * inv
+    seg = np.repeat(np.arange(len(per), dtype=np.int64), per)
+    k = np.repeat(k_lo - (np.cumsum(per) - per), per) + np.arange(total, dtype=np.int64)
+    frac = alpha[seg] + k * beta[seg]
+    np.clip(frac, 0.0, 1.0, out=frac)
+    # Output sorted by chain, then along it: point k of chain c goes to
+    # offset[c] + k, a scatter instead of a sort.
+    offset = np.cumsum(count) - count
+    dest = offset[c][seg] + k
+    if total != int(count.sum()) or np.bincount(dest, minlength=total).max(initial=0) > 1:
+        order = np.lexsort((k, c[seg]))          # defensive: never seen
+    else:
+        order = np.empty(total, dtype=np.int64)
+        order[dest] = np.arange(total, dtype=np.int64)
+    seg, frac, k = seg[order], frac[order], k[order]
     pa = segs.node_points[segs.seg_start[seg]]
     pb = segs.node_points[segs.seg_end[seg]]
     points = pa + frac[:, None] * (pb - pa)
-    # Points sorted by chain, then along it (segments are not stored in order).
-    order = np.lexsort((k, c[seg]))
-    return Placed(seg[order], frac[order], points[order], c[seg][order], k[order])
+    return Placed(seg, frac, points, c[seg], k)
