@@ -1,0 +1,39 @@
+# MicroPattern — GUI start-up file, exec'd by FreeCAD after Init.py when the
+# GUI is up.
+#
+# Like Init.py it is exec()'d inside a function (no __file__, top-level names
+# invisible in class bodies and methods), so everything the class needs is
+# imported inside its methods.  Commands are registered in Initialize(), which
+# FreeCAD calls the first time the workbench is activated.
+
+import FreeCADGui as Gui
+
+
+class MicroPatternWorkbench(Gui.Workbench):
+    """Uniform micro-patterns of points and normals on CAD faces."""
+
+    MenuText = "MicroPattern"
+    ToolTip = "Uniform micro-patterning of arbitrary surfaces"
+
+    def __init__(self):
+        import os
+        import freecad_micropattern
+
+        package_dir = os.path.dirname(os.path.abspath(freecad_micropattern.__file__))
+        self.__class__.Icon = os.path.normpath(
+            os.path.join(package_dir, "..", "resources", "icons", "MicroPattern.svg"))
+
+    def Initialize(self):
+        """Called once, when the workbench is first activated (nothing yet)."""
+
+    def Activated(self):
+        pass
+
+    def Deactivated(self):
+        pass
+
+    def GetClassName(self):
+        return "Gui::PythonWorkbench"
+
+
+Gui.addWorkbench(MicroPatternWorkbench())

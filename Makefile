@@ -1,0 +1,65 @@
+# MicroPattern — developer entry points.  Works from any directory:
+#   make -C /path/to/repo test      make -f /path/to/repo/Makefile run
+#
+# Only Debian's /usr/bin/python3 can import FreeCAD; the python3 first on PATH
+# may be another build, so it is never used here.
+
+ROOT := $(patsubst %/,%,$(dir $(abspath $(lastword $(MAKEFILE_LIST)))))
+
+PYTHON     ?= /usr/bin/python3
+FREECADCMD ?= freecadcmd
+PYTEST_ARGS ?= -q
+
+# Where FreeCAD 0.20.2 on Debian reads user addons (checked with freecadcmd):
+# $FREECAD_USER_HOME/Mod if that variable is set, else
+# ${XDG_DATA_HOME:-$HOME/.local/share}/FreeCAD/Mod.  The old ~/.FreeCAD/Mod is
+# NOT read by 0.20.2 (it only prints "User path has changed ...").
+FREECAD_USER_MODS ?= $(if $(FREECAD_USER_HOME),$(FREECAD_USER_HOME)/Mod,$(or $(XDG_DATA_HOME),$(HOME)/.local/share)/FreeCAD/Mod)
+FREECAD_MOD ?= $(FREECAD_USER_MODS)/MicroPattern
+
+.PHONY: all deps run test bench samples install uninstall clean
+
+all: test
+
+deps:
+	@bash "$(ROOT)/tools/ensure_deps.sh"
+
+run: deps
+	cd "$(ROOT)" && mkdir -p build/run && \
+	$(PYTHON) -m freecad_micropattern pattern resources/samples/arc.stl \
+	    --pitch 0.35 --direction z \
+	    --out build/run/arc_Results.csv --report build/run/arc_Results.json
+
+# pytest's cache would write .pytest_cache into the checkout; keep it clean.
+# When TestMicroPattern.py exists (registered in Init.py), also run
+#   FREECAD_USER_HOME=<tmp with Mod/MicroPattern -> repo> freecadcmd -t TestMicroPattern
+test: deps
+	cd "$(ROOT)" && PYTHONDONTWRITEBYTECODE=1 \
+	$(PYTHON) -m pytest $(PYTEST_ARGS) -p no:cacheprovider tests
+
+bench: deps
+	@cd "$(ROOT)" && test -f tools/bench.py || \
+	    { echo "make bench: tools/bench.py does not exist yet" >&2; exit 1; }
+	cd "$(ROOT)" && $(PYTHON) tools/bench.py
+
+samples: deps
+	cd "$(ROOT)" && $(FREECADCMD) tools/make_samples.py
+
+install:
+	@if [ -e "$(FREECAD_MOD)" ] && [ ! -L "$(FREECAD_MOD)" ]; then \
+	    echo "make install: $(FREECAD_MOD) exists and is not a symlink; remove it first" >&2; \
+	    exit 1; fi
+	mkdir -p "$(dir $(FREECAD_MOD))"
+	ln -sfn "$(ROOT)" "$(FREECAD_MOD)"
+	@echo "MicroPattern linked: $(FREECAD_MOD) -> $(ROOT)"
+
+uninstall:
+	@if [ -L "$(FREECAD_MOD)" ]; then rm -f "$(FREECAD_MOD)"; \
+	    echo "removed $(FREECAD_MOD)"; \
+	elif [ -e "$(FREECAD_MOD)" ]; then \
+	    echo "make uninstall: $(FREECAD_MOD) is not a symlink; left alone" >&2; exit 1; \
+	else echo "nothing to remove at $(FREECAD_MOD)"; fi
+
+clean:
+	rm -rf "$(ROOT)/build" "$(ROOT)/.pytest_cache"
+	find "$(ROOT)" -path "$(ROOT)/.git" -prune -o -type d -name __pycache__ -prune -exec rm -rf {} +
