@@ -1,0 +1,324 @@
+"""How uniform a pattern is: the figures of DESIGN.md, "What 'uniform' is measured by".
+
+coverage   N · d² / A (square) or N · (√3/2) · d² / A (hex): points obtained
+           against the points an ideal lattice would put on the area.
+within5    share of points whose nearest neighbour is within ±5 % of d.
+crowded    share of points whose nearest neighbour is closer than 0.9 d.
+holes      share of the surface farther than 0.75 d from its boundary that is
+           farther than 0.8 d from every point, estimated over area-uniform
+           samples of the surface.
+
+Coverage alone rewards crowding, so it is always read with crowded and holes.
+Everything is vectorised over points and samples; the only Python loops run
+over chunks and over a few rounds of widening a k-d tree query.
+"""
+
+import math
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .errors import SettingsError
+
+#: Hole sample counts: the figure is a share of samples, so this many keep it
+#: to about ±0.1 % whatever the mesh size; the cap keeps it fast.
+MIN_HOLE_SAMPLES = 200_000
+MAX_HOLE_SAMPLES = 2_000_000
+
+#: Points closer than this (mm) count as duplicates.
+DUPLICATE_DISTANCE = 1e-9
+
+#: Area of one lattice cell per d², by layout.
+CELL_AREA = {"square": 1.0, "hex": math.sqrt(3.0) / 2.0}
+
+_CHUNK = 262_144
+
+
+def point_tree(points):
+    """A k-d tree over (n, 3) points, built the fast way.
+
+    Unbalanced, uncompacted trees build about 3x faster and answer the
+    queries here no slower; ``tree.indices`` is a spatially coherent order.
+    """
+    return cKDTree(points, balanced_tree=False, compact_nodes=False)
+
+
+def nearest_neighbour_distances(points, tree=None):
+    """Distance from every point to its nearest other point.
+
+    points: (n, 3) float64, mm; tree: optional :func:`point_tree` of them.
+    Returns (n,) float64 mm; all ``inf`` when n < 2.  Coincident points give 0.
+    """
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    if len(points) < 2:
+        return np.full(len(points), np.inf)
+    tree = point_tree(points) if tree is None else tree
+    # Querying in the tree's own order keeps the walk in cache (3-5x faster
+    # than a random order).
+    order = tree.indices
+    dist, _ = tree.query(points[order], k=2, workers=-1)
+    out = np.empty(len(points))
+    out[order] = dist[:, 1]
+    return out
+
+
+def _allocate(expected, rng):
+    """Integer counts (m,) summing to round(sum(expected)), each within 1 of ``expected``.
+
+    Systematic rounding of the cumulative sum with one random offset: unbiased
+    per triangle and stratified along the triangle order.
+    """
+    cum = np.concatenate([[0.0], np.cumsum(expected)])
+    cum[-1] = round(cum[-1])             # no lost sample to rounding of the sum
+    edges = np.floor(cum + rng.random())
+    return np.diff(edges).astype(np.int64)
+
+
+def sample_surface(mesh, spacing, max_samples=MAX_HOLE_SAMPLES, seed=0):
+    """Area-uniform samples of a mesh surface, about one per spacing².
+
+    mesh: :class:`TriMesh`; spacing: mm.  About ``area / spacing²`` samples
+    (at most ``max_samples``) are shared among the triangles by area
+    (systematic rounding), and inside a triangle that gets n samples it is cut
+    into k² = ⌊√n⌋² congruent sub-triangles with one random sample in each,
+    the n − k² left over random in the whole triangle.  So every sample
+    stands for the same area in expectation, and the estimate of a share of
+    the area is much tighter than with independent samples.  Triangles are
+    visited in a spatially coherent order (that of a k-d tree over their
+    centroids), so the samples come out spatially sorted, which makes later
+    tree queries with them several times faster.
+
+    Returns ``(samples (s, 3) float64 mm, triangle (s,) int64)``; the same
+    seed gives the same samples.
+    """
+    if not spacing > 0:
+        raise SettingsError("sample spacing must be > 0 mm, got %r" % (spacing,))
+    rng = np.random.default_rng(seed)
+    v = mesh.vertices[mesh.triangles]
+    origin, edge1, edge2 = v[:, 0], v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]
+    areas = 0.5 * np.linalg.norm(np.cross(edge1, edge2), axis=1)   # = mesh.triangle_areas()
+    total = float(areas.sum())
+    if total <= 0 or max_samples < 1:
+        return np.zeros((0, 3)), np.zeros(0, dtype=np.int64)
+    target = int(min(max_samples, max(1, round(total / (spacing * spacing)))))
+    visit = point_tree(v.mean(axis=1)).indices
+    counts = _allocate(areas[visit] * (target / total), rng)
+
+    # Stratified part: sub-triangle j of a k x k subdivision, row r = ⌊√j⌋
+    # holds 2r + 1 of them (r + 1 pointing up, r pointing down).
+    k = np.floor(np.sqrt(counts)).astype(np.int64)
+    n_strat = k * k
+    tri_s = np.repeat(np.arange(len(counts), dtype=np.int64), n_strat)
+    start = np.repeat(np.cumsum(n_strat) - n_strat, n_strat)
+    j = np.arange(len(tri_s), dtype=np.int64) - start
+    kk = np.repeat(k, n_strat).astype(np.float64)
+    r = np.floor(np.sqrt(j)).astype(np.int64)
+    r -= (r * r > j)                      # guard the float square root
+    r += ((r + 1) * (r + 1) <= j)
+    q = j - r * r
+    up = q <= r
+    a = np.where(up, q, q - r - 1)
+    b = np.where(up, r - q, 2 * r - q)
+    x, y = _unit_triangle(rng, len(tri_s))
+    s = np.where(up, a + x, a + 1 - x) / kk
+    t = np.where(up, b + y, b + 1 - y) / kk
+
+    # Left-over part: uniform in the whole triangle.
+    tri_r = np.repeat(np.arange(len(counts), dtype=np.int64), counts - n_strat)
+    xr, yr = _unit_triangle(rng, len(tri_r))
+
+    tri = visit[np.concatenate([tri_s, tri_r])].astype(np.int64)
+    s = np.concatenate([s, xr])
+    t = np.concatenate([t, yr])
+    samples = origin[tri]
+    samples += edge1[tri] * s[:, None]
+    samples += edge2[tri] * t[:, None]
+    return samples, tri
+
+
+def _unit_triangle(rng, n):
+    """n uniform samples (x, y) of the triangle x, y ≥ 0, x + y ≤ 1 (by folding the square)."""
+    u = rng.random((n, 2))
+    fold = u.sum(axis=1) > 1.0
+    u[fold] = 1.0 - u[fold]
+    return u[:, 0], u[:, 1]
+
+
+def _segment_distances(p, a, b):
+    """Exact distances (n, c) from points p (n, 3) to segments a-b (n, c, 3), mm."""
+    ab = b - a
+    ap = p[:, None, :] - a
+    den = np.einsum("ijk,ijk->ij", ab, ab)
+    t = np.einsum("ijk,ijk->ij", ap, ab) / np.where(den > 0, den, 1.0)
+    t = np.clip(t, 0.0, 1.0)
+    d = ap - t[..., None] * ab
+    return np.sqrt(np.einsum("ijk,ijk->ij", d, d))
+
+
+def distance_to_boundary(samples, topology, resolution, max_distance=None):
+    """Euclidean distance from every sample to the nearest boundary edge.
+
+    samples: (s, 3) float64 mm; topology: :class:`Topology`; resolution: mm,
+    the spacing of the points put on the boundary edges to find candidate
+    edges.  Every point of an edge is within resolution/2 of one of its
+    points, so the edges of all boundary points within (best exact distance
+    found + resolution/2) include the nearest edge; the query is widened
+    until that holds, so the result is the exact point-to-segment distance.
+
+    max_distance: mm or None; distances greater than it are returned as
+    ``inf`` (and cost almost nothing), which is all a threshold test needs.
+
+    Returns (s,) float64 mm; all ``inf`` when the mesh has no boundary.
+    """
+    samples = np.asarray(samples, dtype=np.float64).reshape(-1, 3)
+    seg = topology.boundary_segments()
+    out = np.full(len(samples), np.inf)
+    if len(seg) == 0 or len(samples) == 0:
+        return out
+    if not resolution > 0:
+        raise SettingsError("boundary resolution must be > 0 mm, got %r" % (resolution,))
+    h = float(resolution)
+    length = np.linalg.norm(seg[:, 1] - seg[:, 0], axis=1)
+    pieces = np.maximum(1, np.ceil(length / h)).astype(np.int64)
+    owner = np.repeat(np.arange(len(seg), dtype=np.int64), pieces + 1)
+    first = np.repeat(np.cumsum(pieces + 1) - (pieces + 1), pieces + 1)
+    frac = (np.arange(len(owner)) - first) / np.repeat(pieces, pieces + 1)
+    pts = seg[owner, 0] + frac[:, None] * (seg[owner, 1] - seg[owner, 0])
+    owner = np.append(owner, -1)          # index len(pts) = "no neighbour"
+    tree = cKDTree(pts)
+    n_pts = len(pts)
+    scale = float(np.abs(pts).max()) + 1.0
+    eps = 1e-12 * scale
+    half = 0.5 * h + eps
+    bound = np.inf if max_distance is None else float(max_distance) + half
+
+    pending = np.arange(len(samples))
+    if max_distance is not None:
+        # Most samples are far from the boundary: drop them with one cheap query.
+        r1, _ = tree.query(samples, k=1, distance_upper_bound=bound, workers=-1)
+        pending = pending[np.isfinite(r1)]
+    k = min(8, n_pts)
+    while len(pending):
+        still = []
+        chunk = max(1024, _CHUNK * 8 // k)
+        for lo in range(0, len(pending), chunk):
+            idx = pending[lo:lo + chunk]
+            p = samples[idx]
+            r, nb = tree.query(p, k=list(range(1, k + 1)), distance_upper_bound=bound, workers=-1)
+            found = np.isfinite(r[:, 0])
+            if not np.any(found):
+                continue
+            idx, p, r, nb = idx[found], p[found], r[found], nb[found]
+            s = owner[nb]
+            s_safe = np.where(s >= 0, s, 0)
+            d = _segment_distances(p, seg[s_safe, 0], seg[s_safe, 1])
+            d[s < 0] = np.inf
+            best = d.min(axis=1)
+            # Certified: every boundary point within best + h/2 was returned.
+            ok = (k >= n_pts) | ~(r[:, -1] <= best + half)
+            out[idx[ok]] = best[ok]
+            still.append(idx[~ok])
+        pending = np.concatenate(still) if still else np.zeros(0, dtype=np.int64)
+        k = min(2 * k, n_pts)
+    if max_distance is not None:
+        out[out > max_distance] = np.inf
+    return out
+
+
+def _stat(values, fn):
+    return None if values is None or len(values) == 0 else float(fn(values))
+
+
+def measure(points, pitch, topology, layout="square", exact=None, seed=0, hole_samples=None):
+    """The uniformity figures of a pattern, as a JSON-serialisable dict.
+
+    points: (N, 3) float64 mm; pitch: d, mm; topology: :class:`Topology` of
+    the patterned surface; layout: "square" or "hex" (the lattice cell is d²
+    or (√3/2)·d²).  exact: optional dict with ``deviation`` ((N,) mm, distance
+    of each point to the exact surface) and/or ``normal_error_deg`` ((N,)
+    degrees).  hole_samples: number of surface samples for the holes figure;
+    None chooses about one per (d/3)², kept between 200 000 and 2 000 000.
+
+    Keys: points, pitch_mm, area_mm2, layout, expected_points, coverage;
+    nn_min, nn_p5, nn_median, nn_mean, nn_p95, nn_max (mm) and the same with
+    ``_rel`` (divided by d), None when N < 2; within5, crowded (shares of
+    points, None when N < 2), duplicates (count of points within 1e-9 mm of
+    another); holes (share, None when no surface lies 0.75 d from the
+    boundary), holes_area_mm2, interior_area_mm2, hole_samples,
+    interior_samples, surface_samples, hole_sample_spacing_mm; with ``exact``:
+    deviation_max, deviation_mean, normal_error_max_deg, normal_error_mean_deg.
+    """
+    if layout not in CELL_AREA:
+        raise SettingsError("layout must be one of %s, got %r" % (sorted(CELL_AREA), layout))
+    d = float(pitch)
+    if not d > 0:
+        raise SettingsError("pitch must be > 0 mm, got %r" % (pitch,))
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    n = len(points)
+    mesh = topology.mesh
+    area = mesh.area()
+    cell = CELL_AREA[layout] * d * d
+    out = {
+        "points": int(n),
+        "pitch_mm": d,
+        "area_mm2": area,
+        "layout": layout,
+        "expected_points": area / cell,
+        "coverage": n * cell / area if area > 0 else 0.0,
+    }
+
+    tree = point_tree(points) if n else None
+    nn = nearest_neighbour_distances(points, tree) if n >= 2 else None
+    for name, fn in (("min", np.min), ("p5", lambda v: np.percentile(v, 5)),
+                     ("median", np.median), ("mean", np.mean),
+                     ("p95", lambda v: np.percentile(v, 95)), ("max", np.max)):
+        value = _stat(nn, fn)
+        out["nn_" + name] = value
+        out["nn_%s_rel" % name] = None if value is None else value / d
+    out["within5"] = _stat(nn, lambda v: np.mean(np.abs(v - d) <= 0.05 * d))
+    out["crowded"] = _stat(nn, lambda v: np.mean(v < 0.9 * d))
+    out["duplicates"] = 0 if nn is None else int(np.count_nonzero(nn < DUPLICATE_DISTANCE))
+
+    out.update(_holes(tree, d, topology, area, seed, hole_samples))
+
+    if exact:
+        for key, prefix, unit in (("deviation", "deviation", ""),
+                                  ("normal_error_deg", "normal_error", "_deg")):
+            if exact.get(key) is None:
+                continue
+            v = np.abs(np.asarray(exact[key], dtype=np.float64).reshape(-1))
+            out[prefix + "_max" + unit] = _stat(v, np.max)
+            out[prefix + "_mean" + unit] = _stat(v, np.mean)
+    return out
+
+
+def _holes(tree, d, topology, area, seed, hole_samples):
+    """The holes figure and its sample counts (see :func:`measure`); tree: of the points or None."""
+    if hole_samples is None:
+        target = min(MAX_HOLE_SAMPLES, max(MIN_HOLE_SAMPLES, area / (d / 3.0) ** 2))
+    else:
+        target = max(1, int(hole_samples))
+    spacing = math.sqrt(area / target) if area > 0 else d / 3.0
+    samples, _ = sample_surface(topology.mesh, spacing, max_samples=int(math.ceil(target)), seed=seed)
+    margin = 0.75 * d
+    interior = distance_to_boundary(samples, topology, resolution=0.5 * d, max_distance=margin) > margin
+    inner = samples[interior]
+    if tree is None:
+        hole = np.ones(len(inner), dtype=bool)
+    elif len(inner) == 0:
+        hole = np.zeros(0, dtype=bool)
+    else:
+        gap, _ = tree.query(inner, k=1, distance_upper_bound=0.8 * d, workers=-1)
+        hole = ~np.isfinite(gap)
+    n_s, n_i, n_h = len(samples), int(len(inner)), int(np.count_nonzero(hole))
+    interior_area = area * n_i / n_s if n_s else 0.0
+    holes = n_h / n_i if n_i else None
+    return {
+        "holes": holes,
+        "holes_area_mm2": interior_area * holes if holes is not None else 0.0,
+        "interior_area_mm2": interior_area,
+        "hole_samples": n_h,
+        "interior_samples": n_i,
+        "surface_samples": int(n_s),
+        "hole_sample_spacing_mm": spacing,
+    }
