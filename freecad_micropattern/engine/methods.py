@@ -191,12 +191,28 @@ def points_along_polyline(poly, pitch, margin, mode="centred"):
     return out
 
 
+def monotone_levels(values):
+    """Keep the values that rise above every earlier one, in curve order.
+
+    values: (k,) float64 direction coordinates of the points on the direction
+    curve, in arc-length order.  Where the curve turns back (a loop, an S
+    bend) the returning part would put planes between planes already placed,
+    so only the rising envelope is kept.  Returns (j,) float64, increasing.
+    """
+    if len(values) == 0:
+        return values
+    running = np.maximum.accumulate(values)
+    rising = np.concatenate([[True], values[1:] > running[:-1]])
+    return values[rising]
+
+
 def slicing_chain_modified(topology, direction, pitch, margin, mode="centred", cut_normal=None):
     """Thesis 2.5.5: slicing planes through points d apart on a direction curve.
 
-    Level values are the direction coordinates of those points; where the
-    curve turns back on itself (the coordinate is not monotone) repeated
-    levels closer than 1e-6 d are merged.
+    Level values are the direction coordinates of those points.  A closed
+    direction curve is started at its lowest point; where the curve turns
+    back, only its rising part sets levels (:func:`monotone_levels`), and the
+    curve is walked in whichever sense keeps more levels.
     """
     u = np.asarray(direction, dtype=float)
     u = u / np.linalg.norm(u)
@@ -205,11 +221,16 @@ def slicing_chain_modified(topology, direction, pitch, margin, mode="centred", c
     if poly is None:
         levels = plane_levels(f, pitch, margin, mode)
     else:
-        pts = points_along_polyline(poly, pitch, margin, mode)
-        levels = np.sort(pts @ u)
-        if len(levels) > 1:
-            keep = np.concatenate([[True], np.diff(levels) > 1e-6 * pitch])
-            levels = levels[keep]
+        closed = len(poly) > 2 and np.allclose(poly[0], poly[-1])
+        if closed:
+            start = int(np.argmin(poly[:-1] @ u))
+            poly = np.concatenate([poly[start:-1], poly[:start + 1]])
+        best = np.zeros(0)
+        for p in (poly, poly[::-1]):
+            lv = monotone_levels(points_along_polyline(p, pitch, margin, mode) @ u)
+            if len(lv) > len(best):
+                best = lv
+        levels = best
     samples, _, _ = slice_and_place(topology, f, levels, pitch, margin, mode)
     samples.info["cut_normal"] = None if w is None else [float(c) for c in w]
     samples.info["direction_curve_length"] = (

@@ -1,7 +1,7 @@
 """Surface normals at pattern points.
 
 ``facet``: the normal of the triangle the point lies in (the thesis' choice;
-it jumps at every triangle edge).  ``smooth``: area-weighted vertex normals
+it jumps at every triangle edge).  ``smooth``: angle-weighted vertex normals
 interpolated with the point's barycentric coordinates, so the normal varies
 continuously and agrees on both sides of an edge.  Both follow the mesh
 winding (made consistent by ``topology``); ``invert`` flips them.
@@ -11,17 +11,24 @@ import numpy as np
 
 
 def vertex_normals(mesh):
-    """(n, 3) float64 unit vertex normals, weighted by triangle area.
+    """(n, 3) float64 unit vertex normals, weighted by the corner angles.
 
-    The cross product of two sides is the area-weighted facet normal, so a
-    sum over the incident triangles needs no separate weights.
+    Angle weights (Thürmer & Wüthrich) make the result independent of how a
+    fan of triangles is split, so a regular grid's boundary vertices and
+    vertices with unequal fans still get the true normal of a smooth surface;
+    area weights would tilt them toward the side with more triangles.
     """
     c = mesh.corners()
-    raw = np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0])         # (m, 3), |raw| = 2·area
+    facet = _unit(np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0]))      # (m, 3)
     acc = np.zeros((mesh.n_vertices, 3))
     for k in range(3):
+        e1 = c[:, (k + 1) % 3] - c[:, k]
+        e2 = c[:, (k + 2) % 3] - c[:, k]
+        cosang = np.einsum("ij,ij->i", e1, e2) / np.maximum(
+            np.linalg.norm(e1, axis=1) * np.linalg.norm(e2, axis=1), 1e-300)
+        w = np.arccos(np.clip(cosang, -1.0, 1.0))
         for j in range(3):
-            acc[:, j] += np.bincount(mesh.triangles[:, k], weights=raw[:, j],
+            acc[:, j] += np.bincount(mesh.triangles[:, k], weights=w * facet[:, j],
                                      minlength=mesh.n_vertices)
     return _unit(acc)
 
