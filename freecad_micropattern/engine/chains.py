@@ -25,6 +25,7 @@ class Chains:
     seg_s1:       (s,) float64, arc length to the segment end; equal, bit for
                   bit, to ``seg_s0`` of the next segment.
     seg_next:     (s,) int64, next segment in the chain, -1 at the end.
+    seg_rank:     (s,) int64, position of the segment along its chain (0, 1, ...).
     chain_level:  (C,) int64, level index of each chain.
     chain_length: (C,) float64, total arc length, mm.
     chain_closed: (C,) bool, True for loops (end node == start node).
@@ -36,6 +37,7 @@ class Chains:
     seg_s0: np.ndarray
     seg_s1: np.ndarray
     seg_next: np.ndarray
+    seg_rank: np.ndarray
     chain_level: np.ndarray
     chain_length: np.ndarray
     chain_closed: np.ndarray
@@ -48,7 +50,7 @@ class Chains:
 
     def ordered_segments(self):
         """(s,) int64 segment indices sorted by chain, then along the chain."""
-        return np.lexsort((self.seg_s0, self.seg_chain))
+        return np.lexsort((self.seg_rank, self.seg_chain))
 
 
 def _rank(prev, weight):
@@ -73,7 +75,7 @@ def _rank(prev, weight):
     return ptr, acc
 
 
-def _walk(nxt, lengths, starts, seg_chain, seg_s0, first_chain, budget):
+def _walk(nxt, lengths, starts, seg_chain, seg_s0, seg_rank, first_chain, budget):
     """Walk from ``starts`` along ``nxt`` in lock step, one segment per step.
 
     Fills ``seg_chain`` and ``seg_s0`` for every segment reached; a walk stops
@@ -89,9 +91,10 @@ def _walk(nxt, lengths, starts, seg_chain, seg_s0, first_chain, budget):
     chain = np.arange(first_chain, first_chain + k, dtype=np.int64)
     origin = starts.copy()
     acc = np.zeros(k)
-    for _ in range(budget):
+    for step in range(budget):
         seg_chain[cur] = chain
         seg_s0[cur] = acc
+        seg_rank[cur] = step
         acc = acc + lengths[cur]
         cur = nxt[cur]
         alive = cur >= 0
@@ -119,8 +122,9 @@ def _walk_all(nxt, prv, lengths, seg_level, budget=None, max_rounds=8):
         budget = max(4096, 64 * int(np.sqrt(max(s, 1))))
     seg_chain = np.full(s, -1, dtype=np.int64)
     seg_s0 = np.zeros(s)
+    seg_rank = np.zeros(s, dtype=np.int64)
     heads_open = np.nonzero(prv < 0)[0]
-    closed_open, ok = _walk(nxt, lengths, heads_open, seg_chain, seg_s0, 0, budget)
+    closed_open, ok = _walk(nxt, lengths, heads_open, seg_chain, seg_s0, seg_rank, 0, budget)
     if not ok:
         return None
     heads = [heads_open]
@@ -132,7 +136,7 @@ def _walk_all(nxt, prv, lengths, seg_level, budget=None, max_rounds=8):
             break
         _, first = np.unique(seg_level[left], return_index=True)
         starts = left[first]
-        c, ok = _walk(nxt, lengths, starts, seg_chain, seg_s0, n, budget)
+        c, ok = _walk(nxt, lengths, starts, seg_chain, seg_s0, seg_rank, n, budget)
         if not ok:
             return None
         heads.append(starts)
@@ -141,7 +145,7 @@ def _walk_all(nxt, prv, lengths, seg_level, budget=None, max_rounds=8):
     else:
         if np.any(seg_chain < 0):
             return None
-    return seg_chain, seg_s0, np.concatenate(heads), np.concatenate(closed)
+    return seg_chain, seg_s0, seg_rank, np.concatenate(heads), np.concatenate(closed)
 
 
 def _rank_all(nxt, prv, lengths):
@@ -167,12 +171,13 @@ def _rank_all(nxt, prv, lengths):
             nxt[prv[closed_head]] = -1
             prv[closed_head] = -1
     head, before = _rank(prv, lengths)
+    _, rank = _rank(prv, np.ones(s))
     heads = np.nonzero(prv < 0)[0]
     chain_of_head = np.full(s, -1, dtype=np.int64)
     chain_of_head[heads] = np.arange(len(heads), dtype=np.int64)
     closed = np.zeros(len(heads), dtype=bool)
     closed[chain_of_head[closed_head]] = True
-    return chain_of_head[head], before, heads, closed
+    return chain_of_head[head], before, rank.astype(np.int64), heads, closed
 
 
 def chain_segments(segs, topology=None, each_segment_alone=False):
@@ -218,7 +223,7 @@ def chain_segments(segs, topology=None, each_segment_alone=False):
     walked = _walk_all(nxt, prv, lengths, segs.seg_level)
     if walked is None:
         walked = _rank_all(nxt, prv, lengths)
-    seg_chain, seg_s0, heads, closed = walked
+    seg_chain, seg_s0, seg_rank, heads, closed = walked
     # Order chains by level, then by head index (deterministic).
     order = np.lexsort((heads, segs.seg_level[heads]))
     renumber = np.empty(len(heads), dtype=np.int64)
@@ -242,7 +247,7 @@ def chain_segments(segs, topology=None, each_segment_alone=False):
         "closed_chains": int(chain_closed.sum()),
         "breaks_off_boundary": int(n_breaks),
     }
-    return Chains(seg_chain, seg_s0, seg_s1, nxt, segs.seg_level[heads].astype(np.int64),
+    return Chains(seg_chain, seg_s0, seg_s1, nxt, seg_rank, segs.seg_level[heads].astype(np.int64),
                   chain_length, chain_closed, heads, report)
 
 

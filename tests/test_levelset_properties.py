@@ -1,0 +1,172 @@
+"""Property tests of slicing, chaining and placement on random meshes."""
+
+import numpy as np
+from hypothesis import HealthCheck, given, settings, strategies as st
+
+import meshes
+from freecad_micropattern.engine import TriMesh, build_topology
+from freecad_micropattern.engine import chains as chains_mod
+from freecad_micropattern.engine import levelset, methods
+from freecad_micropattern.engine.placement import place_along_chains
+
+
+def random_surface(seed, kind):
+    """A random mesh: a bumpy grid (open), a bumpy sphere-like closed surface, or a quantised grid."""
+    rng = np.random.default_rng(seed)
+    if kind == 0:
+        nx, ny = rng.integers(3, 25, size=2)
+        m = meshes.saddle(size=10.0, k=rng.uniform(-0.1, 0.1), n=int(nx))
+        m.vertices[:, :2] += rng.uniform(-0.1, 0.1, size=(len(m.vertices), 2)) * 10.0 / nx
+        m.vertices[:, 2] += rng.normal(0, 0.2, size=len(m.vertices))
+        return m
+    if kind == 1:
+        m = meshes.torus(R=rng.uniform(6, 10), r=rng.uniform(1, 4), n_major=int(rng.integers(8, 40)),
+                         n_minor=int(rng.integers(5, 20)))
+        m.vertices += rng.normal(0, 0.05, size=m.vertices.shape)
+        return m
+    # vertices on an integer lattice so that many lie exactly on levels
+    m = meshes.saddle(size=8.0, k=0.0, n=int(rng.integers(3, 12)))
+    m.vertices = np.round(m.vertices * 2.0) / 2.0
+    m.vertices[:, 2] = rng.integers(-2, 3, size=len(m.vertices)) * 0.5
+    return m
+
+
+cases = st.tuples(st.integers(0, 2**31 - 1), st.integers(0, 2),
+                  st.tuples(st.floats(-1, 1), st.floats(-1, 1), st.floats(-1, 1)),
+                  st.floats(0.2, 2.0), st.booleans())
+
+
+def prepare(seed, kind, direction, pitch, axis):
+    mesh = random_surface(seed, kind)
+    topo = build_topology(mesh)
+    u = np.array([1.0, 0.0, 0.0]) if axis or np.linalg.norm(direction) < 1e-3 else np.array(direction)
+    u = u / np.linalg.norm(u)
+    f = topo.mesh.vertices @ u
+    if axis:
+        # levels exactly at vertex values: the degenerate case crossSections doubles
+        levels = np.unique(f)[::2]
+    else:
+        levels = methods.plane_levels(f, pitch, pitch / 2)
+    return topo, f, levels
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(cases)
+def test_segment_ends_lie_on_their_level(case):
+    seed, kind, direction, pitch, axis = case
+    topo, f, levels = prepare(seed, kind, direction, pitch, axis)
+    segs = levelset.level_segments(topo, f, levels)
+    # interpolate the field at each node: it equals the node's level
+    ev = topo.edge_verts[segs.node_edge]
+    fn = f[ev[:, 0]] + segs.node_t * (f[ev[:, 1]] - f[ev[:, 0]])
+    np.testing.assert_allclose(fn, levels[segs.node_level], atol=1e-9)
+    assert np.all((segs.node_t >= 0) & (segs.node_t <= 1))
+    # every node is on a side of the triangle of the segments that use it
+    for which in (segs.seg_start, segs.seg_end):
+        assert np.all(np.any(topo.tri_edges[segs.seg_tri] == segs.node_edge[which][:, None], axis=1))
+    # no segment is produced twice: (triangle, level) pairs are unique
+    key = segs.seg_tri * (len(levels) + 1) + segs.seg_level
+    assert len(np.unique(key)) == len(key)
+    # no node is produced twice
+    nkey = segs.node_edge * (len(levels) + 1) + segs.node_level
+    assert len(np.unique(nkey)) == len(nkey)
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(cases)
+def test_chains_are_connected_through_shared_edges(case):
+    seed, kind, direction, pitch, axis = case
+    topo, f, levels = prepare(seed, kind, direction, pitch, axis)
+    segs = levelset.level_segments(topo, f, levels)
+    ch = chains_mod.chain_segments(segs, topo)
+    order = ch.ordered_segments()
+    cid = ch.seg_chain[order]
+    assert np.all(ch.seg_chain >= 0)
+    same = cid[1:] == cid[:-1]
+    a, b = order[:-1][same], order[1:][same]
+    # consecutive segments of a chain meet in one node (a mesh edge shared by their triangles)
+    np.testing.assert_array_equal(segs.seg_end[a], segs.seg_start[b])
+    shared = segs.node_edge[segs.seg_end[a]]
+    np.testing.assert_array_equal(topo.edge_count[shared] >= 2, True)
+    assert np.all(segs.seg_level[a] == segs.seg_level[b])
+    assert np.all(segs.seg_tri[a] != segs.seg_tri[b])
+    # arc length is continuous along a chain
+    np.testing.assert_allclose(ch.seg_s1[a], ch.seg_s0[b], rtol=0, atol=0)
+    # open chains end on the boundary; loops close on themselves
+    heads = ch.chain_head
+    tails = np.nonzero(ch.seg_next < 0)[0]
+    closed = ch.chain_closed
+    tail_of = np.empty(ch.n_chains, dtype=np.int64)
+    tail_of[ch.seg_chain[tails]] = tails
+    np.testing.assert_array_equal(segs.seg_start[heads[closed]], segs.seg_end[tail_of[closed]])
+    open_ends = np.concatenate([segs.seg_start[heads[~closed]], segs.seg_end[tail_of[~closed]]])
+    assert np.all(topo.edge_count[segs.node_edge[open_ends]] == 1)
+    assert ch.report["breaks_off_boundary"] == 0
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(cases, st.sampled_from(["centred", "thesis"]))
+def test_consecutive_points_are_one_pitch_apart_along_the_chain(case, mode):
+    seed, kind, direction, pitch, axis = case
+    topo, f, levels = prepare(seed, kind, direction, pitch, axis)
+    segs = levelset.level_segments(topo, f, levels)
+    ch = chains_mod.chain_segments(segs, topo)
+    placed = place_along_chains(segs, ch, pitch, pitch / 2, mode)
+    # arc-length position of every point, from its segment
+    s = ch.seg_s0[placed.seg] + placed.frac * (ch.seg_s1[placed.seg] - ch.seg_s0[placed.seg])
+    same = placed.chain[1:] == placed.chain[:-1]
+    gaps = np.diff(s)[same]
+    for c in np.unique(placed.chain):
+        sel = placed.chain == c
+        g = np.diff(s[sel])
+        if ch.chain_closed[c] and mode == "centred":
+            step = ch.chain_length[c] / np.rint(ch.chain_length[c] / pitch)
+            np.testing.assert_allclose(g, step, rtol=1e-7, atol=1e-9)
+        else:
+            np.testing.assert_allclose(g, pitch, rtol=1e-7, atol=1e-9)
+            assert s[sel].min() >= pitch / 2 - 1e-9
+            assert s[sel].max() <= ch.chain_length[c] - pitch / 2 + 1e-9
+    assert np.all(gaps > 0)
+    # nothing is produced twice
+    assert len(np.unique(placed.chain * 10**6 + placed.index)) == len(placed.chain)
+    if len(placed.points) > 1:
+        from scipy.spatial import cKDTree
+
+        d, _ = cKDTree(placed.points).query(placed.points, k=2)
+        assert d[:, 1].min() > 1e-9
+
+
+def test_vertex_exactly_on_level_gives_single_clean_rows():
+    """A plane through a row of vertices: one chain per row, no doubled segment."""
+    m = meshes.plane(10.0, 10.0, nu=11, nv=11)      # vertices every 1 mm
+    topo = build_topology(m)
+    f = topo.mesh.vertices[:, 0]
+    levels = np.arange(-4.0, 5.0, 1.0)              # exactly through vertex rows
+    segs = levelset.level_segments(topo, f, levels)
+    ch = chains_mod.chain_segments(segs, topo)
+    assert ch.n_chains == len(levels)
+    np.testing.assert_allclose(ch.chain_length, 10.0)
+    placed = place_along_chains(segs, ch, 1.0, 0.5)
+    assert len(placed.points) == len(levels) * 10
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(cases)
+def test_pointer_doubling_fallback_agrees_with_lock_step_walks(case):
+    """Very long chains fall back to pointer doubling; both give the same chains."""
+    seed, kind, direction, pitch, axis = case
+    topo, f, levels = prepare(seed, kind, direction, pitch, axis)
+    segs = levelset.level_segments(topo, f, levels)
+    walked = chains_mod.chain_segments(segs, topo)
+    original = chains_mod._walk_all
+    chains_mod._walk_all = lambda *a, **k: None
+    try:
+        doubled = chains_mod.chain_segments(segs, topo)
+    finally:
+        chains_mod._walk_all = original
+    assert walked.n_chains == doubled.n_chains
+    np.testing.assert_array_equal(walked.chain_closed, doubled.chain_closed)
+    np.testing.assert_allclose(walked.chain_length, doubled.chain_length, rtol=1e-12, atol=1e-12)
+    np.testing.assert_array_equal(walked.chain_level, doubled.chain_level)
+    # same segments in the same chains (chain numbering is deterministic)
+    np.testing.assert_array_equal(walked.seg_chain, doubled.seg_chain)

@@ -1,0 +1,95 @@
+"""Welding, degenerate triangles, the edge table and orientation repair."""
+
+import numpy as np
+import pytest
+
+import meshes
+from freecad_micropattern.engine import TopologyError, TriMesh, build_topology
+from freecad_micropattern.engine.topology import unique_rows, weld_vertices
+
+
+def soup(mesh):
+    """The mesh as an STL would store it: three fresh vertices per triangle."""
+    return TriMesh(mesh.corners().reshape(-1, 3), np.arange(3 * mesh.n_triangles).reshape(-1, 3))
+
+
+def test_welding_restores_shared_vertices():
+    m = meshes.glass(40, 30)
+    topo = build_topology(soup(m))
+    assert topo.report["vertices"] == m.n_vertices
+    assert topo.report["boundary_edges"] == 2 * 30      # the two rims
+    assert topo.report["nonmanifold_edges"] == 0
+    np.testing.assert_allclose(topo.mesh.area(), m.area())
+
+
+def test_near_duplicates_are_welded_across_rounding_boundaries():
+    v = np.array([[0.0, 0, 0], [1e-13, 0, 0], [1, 0, 0], [0, 1, 0]])
+    u, idx = weld_vertices(v, 1e-9)
+    assert len(u) == 3 and idx[0] == idx[1]
+
+
+def test_unique_rows_matches_numpy():
+    rng = np.random.default_rng(0)
+    a = rng.integers(0, 4, size=(500, 3)).astype(float)
+    u, inv = unique_rows(a)
+    u2, inv2 = np.unique(a, axis=0, return_inverse=True)
+    np.testing.assert_array_equal(u, u2)
+    np.testing.assert_array_equal(u[inv], a)
+
+
+def test_degenerate_and_duplicate_triangles_are_dropped_and_counted():
+    m = meshes.plane(10, 10, 4, 4)
+    tris = np.vstack([m.triangles, [[0, 0, 1]], m.triangles[:1]])
+    topo = build_topology(TriMesh(m.vertices, tris))
+    assert topo.report["degenerate_triangles"] == 1
+    assert topo.report["duplicate_triangles"] == 1
+    assert topo.mesh.n_triangles == m.n_triangles
+
+
+def test_inconsistent_orientation_is_repaired_and_reported():
+    m = meshes.saddle(10, 0.05, 20)
+    rng = np.random.default_rng(3)
+    flip = rng.random(m.n_triangles) < 0.4
+    tris = m.triangles.copy()
+    tris[flip] = tris[flip][:, ::-1]
+    topo = build_topology(TriMesh(m.vertices, tris))
+    assert topo.report["inconsistent_edges_found"] > 0
+    assert topo.report["inconsistent_edges_left"] == 0
+    assert topo.report["triangles_flipped"] == int(flip.sum())     # the majority kept
+    assert np.all(topo.mesh.facet_normals()[:, 2] > 0)
+
+
+def test_nonmanifold_edges_are_reported():
+    m = meshes.plane(10, 10, 2, 2)                 # two triangles sharing a diagonal
+    fin = np.vstack([m.vertices, [[0.0, 5.0, 0.0]]])
+    # a third triangle (a fin) on the shared diagonal makes it non-manifold
+    diag = np.intersect1d(m.triangles[0], m.triangles[1])
+    tris = np.vstack([m.triangles, [[diag[0], diag[1], 4]]])
+    topo = build_topology(TriMesh(fin, tris))
+    assert topo.report["nonmanifold_edges"] == 1
+    assert len(topo.nonmanifold_edges) == 1
+
+
+def test_mobius_band_is_reported_as_non_orientable():
+    n = 60
+    t = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    verts = []
+    for w in (-1.0, 1.0):
+        verts.append(np.stack([(5 + w * np.cos(t / 2)) * np.cos(t), (5 + w * np.cos(t / 2)) * np.sin(t),
+                               w * np.sin(t / 2)], 1))
+    v = np.vstack(verts)
+    i = np.arange(n)
+    j = (i + 1) % n
+    inner, outer = i, i + n
+    inner_j = np.where(j == 0, n, j)              # the twist swaps the sides at the seam
+    outer_j = np.where(j == 0, 0, j + n)
+    tris = np.vstack([np.stack([inner, inner_j, outer_j], 1), np.stack([inner, outer_j, outer], 1)])
+    topo = build_topology(TriMesh(v, tris))
+    assert topo.report["inconsistent_edges_left"] >= 1
+
+
+def test_empty_and_all_degenerate_meshes_raise_a_clear_error():
+    with pytest.raises(TopologyError, match="no triangles"):
+        build_topology(TriMesh(np.zeros((0, 3)), np.zeros((0, 3), int), source="x.stl"))
+    with pytest.raises(TopologyError, match="degenerate"):
+        build_topology(TriMesh(np.zeros((3, 3)), [[0, 1, 2]], source="x.stl"))
