@@ -1,0 +1,252 @@
+"""Patterning CAD faces and files: tessellate, run the engine, refine, measure.
+
+``pattern_faces(faces, settings)`` works on faces already in memory (the
+FreeCAD feature, the task panel); ``pattern_file(path, settings, faces)``
+reads a STEP/IGES/BREP/FCStd file (or an STL/VRML mesh) first;
+``describe_file(path)`` is what the ``info`` command prints.
+"""
+
+import os
+import time
+from dataclasses import dataclass, field
+from typing import List
+
+import numpy as np
+
+from .. import engine
+from ..engine.errors import MicroPatternError, SettingsError
+from ..engine.pattern import estimate_points
+from .faces import select_faces
+from .freecad_env import import_freecad
+from .loading import file_kind, final_objects, load_cad
+from .refine import refine_points
+from .tessellate import DEFAULT_ANGULAR_DEFLECTION, default_deflection, tessellate_faces
+from .verify import check_points
+
+FreeCAD, Part, Mesh, MeshPart = import_freecad()
+
+#: Points checked independently with OCC's projection / distToShape per run.
+CHECK_POINTS = 500
+CHECK_FACE_POINTS = 50
+
+
+@dataclass
+class CadPatternResult:
+    """A pattern on CAD faces (or on a mesh file).
+
+    points (N, 3) float64 mm, normals (N, 3) unit, face_ids (N,) int64 index
+    into face_labels, row (N,), chain (N,) int64.  quality: the engine's
+    figures plus ``deviation_*`` / ``normal_error_*`` and ``exact_check``
+    (the independent OCC sample).  timings: seconds per stage (load,
+    tessellate, pattern, refine, quality, total).  tessellation: deflection_mm,
+    triangles, vertices, deflection_source (default/user).  engine: the
+    engine's PatternResult; refinement: dict of refinement counts (None for
+    meshes); source: the file path or None.
+    """
+
+    points: np.ndarray
+    normals: np.ndarray
+    face_ids: np.ndarray
+    face_labels: List[str]
+    row: np.ndarray
+    chain: np.ndarray
+    quality: dict
+    timings: dict
+    tessellation: dict
+    engine: object
+    settings: object
+    refinement: dict = None
+    source: str = None
+    info: dict = field(default_factory=dict)
+
+    @property
+    def count(self):
+        return len(self.points)
+
+
+def _as_faces(faces):
+    """Normalise faces to (labels, Part.Face list); a solid or shell gives all its faces."""
+    if isinstance(faces, Part.Shape):
+        faces = [faces]
+    labels, out = [], []
+    for i, item in enumerate(faces):
+        if isinstance(item, tuple) and len(item) == 2:
+            label, shape = item
+        else:
+            label, shape = None, item
+        if not isinstance(shape, Part.Shape) or shape.isNull():
+            raise MicroPatternError("item %d is not a FreeCAD face (got %s)" % (i + 1, type(shape).__name__))
+        if shape.ShapeType == "Face":
+            labels.append(label or "Face%d" % (len(out) + 1))
+            out.append(shape)
+        else:
+            for j, f in enumerate(shape.Faces):
+                labels.append("%s.Face%d" % (label, j + 1) if label else "Face%d" % (len(out) + 1))
+                out.append(f)
+    if not out:
+        raise MicroPatternError("no faces selected: select at least one face to pattern")
+    return labels, out
+
+
+def pattern_faces(faces, settings, check=CHECK_POINTS, angular_deflection=DEFAULT_ANGULAR_DEFLECTION,
+                  _timings=None):
+    """Pattern faces as one surface.
+
+    faces:    list of ``(label, Part.Face)`` or ``Part.Face`` (a solid or shell
+              stands for all its faces).
+    settings: :class:`engine.Settings`; ``deflection`` None means the default
+              (:func:`~.tessellate.default_deflection`).
+    check:    number of points checked independently with OCC (0: none,
+              None: every point; about 0.4 ms a point on B-spline faces).
+    Returns :class:`CadPatternResult`.
+    """
+    timings = dict(_timings or {})
+    timings.setdefault("load", 0.0)
+    t0 = time.perf_counter()
+    labels, face_list = _as_faces(faces)
+    area = float(sum(f.Area for f in face_list))
+    est = estimate_points(area, settings)
+    if est > settings.max_points:
+        raise SettingsError(
+            "pitch %g mm on %.6g mm² would make about %.3g points, more than the limit of %d; "
+            "use a larger pitch or raise max_points" % (settings.pitch, area, est, settings.max_points))
+    user_set = settings.deflection is not None
+    deflection = float(settings.deflection) if user_set else default_deflection(settings.pitch, area)
+    tess = tessellate_faces(face_list, deflection, angular_deflection, labels, user_set)
+    timings["tessellate"] = time.perf_counter() - t0
+
+    t1 = time.perf_counter()
+    res = engine.pattern(tess.mesh, settings, quality=False)
+    timings["pattern"] = time.perf_counter() - t1
+
+    t2 = time.perf_counter()
+    ref = refine_points(tess, res.topology, res.tri, res.bary, res.points, res.normals,
+                 settings.normals, settings.invert_normals)
+    timings["refine"] = time.perf_counter() - t2
+
+    t3 = time.perf_counter()
+    from ..engine import quality as quality_mod
+
+    exact = {"deviation": ref.deviation, "normal_error_deg": ref.normal_error_deg}
+    q = quality_mod.measure(ref.points, settings.pitch, res.topology, exact=exact)
+    if (check is None or check > 0) and len(ref.points):
+        summary, _ = check_points(ref.points, ref.normals, ref.face, ref.orientation, tess.faces,
+                                  count=check, face_count=min(check or CHECK_FACE_POINTS,
+                                                              CHECK_FACE_POINTS))
+        q["exact_check"] = summary
+        # The figures a designer reads: the worse of the per-point measure and OCC's check.
+        for key, ck in (("deviation_max", "deviation_max_mm"),
+                        ("normal_error_max_deg", "normal_error_max_deg")):
+            if summary.get(ck) is not None:
+                q[key] = max(q.get(key) or 0.0, summary[ck])
+    q["offset_max_mm"] = ref.info["offset_max_mm"]
+    q["normal_mode"] = settings.normals
+    timings["quality"] = time.perf_counter() - t3
+    timings["total"] = sum(timings[k] for k in ("load", "tessellate", "pattern", "refine", "quality"))
+
+    tess_info = tess.summary()
+    tess_info["area_mm2"] = area
+    tess_info["per_face"] = tess.report["per_face"]
+    return CadPatternResult(ref.points, ref.normals,
+                            np.asarray(res.face_ids if res.face_ids is not None else ref.face),
+                            list(labels), res.row, res.chain, q, timings, tess_info, res, settings,
+                            refinement=ref.info, info={"engine": res.info, "engine_timings": res.timings})
+
+
+def pattern_mesh(mesh, settings, source=None, _timings=None):
+    """Pattern a :class:`engine.TriMesh` (an STL/VRML file): no refinement, face_labels ["mesh"]."""
+    timings = dict(_timings or {})
+    timings.setdefault("load", 0.0)
+    t1 = time.perf_counter()
+    res = engine.pattern(mesh, settings, quality=True)
+    timings["pattern"] = time.perf_counter() - t1 - res.timings.get("quality", 0.0)
+    timings["tessellate"] = 0.0
+    timings["refine"] = 0.0
+    timings["quality"] = res.timings.get("quality", 0.0)
+    timings["total"] = sum(timings[k] for k in ("load", "tessellate", "pattern", "refine", "quality"))
+    q = dict(res.quality)
+    q["normal_mode"] = res.info.get("normal_mode")
+    n = len(res.points)
+    tess_info = {"deflection_mm": None, "deflection_source": "mesh file",
+                 "triangles": int(res.topology.mesh.n_triangles),
+                 "vertices": int(res.topology.mesh.n_vertices), "faces": 1}
+    return CadPatternResult(res.points, res.normals, np.zeros(n, dtype=np.int64), ["mesh"],
+                            res.row, res.chain, q, timings, tess_info, res, settings,
+                            refinement=None, source=source, info={"engine": res.info})
+
+
+def pattern_file(path, settings, faces="all", check=CHECK_POINTS):
+    """Pattern the selected faces of a CAD file, or a whole STL/VRML mesh.
+
+    path: .step/.stp/.iges/.igs/.brep/.brp/.FCStd or .stl/.wrl/.vrml/.wrz;
+    faces: face spec (see :func:`~.faces.select_faces`), ``"all"`` by default;
+    mesh files accept only ``"all"``.  Returns :class:`CadPatternResult`.
+    """
+    name = os.fspath(path)
+    t0 = time.perf_counter()
+    kind = file_kind(name)
+    if kind == "mesh":
+        if faces not in (None, "all", "*", ["all"]):
+            raise MicroPatternError("%s: a mesh file has no faces to select; leave the face "
+                                    "selection at all (got %r)" % (name, faces))
+        mesh = engine.read_mesh(name)
+        return pattern_mesh(mesh, settings, source=name, _timings={"load": time.perf_counter() - t0})
+    model = load_cad(name)
+    chosen = select_faces(model, faces)
+    out = pattern_faces(chosen, settings, check=check, _timings={"load": time.perf_counter() - t0})
+    out.source = name
+    return out
+
+
+def _bbox(bb):
+    return [bb.XMin, bb.YMin, bb.ZMin, bb.XMax, bb.YMax, bb.ZMax]
+
+
+def surface_type(face):
+    """Class name of a face's surface (``Plane``, ``Cylinder``, ``BSplineSurface``...)."""
+    try:
+        return type(face.Surface).__name__
+    except Exception:  # noqa: BLE001 - a surface FreeCAD cannot wrap
+        return "unknown"
+
+
+def describe_file(path):
+    """What a file holds, for the ``info`` command (JSON-serialisable dict).
+
+    CAD files: kind, objects (name, label, type, faces, final) and one entry
+    per face (index, name to use in a face spec, object, surface type,
+    orientation, area mm², bbox [xmin, ymin, zmin, xmax, ymax, zmax]), total
+    area and bbox.  Meshes: triangles, vertices (welded), area, bbox.
+    """
+    name = os.fspath(path)
+    kind = file_kind(name)
+    if kind == "mesh":
+        mesh = engine.read_mesh(name)
+        topo = engine.build_topology(mesh)
+        b = topo.mesh.bounds()
+        return {"path": name, "kind": "mesh", "triangles": int(topo.mesh.n_triangles),
+                "vertices": int(topo.mesh.n_vertices), "input_triangles": int(mesh.n_triangles),
+                "area_mm2": float(topo.mesh.area()), "bbox": [float(c) for c in b.ravel()],
+                "boundary_edges": int(topo.report["boundary_edges"]),
+                "nonmanifold_edges": int(topo.report["nonmanifold_edges"])}
+    model = load_cad(name)
+    objects, faces = [], []
+    finals = {id(o) for o in final_objects(model)}
+    bb = None
+    area = 0.0
+    for obj in model.objects:
+        final = id(obj) in finals
+        objects.append({"name": obj.name, "label": obj.label, "type": obj.type_id,
+                        "faces": len(obj.faces), "final": final})
+        for k, f in enumerate(obj.faces):
+            faces.append({"index": k + 1,
+                          "name": ("%s.Face%d" % (obj.name, k + 1)) if obj.name else "Face%d" % (k + 1),
+                          "object": obj.name, "surface": surface_type(f),
+                          "orientation": f.Orientation, "area_mm2": float(f.Area),
+                          "bbox": _bbox(f.BoundBox)})
+        if final:
+            area += float(obj.shape.Area)
+            obb = obj.shape.BoundBox
+            bb = obb if bb is None else bb.united(obb)
+    return {"path": name, "kind": model.kind, "objects": objects, "faces": faces,
+            "n_faces": len(faces), "area_mm2": area, "bbox": _bbox(bb) if bb is not None else None}

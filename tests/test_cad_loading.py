@@ -1,0 +1,154 @@
+"""Loading STEP, IGES, BREP and FCStd files, and the errors for bad files."""
+
+import importlib.util
+import os
+
+import pytest
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+if not os.path.isdir("/usr/lib/freecad-python3/lib"):
+    pytest.skip("FreeCAD (Debian package freecad) is not installed", allow_module_level=True)
+
+from freecad_micropattern.cad import describe_file, load_cad, read_shape  # noqa: E402
+from freecad_micropattern.cad.freecad_env import import_freecad  # noqa: E402
+from freecad_micropattern.engine import MicroPatternError  # noqa: E402
+
+FreeCAD, Part, _, _ = import_freecad()
+
+
+def _data_module():
+    spec = importlib.util.spec_from_file_location(
+        "make_cad_data", os.path.join(HERE, "data", "cad", "make_cad_data.py"))
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+MAKE = _data_module()
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory):
+    return MAKE.ensure_data(str(tmp_path_factory.mktemp("cad_data")))
+
+
+@pytest.mark.parametrize("name", ["tray.step", "tray.iges", "tray.brep"])
+def test_single_shape_files_read_every_face(data, name):
+    model = load_cad(os.path.join(data, name))
+    assert model.kind == {"step": "STEP", "iges": "IGES", "brep": "BREP"}[name.split(".")[1]]
+    assert len(model.objects) == 1 and model.objects[0].name == ""
+    ref = MAKE.tray_solid()
+    faces = model.objects[0].faces
+    assert len(faces) == 10
+    # Same faces, same order as the solid that was written.
+    assert [round(f.Area, 6) for f in faces] == [round(f.Area, 6) for f in ref.Faces]
+
+
+@pytest.mark.parametrize("name", ["tray.step", "tray.iges", "tray.brep"])
+def test_face_orientation_survives_the_file(data, name):
+    """normalAt of every face read back points out of the solid that was written."""
+    ref = MAKE.tray_solid()
+    for f in load_cad(os.path.join(data, name)).objects[0].faces:
+        u0, u1, v0, v1 = f.ParameterRange
+        u, v = (u0 + u1) / 2, (v0 + v1) / 2
+        p, n = f.valueAt(u, v), f.normalAt(u, v)
+        assert not ref.isInside(p + n * 0.01, 1e-7, True)
+        assert ref.isInside(p - n * 0.01, 1e-7, True)
+
+
+def test_stp_and_igs_extensions_and_case(data, tmp_path):
+    import shutil
+
+    for src, dst in (("tray.step", "PART.STP"), ("tray.iges", "part.IGS"), ("tray.brep", "part.brp")):
+        shutil.copy(os.path.join(data, src), tmp_path / dst)
+        assert len(load_cad(str(tmp_path / dst)).objects[0].faces) == 10
+
+
+def test_fcstd_objects_labels_and_global_placement(data):
+    model = load_cad(os.path.join(data, "parts.FCStd"))
+    assert model.kind == "FCStd"
+    by_name = {o.name: o for o in model.objects}
+    assert set(by_name) == {"Box", "Fillet", "Cylinder"}     # the App::Part container is not repeated
+    assert by_name["Fillet"].label == "Tray" and by_name["Cylinder"].label == "Pin"
+    assert by_name["Box"].final is False                     # used by the Fillet
+    assert by_name["Fillet"].final and by_name["Cylinder"].final
+    bb = by_name["Cylinder"].shape.BoundBox                  # inside Holder, placed at y = 50
+    assert abs(bb.YMin - 45) < 1e-9 and abs(bb.YMax - 55) < 1e-9
+    assert FreeCAD.listDocuments() == {}                     # closed again
+    # The shapes stay usable after the document is closed.
+    assert abs(by_name["Fillet"].shape.Faces[7].Area - (41.3 - 6.6) * (29.7 - 6.6)) < 1e-6
+
+
+def test_fcstd_already_open_document_is_left_open(data):
+    path = os.path.join(data, "parts.FCStd")
+    doc = FreeCAD.openDocument(path, hidden=True)
+    try:
+        load_cad(path)
+        assert doc.Name in FreeCAD.listDocuments()
+    finally:
+        FreeCAD.closeDocument(doc.Name)
+
+
+@pytest.mark.parametrize("name, words", [
+    ("missing.step", ["missing.step", "file not found"]),
+    ("empty.step", ["empty.step", "empty"]),
+    ("not_a_step.step", ["not_a_step.step", "is not a readable STEP file", "export"]),
+    ("points.step", ["points.step", "holds no faces", "2 vertices"]),
+    ("not_a_doc.FCStd", ["not_a_doc.FCStd", "is not a readable FCStd file"]),
+])
+def test_bad_files_say_what_is_wrong(data, name, words):
+    with pytest.raises(MicroPatternError) as err:
+        load_cad(os.path.join(data, name))
+    for w in words:
+        assert w in str(err.value)
+
+
+def test_step_content_renamed_iges_and_junk_inside_valid_header(data, tmp_path):
+    import shutil
+
+    shutil.copy(os.path.join(data, "tray.step"), tmp_path / "wrong.iges")
+    with pytest.raises(MicroPatternError, match="is not a readable IGES file"):
+        load_cad(str(tmp_path / "wrong.iges"))
+    bad = tmp_path / "broken.step"
+    bad.write_text("ISO-10303-21;\nHEADER;\nthis is garbage\n")
+    with pytest.raises(MicroPatternError, match="broken.step: is not a readable STEP file"):
+        read_shape(str(bad))
+
+
+def test_unknown_extension_and_mesh_file(tmp_path):
+    p = tmp_path / "part.dwg"
+    p.write_text("x")
+    with pytest.raises(MicroPatternError, match="unknown file type '.dwg'.*STEP"):
+        load_cad(str(p))
+    with pytest.raises(MicroPatternError, match="is a mesh file"):
+        load_cad(os.path.join(HERE, "data", "thesis_appendix_a.stl"))
+    folder = tmp_path / "dir.step"
+    folder.mkdir()
+    with pytest.raises(MicroPatternError, match="is a directory"):
+        load_cad(str(folder))
+
+
+def test_describe_cad_file(data):
+    info = describe_file(os.path.join(data, "tray.step"))
+    assert info["kind"] == "STEP" and info["n_faces"] == 10
+    top, fillets = MAKE.tray_face_numbers(MAKE.tray_solid())
+    faces = {f["index"]: f for f in info["faces"]}
+    assert faces[top]["surface"] == "Plane" and faces[top]["name"] == "Face%d" % top
+    assert all(faces[k]["surface"] == "Cylinder" for k in fillets)
+    assert abs(faces[top]["area_mm2"] - (41.3 - 6.6) * (29.7 - 6.6)) < 1e-6
+    assert faces[top]["bbox"][2] == pytest.approx(10.0) and faces[top]["bbox"][5] == pytest.approx(10.0)
+    assert info["bbox"] == pytest.approx([0, 0, 0, 41.3, 29.7, 10], abs=1e-6)
+    import json
+
+    json.dumps(info)
+
+
+def test_describe_fcstd_and_mesh(data):
+    info = describe_file(os.path.join(data, "parts.FCStd"))
+    names = [f["name"] for f in info["faces"]]
+    assert "Fillet.Face8" in names and "Cylinder.Face1" in names
+    assert {o["name"]: o["final"] for o in info["objects"]} == {"Box": False, "Fillet": True,
+                                                                "Cylinder": True}
+    mesh = describe_file(os.path.join(HERE, "data", "thesis_appendix_a.stl"))
+    assert mesh["kind"] == "mesh" and mesh["triangles"] > 0 and mesh["vertices"] > 0
+    assert mesh["area_mm2"] > 0 and len(mesh["bbox"]) == 6

@@ -1,0 +1,162 @@
+"""Exact refinement: points on the B-rep faces, exact normals, orientation, speed."""
+
+import importlib.util
+import os
+import time
+
+import numpy as np
+import pytest
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+if not os.path.isdir("/usr/lib/freecad-python3/lib"):
+    pytest.skip("FreeCAD (Debian package freecad) is not installed", allow_module_level=True)
+
+from freecad_micropattern import engine  # noqa: E402
+from freecad_micropattern.cad import check_points, pattern_faces  # noqa: E402
+from freecad_micropattern.cad.freecad_env import import_freecad  # noqa: E402
+from freecad_micropattern.cad.refine import refine_points  # noqa: E402
+from freecad_micropattern.cad.tessellate import tessellate_faces  # noqa: E402
+from freecad_micropattern.engine import Settings  # noqa: E402
+
+FreeCAD, Part, _, _ = import_freecad()
+
+
+def _data_module():
+    spec = importlib.util.spec_from_file_location(
+        "make_cad_data", os.path.join(HERE, "data", "cad", "make_cad_data.py"))
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+MAKE = _data_module()
+
+FACES = {
+    "bspline": lambda: MAKE.wavy_face(),
+    "cylinder": lambda: Part.makeCylinder(4, 6).Faces[0],
+    "sphere": lambda: Part.makeSphere(4).Faces[0],
+    "torus": lambda: Part.makeTorus(5, 2).Faces[0],
+    "cone_apex": lambda: Part.makeCone(4, 0, 5).Faces[0],
+}
+PITCH = {"bspline": 1.0, "cylinder": 0.4, "sphere": 0.4, "torus": 0.4, "cone_apex": 0.4}
+
+
+@pytest.mark.parametrize("name", sorted(FACES))
+def test_every_point_on_the_exact_face_with_exact_normal(name):
+    face = FACES[name]()
+    r = pattern_faces([(name, face)], Settings(pitch=PITCH[name], direction="z"), check=None)
+    assert r.count > 200
+    check = r.quality["exact_check"]
+    assert check["points"] == r.count                      # every point, measured by OCC
+    assert check["deviation_max_mm"] <= 1e-6, check
+    assert check["normal_error_max_deg"] <= 0.01, check
+    assert r.quality["deviation_max"] <= 1e-6 and r.quality["normal_error_max_deg"] <= 0.01
+    assert np.allclose(np.linalg.norm(r.normals, axis=1), 1.0)
+    assert r.refinement["not_converged"] == 0
+    # The chord error removed is about the deflection, never much more.
+    assert r.quality["offset_max_mm"] <= 1.5 * r.tessellation["deflection_mm"]
+
+
+def test_refined_point_is_the_closest_point_of_the_mesh_point():
+    face = MAKE.wavy_face()
+    tess = tessellate_faces([face], 0.02)
+    res = engine.pattern(tess.mesh, Settings(pitch=1.0, direction="x"), quality=False)
+    ref = refine_points(tess, res.topology, res.tri, res.bary, res.points, res.normals)
+    s = face.Surface
+    idx = np.random.default_rng(1).choice(len(res.points), 200, replace=False)
+    for i in idx:
+        u, v = s.parameter(FreeCAD.Vector(*res.points[i]))
+        q = np.array(tuple(s.value(u, v)))
+        assert np.linalg.norm(q - ref.points[i]) < 1e-6
+    # ... and it moved along the normal only (by the chord error).
+    d = ref.points - res.points
+    tangential = d - np.einsum("ij,ij->i", d, ref.normals)[:, None] * ref.normals
+    assert np.abs(tangential).max() < 1e-6
+    assert ref.offset.max() <= 1.5 * 0.02
+
+
+@pytest.mark.parametrize("name, solid", [
+    ("sphere", lambda: Part.makeSphere(5)),
+    ("cylinder", lambda: Part.makeCylinder(4, 6)),
+    ("torus", lambda: Part.makeTorus(6, 2)),
+    ("tray", lambda: MAKE.tray_solid()),
+])
+def test_normals_point_out_of_the_solid(name, solid):
+    """Reversed faces included: p + 0.01 n is outside, p - 0.01 n inside, for every point."""
+    body = solid()
+    assert name != "tray" or any(f.Orientation == "Reversed" for f in body.Faces)
+    pitch = 1.5 if name == "tray" else 0.6
+    for invert in (False, True):
+        r = pattern_faces([("F%d" % i, f) for i, f in enumerate(body.Faces)],
+                          Settings(pitch=pitch, direction="z", invert_normals=invert), check=100)
+        out = [body.isInside(FreeCAD.Vector(*(p + 0.01 * n)), 1e-9, True) for p, n in zip(r.points, r.normals)]
+        ins = [body.isInside(FreeCAD.Vector(*(p - 0.01 * n)), 1e-9, True) for p, n in zip(r.points, r.normals)]
+        if invert:
+            out, ins = ins, out
+        assert not any(out), (name, invert, np.mean(out))
+        assert all(ins), (name, invert, np.mean(ins))
+        assert r.quality["exact_check"]["normal_error_max_deg"] <= 0.01
+
+
+def test_inconsistent_selection_follows_the_mesh_orientation():
+    """A face handed in reversed: the engine makes the surface consistent, the normals follow."""
+    box = Part.makeBox(10, 10, 4)
+    top, side = box.Faces[5], box.Faces[0]              # +z top, x = 0 side
+    r = pattern_faces([("top", top), ("side", side.reversed())],
+                      Settings(pitch=0.5, direction="y"), check=None)
+    assert r.refinement["flipped_by_mesh_orientation"] == np.count_nonzero(r.face_ids == 1) > 0
+    assert np.allclose(r.normals[r.face_ids == 0], [0, 0, 1])
+    assert np.allclose(r.normals[r.face_ids == 1], [-1, 0, 0])      # out of the box again
+    assert r.quality["exact_check"]["normal_error_max_deg"] <= 0.01
+
+
+@pytest.mark.parametrize("mode", ["smooth", "facet"])
+def test_mesh_normal_modes_keep_engine_points_and_report_their_error(mode):
+    face = MAKE.wavy_face()
+    s = Settings(pitch=1.0, direction="x", normals=mode)
+    r = pattern_faces([face], s, check=200)
+    e = r.engine
+    assert np.array_equal(r.points, e.points) and np.array_equal(r.normals, e.normals)
+    q = r.quality
+    assert 0 < q["deviation_max"] <= 1.5 * r.tessellation["deflection_mm"]
+    assert q["exact_check"]["deviation_max_mm"] <= q["deviation_max"] + 1e-9
+    assert q["normal_error_max_deg"] > 0.01                # what refinement removes
+    exact = pattern_faces([face], s.replace(normals="exact"), check=200)
+    assert exact.quality["normal_error_max_deg"] < 1e-6 < q["normal_error_mean_deg"]
+    print("\n%s normals on the B-spline face: deviation max %.4g mm, mean %.4g mm; normal error "
+          "max %.3f deg, mean %.3f deg" % (mode, q["deviation_max"], q["deviation_mean"],
+                                          q["normal_error_max_deg"], q["normal_error_mean_deg"]))
+
+
+def test_check_points_catches_a_point_off_the_face():
+    face = Part.makeCylinder(3, 5).Faces[0]
+    pts = np.array([[3.0, 0.0, 1.0], [0.0, 3.001, 2.0]])
+    nrm = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    summary, (idx, dev, err) = check_points(pts, nrm, np.zeros(2, int), np.ones(2), [face], count=None)
+    assert dev[0] < 1e-12 and abs(dev[1] - 0.001) < 1e-9
+    assert err[0] < 1e-9 and abs(err[1] - 90.0) < 1e-6
+    assert summary["deviation_max_mm"] == pytest.approx(0.001)
+
+
+def test_refinement_speed_50k_points_on_a_bspline_face():
+    """Measured and printed; only a generous sanity bound is asserted (target: < 3 s)."""
+    face = MAKE.wavy_face()
+    s = Settings(pitch=0.25, direction="x")
+    t0 = time.perf_counter()
+    r = pattern_faces([face], s, check=500)
+    total = time.perf_counter() - t0
+    n = r.count
+    assert n > 45_000
+    t = r.timings
+    print("\nrefine %d points on a B-spline face: %.2f s (%.1f us/point); tessellate %.2f s "
+          "(%d triangles, deflection %.4g mm, %s), pattern %.2f s, quality %.2f s, total %.2f s; "
+          "deviation max %.2g mm, normal error max %.2g deg (OCC check of %d points); "
+          "Gauss-Newton steps mean %.2f, max %d"
+          % (n, t["refine"], 1e6 * t["refine"] / n, t["tessellate"], r.tessellation["triangles"],
+             r.tessellation["deflection_mm"], r.tessellation["deflection_source"], t["pattern"],
+             t["quality"], total, r.quality["deviation_max"], r.quality["normal_error_max_deg"],
+             r.quality["exact_check"]["points"], r.refinement["iterations_mean"],
+             r.refinement["iterations_max"]))
+    assert t["refine"] < 30.0
+    assert r.quality["deviation_max"] <= 1e-6 and r.quality["normal_error_max_deg"] <= 0.01
+    assert r.quality["crowded"] < 0.01 and (r.quality["holes"] or 0) < 0.01

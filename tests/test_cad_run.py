@@ -1,0 +1,171 @@
+"""pattern_faces / pattern_file / describe_file: several faces as one surface, files, results."""
+
+import importlib.util
+import json
+import os
+
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+if not os.path.isdir("/usr/lib/freecad-python3/lib"):
+    pytest.skip("FreeCAD (Debian package freecad) is not installed", allow_module_level=True)
+
+from freecad_micropattern.cad import pattern_faces, pattern_file, select_faces  # noqa: E402
+from freecad_micropattern.cad.freecad_env import import_freecad  # noqa: E402
+from freecad_micropattern.engine import MicroPatternError, Settings, SettingsError  # noqa: E402
+
+FreeCAD, Part, _, _ = import_freecad()
+
+
+def _data_module():
+    spec = importlib.util.spec_from_file_location(
+        "make_cad_data", os.path.join(HERE, "data", "cad", "make_cad_data.py"))
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+MAKE = _data_module()
+PITCH = 0.5
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory):
+    return MAKE.ensure_data(str(tmp_path_factory.mktemp("cad_data")))
+
+
+@pytest.fixture(scope="module")
+def tray():
+    solid = MAKE.tray_solid()
+    top, fillets = MAKE.tray_face_numbers(solid)
+    spec = ",".join(str(k) for k in [top] + fillets)
+    return solid, top, select_faces(solid, spec)
+
+
+def seam_samples(solid, top, d):
+    """Points along the edges the top face shares with the fillets, away from the corners."""
+    face = solid.Faces[top - 1]
+    samples = np.array([tuple(p) for e in face.Edges for p in e.discretize(Distance=d / 5)])
+    corners = np.array([tuple(v.Point) for v in face.Vertexes])
+    return samples[cKDTree(corners).query(samples)[0] > 2 * d]
+
+
+def seam_figures(points, samples, d):
+    tree = cKDTree(points)
+    gap = tree.query(samples)[0]
+    nn = tree.query(points, k=2)[0][:, 1]
+    near = cKDTree(samples).query(points)[0] < d
+    return {"holes": float(np.mean(gap > 0.8 * d)), "gap_max": float(gap.max() / d),
+            "crowded": float(np.mean(nn[near] < 0.9 * d)), "near": int(near.sum())}
+
+
+def test_top_and_fillets_patterned_as_one_surface_have_no_seam(tray):
+    solid, top, chosen = tray
+    s = Settings(pitch=PITCH, direction="x")
+    merged = pattern_faces(chosen, s, check=200)
+    samples = seam_samples(solid, top, PITCH)
+    one = seam_figures(merged.points, samples, PITCH)
+    # Patterning each face on its own leaves a margin on both sides of every shared edge.
+    separate = np.concatenate([pattern_faces([f], s, check=0).points for f in chosen])
+    apart = seam_figures(separate, samples, PITCH)
+    print("\nseam along the top/fillet edges, one surface: %s; faces separately: %s" % (one, apart))
+    assert one["near"] > 100
+    assert one["crowded"] == 0.0 and one["holes"] == 0.0
+    assert apart["holes"] > 0.05 and apart["gap_max"] > one["gap_max"] + 0.1
+    q = merged.quality
+    assert q["crowded"] < 0.01 and q["holes"] < 0.06
+    assert q["deviation_max"] <= 1e-6 and q["normal_error_max_deg"] <= 0.01
+    # Every point lies on one of the selected faces and its normal points out of the solid.
+    assert set(np.unique(merged.face_ids)) == set(range(len(chosen)))
+    assert merged.face_labels == [label for label, _ in chosen]
+    idx = np.arange(0, merged.count, 7)
+    assert not any(solid.isInside(FreeCAD.Vector(*(merged.points[i] + 0.01 * merged.normals[i])),
+                                  1e-9, True) for i in idx)
+
+
+def test_result_fields(tray):
+    _, _, chosen = tray
+    r = pattern_faces(chosen, Settings(pitch=1.0, direction="y"), check=50)
+    n = r.count
+    assert r.points.shape == (n, 3) and r.normals.shape == (n, 3)
+    assert r.face_ids.shape == (n,) and r.row.shape == (n,) and r.chain.shape == (n,)
+    assert set(r.timings) >= {"load", "tessellate", "pattern", "refine", "quality", "total"}
+    assert r.timings["total"] >= r.timings["refine"] > 0
+    t = r.tessellation
+    assert t["deflection_source"] == "default" and t["deflection_mm"] == pytest.approx(1.0 / 20)
+    assert t["triangles"] > 0 and t["vertices"] > 0 and t["faces"] == len(chosen)
+    for key in ("coverage", "crowded", "holes", "deviation_max", "deviation_mean",
+                "normal_error_max_deg", "normal_error_mean_deg", "exact_check"):
+        assert key in r.quality
+    assert r.engine.count == n and r.settings.pitch == 1.0
+    json.dumps({"q": r.quality, "t": r.timings, "tess": r.tessellation, "ref": r.refinement})
+
+
+def test_user_deflection_overrides_the_default(tray):
+    _, _, chosen = tray
+    r = pattern_faces(chosen, Settings(pitch=1.0, direction="y", deflection=0.2), check=0)
+    assert r.tessellation["deflection_mm"] == 0.2 and r.tessellation["deflection_source"] == "user"
+    assert r.quality["deviation_max"] <= 1e-6          # still exact after refinement
+
+
+def test_too_many_points_refused_before_meshing(tray):
+    _, _, chosen = tray
+    with pytest.raises(SettingsError, match="max_points"):
+        pattern_faces(chosen, Settings(pitch=0.001, max_points=1000))
+
+
+def test_bad_face_input():
+    with pytest.raises(MicroPatternError, match="no faces selected"):
+        pattern_faces([], Settings(pitch=1.0))
+    with pytest.raises(MicroPatternError, match="not a FreeCAD face"):
+        pattern_faces(["Face1"], Settings(pitch=1.0))
+
+
+def test_solid_stands_for_all_its_faces():
+    r = pattern_faces(Part.makeCylinder(3, 4), Settings(pitch=0.6, direction="z"), check=50)
+    assert r.face_labels == ["Face1", "Face2", "Face3"]
+    assert r.quality["exact_check"]["deviation_max_mm"] <= 1e-6
+
+
+@pytest.mark.parametrize("name", ["tray.step", "tray.iges", "tray.brep"])
+def test_pattern_file_cad(data, name):
+    top, fillets = MAKE.tray_face_numbers(MAKE.tray_solid())
+    spec = ",".join(str(k) for k in [top] + fillets)
+    r = pattern_file(os.path.join(data, name), Settings(pitch=1.0, direction="x"), faces=spec)
+    assert r.source.endswith(name) and r.timings["load"] > 0
+    assert r.face_labels == ["Face%d" % k for k in sorted([top] + fillets)]
+    assert r.quality["deviation_max"] <= 1e-6 and r.quality["normal_error_max_deg"] <= 0.01
+    # One surface in every format (the IGES faces are sewn): only the outer rim is boundary.
+    assert r.engine.topology.report["boundary_edges"] < 200
+    assert r.quality["holes"] < 0.06
+
+
+def test_pattern_file_fcstd(data):
+    path = os.path.join(data, "parts.FCStd")
+    r = pattern_file(path, Settings(pitch=0.5, direction="z"), faces="Pin.Face1")
+    assert r.face_labels == ["Cylinder.Face1"]
+    assert r.points[:, 1].min() >= 45 - 1e-9 and r.points[:, 1].max() <= 55 + 1e-9   # Holder placement
+    radial = np.c_[r.points[:, 0], r.points[:, 1] - 50.0]
+    assert np.allclose(np.linalg.norm(radial, axis=1), 5.0, atol=1e-9)
+    out = np.einsum("ij,ij->i", r.normals[:, :2], radial / 5.0)
+    assert np.all(out > 0.999)
+    assert FreeCAD.listDocuments() == {}
+
+
+def test_pattern_file_mesh():
+    path = os.path.join(HERE, "data", "thesis_appendix_a.stl")
+    r = pattern_file(path, Settings(pitch=0.35, direction="z"))
+    assert r.face_labels == ["mesh"] and np.all(r.face_ids == 0)
+    assert r.refinement is None and r.tessellation["deflection_mm"] is None
+    assert r.count > 1000 and r.quality["coverage"] > 0.9
+    with pytest.raises(MicroPatternError, match="a mesh file has no faces to select"):
+        pattern_file(path, Settings(pitch=0.35), faces="Face1")
+
+
+def test_pattern_file_errors(data):
+    with pytest.raises(MicroPatternError, match="not_a_step.step: is not a readable STEP file"):
+        pattern_file(os.path.join(data, "not_a_step.step"), Settings(pitch=1.0))
+    with pytest.raises(MicroPatternError, match="10 faces"):
+        pattern_file(os.path.join(data, "tray.step"), Settings(pitch=1.0), faces="Face42")
