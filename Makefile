@@ -25,10 +25,7 @@ deps:
 	@bash "$(ROOT)/tools/ensure_deps.sh"
 
 run: deps
-	cd "$(ROOT)" && mkdir -p build/run && \
-	$(PYTHON) -m freecad_micropattern pattern resources/samples/arc.stl \
-	    --pitch 0.35 --direction z \
-	    --out build/run/arc_Results.csv --report build/run/arc_Results.json
+	cd "$(ROOT)" && $(PYTHON) tools/run_samples.py
 
 # pytest's cache would write .pytest_cache into the checkout; keep it clean.
 # When TestMicroPattern.py exists (registered in Init.py), also run
