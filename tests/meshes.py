@@ -79,7 +79,7 @@ def torus(R=20.0, r=6.0, n_major=240, n_minor=80):
     rr = R + r * np.cos(bb)
     verts = np.stack([rr.ravel() * np.cos(aa.ravel()), r * np.sin(bb.ravel()),
                       rr.ravel() * np.sin(aa.ravel())], 1)
-    tris = grid_triangles(n_major, n_minor)
+    tris = grid_triangles(n_major, n_minor, wrap_u=True)
     # close the minor circle too
     nv = n_minor
     last = (nv - 1) * n_major + np.arange(n_major)

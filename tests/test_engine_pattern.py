@@ -89,7 +89,7 @@ def test_closed_loops_are_divided_evenly():
     """A cylinder cut across its axis: every row is a loop split into equal steps."""
     radius, d = 10.0, 0.7
     m = meshes.cylinder(radius=radius, length=20.0, n_around=300, n_len=30)
-    r = pattern(m, Settings(pitch=d, direction="y"), quality=False)
+    r = pattern(m, Settings(pitch=d, direction="y", method="slicing-chain"), quality=False)
     assert r.info["closed_chains"] == r.info["chains"] > 0
     perimeter = 300 * 2 * radius * np.sin(np.pi / 300)   # polygon perimeter
     n = int(round(perimeter / d))
@@ -100,32 +100,34 @@ def test_closed_loops_are_divided_evenly():
         # equal arc length; chords differ only where a point sits near a polygon corner
         assert gaps.max() - gaps.min() < 0.01 * d
     # thesis placement leaves a seam gap instead
-    t = pattern(m, Settings(pitch=d, direction="y", placement="thesis"), quality=False)
+    t = pattern(m, Settings(pitch=d, direction="y", placement="thesis", method="slicing-chain"), quality=False)
     assert len(t.points[t.row == t.row[0]]) == int(np.floor((perimeter - d) / d)) + 1
 
 
 def test_rows_and_chains_are_ordered_for_output():
-    r = pattern(thesis_plane(), Settings(pitch=1.0, direction="x"), quality=False)
+    r = pattern(thesis_plane(), Settings(pitch=1.0, direction="x", method="slicing-chain"), quality=False)
     assert np.all(np.diff(r.chain) >= 0)
     assert np.all(np.diff(r.row) >= 0)
 
 
 def test_direction_vector_and_auto():
     m = read_mesh(os.path.join(SAMPLES, "arc.stl"))
-    auto = pattern(m, Settings(pitch=0.35, direction="auto"))
-    z = pattern(m, Settings(pitch=0.35, direction="z"))
+    auto = pattern(m, Settings(pitch=0.35, direction="auto", method="slicing-chain"))
+    z = pattern(m, Settings(pitch=0.35, direction="z", method="slicing-chain"))
     assert auto.count == z.count
     np.testing.assert_allclose(auto.direction, [0, 0, 1])
     assert {tuple(np.round(c["direction"], 6)) for c in auto.info["candidates"]} >= {
         (1, 0, 0), (0, 1, 0), (0, 0, 1)}
-    tilted = pattern(m, Settings(pitch=0.35, direction=(0.0, 0.2, 1.0)), quality=False)
+    tilted = pattern(m, Settings(pitch=0.35, direction=(0.0, 0.2, 1.0), method="slicing-chain"),
+                     quality=False)
     np.testing.assert_allclose(tilted.direction, np.array([0, 0.2, 1.0]) / np.hypot(0.2, 1.0))
 
 
 def test_uniform_curved_surface_extrusion_direction_is_best():
     """Thesis 4.2: slicing along the extrusion (Z) gives the most points."""
     m = build_topology(read_mesh(os.path.join(SAMPLES, "arc.stl")))
-    counts = {d: pattern(m, Settings(pitch=0.35, direction=d)).count for d in "xyz"}
+    counts = {d: pattern(m, Settings(pitch=0.35, direction=d, method="slicing-chain")).count
+              for d in "xyz"}
     assert counts["z"] > counts["x"] > counts["y"]
     # and the thesis' own X and Z figures (3976, 4480) are reproduced exactly
     assert counts["x"] == 3976 and counts["z"] == 4480
@@ -174,7 +176,7 @@ def test_face_ids_follow_points():
     verts = np.vstack([a.vertices, b.vertices])
     tris = np.vstack([a.triangles, b.triangles + len(a.vertices)])
     ids = np.repeat([0, 1], [len(a.triangles), len(b.triangles)])
-    r = pattern(TriMesh(verts, tris, face_ids=ids), Settings(pitch=0.5, direction="z"), quality=False)
+    r = pattern(TriMesh(verts, tris, face_ids=ids), Settings(pitch=0.5, direction="z", method="slicing-chain"), quality=False)
     assert set(np.unique(r.face_ids)) == {0, 1}
     np.testing.assert_array_equal(r.face_ids == 1, r.points[:, 0] > 5.0)
     # the shared edge at x = 5 is welded: rows run across it without a seam

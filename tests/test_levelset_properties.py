@@ -129,7 +129,9 @@ def test_consecutive_points_are_one_pitch_apart_along_the_chain(case, mode):
     assert np.all(gaps > 0)
     # nothing is produced twice
     assert len(np.unique(placed.chain * 10**6 + placed.index)) == len(placed.chain)
-    if len(placed.points) > 1:
+    if len(placed.points) > 1 and not axis:
+        # (with levels through vertices two branches of a level may touch at a
+        # saddle vertex, and a point there legitimately lies on both)
         from scipy.spatial import cKDTree
 
         d, _ = cKDTree(placed.points).query(placed.points, k=2)

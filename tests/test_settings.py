@@ -11,7 +11,7 @@ from freecad_micropattern.engine.settings import FIELDS, parse_direction
     (dict(pitch=0), "pitch must be > 0 mm, got 0"),
     (dict(pitch="abc"), "pitch must be a number in mm, got 'abc'"),
     (dict(pitch=float("nan")), "pitch must be a finite number"),
-    (dict(pitch=1, method="spiral"), "method must be one of slicing-chain, slicing-chain-modified, slicing, direct, got 'spiral'"),
+    (dict(pitch=1, method="spiral"), "method must be one of geodesic, slicing-chain, slicing-chain-modified, slicing, direct, auto, got 'spiral'"),
     (dict(pitch=1, direction="w"), "direction must be x, y, z, auto or three numbers ux,uy,uz, got 'w'"),
     (dict(pitch=1, direction="0,0,0"), "direction must not be the zero vector"),
     (dict(pitch=1, direction=(1, 2)), "direction needs three components, got 2"),
@@ -31,7 +31,9 @@ def test_invalid_settings_are_refused_with_a_specific_message(kwargs, message):
 
 def test_defaults_and_derived_values():
     s = Settings(pitch=0.35)
-    assert s.method == "slicing-chain" and s.direction == "auto" and s.placement == "centred"
+    assert s.method == "geodesic" and s.direction == "auto" and s.placement == "centred"
+    assert s.layout == "auto" and s.layout_used == "square"
+    assert Settings(pitch=1, method="slicing-chain").layout_used == "rows"
     assert s.margin_mm == pytest.approx(0.175)
     assert s.direction_vector() is None
     assert Settings(pitch=1, direction="y").direction_vector() == (0.0, 1.0, 0.0)
@@ -61,3 +63,31 @@ def test_every_field_documents_its_unit_and_help():
     for name, f in FIELDS.items():
         assert f.metadata["help"], name
         assert "unit" in f.metadata
+
+
+def test_pitch_from_dimple_diameter_and_density():
+    import math
+
+    sq = Settings(dimple_diameter=0.1, density=0.1)
+    assert sq.pitch == pytest.approx(0.1 * math.sqrt(math.pi / 0.4))
+    hx = Settings(dimple_diameter=0.1, density=0.1, layout="hex")
+    assert hx.pitch == pytest.approx(0.1 * math.sqrt(math.pi / (2 * math.sqrt(3) * 0.1)))
+    # the area share really is the density: one dimple of area pi D^2/4 per cell
+    assert math.pi * 0.01 / 4 / sq.pitch ** 2 == pytest.approx(0.1)
+    assert math.pi * 0.01 / 4 / (math.sqrt(3) / 2 * hx.pitch ** 2) == pytest.approx(0.1)
+    assert sq.replace(method="slicing-chain", layout="square").pitch == pytest.approx(sq.pitch)
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(), "give the pitch, or a dimple_diameter together with a density"),
+    (dict(dimple_diameter=0.1), "give the pitch, or a dimple_diameter together with a density"),
+    (dict(dimple_diameter=-1, density=0.1), "dimple_diameter must be > 0 mm, got -1"),
+    (dict(dimple_diameter=0.1, density=1.5), "density must be between 0 and 0.9"),
+    (dict(pitch=1.0, dimple_diameter=0.1, density=0.1), "give either the pitch or dimple_diameter with density"),
+    (dict(pitch=1, layout="spiral"), "layout must be one of auto, rows, square, hex"),
+    (dict(pitch=1, seed="edge"), "seed must be one of plane, boundary"),
+])
+def test_density_and_layout_errors(kwargs, message):
+    with pytest.raises(SettingsError) as err:
+        Settings(**kwargs)
+    assert message in str(err.value)

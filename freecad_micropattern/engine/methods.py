@@ -107,11 +107,30 @@ def slice_and_place(topology, field_values, levels, pitch, margin, mode, alone=F
     return samples, segs, ch
 
 
-def slicing_chain(topology, direction, pitch, margin, mode="centred"):
-    """Thesis 2.5 (and the improved default): planes d apart, chained rows."""
+def slicing_chain(topology, direction, pitch, margin, mode="centred", layout="rows"):
+    """Thesis 2.5 (and the improved default): planes d apart, chained rows.
+
+    layout ``rows`` places each row on its own (the thesis); ``square`` and
+    ``hex`` align the rows' phases (``layouts``), hex with planes d·√3/2 apart.
+    """
+    from . import layouts
+    from .surface_rows import anchor_plane
+
     f = levelset.plane_field(topology.mesh.vertices, direction)
-    levels = plane_levels(f, pitch, margin, mode)
-    samples, _, _ = slice_and_place(topology, f, levels, pitch, margin, mode)
+    if layout == "rows":
+        levels = plane_levels(f, pitch, margin, mode)
+        samples, _, _ = slice_and_place(topology, f, levels, pitch, margin, mode)
+        return samples
+    spacing = layouts.row_spacing(pitch, layout)
+    levels = plane_levels(f, spacing, margin, mode)
+    segs = levelset.level_segments(topology, f, levels)
+    ch = chains_mod.chain_segments(segs, topology)
+    lay = layouts.layout_for_chains(segs, ch, pitch, margin, layout, ch.chain_level,
+                                    anchor_plane(topology, direction, segs, ch), min_length=0.0)
+    placed = place_along_chains(segs, ch, pitch, margin, layout=lay)
+    samples = samples_from_placed(topology, segs, placed)
+    samples.info.update(ch.report)
+    samples.info["levels"] = int(len(levels))
     return samples
 
 

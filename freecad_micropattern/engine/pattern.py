@@ -5,7 +5,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import methods
+from . import layouts, methods
 from .errors import SettingsError
 from .mesh import TriMesh
 from .normals import normals_at, normals_on_segments, vertex_normals
@@ -109,20 +109,40 @@ def direction_score(quality):
     return cov * (1.0 - crowded) * (1.0 - holes)
 
 
-def _run_method(topology, settings, direction):
-    d = settings.pitch
-    m = settings.margin_mm
+def _run_method(topology, settings, direction, method=None, pitch=None, cache=None):
+    from . import surface_rows
+
+    d = settings.pitch if pitch is None else pitch
+    m = settings.margin_mm if pitch is None else d / 2.0
     mode = settings.placement
-    if settings.method == "direct":
+    method = settings.method if method is None else method
+    layout = settings.layout_used
+    if method == "direct":
         return methods.direct(topology, d, m)
-    if settings.method == "slicing":
+    if method == "slicing":
         return methods.slicing(topology, direction, d, m, mode)
-    if settings.method == "slicing-chain":
-        return methods.slicing_chain(topology, direction, d, m, mode)
-    if settings.method == "slicing-chain-modified":
+    if method == "slicing-chain":
+        return methods.slicing_chain(topology, direction, d, m, mode, layout)
+    if method == "slicing-chain-modified":
         cut = parse_direction(settings.cut_direction, "cut_direction")
         return methods.slicing_chain_modified(topology, direction, d, m, mode, cut)
-    raise SettingsError("unknown method %r" % settings.method)
+    if method == "geodesic":
+        return surface_rows.geodesic_rows(topology, direction, d, m, layout if layout != "rows" or
+                                          settings.layout == "rows" else "square",
+                                          settings.seed, cache=cache)
+    raise SettingsError("unknown method %r" % method)
+
+
+AUTO_METHODS = ("geodesic", "slicing-chain", "slicing-chain-modified")
+
+
+def evaluation_pitch(area, pitch, budget=40000):
+    """Pitch used to compare candidates: the real one, or coarser for big runs.
+
+    Quality figures are ratios, so a pattern of ~``budget`` points ranks
+    candidates as well as one of millions, at a fraction of the cost.
+    """
+    return max(pitch, float(np.sqrt(area / budget)))
 
 
 def pattern(mesh, settings, quality=True):
@@ -148,31 +168,44 @@ def pattern(mesh, settings, quality=True):
             "use a larger pitch or raise max_points" % (settings.pitch, area, est, settings.max_points))
 
     fixed = settings.direction_vector()
-    if settings.method == "direct":
-        tried = [None]
-    elif fixed is not None:
-        tried = [np.asarray(fixed, float)]
+    method_list = AUTO_METHODS if settings.method == "auto" else (settings.method,)
+    if fixed is not None:
+        dirs = [np.asarray(fixed, float)]
     else:
-        tried = list(candidate_directions(topology))
+        dirs = list(candidate_directions(topology))
+    tried = [(meth, None if meth == "direct" else u) for meth in method_list
+             for u in (dirs if meth != "direct" else [None])]
+    if method_list == ("direct",):
+        tried = [("direct", None)]
+    seen = set()
+    tried = [t for t in tried if not (t[0], None if t[1] is None else tuple(t[1])) in seen
+             and not seen.add((t[0], None if t[1] is None else tuple(t[1])))]
 
     best = None
     candidates = []
+    cache = {}
     t1 = time.perf_counter()
-    for u in tried:
-        samples = _run_method(topology, settings, u)
-        q = None
-        if len(tried) > 1:
-            q = quality_mod.measure(samples.points, settings.pitch, topology)
+    layout_q = layouts.coverage_layout(settings.layout_used)
+    if len(tried) > 1:
+        d_eval = evaluation_pitch(area, settings.pitch)
+        for meth, u in tried:
+            samples = _run_method(topology, settings, u, meth, d_eval, cache)
+            q = quality_mod.measure(samples.points, d_eval, topology, layout=layout_q)
             score = direction_score(q)
-            candidates.append({"direction": [float(c) for c in u], "points": int(len(samples.points)),
-                               "coverage": q["coverage"], "holes": q["holes"],
-                               "crowded": q["crowded"], "score": score})
-        else:
-            score = 0.0
-        if best is None or score > best[0]:
-            best = (score, u, samples, q)
+            candidates.append({"method": meth,
+                               "direction": None if u is None else [float(c) for c in u],
+                               "pitch_mm": d_eval, "points": int(len(samples.points)),
+                               "coverage": q["coverage"], "within5": q["within5"],
+                               "holes": q["holes"], "crowded": q["crowded"], "score": score})
+            if best is None or score > best[0]:
+                best = (score, meth, u, samples if d_eval == settings.pitch else None,
+                        q if d_eval == settings.pitch else None)
+    else:
+        best = (0.0, tried[0][0], tried[0][1], None, None)
+    _, method_used, direction, samples, q = best
+    if samples is None:
+        samples = _run_method(topology, settings, direction, method_used, None, cache)
     timings["place"] = time.perf_counter() - t1
-    _, direction, samples, q = best
 
     t2 = time.perf_counter()
     mode = "facet" if settings.normals == "facet" else "smooth"
@@ -187,12 +220,14 @@ def pattern(mesh, settings, quality=True):
 
     t3 = time.perf_counter()
     if quality and q is None:
-        q = quality_mod.measure(samples.points, settings.pitch, topology)
+        q = quality_mod.measure(samples.points, settings.pitch, topology, layout=layout_q)
     timings["quality"] = time.perf_counter() - t3 if quality else 0.0
     face_ids = topology.mesh.face_ids[samples.tri] if topology.mesh.face_ids is not None else None
     info = dict(samples.info)
     info["topology"] = topology.report
     info["normal_mode"] = mode
+    info["method"] = method_used
+    info["layout"] = settings.layout_used
     if candidates:
         info["candidates"] = candidates
     timings["total"] = time.perf_counter() - t0

@@ -74,19 +74,66 @@ def chain_layout(length, closed, pitch, margin, mode="centred"):
     return first, step, count
 
 
-def place_along_chains(segs, chains, pitch, margin=None, mode="centred", phase=None):
+def anchored_layout(length, closed, pitch, margin, anchor, shift, min_length=None):
+    """Like :func:`chain_layout`, but with points at fixed phases.
+
+    anchor: (C,) float64 arc length (mm) of each chain's reference point (NaN:
+    none, then the chain is centred); shift: (C,) float64 in units of the
+    step, added to the phase (½ on every other row gives a hexagonal layout).
+    Open chains get every position ``anchor + (k + shift) d`` that keeps the
+    margin; loops get ``n = round(L / d)`` points ``L / n`` apart through the
+    anchor.  Chains shorter than ``min_length`` (default: the pitch) get no
+    points: rows shrinking to a singular point are dropped, not crowded.
+    """
+    length = np.asarray(length, dtype=np.float64)
+    closed = np.asarray(closed, dtype=bool)
+    d = float(pitch)
+    m = float(margin)
+    tol = _EPS * max(d, 1.0)
+    first, step, count = chain_layout(length, closed, d, m, "centred")
+    anchor = np.asarray(anchor, dtype=np.float64)
+    shift = np.asarray(shift, dtype=np.float64)
+    has = np.isfinite(anchor)
+    op = has & ~closed
+    # One phase for all open rows, chosen so that rows are centred on average
+    # (a plane's rows then keep the centred count) while staying aligned.
+    centred_first = (length[op] - (count[op] - 1) * d) / 2.0
+    ang = 2 * np.pi * np.mod(centred_first - anchor[op], d) / d
+    wts = np.maximum(length[op], 0)
+    phase = 0.0
+    if len(ang) and wts.sum() > 0:
+        phase = d * np.mod(np.arctan2((wts * np.sin(ang)).sum(), (wts * np.cos(ang)).sum()),
+                           2 * np.pi) / (2 * np.pi)
+    target = anchor[op] + phase + shift[op] * d
+    f = target - np.floor((target - m + tol) / d) * d       # smallest position >= margin
+    n = np.where(length[op] - m - f >= -tol, np.floor((length[op] - m - f + tol) / d) + 1, 0)
+    first[op] = f
+    count[op] = n.astype(np.int64)
+    lp = has & closed
+    first[lp] = np.mod(anchor[lp] + shift[lp] * step[lp], np.where(step[lp] > 0, step[lp], 1.0))
+    short = length < (d if min_length is None else float(min_length)) - tol
+    count[short] = 0
+    return first, step, count
+
+
+def place_along_chains(segs, chains, pitch, margin=None, mode="centred", phase=None,
+                       layout=None):
     """Points every ``pitch`` mm of arc length along every chain.
 
     segs: :class:`~.levelset.LevelSegments`; chains: :class:`~.chains.Chains`.
     margin: mm kept free at open chain ends (default pitch / 2).
-    phase:  optional (C,) float64 shift (mm) of the loop seam per chain, for
-            layouts that align neighbouring rows.
+    phase:  optional (C,) float64 shift (mm) of the loop seam per chain.
+    layout: optional ``(first, step, count)`` per chain (from
+            :func:`anchored_layout`), replacing the rule given by ``mode``.
     Returns :class:`Placed`.  Vectorised: each segment computes the range of
     point indices that fall on it, then ``np.repeat`` expands them.
     """
     d = float(pitch)
     m = d / 2.0 if margin is None else float(margin)
-    first, step, count = chain_layout(chains.chain_length, chains.chain_closed, d, m, mode)
+    if layout is not None:
+        first, step, count = layout
+    else:
+        first, step, count = chain_layout(chains.chain_length, chains.chain_closed, d, m, mode)
     if phase is not None:
         first = first + np.where(chains.chain_closed, np.mod(phase, step), 0.0)
     c = chains.seg_chain

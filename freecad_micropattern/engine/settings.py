@@ -14,7 +14,9 @@ from typing import Optional, Tuple, Union
 
 from .errors import SettingsError
 
-METHODS = ("slicing-chain", "slicing-chain-modified", "slicing", "direct")
+METHODS = ("geodesic", "slicing-chain", "slicing-chain-modified", "slicing", "direct", "auto")
+LAYOUTS = ("auto", "rows", "square", "hex")
+SEEDS = ("plane", "boundary")
 DIRECTIONS = ("auto", "x", "y", "z")
 NORMAL_MODES = ("exact", "smooth", "facet")
 PLACEMENTS = ("centred", "thesis")
@@ -30,12 +32,22 @@ def _meta(unit, help, choices=None, cli=None):
 class Settings:
     """Parameters of one pattern run (millimetres and degrees)."""
 
-    pitch: float = field(metadata=_meta(
-        "mm", "distance d between neighbouring points"))
-    method: str = field(default="slicing-chain", metadata=_meta(
-        None, "placement method (thesis names)", METHODS))
+    pitch: Optional[float] = field(default=None, metadata=_meta(
+        "mm", "distance d between neighbouring points (or give dimple_diameter and density)"))
+    method: str = field(default="geodesic", metadata=_meta(
+        None, "geodesic: rows evenly spaced along the surface (default); the thesis' "
+              "slicing-chain, slicing-chain-modified, slicing, direct; auto: best per surface", METHODS))
     direction: Union[str, Tuple[float, float, float]] = field(default="auto", metadata=_meta(
         None, "slicing direction: x, y, z, auto (try candidates, keep the best) or ux,uy,uz"))
+    layout: str = field(default="auto", metadata=_meta(
+        None, "square grid, hex (rows d·√3/2 apart, every other row shifted d/2), rows "
+              "(independent rows); auto: square for geodesic, rows for the thesis methods", LAYOUTS))
+    seed: str = field(default="plane", metadata=_meta(
+        None, "geodesic: rows start from the middle plane cut or the lowest boundary loop", SEEDS))
+    dimple_diameter: Optional[float] = field(default=None, metadata=_meta(
+        "mm", "dimple diameter D; with density gives the pitch"))
+    density: Optional[float] = field(default=None, metadata=_meta(
+        None, "dimple area density ρ (0-1, e.g. 0.1 for 10 %); square d = D·√(π/4ρ), hex d = D·√(π/(2√3·ρ))"))
     margin: Optional[float] = field(default=None, metadata=_meta(
         "mm", "free length kept at open row ends (default: pitch/2)"))
     placement: str = field(default="centred", metadata=_meta(
@@ -55,6 +67,16 @@ class Settings:
 
     def __post_init__(self):
         validate(self)
+        if self.pitch is None:
+            object.__setattr__(self, "pitch", pitch_from_density(
+                self.dimple_diameter, self.density, self.layout_used))
+
+    @property
+    def layout_used(self):
+        """The layout after resolving ``auto`` for the method."""
+        if self.layout != "auto":
+            return self.layout
+        return "square" if self.method in ("geodesic", "auto") else "rows"
 
     def replace(self, **changes):
         """A copy with some fields changed (validated again)."""
@@ -127,11 +149,43 @@ def parse_direction(value, name="direction"):
     return tuple(c / norm for c in vec)
 
 
+def pitch_from_density(diameter, density, layout):
+    """Pitch (mm) that gives dimples of ``diameter`` mm an area ``density`` (0-1).
+
+    Square: one dimple per d² → d = D·√(π / 4ρ); hexagonal: one per (√3/2)·d²
+    → d = D·√(π / (2√3·ρ)).
+    """
+    if layout == "hex":
+        return diameter * math.sqrt(math.pi / (2.0 * math.sqrt(3.0) * density))
+    return diameter * math.sqrt(math.pi / (4.0 * density))
+
+
 def validate(s):
     """Check every field of ``s``; raise :class:`SettingsError` on the first problem."""
-    pitch = _number("pitch", s.pitch, "mm")
-    if pitch <= 0:
-        raise SettingsError("pitch must be > 0 mm, got %g" % pitch)
+    if s.dimple_diameter is not None:
+        dd = _number("dimple_diameter", s.dimple_diameter, "mm")
+        if dd <= 0:
+            raise SettingsError("dimple_diameter must be > 0 mm, got %g" % dd)
+    if s.density is not None:
+        rho = _number("density", s.density, None)
+        if not 0 < rho <= 0.9:
+            raise SettingsError("density must be between 0 and 0.9 (an area share: 0.1 is 10 %%), got %g" % rho)
+    if s.pitch is None:
+        if s.dimple_diameter is None or s.density is None:
+            raise SettingsError("give the pitch, or a dimple_diameter together with a density")
+    else:
+        pitch = _number("pitch", s.pitch, "mm")
+        if s.dimple_diameter is not None and s.density is not None:
+            derived = pitch_from_density(s.dimple_diameter, s.density, s.layout_used)
+            if abs(derived - pitch) > 1e-9 * derived:
+                raise SettingsError("give either the pitch or dimple_diameter with density, not both "
+                                    "(they give %g mm, the pitch says %g mm)" % (derived, pitch))
+        if pitch <= 0:
+            raise SettingsError("pitch must be > 0 mm, got %g" % pitch)
+    if s.layout not in LAYOUTS:
+        raise SettingsError("layout must be one of %s, got %r" % (", ".join(LAYOUTS), s.layout))
+    if s.seed not in SEEDS:
+        raise SettingsError("seed must be one of %s, got %r" % (", ".join(SEEDS), s.seed))
     if s.method not in METHODS:
         raise SettingsError("method must be one of %s, got %r" % (", ".join(METHODS), s.method))
     if s.placement not in PLACEMENTS:

@@ -1,0 +1,203 @@
+"""Distance along the surface from a seed: the field whose level sets are rows
+spaced evenly *on the surface*.
+
+How the distance is computed, and why it is accurate enough for rows within
+±2 % of their spacing:
+
+1. **Order**: a multi-source Dijkstra along mesh edges (scipy, C speed) gives
+   every vertex an over-estimate of its distance, good enough to know which
+   vertices are reached before which.  (The heat method was tried first: on
+   CAD tessellations full of long thin triangles its cotangent weights go
+   negative and the result was off by tens of millimetres; this needs no
+   Laplacian.)
+2. **Fast-marching updates**: vertices are updated band by band in that order
+   (bands one mean edge long, several passes each) with the exact planar
+   triangle update of fast marching (Kimmel & Sethian 1998): the shortest path
+   to a vertex through the opposite edge, with the distance linear along that
+   edge, falling back to the two edge paths when the path would leave the
+   triangle.  Whole-mesh Jacobi sweeps of the same update then run until no
+   vertex changes by more than 1e-9 of the mean edge length, so the result is
+   the discrete eikonal solution (``|∇φ| = 1`` in every triangle the front
+   crosses) independent of the ordering.  Consecutive level sets are then
+   their level difference apart along the surface, to the accuracy of the
+   mesh's approximation of the surface; the uniformity benchmarks measure it.
+
+Seeds are vertices with a known distance (0 on a boundary or a vertex set, or
+the exact distance to a cutting plane for vertices next to a plane cut).
+"""
+
+import numpy as np
+from scipy import sparse
+
+
+
+def edge_graph_distance(mesh, seeds, seed_values):
+    """(n,) float64 shortest-path distance along mesh edges from the seeds (mm).
+
+    scipy's multi-source Dijkstra; it overestimates the surface distance
+    (paths follow edges) but orders the vertices almost causally, which is all
+    the eikonal pass needs from it.
+    """
+    from scipy.sparse import csgraph
+
+    n = mesh.n_vertices
+    t = mesh.triangles
+    a = np.concatenate([t[:, 0], t[:, 1], t[:, 2]])
+    b = np.concatenate([t[:, 1], t[:, 2], t[:, 0]])
+    # each edge once (a sparse matrix would add up duplicates)
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    key = np.unique(lo * n + hi)
+    a, b = key // n, key % n
+    w = np.linalg.norm(mesh.vertices[a] - mesh.vertices[b], axis=1)
+    # a virtual source joined to every seed with its seed value as edge weight
+    src = np.full(len(seeds), n)
+    rows = np.concatenate([a, b, src])
+    cols = np.concatenate([b, a, seeds])
+    vals = np.concatenate([w, w, np.asarray(seed_values, float) + 1e-300])
+    g = sparse.coo_matrix((vals, (rows, cols)), shape=(n + 1, n + 1)).tocsr()
+    d = csgraph.dijkstra(g, directed=True, indices=n)
+    return d[:n]
+
+
+class _Updater:
+    """Vectorised planar triangle updates (distance to a vertex through the opposite edge)."""
+
+    def __init__(self, mesh):
+        t = mesh.triangles
+        c = mesh.corners()
+        self.target = t.reshape(-1)                             # corner k of triangle i: 3i + k
+        self.a = t[:, [1, 2, 0]].reshape(-1)
+        self.b = t[:, [2, 0, 1]].reshape(-1)
+        A = c[:, [1, 2, 0]].reshape(-1, 3)
+        B = c[:, [2, 0, 1]].reshape(-1, 3)
+        C = c.reshape(-1, 3)
+        e = B - A
+        w = C - A
+        self.E = np.einsum("ij,ij->i", e, e)
+        self.W = np.einsum("ij,ij->i", w, e)
+        self.WW = np.einsum("ij,ij->i", w, w)
+        self.X = np.linalg.norm(np.cross(e, w), axis=1)          # |e × w|
+        self.wa = np.sqrt(self.WW)                              # |c - a|
+        self.wb = np.linalg.norm(C - B, axis=1)                 # |c - b|
+        order = np.argsort(self.target, kind="stable")
+        self.order = order
+        self.sorted_target = self.target[order]
+        self.starts = np.flatnonzero(np.r_[True, self.sorted_target[1:] != self.sorted_target[:-1]])
+        self.vertices = self.sorted_target[self.starts]
+        self.n = mesh.n_vertices
+
+    def candidates(self, phi, sel=None):
+        """(k,) candidate distances for the corner slots ``sel`` (all if None)."""
+        idx = slice(None) if sel is None else sel
+        pa = phi[self.a[idx]]
+        pb = phi[self.b[idx]]
+        E, W, WW, X = self.E[idx], self.W[idx], self.WW[idx], self.X[idx]
+        with np.errstate(invalid="ignore"):
+            delta = pb - pa
+        out = np.minimum(pa + self.wa[idx], pb + self.wb[idx])
+        ok = np.isfinite(delta) & (delta * delta < E)
+        if np.any(ok):
+            d = delta[ok]
+            s = W[ok] / E[ok] - d * X[ok] / (E[ok] * np.sqrt(E[ok] - d * d))
+            inside = (s > 0) & (s < 1)
+            s = np.clip(s, 0.0, 1.0)
+            q = np.sqrt(np.maximum(WW[ok] - 2 * s * W[ok] + s * s * E[ok], 0.0))
+            f = pa[ok] + s * d + q
+            cur = out[ok]
+            out[ok] = np.where(inside, np.minimum(cur, f), cur)
+        return out
+
+    def sweep(self, phi, fixed):
+        """One Jacobi sweep over every vertex; returns the largest decrease."""
+        cand = self.candidates(phi)[self.order]
+        best = np.minimum.reduceat(cand, self.starts)
+        new = phi.copy()
+        upd = self.vertices
+        new[upd] = np.minimum(phi[upd], best)
+        new[fixed] = phi[fixed]
+        with np.errstate(invalid="ignore"):
+            change = np.nanmax(np.where(np.isfinite(phi), phi - new,
+                                        np.where(np.isfinite(new), np.inf, 0)))
+        return new, float(change)
+
+
+def _band_pass(upd, phi, order_by, fixed, h, tol, passes=4):
+    """Update vertices band by band in increasing ``order_by`` (bands ``h`` wide)."""
+    finite = np.isfinite(order_by)
+    if not finite.any():
+        return phi
+    lo = np.min(order_by[finite])
+    band = np.full(len(order_by), -1, dtype=np.int64)
+    band[finite] = np.floor((order_by[finite] - lo) / h).astype(np.int64)
+    slot_band = band[upd.target]
+    order = np.argsort(slot_band, kind="stable")
+    bands = slot_band[order]
+    cuts = np.flatnonzero(np.r_[True, bands[1:] != bands[:-1], True])
+    for i in range(len(cuts) - 1):
+        if bands[cuts[i]] < 0:
+            continue
+        sel = order[cuts[i]:cuts[i + 1]]
+        vt, local = np.unique(upd.target[sel], return_inverse=True)
+        keep = fixed[vt]
+        for _ in range(passes):
+            best = np.full(len(vt), np.inf)
+            np.minimum.at(best, local, upd.candidates(phi, sel))
+            new = np.where(keep, phi[vt], np.minimum(phi[vt], best))
+            with np.errstate(invalid="ignore"):
+                done = not np.any((phi[vt] - new) > tol)
+            phi[vt] = new
+            if done:
+                break
+    return phi
+
+
+def eikonal_refine(mesh, phi0, seeds, seed_values, tol=None, max_passes=6, max_sweeps=200):
+    """Turn an approximate distance into the discrete eikonal solution.
+
+    phi0: (n,) approximate distance used only to order the vertices;
+    seeds/seed_values: vertices with known distance.  Band passes in the order
+    of the current estimate are repeated (each pass reorders by the better
+    estimate the previous one produced) until a pass changes nothing by more
+    than ``tol``; whole-mesh Jacobi sweeps then settle what is left.  Updates
+    only ever lower a value, so the result does not depend on the ordering.
+    Returns ``(phi (n,) float64 mm, passes + sweeps used)``.
+    """
+    upd = _Updater(mesh)
+    seeds = np.asarray(seeds, dtype=np.int64)
+    phi = np.full(mesh.n_vertices, np.inf)
+    phi[seeds] = seed_values
+    fixed = np.zeros(mesh.n_vertices, dtype=bool)
+    fixed[seeds] = True
+    h = float(np.mean(np.sqrt(upd.E)))
+    tol = 1e-9 * h if tol is None else tol
+    order_by = phi0
+    used = 0
+    for used in range(1, max_passes + 1):
+        before = phi.copy()
+        phi = _band_pass(upd, phi, order_by, fixed, h, tol)
+        with np.errstate(invalid="ignore"):
+            change = np.nanmax(np.where(np.isfinite(before), before - phi, np.inf))
+        order_by = phi
+        if change <= max(tol, 1e-6 * h):
+            break
+    for sweeps in range(1, max_sweeps + 1):
+        phi, change = upd.sweep(phi, fixed)
+        used += 1
+        if change <= tol:
+            break
+    return phi, used
+
+
+def distance_from_seeds(mesh, seeds, seed_values=None):
+    """Surface distance (mm) from seed vertices (fast-marching updates, vectorised).
+
+    Returns ``(phi (n,) float64, info dict)``.
+    """
+    seeds = np.asarray(seeds, dtype=np.int64)
+    values = np.zeros(len(seeds)) if seed_values is None else np.asarray(seed_values, float)
+    phi0 = edge_graph_distance(mesh, seeds, values)
+    phi, sweeps = eikonal_refine(mesh, phi0, seeds, values)
+    unreached = ~np.isfinite(phi)
+    return phi, {"seeds": int(len(seeds)), "passes": int(sweeps),
+                 "unreached_vertices": int(unreached.sum()),
+                 "edge_path_minus_surface_max_mm": float(np.nanmax(np.abs(np.where(unreached, 0, phi - phi0))))}

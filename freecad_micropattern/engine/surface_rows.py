@@ -1,0 +1,199 @@
+"""The ``geodesic`` method: rows at equal distance *along the surface*.
+
+The thesis' planes are d apart in space, so on a surface tilted by β to the
+slicing direction its rows are d / sin β apart on the surface (its sections
+2.4.6 and 2.5.4).  Here rows are level sets of the surface distance from a
+seed curve (``geodesic.distance_from_seeds``), cut, chained and placed by the
+same level-set, chain and placement code as the planes.
+
+Seeds:
+``plane``    the cut of the surface by the plane through its middle,
+             normal to the slicing direction (rows at ±d/2, ±3d/2, … from it);
+``boundary`` the boundary loop lowest along the slicing direction (rows at
+             the margin, margin + d, … from it);
+or explicit seed vertices (a selected CAD edge, given by the CAD layer).
+
+On a closed surface (a torus) the row spacing is adjusted to the nearest
+value that divides the largest distance evenly, so rows close up without a
+crowded or a wide last gap.  Rows shorter than the pitch (where rows shrink to
+a singular point such as a sphere's pole seeded from its rim) get no points;
+they are counted and located in the result's ``info["singular_rows"]``.
+"""
+
+import numpy as np
+
+from . import chains as chains_mod
+from . import layouts, levelset
+from .geodesic import distance_from_seeds
+from .methods import Samples, perpendicular_axes, samples_from_placed
+from .placement import place_along_chains
+
+SEEDS = ("plane", "boundary")
+
+
+def plane_cut_seeds(topology, field, level):
+    """Seed vertices next to the cut ``field = level`` and their distances to it (mm).
+
+    For every triangle the cut passes through, each corner's distance to the
+    cut segment inside that triangle (exact in the triangle's plane); the
+    smallest per vertex is kept.  Returns ``(vertices (k,), distances (k,))``.
+    """
+    segs = levelset.level_segments(topology, field, np.array([level]))
+    if segs.n_segments == 0:
+        return np.zeros(0, np.int64), np.zeros(0)
+    p0 = segs.node_points[segs.seg_start]
+    p1 = segs.node_points[segs.seg_end]
+    tris = topology.mesh.triangles[segs.seg_tri]
+    verts = tris.reshape(-1)
+    q = topology.mesh.vertices[verts]
+    a = np.repeat(p0, 3, axis=0)
+    b = np.repeat(p1, 3, axis=0)
+    ab = b - a
+    denom = np.einsum("ij,ij->i", ab, ab)
+    t = np.where(denom > 0, np.einsum("ij,ij->i", q - a, ab) / np.where(denom > 0, denom, 1), 0.0)
+    t = np.clip(t, 0.0, 1.0)
+    dist = np.linalg.norm(q - (a + t[:, None] * ab), axis=1)
+    best = np.full(topology.mesh.n_vertices, np.inf)
+    np.minimum.at(best, verts, dist)
+    idx = np.nonzero(np.isfinite(best))[0]
+    return idx, best[idx]
+
+
+def boundary_seeds(topology, field):
+    """Vertices of the boundary loop lowest along ``field`` (distance 0).
+
+    Boundary edges are grouped into loops (connected components); the loop
+    with the smallest mean field value is the seed.  Returns ``(vertices,
+    zeros)`` or empty arrays for a closed surface.
+    """
+    from scipy import sparse
+    from scipy.sparse import csgraph
+
+    be = topology.boundary_edges
+    if len(be) == 0:
+        return np.zeros(0, np.int64), np.zeros(0)
+    n = topology.mesh.n_vertices
+    g = sparse.coo_matrix((np.ones(len(be)), (be[:, 0], be[:, 1])), shape=(n, n))
+    _, labels = csgraph.connected_components(g, directed=False)
+    verts = np.unique(be)
+    lab = labels[verts]
+    mean = np.bincount(lab, weights=field[verts]) / np.maximum(np.bincount(lab), 1)
+    present = np.unique(lab)
+    pick = present[np.argmin(mean[present])]
+    sel = verts[lab == pick]
+    return sel, np.zeros(len(sel))
+
+
+def anchor_plane(topology, direction, segs=None, chains=None):
+    """``(normal, offset, side_axis)`` of the plane whose cut sets every row's phase.
+
+    The plane contains the slicing direction and crosses the rows: its normal
+    is the main direction of the longest row (made perpendicular to the
+    slicing direction) and it passes through that row's middle; without rows,
+    the world axis along which the surface extends most.  ``side_axis`` picks
+    one of a loop's two crossings.
+    """
+    u = np.asarray(direction, float)
+    u = u / np.linalg.norm(u)
+    a = None
+    centre = topology.mesh.bounds().mean(axis=0)
+    if segs is not None and chains is not None and chains.n_chains:
+        c = int(np.argmax(chains.chain_length))
+        pts = segs.node_points[segs.seg_start[chains.seg_chain == c]]
+        if len(pts) >= 2:
+            centre = pts.mean(axis=0)
+            _, _, vt = np.linalg.svd(pts - centre, full_matrices=False)
+            t = vt[0] - (vt[0] @ u) * u
+            if np.linalg.norm(t) > 1e-6:
+                a = t / np.linalg.norm(t)
+    if a is None:
+        a, b = perpendicular_axes(u)
+        verts = topology.mesh.vertices
+        if np.ptp(verts @ b) > np.ptp(verts @ a):
+            a = b
+    side = np.cross(u, a)
+    return a, float(centre @ a), side
+
+
+def geodesic_rows(topology, direction, pitch, margin, layout="square", seed="plane",
+                  seed_vertices=None, cache=None):
+    """Rows at equal surface distance from a seed; see the module docstring.
+
+    direction: (3,) unit slicing direction (which way rows advance, and the
+    normal of the seed plane); layout: ``rows``, ``square`` or ``hex``;
+    seed_vertices: optional (k,) int64 vertices (distance 0) that override
+    ``seed``; cache: optional dict reused across calls on one topology (the
+    distance field does not depend on the pitch).
+    Returns :class:`~.methods.Samples`.
+    """
+    mesh = topology.mesh
+    u = np.asarray(direction, dtype=float)
+    u = u / np.linalg.norm(u)
+    f = mesh.vertices @ u
+    level0 = 0.5 * (f.min() + f.max())
+    key = (tuple(np.round(u, 12)), seed, None if seed_vertices is None else len(seed_vertices))
+    if cache is not None and key in cache:
+        phi, dinfo, seed_used = cache[key]
+    else:
+        if seed_vertices is not None:
+            sv = np.asarray(seed_vertices, np.int64)
+            vals = np.zeros(len(sv))
+            seed_used = "vertices"
+        elif seed == "boundary":
+            sv, vals = boundary_seeds(topology, f)
+            seed_used = "boundary"
+        else:
+            sv, vals = plane_cut_seeds(topology, f, level0)
+            seed_used = "plane"
+        if len(sv) == 0:               # the middle plane misses the mesh, or no boundary
+            sv, vals = (boundary_seeds(topology, f) if seed_used == "plane"
+                        else plane_cut_seeds(topology, f, level0))
+            seed_used = "boundary" if seed_used == "plane" else "plane"
+        phi, dinfo = distance_from_seeds(mesh, sv, vals)
+        if cache is not None:
+            cache[key] = (phi, dinfo, seed_used)
+    spacing = layouts.row_spacing(pitch, layout)
+    finite = np.isfinite(phi)
+    reach = float(np.max(phi[finite])) if finite.any() else 0.0
+    closed_surface = len(topology.boundary_edges) == 0
+    if closed_surface and reach > 0:
+        spacing = reach / max(1, int(np.rint(reach / spacing)))
+    if seed_used == "plane":
+        # Signed distance: smooth across the seed (no V-kink to interpolate),
+        # and exact on a plane however coarse its triangles.  The seed is the
+        # whole cut f = level0, so the sign of f - level0 only changes there.
+        field = np.where(f >= level0, phi, -phi)
+        k = np.arange(max(0, int(np.floor(reach / spacing - 0.5)) + 1))
+        levels = np.concatenate([-(k[::-1] + 0.5) * spacing, (k + 0.5) * spacing])
+    else:
+        field = phi
+        k = np.arange(max(0, int(np.floor((reach - margin) / spacing)) + 1))
+        levels = margin + spacing * k
+    field = np.where(finite, field, np.nan_to_num(field, nan=0.0, posinf=reach + spacing,
+                                                   neginf=-reach - spacing))
+    segs = levelset.level_segments(topology, field, levels)
+    ch = chains_mod.chain_segments(segs, topology)
+    # signed row number: its parity sets the hexagonal shift
+    if seed_used == "plane":
+        half = len(levels) // 2
+        row_index = ch.chain_level - half
+    else:
+        row_index = ch.chain_level.copy()
+    lay = layouts.layout_for_chains(segs, ch, pitch, margin, layout, row_index,
+                                    anchor_plane(topology, u, segs, ch))
+    placed = place_along_chains(segs, ch, pitch, margin, layout=lay)
+    samples = samples_from_placed(topology, segs, placed)
+    samples.info.update(ch.report)
+    dropped = (ch.chain_length < pitch) & (ch.chain_length > 0)
+    centres = np.zeros((ch.n_chains, 3))
+    if np.any(dropped):
+        np.add.at(centres, ch.seg_chain, segs.node_points[segs.seg_start])
+        cnt = np.bincount(ch.seg_chain, minlength=ch.n_chains)
+        centres = centres / np.maximum(cnt, 1)[:, None]
+    samples.info.update({
+        "levels": int(len(levels)), "row_spacing_mm": float(spacing), "seed": seed_used,
+        "distance": dinfo, "layout": layout,
+        "singular_rows": {"count": int(dropped.sum()),
+                          "at": [[float(c) for c in p] for p in centres[dropped][:20]]},
+    })
+    return samples
