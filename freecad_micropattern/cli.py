@@ -280,8 +280,9 @@ def make_settings(values):
         if name in ("direction", "cut_direction") and isinstance(value, list):
             value = tuple(value)
         clean[name] = value
-    if "pitch" not in clean:
-        raise SettingsError("pitch is required (the distance between points, in mm)")
+    if "pitch" not in clean and not ("dimple_diameter" in clean and "density" in clean):
+        raise SettingsError("pitch is required (the distance between points, in mm), "
+                            "or give --dimple-diameter with --density")
     return Settings(**clean)
 
 
@@ -519,7 +520,8 @@ def _face_summary(outcome):
 
 def run_job(job, progress, command="pattern"):
     """Pattern, solve the machine, write the CSV and the report.  Returns the report dict."""
-    from freecad_micropattern.engine import machine, writers
+    from freecad_micropattern.cad import export
+    from freecad_micropattern.engine import writers
 
     t0 = time.perf_counter()
     outcome = compute_pattern(job, progress)
@@ -528,18 +530,16 @@ def run_job(job, progress, command="pattern"):
         raise _no_points_error(job, outcome)
 
     t = time.perf_counter()
-    profile = machine.Profile(signs=job.signs, offset=job.offset, max_a=job.settings.max_a)
     with progress.stage("machine angles for %d points" % n):
-        solved = profile.solve(outcome.points, outcome.normals)
+        # Shared with the workbench (cad/export.py), so both write the same CSV.
+        profile, solved = export.solve_machine(outcome.points, outcome.normals,
+                                               job.settings.max_a, job.signs, job.offset)
     timings = dict(outcome.timings)
     timings["machine"] = time.perf_counter() - t
 
-    keep = solved.reachable
     t = time.perf_counter()
     with progress.stage("writing %s" % os.path.basename(job.out)):
-        writers.write_machine_csv(job.out, solved.machine_xyz[keep], solved.b_deg[keep],
-                                  solved.a_deg[keep], outcome.points[keep],
-                                  outcome.normals[keep], header=job.header)
+        export.write_machine_csv(job.out, solved, header=job.header)
     timings["write_csv"] = time.perf_counter() - t
     timings["run_total"] = time.perf_counter() - t0
 
@@ -571,6 +571,13 @@ def run_job(job, progress, command="pattern"):
         "pipeline": outcome.pipeline,
         "machine": profile.convention(),
     }
+    if getattr(job, "plot", None):
+        from freecad_micropattern.engine.plot import write_uniformity_plot
+
+        with progress.stage("plotting %s" % os.path.basename(job.plot)):
+            write_uniformity_plot(job.plot, outcome.points, settings.pitch,
+                                  os.path.basename(job.input), quality)
+        report["outputs"]["plot"] = job.plot
     with progress.stage("writing %s" % os.path.basename(job.report)):
         writers.write_json(job.report, report)
     if n_excl == n and not progress.quiet:
@@ -598,6 +605,11 @@ def cmd_pattern(args):
     values = {name: getattr(args, name) for name in FIELDS if hasattr(args, name)}
     job = prepare_job(args.input, values, faces=args.faces, out=args.out, report=args.report,
                       header=not args.no_header, signs=args.signs, offset=args.offset)
+    if getattr(args, "plot", None):
+        from freecad_micropattern.engine.writers import check_writable
+
+        job.plot = os.path.abspath(args.plot)
+        check_writable(job.plot)
     progress = Progress("pattern", quiet=args.quiet)
     report = run_job(job, progress)
     if not args.quiet:
@@ -864,6 +876,9 @@ def build_parser():
                      help="JSON report (default: the CSV's name with .json)")
     out.add_argument("--no-header", action="store_true",
                      help="write the thesis' bare CSV layout, without the column-name row")
+    out.add_argument("--plot", metavar="FILE.png",
+                     help="write a uniformity picture: points coloured by nearest-neighbour "
+                          "spacing, and the spacing histogram")
     mach = p.add_argument_group("machine (thesis kinematics)")
     mach.add_argument("--signs", type=triple("of +1 or -1"), default=(1.0, 1.0, 1.0),
                       metavar="SX,SY,SZ",

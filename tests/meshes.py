@@ -66,9 +66,22 @@ def cylinder(radius=10.0, length=20.0, n_around=200, n_len=40):
 
 
 def sphere_cap(radius=20.0, max_polar=1.0, n_polar=80, n_around=240):
-    """Sphere cap about +Y from the pole to ``max_polar`` rad (pole is one vertex ring)."""
-    p = np.linspace(1e-3, max_polar, n_polar)
-    return revolution(radius * np.sin(p), radius * np.cos(p), n_around)
+    """Sphere cap about +Y from its pole (one vertex, as CAD tessellations have) to ``max_polar`` rad."""
+    p = np.linspace(max_polar / n_polar, max_polar, n_polar)
+    ring = revolution(radius * np.sin(p), radius * np.cos(p), n_around)
+    pole = len(ring.vertices)
+    j = np.arange(n_around)
+    # the first ring is row 0 of the grid (u fastest); fan it to the pole with the same winding
+    fan = np.stack([np.full(n_around, pole), (j + 1) % n_around, j], 1)
+    probe = ring.corners()[0]
+    nrm = np.cross(probe[1] - probe[0], probe[2] - probe[0])
+    verts = np.vstack([ring.vertices, [[0.0, radius, 0.0]]])
+    tris = np.vstack([ring.triangles, fan])
+    t = TriMesh(verts, tris)
+    fn = t.facet_normals()
+    if np.sign(fn[-1] @ verts[pole]) != np.sign(nrm @ ring.vertices[ring.triangles[0, 0]]):
+        tris[-n_around:] = tris[-n_around:, ::-1]
+    return TriMesh(verts, tris)
 
 
 def torus(R=20.0, r=6.0, n_major=240, n_minor=80):

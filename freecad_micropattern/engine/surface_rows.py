@@ -17,7 +17,9 @@ On a closed surface (a torus) the row spacing is adjusted to the nearest
 value that divides the largest distance evenly, so rows close up without a
 crowded or a wide last gap.  Rows shorter than the pitch (where rows shrink to
 a singular point such as a sphere's pole seeded from its rim) get no points;
-they are counted and located in the result's ``info["singular_rows"]``.
+they are counted and located in ``info["singular_rows"]``, and the point
+farthest from the seed (where rows end: a pole, a cone tip, a ridge) is
+reported in ``info["farthest_point"]``.
 """
 
 import numpy as np
@@ -190,7 +192,11 @@ def geodesic_rows(topology, direction, pitch, margin, layout="square", seed="pla
         np.add.at(centres, ch.seg_chain, segs.node_points[segs.seg_start])
         cnt = np.bincount(ch.seg_chain, minlength=ch.n_chains)
         centres = centres / np.maximum(cnt, 1)[:, None]
+    far = int(np.argmax(np.where(finite, phi, -np.inf)))
+    on_boundary = bool(np.isin(far, topology.boundary_edges))
     samples.info.update({
+        "farthest_point": {"at": [float(c) for c in mesh.vertices[far]], "distance_mm": reach,
+                           "on_boundary": on_boundary},
         "levels": int(len(levels)), "row_spacing_mm": float(spacing), "seed": seed_used,
         "distance": dinfo, "layout": layout,
         "singular_rows": {"count": int(dropped.sum()),
