@@ -281,7 +281,7 @@ def make_settings(values):
             value = tuple(value)
         clean[name] = value
     if "pitch" not in clean and not ("dimple_diameter" in clean and "density" in clean):
-        raise SettingsError("pitch is required (the distance between points, in mm), "
+        raise SettingsError("--pitch is required (the distance between points, in mm), "
                             "or give --dimple-diameter with --density")
     return Settings(**clean)
 

@@ -61,9 +61,10 @@ def seam_figures(points, samples, d):
             "crowded": float(np.mean(nn[near] < 0.9 * d)), "near": int(near.sum())}
 
 
-def test_top_and_fillets_patterned_as_one_surface_have_no_seam(tray):
+@pytest.mark.parametrize("method", ["slicing-chain", "geodesic"])
+def test_top_and_fillets_patterned_as_one_surface_have_no_seam(tray, method):
     solid, top, chosen = tray
-    s = Settings(pitch=PITCH, direction="x")
+    s = Settings(pitch=PITCH, direction="x", method=method)
     merged = pattern_faces(chosen, s, check=200)
     samples = seam_samples(solid, top, PITCH)
     one = seam_figures(merged.points, samples, PITCH)
@@ -73,7 +74,9 @@ def test_top_and_fillets_patterned_as_one_surface_have_no_seam(tray):
     print("\nseam along the top/fillet edges, one surface: %s; faces separately: %s" % (one, apart))
     assert one["near"] > 100
     assert one["crowded"] == 0.0 and one["holes"] == 0.0
-    assert apart["holes"] > 0.05 and apart["gap_max"] > one["gap_max"] + 0.1
+    if method == "slicing-chain":
+        # each face's planes restart with their own margins: a visible seam
+        assert apart["holes"] > 0.05 and apart["gap_max"] > one["gap_max"] + 0.1
     q = merged.quality
     assert q["crowded"] < 0.01 and q["holes"] < 0.06
     assert q["deviation_max"] <= 1e-6 and q["normal_error_max_deg"] <= 0.01

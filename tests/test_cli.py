@@ -160,7 +160,7 @@ def test_options_come_from_the_settings_fields():
     assert "--invert-normals" in by_dest["invert_normals"].option_strings
     assert by_dest["invert_normals"].nargs == 0                      # store_true
     assert list(by_dest["method"].choices) == list(METHODS)
-    assert by_dest["pitch"].required
+    assert not by_dest["pitch"].required        # --dimple-diameter with --density may replace it
     args = parser.parse_args(["pattern", "x.stl", "--pitch", "350um", "--max-a", "55deg",
                               "--invert-normals"])
     assert args.pitch == pytest.approx(0.35) and args.max_a == 55.0 and args.invert_normals

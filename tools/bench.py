@@ -136,7 +136,127 @@ def bench_engine(quick=False):
     return "\n".join(md), rows
 
 
-SECTIONS = {"engine": bench_engine}
+def uniformity_surfaces():
+    """(name, description, TriMesh) of the surfaces the uniformity targets are measured on."""
+    sys.path.insert(0, os.path.join(ROOT, "tests"))
+    import meshes
+
+    from freecad_micropattern.engine import read_mesh
+
+    out = []
+    for name, text in (("plane", "thesis plane 50 × 20 mm"), ("arc", "thesis extruded arc, 562 mm²"),
+                       ("glass", "glass-like surface of revolution, 12 075 mm²")):
+        out.append((name, text, read_mesh(os.path.join(SAMPLES, name + ".stl"))))
+    out += [("cylinder", "full cylinder r 10, length 20", meshes.cylinder(10, 20, 200, 60)),
+            ("sphere cap", "sphere cap R 20 to 57°, with its pole", meshes.sphere_cap(20, 1.0, 80, 240)),
+            ("saddle", "saddle z = 0.02 (x² − y²), 20 × 20", meshes.saddle(20, 0.02, 120)),
+            ("torus", "torus R 20, r 6 (closed)", meshes.torus(20, 6, 240, 80))]
+    return out
+
+
+UNIFORMITY_RUNS = [
+    ("geodesic (default)", dict(method="geodesic", layout="square")),
+    ("geodesic hex", dict(method="geodesic", layout="hex")),
+    ("slicing-chain", dict(method="slicing-chain")),
+    ("slicing-chain thesis", dict(method="slicing-chain", placement="thesis")),
+    ("slicing-chain-modified", dict(method="slicing-chain-modified")),
+    ("slicing", dict(method="slicing", placement="thesis")),
+    ("direct", dict(method="direct")),
+]
+
+# the thesis' own "% points obtained" for its versions of the three samples
+THESIS_COVERAGE = {"plane": "99 % (4.1)", "arc": "98 % Z, 87 % X, 61 % Y (4.2)",
+                   "glass": "74–87 % slicing-chain, 98 % modified (4.4, 4.7)"}
+
+
+def bench_uniformity(quick=False):
+    """Every method on every target surface at 0.5 and 0.1 mm (quality report figures)."""
+    pitches = (0.5,) if quick else (0.5, 0.1)
+    rows = []
+    for name, text, mesh in uniformity_surfaces():
+        topo = build_topology(mesh)
+        for pitch in pitches:
+            for label, kw in UNIFORMITY_RUNS:
+                if pitch < 0.5 and label in ("slicing", "direct"):
+                    continue           # thesis baselines: their failure is already clear at 0.5
+                t = time.perf_counter()
+                r = pattern(topo, Settings(pitch=pitch, **kw))
+                dt = time.perf_counter() - t
+                q = r.quality
+                ok = (q["coverage"] >= 0.97 and (q["within5"] or 0) >= 0.95
+                      and (q["crowded"] or 0) <= 0.005 and (q["holes"] or 0) <= 0.005)
+                rows.append(dict(surface=name, text=text, pitch=pitch, method=label, points=r.count,
+                                 coverage=q["coverage"], within5=q["within5"], crowded=q["crowded"],
+                                 holes=q["holes"], time=dt, ok=ok))
+                print("uniformity: %-10s d=%.1f %-24s %8d points cov %.3f w5 %s crowd %s holes %s %.2f s %s"
+                      % (name, pitch, label, r.count, q["coverage"], q["within5"], q["crowded"],
+                         q["holes"], dt, "OK" if ok else "-"), flush=True)
+
+    def pct(v, digits=1):
+        return "–" if v is None else ("%." + str(digits) + "f") % (100 * v)
+
+    md = ["## Uniformity: every method on every surface", "",
+          "Quality report figures (`engine/quality.py`): coverage N·d²/A (N·(√3/2)·d²/A for hex), "
+          "share of points whose nearest neighbour is within ±5 % of d, share crowded below 0.9 d, "
+          "share of the surface in holes (farther than 0.8 d from every point, 0.75 d away from the "
+          "boundary). Targets (issue 6) for the default: coverage ≥ 97 %, within ±5 % ≥ 95 %, "
+          "crowded ≤ 0.5 %, holes ≤ 0.5 %. ✓ marks a run that meets all four. Direction `auto` "
+          "unless the method fixes it; time is the whole `pattern()` call with the quality report.", ""]
+    for name, text, _ in uniformity_surfaces():
+        md += ["### %s — %s" % (name, text), ""]
+        if name in THESIS_COVERAGE:
+            md += ["Thesis, on its own version of this surface: %s." % THESIS_COVERAGE[name], ""]
+        md += ["| d mm | method | points | coverage % | within ±5 % | crowded % | holes % | time s | targets |",
+               "|---:|---|---:|---:|---:|---:|---:|---:|:-:|"]
+        for r in rows:
+            if r["surface"] != name:
+                continue
+            md.append("| %.1f | %s | %d | %s | %s | %s | %s | %.2f | %s |" % (
+                r["pitch"], r["method"], r["points"], pct(r["coverage"]), pct(r["within5"]),
+                pct(r["crowded"], 2), pct(r["holes"], 2), r["time"], "✓" if r["ok"] else ""))
+        md.append("")
+    return "\n".join(md), rows
+
+
+def bench_speed_revolution(quick=False):
+    """The glass (~12 000 mm²) at d = 0.1 mm, about a million points, end to end."""
+    import subprocess
+    import tempfile
+
+    rows = []
+    out = tempfile.mkdtemp(prefix="mp_bench_")
+    for inp in ("glass.stl", "glass.step"):
+        cmd = [sys.executable, "-m", "freecad_micropattern", "pattern", os.path.join(SAMPLES, inp),
+               "--pitch", "0.1", "--out", os.path.join(out, "g.csv"), "--report",
+               os.path.join(out, "g.json"), "--quiet"]
+        t = time.perf_counter()
+        done = subprocess.run(cmd, cwd=ROOT)
+        dt = time.perf_counter() - t
+        import json
+
+        with open(os.path.join(out, "g.json")) as fh:
+            rep = json.load(fh)
+        rows.append(dict(input=inp, seconds=dt, points=rep["counts"]["points"], rc=done.returncode,
+                         timings=rep["timings"], coverage=rep["quality"]["coverage"]))
+        print("speed: %s d=0.1: %d points in %.1f s end to end (%s)" % (
+            inp, rep["counts"]["points"], dt,
+            ", ".join("%s %.1f" % (k, v) for k, v in rep["timings"].items())), flush=True)
+    md = ["## Speed: the surface of revolution at d = 0.1 mm", "",
+          "`python3 -m freecad_micropattern pattern glass.{stl,step} --pitch 0.1` as a new process "
+          "(FreeCAD start-up, reading, tessellation for STEP, pattern with `auto` direction, exact "
+          "refinement for STEP, quality report, machine angles, CSV and JSON). Target (issue 6): "
+          "under 15 s.", "",
+          "| input | points | coverage % | seconds end to end | stages (s) |", "|---|---:|---:|---:|---|"]
+    for r in rows:
+        md.append("| %s | %d | %.1f | %.1f | %s |" % (
+            r["input"], r["points"], 100 * r["coverage"], r["seconds"],
+            ", ".join("%s %.1f" % (k, v) for k, v in r["timings"].items()
+                      if k not in ("read", "cad_total", "run_total"))))
+    md.append("")
+    return "\n".join(md), rows
+
+
+SECTIONS = {"engine": bench_engine, "uniformity": bench_uniformity, "speed": bench_speed_revolution}
 
 
 def main(argv=None):

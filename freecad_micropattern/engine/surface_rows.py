@@ -117,6 +117,13 @@ def anchor_plane(topology, direction, segs=None, chains=None):
     return a, float(centre @ a), side
 
 
+def _subset(samples, keep):
+    """The samples where ``keep`` (N,) bool is True."""
+    return Samples(samples.tri[keep], None if samples.bary_ is None else samples.bary_[keep],
+                   samples.points[keep], samples.row[keep], samples.chain[keep], dict(samples.info),
+                   samples.seg[keep], samples.frac[keep], samples.segs, samples.topology)
+
+
 def geodesic_rows(topology, direction, pitch, margin, layout="square", seed="plane",
                   seed_vertices=None, cache=None):
     """Rows at equal surface distance from a seed; see the module docstring.
@@ -185,7 +192,20 @@ def geodesic_rows(topology, direction, pitch, margin, layout="square", seed="pla
                                     anchor_plane(topology, u, segs, ch))
     placed = place_along_chains(segs, ch, pitch, margin, layout=lay)
     samples = samples_from_placed(topology, segs, placed)
+    # A row may run along the boundary (where the boundary is nearly at one
+    # distance from the seed): the arc-length margin only guards row ends, so
+    # points nearer the boundary than the margin are dropped here.
+    n_edge = 0
+    if len(topology.boundary_edges) and len(samples.points) and margin > 0:
+        from .quality import distance_to_boundary
+
+        gap = distance_to_boundary(samples.points, topology, margin / 2.0, max_distance=margin)
+        keep = gap >= margin * (1.0 - 1e-3)
+        n_edge = int((~keep).sum())
+        if n_edge:
+            samples = _subset(samples, keep)
     samples.info.update(ch.report)
+    samples.info["dropped_near_boundary"] = n_edge
     dropped = (ch.chain_length < pitch) & (ch.chain_length > 0)
     centres = np.zeros((ch.n_chains, 3))
     if np.any(dropped):
