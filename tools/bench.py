@@ -256,7 +256,51 @@ def bench_speed_revolution(quick=False):
     return "\n".join(md), rows
 
 
-SECTIONS = {"engine": bench_engine, "uniformity": bench_uniformity, "speed": bench_speed_revolution}
+def bench_refine(quick=False):
+    """Exact refinement onto B-rep faces: speed and accuracy (issue 3 targets)."""
+    import importlib.util
+
+    from freecad_micropattern.cad import pattern_faces
+
+    spec = importlib.util.spec_from_file_location(
+        "make_cad_data", os.path.join(ROOT, "tests", "data", "cad", "make_cad_data.py"))
+    mk = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mk)
+    cases = [("B-spline (wavy) face", mk.wavy_face(), 0.25)]
+    glass = Part.read(os.path.join(SAMPLES, "glass.step")).Faces[0]
+    cases.append(("glass (B-spline surface of revolution)", glass, 0.5))
+    cyl = Part.makeCylinder(10, 20).Faces[0]
+    cases.append(("cylinder r 10", cyl, 0.1))
+    rows = []
+    for name, face, pitch in cases:
+        r = pattern_faces([face], Settings(pitch=pitch), check=None)
+        t = r.timings
+        rows.append(dict(name=name, pitch=pitch, points=r.count, refine=t["refine"],
+                         us=1e6 * t["refine"] / max(r.count, 1), dev=r.quality["deviation_max"],
+                         nerr=r.quality["normal_error_max_deg"], tess=t["tessellate"],
+                         triangles=r.tessellation["triangles"],
+                         deflection=r.tessellation["deflection_mm"]))
+        print("refine: %s d=%g: %d points refined in %.2f s (%.1f us/point), deviation max %.2g mm, "
+              "normal error max %.2g deg" % (name, pitch, r.count, t["refine"], rows[-1]["us"],
+                                             rows[-1]["dev"], rows[-1]["nerr"]), flush=True)
+    md = ["## Exact refinement onto the B-rep faces", "",
+          "`cad.pattern_faces` with the default (exact) normals: each engine point is moved to the "
+          "closest point of its exact face (Gauss-Newton from the triangle's interpolated (u, v)) and "
+          "takes `face.normalAt` there. Deviation and normal error are measured independently by "
+          "OpenCASCADE on **every** point (`check=None`). Targets (issue 3): deviation ≤ 1e-6 mm, "
+          "normal error ≤ 0.01°, 50 k points refined in under 3 s.", "",
+          "| face | pitch mm | points | tessellation | refine s | µs / point | deviation max mm | normal error max ° |",
+          "|---|---:|---:|---|---:|---:|---:|---:|"]
+    for r in rows:
+        md.append("| %s | %g | %d | %d triangles at %.3g mm, %.2f s | %.2f | %.1f | %.1e | %.1e |" % (
+            r["name"], r["pitch"], r["points"], r["triangles"], r["deflection"], r["tess"],
+            r["refine"], r["us"], r["dev"], r["nerr"]))
+    md.append("")
+    return "\n".join(md), rows
+
+
+SECTIONS = {"engine": bench_engine, "refine": bench_refine, "uniformity": bench_uniformity,
+            "speed": bench_speed_revolution}
 
 
 def main(argv=None):

@@ -84,7 +84,10 @@ def candidate_directions(topology):
     """Directions tried by ``direction="auto"``: x, y, z and the principal axes.
 
     The principal axes of the area-weighted triangle centroids are added when
-    they differ from every world axis by more than 1°.  (k, 3) float64.
+    they differ from every world axis (and each other) by more than 10°: a
+    surface of revolution's two equal axes are arbitrary, and a nearly
+    axis-aligned principal axis adds cost without a different pattern.
+    (k, 3) float64.
     """
     mesh = topology.mesh
     cands = [np.eye(3)[i] for i in range(3)]
@@ -96,7 +99,7 @@ def candidate_directions(topology):
         cov = (x * w[:, None]).T @ x / w.sum()
         _, vecs = np.linalg.eigh(cov)
         for v in vecs.T:
-            if all(abs(v @ c) < np.cos(np.radians(1.0)) for c in cands):
+            if all(abs(v @ c) < np.cos(np.radians(10.0)) for c in cands):
                 cands.append(v / np.linalg.norm(v))
     return np.array(cands)
 
@@ -190,7 +193,8 @@ def pattern(mesh, settings, quality=True):
         d_eval = evaluation_pitch(area, settings.pitch)
         for meth, u in tried:
             samples = _run_method(topology, settings, u, meth, d_eval, cache)
-            q = quality_mod.measure(samples.points, d_eval, topology, layout=layout_q)
+            q = quality_mod.measure(samples.points, d_eval, topology, layout=layout_q,
+                                    hole_samples=100_000)
             score = direction_score(q)
             candidates.append({"method": meth,
                                "direction": None if u is None else [float(c) for c in u],
