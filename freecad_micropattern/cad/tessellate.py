@@ -51,17 +51,24 @@ FreeCAD, Part, Mesh, MeshPart = import_freecad()
 DEFAULT_ANGULAR_DEFLECTION = 0.1
 
 
+MIN_DEFAULT_DEFLECTION = 0.01   # mm
+
+
 def default_deflection(pitch, area):
-    """Default linear deflection (mm): ``min(pitch / 20, 0.01 · sqrt(area))``.
+    """Default linear deflection (mm): ``min(max(pitch / 20, 0.01), 0.01 · sqrt(area))``.
 
     pitch/20 keeps the chord error of the mesh at 5 % of the pitch, so the
     points the engine spaces along the mesh move by at most that when they
     are projected onto the exact faces, and their spacing changes by much
-    less (both neighbours move nearly the same way).  The second bound keeps
-    small faces patterned at a coarse pitch from being meshed coarsely
-    relative to their own size.  ``area`` is the total area of the faces, mm².
+    less (both neighbours move nearly the same way: the spacing error is of
+    the order of (deflection / triangle size)², 1e-4 at 0.01 mm).  Below
+    0.01 mm a finer mesh no longer changes the refined pattern but costs
+    seconds (the glass at pitch 0.1: 8 s to mesh at 0.005 mm), hence the
+    floor.  The second bound keeps small faces patterned at a coarse pitch
+    from being meshed coarsely relative to their own size.  ``area`` is the
+    total area of the faces, mm².
     """
-    d = float(pitch) / 20.0
+    d = max(float(pitch) / 20.0, MIN_DEFAULT_DEFLECTION)
     if area > 0:
         d = min(d, 0.01 * math.sqrt(float(area)))
     return d
