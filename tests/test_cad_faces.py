@@ -1,35 +1,15 @@
 """Face selection specs."""
 
-import importlib.util
 import os
 
 import pytest
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-if not os.path.isdir("/usr/lib/freecad-python3/lib"):
-    pytest.skip("FreeCAD (Debian package freecad) is not installed", allow_module_level=True)
-
+from cad_support import HERE, MAKE, FreeCAD, MeshPart, Part, data  # noqa: E402,F401
 from freecad_micropattern.cad import load_cad, select_faces  # noqa: E402
-from freecad_micropattern.cad.freecad_env import import_freecad  # noqa: E402
 from freecad_micropattern.engine import MicroPatternError  # noqa: E402
 
-FreeCAD, Part, _, _ = import_freecad()
 
 
-def _data_module():
-    spec = importlib.util.spec_from_file_location(
-        "make_cad_data", os.path.join(HERE, "data", "cad", "make_cad_data.py"))
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-MAKE = _data_module()
-
-
-@pytest.fixture(scope="module")
-def data(tmp_path_factory):
-    return MAKE.ensure_data(str(tmp_path_factory.mktemp("cad_data")))
 
 
 @pytest.fixture(scope="module")

@@ -1,35 +1,19 @@
 """Exact refinement: points on the B-rep faces, exact normals, orientation, speed."""
 
-import importlib.util
 import os
 import time
 
 import numpy as np
 import pytest
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-if not os.path.isdir("/usr/lib/freecad-python3/lib"):
-    pytest.skip("FreeCAD (Debian package freecad) is not installed", allow_module_level=True)
-
+from cad_support import HERE, MAKE, FreeCAD, MeshPart, Part, data  # noqa: E402,F401
 from freecad_micropattern import engine  # noqa: E402
 from freecad_micropattern.cad import check_points, pattern_faces  # noqa: E402
-from freecad_micropattern.cad.freecad_env import import_freecad  # noqa: E402
 from freecad_micropattern.cad.refine import refine_points  # noqa: E402
 from freecad_micropattern.cad.tessellate import tessellate_faces  # noqa: E402
 from freecad_micropattern.engine import Settings  # noqa: E402
 
-FreeCAD, Part, _, _ = import_freecad()
 
-
-def _data_module():
-    spec = importlib.util.spec_from_file_location(
-        "make_cad_data", os.path.join(HERE, "data", "cad", "make_cad_data.py"))
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-MAKE = _data_module()
 
 FACES = {
     "bspline": lambda: MAKE.wavy_face(),

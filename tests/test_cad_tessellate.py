@@ -1,39 +1,19 @@
 """Tessellating selected faces as one surface, with face ids and per-corner (u, v)."""
 
-import importlib.util
 import math
 import os
 
 import numpy as np
 import pytest
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-if not os.path.isdir("/usr/lib/freecad-python3/lib"):
-    pytest.skip("FreeCAD (Debian package freecad) is not installed", allow_module_level=True)
-
+from cad_support import HERE, MAKE, FreeCAD, MeshPart, Part, data  # noqa: E402,F401
 from freecad_micropattern.cad import load_cad, select_faces  # noqa: E402
-from freecad_micropattern.cad.freecad_env import import_freecad  # noqa: E402
 from freecad_micropattern.cad.tessellate import (default_deflection, tessellate_faces,  # noqa: E402
                                                  values)
 from freecad_micropattern.engine import build_topology  # noqa: E402
 
-FreeCAD, Part, _, MeshPart = import_freecad()
 
 
-def _data_module():
-    spec = importlib.util.spec_from_file_location(
-        "make_cad_data", os.path.join(HERE, "data", "cad", "make_cad_data.py"))
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-MAKE = _data_module()
-
-
-@pytest.fixture(scope="module")
-def data(tmp_path_factory):
-    return MAKE.ensure_data(str(tmp_path_factory.mktemp("cad_data")))
 
 
 def tray_selection(solid):
