@@ -39,7 +39,8 @@ CAD_EXTENSIONS = (".step", ".stp", ".iges", ".igs", ".brep", ".brp", ".fcstd")
 EXCLUDED_LISTED = 1000
 
 #: Job keys that are not settings.
-JOB_KEYS = ("input", "faces", "out", "report", "header", "signs", "offset")
+JOB_KEYS = ("input", "faces", "out", "report", "header", "signs", "offset",
+            "machine", "order", "tolerance", "extended", "gcode", "gcode_options")
 
 _LENGTH_UNITS = {"mm": 1.0, "um": 1e-3, "µm": 1e-3, "μm": 1e-3, "cm": 10.0, "m": 1000.0}
 _ANGLE_UNITS = {"deg": 1.0, "°": 1.0}
@@ -183,6 +184,20 @@ class Progress:
     def elapsed(self):
         return time.perf_counter() - self.t0
 
+    def percent(self, stage, fraction):
+        """Report ``stage`` at ``fraction`` (0-1) of the work, once past the threshold.
+
+        Repeats of the same stage are printed only when the percentage moved
+        by 10 points, so a long run gives a few lines, not hundreds.
+        """
+        pct = int(round(100 * fraction))
+        last = getattr(self, "_last_percent", None)
+        if last is not None and last[0] == stage and pct - last[1] < 10:
+            return
+        if self.elapsed() > self.threshold:
+            self._last_percent = (stage, pct)
+            self.say("%s %d%%" % (stage, pct))
+
     def say(self, text):
         if self.quiet:
             return
@@ -231,7 +246,7 @@ class Job:
     """One validated pattern run: input, faces, outputs, settings, machine."""
 
     def __init__(self, input, settings, faces="all", out=None, report=None, header=True,
-                 signs=(1.0, 1.0, 1.0), offset=(0.0, 0.0, 0.0)):
+                 signs=(1.0, 1.0, 1.0), offset=(0.0, 0.0, 0.0), machine=None):
         self.input = input
         self.settings = settings
         self.faces = faces
@@ -240,6 +255,8 @@ class Job:
         self.header = header
         self.signs = signs
         self.offset = offset
+        #: engine.machining.MachineJob (profile, order, G-code...) or None: thesis CSV only
+        self.machine = machine
 
 
 def default_outputs(input_path, out=None, report=None):
@@ -287,9 +304,11 @@ def make_settings(values):
 
 
 def prepare_job(input, settings_values, faces="all", out=None, report=None, header=True,
-                signs=(1, 1, 1), offset=(0, 0, 0)):
+                signs=(1, 1, 1), offset=(0, 0, 0), machine_options=None):
     """Validate everything that can be checked before the heavy work.
 
+    machine_options: dict of :func:`engine.machining.machine_job` arguments (machine,
+    order, tolerance, extended, gcode, gcode_options) or None.
     Raises MicroPatternError (or SettingsError) with the first problem.
     """
     from freecad_micropattern.engine import machine
@@ -309,8 +328,16 @@ def prepare_job(input, settings_values, faces="all", out=None, report=None, head
     check_writable(report_path)
     signs = tuple(machine.check_signs(signs).tolist())
     offset = tuple(machine.check_offset(offset).tolist())
+    mjob = None
+    if machine_options:
+        from freecad_micropattern.engine import machining
+
+        mjob = machining.machine_job(signs=signs, offset=offset, **machine_options)
+        if mjob is not None and mjob.gcode in (out_path, report_path, input_path):
+            raise _fail("the G-code file %s would overwrite another file of this run"
+                        % mjob.gcode)
     return Job(input_path, settings, faces.strip(), out_path, report_path, bool(header),
-               signs, offset)
+               signs, offset, mjob)
 
 
 # ---------------------------------------------------------------- running a job
@@ -442,7 +469,8 @@ def _pattern_mesh_file(job, progress, cad):
     _check_size(job, bounds)
     with progress.stage("patterning %d triangles" % mesh.n_triangles):
         if cad is not None and hasattr(cad, "pattern_mesh"):
-            result = cad.pattern_mesh(mesh, job.settings, source=job.input)
+            result = cad.pattern_mesh(mesh, job.settings, source=job.input,
+                                          progress=progress.percent)
             pipeline = "cad"
         else:
             result = pattern(mesh, job.settings)
@@ -474,7 +502,8 @@ def compute_pattern(job, progress):
         raise _cad_unavailable(job.input, reason)
     t = time.perf_counter()
     with progress.stage("patterning %s" % os.path.basename(job.input)):
-        result = cad.pattern_file(job.input, job.settings, faces=job.faces)
+        result = cad.pattern_file(job.input, job.settings, faces=job.faces,
+                                  progress=progress.percent)
     outcome = _outcome(result, job, "cad")
     outcome.timings.setdefault("read", outcome.timings.get("load", 0.0))
     outcome.timings["cad_total"] = time.perf_counter() - t
@@ -530,16 +559,30 @@ def run_job(job, progress, command="pattern"):
         raise _no_points_error(job, outcome)
 
     t = time.perf_counter()
-    with progress.stage("machine angles for %d points" % n):
-        # Shared with the workbench (cad/export.py), so both write the same CSV.
-        profile, solved = export.solve_machine(outcome.points, outcome.normals,
-                                               job.settings.max_a, job.signs, job.offset)
+    mjob = getattr(job, "machine", None)
+    machine_report = None
+    if mjob is None:
+        with progress.stage("machine angles for %d points" % n):
+            # Shared with the workbench (cad/export.py), so both write the same CSV.
+            profile, solved = export.solve_machine(outcome.points, outcome.normals,
+                                                   job.settings.max_a, job.signs, job.offset)
+    else:
+        # Machine profile, order, G-code (engine/machining.py) - writes the CSV too.
+        from freecad_micropattern.engine import machining
+
+        with progress.stage("machine %s, order %s, %d points"
+                            % (mjob.profile.name, mjob.order, n)):
+            plan, machine_report = machining.run(
+                mjob, outcome.points, outcome.normals, outcome.row, job.settings.max_a,
+                job.out, job.header, title=os.path.basename(job.input))
+        solved = plan.solution
     timings = dict(outcome.timings)
     timings["machine"] = time.perf_counter() - t
 
     t = time.perf_counter()
-    with progress.stage("writing %s" % os.path.basename(job.out)):
-        export.write_machine_csv(job.out, solved, header=job.header)
+    if mjob is None:
+        with progress.stage("writing %s" % os.path.basename(job.out)):
+            export.write_machine_csv(job.out, solved, header=job.header)
     timings["write_csv"] = time.perf_counter() - t
     timings["run_total"] = time.perf_counter() - t0
 
@@ -569,8 +612,15 @@ def run_job(job, progress, command="pattern"):
         },
         "info": outcome.info,
         "pipeline": outcome.pipeline,
-        "machine": profile.convention(),
+        "machine": profile.convention() if machine_report is None else machine_report["machine"],
     }
+    if machine_report is not None:
+        report["order"] = machine_report["order"]
+        report["outputs"]["sidecar"] = machine_report["sidecar"]
+        if machine_report["gcode"]:
+            report["outputs"]["gcode"] = machine_report["gcode"]["path"]
+            report["gcode"] = machine_report["gcode"]
+        report["timings"]["machine_detail"] = machine_report["timings"]
     if getattr(job, "plot", None):
         from freecad_micropattern.engine.plot import write_uniformity_plot
 
@@ -604,7 +654,8 @@ def cmd_pattern(args):
 
     values = {name: getattr(args, name) for name in FIELDS if hasattr(args, name)}
     job = prepare_job(args.input, values, faces=args.faces, out=args.out, report=args.report,
-                      header=not args.no_header, signs=args.signs, offset=args.offset)
+                      header=not args.no_header, signs=args.signs, offset=args.offset,
+                      machine_options=machine_options_of(args))
     if getattr(args, "plot", None):
         from freecad_micropattern.engine.writers import check_writable
 
@@ -674,7 +725,16 @@ def _job_from_entry(entry, defaults, base, index):
                        out=resolve(merged.get("out"), "out"),
                        report=resolve(merged.get("report"), "report"),
                        header=header, signs=merged.get("signs", (1, 1, 1)),
-                       offset=merged.get("offset", (0, 0, 0)))
+                       offset=merged.get("offset", (0, 0, 0)),
+                       machine_options={
+                           "machine": resolve(merged["machine"], "machine")
+                           if isinstance(merged.get("machine"), str)
+                           and merged["machine"].lower().endswith((".json", ".toml"))
+                           else merged.get("machine"),
+                           "order": merged.get("order"), "tolerance": merged.get("tolerance"),
+                           "extended": bool(merged.get("extended", False)),
+                           "gcode": resolve(merged.get("gcode"), "gcode"),
+                           "gcode_options": merged.get("gcode_options") or {}})
 
 
 def run_batch(job_file, quiet=False, debug=False):
@@ -842,6 +902,72 @@ def cmd_info(args):
 
 # ---------------------------------------------------------------- parser and main
 
+#: G-code options of the pattern command: (flag, GcodeOptions field, argparse kwargs).
+_GCODE_FLAGS = (
+    ("--dialect", "dialect", {"choices": ["linuxcnc", "linuxcnc-tcp", "tcp"],
+                              "help": "linuxcnc: pre-computed 3+2 with canned cycles (table "
+                                      "machines); linuxcnc-tcp: TCP kinematics switched on with "
+                                      "M68 E3 Q1; tcp: Fanuc-style G43.4 (default: linuxcnc)"}),
+    ("--cycle", "cycle", {"choices": ["G81", "G82", "G83", "laser"],
+                          "help": "drilling cycle, or laser shots with M64/M65 and a dwell "
+                                  "(default: G81)"}),
+    ("--drill-depth", "depth", {"type": quantity("mm"), "metavar": "MM",
+                                "help": "depth below the surface [mm] (default: 0.05)"}),
+    ("--clearance", "clearance", {"type": quantity("mm"), "metavar": "MM",
+                                  "help": "R plane above the surface [mm] (default: 1)"}),
+    ("--feed", "feed", {"type": float, "metavar": "MM/MIN",
+                        "help": "drilling feed [mm/min] (default: the profile's)"}),
+    ("--dwell", "dwell", {"type": float, "metavar": "S",
+                          "help": "dwell at the bottom / laser shot [s] (default: 0.5 for G82, "
+                                  "0.05 for laser, else 0)"}),
+    ("--peck", "peck", {"type": quantity("mm"), "metavar": "MM",
+                        "help": "G83 peck from the R plane [mm] (default: (clearance + depth)/3)"}),
+    ("--tool", "tool", {"type": int, "metavar": "N", "help": "tool and offset number (default: 1)"}),
+    ("--spindle", "spindle", {"type": float, "metavar": "RPM",
+                              "help": "spindle speed, 0 for none (default: 10000)"}),
+    ("--laser-output", "laser_output", {"type": int, "metavar": "N",
+                                        "help": "digital output of the laser (default: 0)"}),
+    ("--laser-mode", "laser_mode", {"choices": ["M64", "M62"],
+                                    "help": "M64: immediate on/off around a dwell; M62: switched "
+                                            "with the motion onto the hole (default: M64)"}),
+)
+
+
+def add_machine_arguments(parser, group):
+    """--machine, --order, --tolerance, --extended, --gcode and the G-code options."""
+    group.add_argument("--machine", metavar="PROFILE|FILE", default=None,
+                       help="machine profile: a built-in (thesis, linuxcnc-xyzac-trt, "
+                            "linuxcnc-xyzbc-trt, head-bc) or a .json/.toml file "
+                            "(default: thesis)")
+    group.add_argument("--order", choices=["none", "zigzag", "optimise"], default=None,
+                       help="machining order of the rows: none (the pattern's order, as the "
+                            "thesis), zigzag by rows, or optimise (shared rotary settings, "
+                            "nearest neighbour + 2-opt on a time model) (default: optimise "
+                            "with --gcode, else none)")
+    group.add_argument("--tolerance", type=quantity("deg"), default=None, metavar="DEG",
+                       help="normals within this angle share one rotary setting [deg] "
+                            "(default: 0, equal settings only)")
+    group.add_argument("--extended", action="store_true",
+                       help="add CSV columns after the 11 thesis columns: order, point, "
+                            "branch, ISO angles")
+    gc = parser.add_argument_group("G-code (with --gcode)")
+    gc.add_argument("--gcode", metavar="FILE.ngc", default=None,
+                    help="write a program for the machine profile (mm, degrees)")
+    for flag, dest, kwargs in _GCODE_FLAGS:
+        gc.add_argument(flag, dest="gcode_" + dest, default=None, **kwargs)
+
+
+def machine_options_of(args):
+    """The machine options of parsed arguments (a dict for prepare_job)."""
+    gopts = {dest: getattr(args, "gcode_" + dest) for _, dest, _ in _GCODE_FLAGS
+             if getattr(args, "gcode_" + dest, None) is not None}
+    gcode = getattr(args, "gcode", None)
+    return {"machine": getattr(args, "machine", None), "order": getattr(args, "order", None),
+            "tolerance": getattr(args, "tolerance", None),
+            "extended": bool(getattr(args, "extended", False)),
+            "gcode": os.path.abspath(gcode) if gcode else None, "gcode_options": gopts}
+
+
 def build_parser():
     """The argparse parser of every subcommand."""
     common = argparse.ArgumentParser(add_help=False)
@@ -879,13 +1005,14 @@ def build_parser():
     out.add_argument("--plot", metavar="FILE.png",
                      help="write a uniformity picture: points coloured by nearest-neighbour "
                           "spacing, and the spacing histogram")
-    mach = p.add_argument_group("machine (thesis kinematics)")
+    mach = p.add_argument_group("machine (default: thesis kinematics)")
     mach.add_argument("--signs", type=triple("of +1 or -1"), default=(1.0, 1.0, 1.0),
                       metavar="SX,SY,SZ",
                       help="machine axis directions against CAD, e.g. -1,-1,1 (default: 1,1,1)")
     mach.add_argument("--offset", type=triple("in mm"), default=(0.0, 0.0, 0.0),
                       metavar="X,Y,Z", help="added to the machine translations [mm] "
                                             "(default: 0,0,0)")
+    add_machine_arguments(p, mach)
     p.set_defaults(func=cmd_pattern)
 
     b = sub.add_parser(

@@ -88,8 +88,24 @@ def _as_faces(faces):
     return labels, out
 
 
+# Share of a typical run spent in each stage, for progress percentages.
+STAGE_SPAN = {"tessellate": (0.0, 0.1), "pattern": (0.1, 0.55), "refine": (0.55, 0.85),
+              "quality": (0.85, 1.0)}
+
+
+def _report(progress, stage, fraction=0.0):
+    """Call ``progress(stage, overall_fraction)`` if given (never lets it break the run)."""
+    if progress is None:
+        return
+    lo, hi = STAGE_SPAN.get(stage, (0.0, 1.0))
+    try:
+        progress(stage, lo + (hi - lo) * min(max(fraction, 0.0), 1.0))
+    except Exception:                       # a broken display must not stop the work
+        pass
+
+
 def pattern_faces(faces, settings, check=CHECK_POINTS, angular_deflection=DEFAULT_ANGULAR_DEFLECTION,
-                  _timings=None):
+                  _timings=None, progress=None):
     """Pattern faces as one surface.
 
     faces:    list of ``(label, Part.Face)`` or ``Part.Face`` (a solid or shell
@@ -98,6 +114,8 @@ def pattern_faces(faces, settings, check=CHECK_POINTS, angular_deflection=DEFAUL
               (:func:`~.tessellate.default_deflection`).
     check:    number of points checked independently with OCC (0: none,
               None: every point; about 0.4 ms a point on B-spline faces).
+    progress: optional callable ``progress(stage, fraction)`` (fraction of the
+              whole run, 0-1), for the CLI's and the GUI's progress display.
     Returns :class:`CadPatternResult`.
     """
     timings = dict(_timings or {})
@@ -112,19 +130,24 @@ def pattern_faces(faces, settings, check=CHECK_POINTS, angular_deflection=DEFAUL
             "use a larger pitch or raise max_points" % (settings.pitch, area, est, settings.max_points))
     user_set = settings.deflection is not None
     deflection = float(settings.deflection) if user_set else default_deflection(settings.pitch, area)
+    _report(progress, "tessellate")
     tess = tessellate_faces(face_list, deflection, angular_deflection, labels, user_set)
     timings["tessellate"] = time.perf_counter() - t0
 
     t1 = time.perf_counter()
-    res = engine.pattern(tess.mesh, settings, quality=False)
+    _report(progress, "pattern")
+    res = engine.pattern(tess.mesh, settings, quality=False,
+                         progress=lambda f: _report(progress, "pattern", f))
     timings["pattern"] = time.perf_counter() - t1
 
     t2 = time.perf_counter()
+    _report(progress, "refine")
     ref = refine_points(tess, res.topology, res.tri, res.bary, res.points, res.normals,
                  settings.normals, settings.invert_normals)
     timings["refine"] = time.perf_counter() - t2
 
     t3 = time.perf_counter()
+    _report(progress, "quality")
     from ..engine import quality as quality_mod
 
     exact = {"deviation": ref.deviation, "normal_error_deg": ref.normal_error_deg}
@@ -153,12 +176,14 @@ def pattern_faces(faces, settings, check=CHECK_POINTS, angular_deflection=DEFAUL
                             refinement=ref.info, info={"engine": res.info, "engine_timings": res.timings})
 
 
-def pattern_mesh(mesh, settings, source=None, _timings=None):
+def pattern_mesh(mesh, settings, source=None, _timings=None, progress=None):
     """Pattern a :class:`engine.TriMesh` (an STL/VRML file): no refinement, face_labels ["mesh"]."""
     timings = dict(_timings or {})
     timings.setdefault("load", 0.0)
     t1 = time.perf_counter()
-    res = engine.pattern(mesh, settings, quality=True)
+    _report(progress, "pattern")
+    res = engine.pattern(mesh, settings, quality=True,
+                         progress=lambda f: _report(progress, "pattern", f))
     timings["pattern"] = time.perf_counter() - t1 - res.timings.get("quality", 0.0)
     timings["tessellate"] = 0.0
     timings["refine"] = 0.0
@@ -175,7 +200,7 @@ def pattern_mesh(mesh, settings, source=None, _timings=None):
                             refinement=None, source=source, info={"engine": res.info})
 
 
-def pattern_file(path, settings, faces="all", check=CHECK_POINTS):
+def pattern_file(path, settings, faces="all", check=CHECK_POINTS, progress=None):
     """Pattern the selected faces of a CAD file, or a whole STL/VRML mesh.
 
     path: .step/.stp/.iges/.igs/.brep/.brp/.FCStd or .stl/.wrl/.vrml/.wrz;
@@ -190,10 +215,12 @@ def pattern_file(path, settings, faces="all", check=CHECK_POINTS):
             raise MicroPatternError("%s: a mesh file has no faces to select; leave the face "
                                     "selection at all (got %r)" % (name, faces))
         mesh = engine.read_mesh(name)
-        return pattern_mesh(mesh, settings, source=name, _timings={"load": time.perf_counter() - t0})
+        return pattern_mesh(mesh, settings, source=name, _timings={"load": time.perf_counter() - t0},
+                            progress=progress)
     model = load_cad(name)
     chosen = select_faces(model, faces)
-    out = pattern_faces(chosen, settings, check=check, _timings={"load": time.perf_counter() - t0})
+    out = pattern_faces(chosen, settings, check=check, _timings={"load": time.perf_counter() - t0},
+                        progress=progress)
     out.source = name
     return out
 

@@ -148,12 +148,14 @@ def evaluation_pitch(area, pitch, budget=40000):
     return max(pitch, float(np.sqrt(area / budget)))
 
 
-def pattern(mesh, settings, quality=True):
+def pattern(mesh, settings, quality=True, progress=None):
     """Place a uniform pattern of points on a mesh.
 
     mesh:     :class:`TriMesh` (raw, as read) or a prepared :class:`Topology`.
     settings: :class:`Settings`.
     quality:  compute the quality report (``False`` skips it, for speed).
+    progress: optional callable ``progress(fraction)`` (0-1), called as
+              candidates are tried and stages end.
     Returns :class:`PatternResult`.  Raises :class:`SettingsError` before any
     work when the run would exceed ``settings.max_points``.
     """
@@ -189,9 +191,17 @@ def pattern(mesh, settings, quality=True):
     cache = {}
     t1 = time.perf_counter()
     layout_q = layouts.coverage_layout(settings.layout_used)
+    def tell(fraction):
+        if progress is not None:
+            try:
+                progress(fraction)
+            except Exception:           # a broken display must not stop the work
+                pass
+
     if len(tried) > 1:
         d_eval = evaluation_pitch(area, settings.pitch)
-        for meth, u in tried:
+        for i, (meth, u) in enumerate(tried):
+            tell(0.7 * i / len(tried))
             samples = _run_method(topology, settings, u, meth, d_eval, cache)
             q = quality_mod.measure(samples.points, d_eval, topology, layout=layout_q,
                                     hole_samples=100_000)
@@ -207,9 +217,11 @@ def pattern(mesh, settings, quality=True):
     else:
         best = (0.0, tried[0][0], tried[0][1], None, None)
     _, method_used, direction, samples, q = best
+    tell(0.7)
     if samples is None:
         samples = _run_method(topology, settings, direction, method_used, None, cache)
     timings["place"] = time.perf_counter() - t1
+    tell(0.85)
 
     t2 = time.perf_counter()
     mode = "facet" if settings.normals == "facet" else "smooth"
