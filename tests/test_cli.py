@@ -735,3 +735,131 @@ def test_brep_iges_fcstd(tmp_path, cad_variants, name):
     _, data = read_machine_csv(out)
     assert len(data) == 1000
     assert np.abs(data[:, 6]).max() < 1e-6              # on the plane y = 0
+
+
+# ---------------------------------------------------------------- machine output (issue 4)
+
+def test_machine_profile_order_gcode_and_sidecar(tmp_path):
+    from freecad_micropattern.engine import readback
+
+    out, gc = tmp_path / "arc.csv", tmp_path / "arc.ngc"
+    proc = ok(run_cli("pattern", ARC_STL, "--pitch", "1", "--direction", "z",
+                      "--machine", "linuxcnc-xyzac-trt", "--gcode", gc, "--extended",
+                      "--tolerance", "1", "--cycle", "G83", "--out", out, "-q"))
+    assert proc.stdout == ""
+    names, data = read_machine_csv(out)
+    assert names[:11] == list(CSV_COLUMNS)
+    assert names[11:] == ["order", "point", "branch", "iso_c_deg", "iso_a_deg"]
+    assert data[:, 11].tolist() == list(range(len(data)))
+    assert sorted(data[:, 12].astype(int).tolist()) == sorted(set(data[:, 12].astype(int)))
+    assert set(data[:, 13].tolist()) <= {0.0, 1.0}                       # branch
+    assert np.allclose(data[:, 14], -data[:, 3]) and np.allclose(data[:, 15], -data[:, 4])
+    report = load_report(tmp_path / "arc.json")
+    assert report["machine"]["profile"] == "linuxcnc-xyzac-trt"
+    assert report["machine"]["units"] == {"length": "mm", "angle": "deg"}
+    assert report["order"]["mode"] == "optimise" and report["order"]["tolerance_deg"] == 1.0
+    times = report["order"]["modelled_time_s"]
+    assert times["optimise"] <= times["zigzag"] * 1.001 and times["raw"] > 0
+    assert report["outputs"]["gcode"] == str(gc) and report["gcode"]["cycle"] == "G83"
+    side = load_report(tmp_path / "arc.machine.json")
+    assert side["units"]["length"] == "mm" and side["sense"] == "table"
+    assert side["pivot_mm"] == [0.0, 0.0, 0.0] and side["profile"] == "linuxcnc-xyzac-trt"
+    assert side["csv"]["columns"] == names and side["machine_profile"]["topology"] == "table-AC"
+    text = gc.read_text()
+    assert "(machine profile: linuxcnc-xyzac-trt" in text and "G98 G83" in text
+    check_cli_program(gc, out, tmp_path / "arc.machine.json", {"cycle": "G83"})
+
+
+def check_cli_program(gcode_path, csv_path, sidecar_path, options):
+    """Run a program the CLI wrote through rs274 and check every hole against its CSV."""
+    import types
+
+    from freecad_micropattern.engine import gcode, machine, readback
+    from freecad_micropattern.engine.profiles import profile_from_dict
+
+    if not readback.rs274_path():
+        pytest.skip("rs274 missing: apt-get install linuxcnc-uspace")
+    side = load_report(sidecar_path)
+    prof = profile_from_dict(side["machine_profile"])
+    _, data = read_machine_csv(csv_path)
+    axes = machine.tool_axes(prof, data[:, 4], data[:, 3])       # a_deg = tilt, b_deg = rot
+    plan = types.SimpleNamespace(
+        solution=types.SimpleNamespace(profile=prof, points=data[:, 5:8], normals=data[:, 8:11],
+                                       orientation=axes),
+        order=np.arange(len(data)), tolerance=side["order"]["tolerance_deg"],
+        model=types.SimpleNamespace(safe_z=side["order"]["model"]["safe_z_mm"]))
+    opt = gcode.GcodeOptions(**options)
+    res = readback.check_program(readback.run_rs274(str(gcode_path)), plan, opt)
+    assert res.ok, res.problems[:5]
+    assert res.holes.tolist() == list(range(len(data)))
+
+
+def test_machine_thesis_keeps_the_thesis_csv(tmp_path):
+    a, b = tmp_path / "a.csv", tmp_path / "b.csv"
+    ok(run_cli("pattern", ARC_STL, "--pitch", "0.7", "--direction", "z", "--out", a, "-q"))
+    ok(run_cli("pattern", ARC_STL, "--pitch", "0.7", "--direction", "z", "--machine", "thesis",
+               "--out", b, "-q"))
+    assert a.read_bytes() == b.read_bytes()
+    assert not (tmp_path / "a.machine.json").exists() and (tmp_path / "b.machine.json").exists()
+    assert load_report(tmp_path / "b.json")["machine"]["profile"] == "thesis"
+
+
+def test_machine_profile_file_and_unreachable_reasons(tmp_path):
+    prof = {"name": "narrow", "topology": "table-BC", "letters": {"tilt": "B", "rot": "C"},
+            "sense": "iso", "limits": {"B": [-60, 60], "C": None}, "pivot": [0, 0, 0]}
+    path = tmp_path / "narrow.json"
+    path.write_text(json.dumps(prof))
+    out = tmp_path / "n.csv"
+    ok(run_cli("pattern", ARC_STL, "--pitch", "1", "--direction", "z", "--machine", path,
+               "--out", out, "-q"))
+    report = load_report(tmp_path / "n.json")
+    assert report["machine"]["profile"] == "narrow" and report["machine"]["sense"] == "iso"
+    # the arc's normals lie in the XY plane: B = 90, beyond +-60 -> every point unreachable
+    assert report["counts"]["written"] == 0 and report["excluded"]["count"] > 0
+    assert "B outside the B limits [-60, 60]°" in report["excluded"]["points"][0]["reason"]
+
+
+@pytest.mark.parametrize("changes, text", [
+    ({"topology": "table-XY"}, "topology: must be one of"),
+    ({"limits": {"A": [50, -100]}}, "limits.A: min 50 is not below max -100"),
+    ({"pivot": None}, "pivot: is missing"),
+])
+def test_invalid_machine_profiles_name_the_field(tmp_path, changes, text):
+    prof = {"name": "bad", "topology": "table-AC", "letters": {"tilt": "A", "rot": "C"},
+            "limits": {"A": [-100, 50]}, "pivot": [0, 0, 0]}
+    prof.update(changes)
+    prof = {k: v for k, v in prof.items() if v is not None}
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps(prof))
+    out = tmp_path / "x.csv"
+    bad(run_cli("pattern", ARC_STL, "--pitch", "1", "--machine", path, "--out", out), text)
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("args, text", [
+    (["--machine", "nope"], "unknown machine profile 'nope'"),
+    (["--machine", "head-bc", "--gcode", "x.ngc"], "use --dialect linuxcnc-tcp or tcp"),
+    (["--tolerance", "95"], "tolerance must be >= 0 and < 90"),
+    (["--gcode", "x.ngc", "--cycle", "G82", "--dwell", "0"], "dwell must be > 0"),
+    (["--order", "fastest"], "invalid choice"),
+])
+def test_bad_machine_options(tmp_path, args, text):
+    args = [str(tmp_path / a) if a.endswith(".ngc") else a for a in args]
+    bad(run_cli("pattern", ARC_STL, "--pitch", "1", "--out", tmp_path / "o.csv", *args), text)
+    assert not (tmp_path / "o.csv").exists() and not (tmp_path / "x.ngc").exists()
+
+
+def test_batch_job_with_a_machine(tmp_path):
+    job = {"defaults": {"pitch": 1, "direction": "z"},
+           "jobs": [{"input": ARC_STL, "out": "a.csv", "machine": "linuxcnc-xyzbc-trt",
+                     "order": "zigzag", "gcode": "a.ngc",
+                     "gcode_options": {"cycle": "laser", "dwell": 0.02}}]}
+    path = tmp_path / "job.json"
+    path.write_text(json.dumps(job))
+    ok(run_cli("batch", path, "-q"))
+    assert (tmp_path / "a.ngc").exists()
+    report = load_report(tmp_path / "a.json")
+    assert report["order"]["mode"] == "zigzag" and report["gcode"]["cycle"] == "laser"
+    assert "M64 P0" in (tmp_path / "a.ngc").read_text()
+    check_cli_program(tmp_path / "a.ngc", tmp_path / "a.csv", tmp_path / "a.machine.json",
+                      {"cycle": "laser", "dwell": 0.02})

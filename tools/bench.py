@@ -299,8 +299,175 @@ def bench_refine(quick=False):
     return "\n".join(md), rows
 
 
+def bench_machine(quick=False):
+    """Machining order (issue 4): modelled time raw / zig-zag / optimised on the curved
+    samples for every built-in profile, 100 k-point ordering time, rs274 read-backs."""
+    from freecad_micropattern.cad import pattern_file
+    from freecad_micropattern.engine import gcode, ordering, readback
+
+    profiles = ["thesis", "linuxcnc-xyzac-trt", "linuxcnc-xyzbc-trt", "head-bc"]
+    tolerances = [0.0, 2.0] if quick else [0.0, 1.0, 2.0]
+    cases = [("arc", 0.35, "auto"), ("arc", 0.35, "z"), ("glass", 1.0, "auto")]
+    if not quick:
+        cases.append(("glass", 0.5, "auto"))
+    rows, patterns = [], {}
+    for sample, pitch, direction in cases:
+        res = pattern_file(os.path.join(SAMPLES, sample + ".step"),
+                           Settings(pitch=pitch, direction=direction), check=0)
+        patterns[sample, pitch, direction] = res
+        for prof in profiles:
+            for tol in tolerances:
+                t = time.perf_counter()
+                plan = ordering.plan_machining(res.points, res.normals, prof, mode="optimise",
+                                               tolerance=tol, rows=res.row)
+                took = time.perf_counter() - t
+                times = plan.times
+                rows.append({
+                    "sample": sample, "pitch": pitch, "direction": direction,
+                    "points": len(res.points), "profile": prof, "tolerance": tol,
+                    "holes": len(plan.order), "groups": plan.n_groups,
+                    "raw_s": times["raw"]["total_s"], "zigzag_s": times["zigzag"]["total_s"],
+                    "optimised_s": times["chosen"]["total_s"],
+                    "rot_zigzag": times["zigzag"]["rotations"],
+                    "rot_optimised": times["chosen"]["rotations"],
+                    "ratio": times["zigzag"]["total_s"] / times["chosen"]["total_s"],
+                    "seconds": took})
+                r = rows[-1]
+                print("machine: %s %.2f %s %s tol %g: %d holes, %d groups, raw %.0f s, zig-zag "
+                      "%.0f s, optimised %.0f s (%.2fx), ordered in %.2f s"
+                      % (sample, pitch, direction, prof, tol, r["holes"], r["groups"],
+                         r["raw_s"], r["zigzag_s"], r["optimised_s"], r["ratio"], took),
+                      flush=True)
+
+    # 100 k points: the glass sample at 0.345 mm (synthetic cap of normals with --quick)
+    big = []
+    if quick:
+        rng = np.random.default_rng(7)
+        v = rng.normal(size=(100_000, 3))
+        v[:, 2] = np.abs(v[:, 2]) + 1.0
+        v /= np.linalg.norm(v, axis=1)[:, None]
+        big_p, big_n, big_rows, big_name = 40.0 * v, v, None, "synthetic cap, 100 000 points"
+    else:
+        res = pattern_file(os.path.join(SAMPLES, "glass.step"),
+                           Settings(pitch=0.345, direction="auto"), check=0)
+        big_p, big_n, big_rows = res.points, res.normals, res.row
+        big_name = "glass.step at 0.345 mm, %d points" % len(res.points)
+    for prof in ("thesis", "linuxcnc-xyzac-trt"):
+        for tol in (0.0, 1.0):
+            t = time.perf_counter()
+            plan = ordering.plan_machining(big_p, big_n, prof, mode="optimise", tolerance=tol,
+                                           rows=big_rows, compare=False)
+            took = time.perf_counter() - t
+            big.append({"profile": prof, "tolerance": tol, "points": len(big_p),
+                        "holes": len(plan.order), "groups": plan.n_groups, "seconds": took,
+                        "optimise_s": plan.timings.get("optimise"),
+                        "optimised_s": plan.times["chosen"]["total_s"]})
+            print("machine: 100k %s tol %g: %d holes ordered in %.2f s"
+                  % (prof, tol, len(plan.order), took), flush=True)
+
+    # every built-in profile's program through LinuxCNC's interpreter
+    checks = []
+    if readback.rs274_path():
+        import tempfile
+
+        res = patterns["glass", 1.0, "auto"]
+        with tempfile.TemporaryDirectory() as work:
+            for prof in profiles:
+                plan = ordering.plan_machining(res.points, res.normals, prof, tolerance=1.0,
+                                               rows=res.row, compare=False)
+                for dialect in ("linuxcnc", "linuxcnc-tcp"):
+                    if prof == "head-bc" and dialect == "linuxcnc":
+                        continue
+                    opt = gcode.GcodeOptions(dialect=dialect, cycle="G83")
+                    prog = gcode.make_program(plan, opt)
+                    path = os.path.join(work, "%s-%s.ngc" % (prof, dialect))
+                    gcode.write_program(path, prog)
+                    t = time.perf_counter()
+                    chk = readback.check_program(readback.run_rs274(path), plan, opt, prog)
+                    checks.append({"profile": prof, "dialect": dialect, "holes": len(plan.order),
+                                   "lines": len(prog.lines), "ok": chk.ok,
+                                   "problems": len(chk.problems),
+                                   "pos_err": chk.max_position_error_mm,
+                                   "axis_err": chk.max_axis_error_deg,
+                                   "seconds": time.perf_counter() - t})
+
+    md = ["## Machining order (modelled time)", "",
+          "`engine/ordering.py` on the bundled curved samples, patterned through the CAD layer "
+          "(`pattern_file`, default method). *raw* is the pattern's own order, *zig-zag* the rows "
+          "of the pattern with every other row reversed, *optimised* the default `--order "
+          "optimise`: normals within the tolerance share one rotary setting, holes of a setting "
+          "are joined by nearest neighbour + 2-opt, the settings are toured by nearest neighbour "
+          "+ 2-opt on rotary + XY time, then a windowed 2-opt (40 positions, time-boxed to 4 s) "
+          "runs over the whole sequence. Zig-zag and optimised orders use the same shared "
+          "settings, so the ratio is the order alone. Time model: the profile's rapid speed per "
+          "axis (coordinated: the slowest axis decides) and rotary speeds (LinuxCNC sim values: "
+          "20 mm/s, 30°/s; head-bc 200 mm/s, 60°/s), a retract to the swing-clearing safe height "
+          "before every rotation and back down, G98 canned cycle per hole (R 1 mm above, 0.05 mm "
+          "deep, 100 mm/min). Unreachable points (beyond the profile's limits) are left out.",
+          "",
+          "| sample | pitch mm | rows | profile | tol ° | holes | settings | raw s | zig-zag s "
+          "| optimised s | zig-zag / optimised | rotations zz → opt | order s |",
+          "|---|---:|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for r in rows:
+        md.append("| %s | %.2f | %s | %s | %g | %d | %d | %.0f | %.0f | %.0f | **%.2f×** | "
+                  "%d → %d | %.2f |" % (
+                      r["sample"], r["pitch"], r["direction"], r["profile"], r["tolerance"],
+                      r["holes"], r["groups"], r["raw_s"], r["zigzag_s"], r["optimised_s"],
+                      r["ratio"], r["rot_zigzag"], r["rot_optimised"], r["seconds"]))
+    md += ["", "Reading the table: with tolerance 0 every distinct normal is its own rotary "
+           "setting. On the arc with `--direction auto` the pattern's rows run along the "
+           "cylinder's axis, so each row already shares one normal and the zig-zag is as good "
+           "as any order (1.0×); with rows along the arc (`--direction z`) the zig-zag rotates "
+           "at every hole and the optimised order is several times faster. On the glass every "
+           "point has its own normal, so at tolerance 0 each hole costs a retract and a rotation "
+           "in any order (≈1.0×); sharing settings within 1–2° is what makes the optimised "
+           "order ≥ 2× faster than the zig-zag.", "",
+           "### Ordering 100 000 points", "", "Input: %s." % big_name, "",
+           "| profile | tol ° | holes | settings | plan s (solve + group + order + solve) "
+           "| of which ordering s | modelled s |", "|---|---:|---:|---:|---:|---:|---:|"]
+    for b in big:
+        md.append("| %s | %g | %d | %d | **%.2f** | %.2f | %.0f |" % (
+            b["profile"], b["tolerance"], b["holes"], b["groups"], b["seconds"],
+            b["optimise_s"] or 0.0, b["optimised_s"]))
+    md += ["", "Target (issue 4): 100 k points ordered in < 10 s. The 2-opt passes are "
+           "windowed (a move reverses at most 40 positions; all moves of one length are "
+           "evaluated at once) and time-boxed (4 s for the whole optimisation).", ""]
+    if checks:
+        md += ["### Programs read back by LinuxCNC's interpreter", "",
+               "glass.step at 1 mm, tolerance 1°, G83; `rs274 -g` then "
+               "`engine.readback.check_program`: every hole drilled once, in order, tool on the "
+               "point along its setting's normal, rotations alone at the safe height.", "",
+               "| profile | dialect | holes | lines | check | max position error mm "
+               "| max axis error ° | rs274 + check s |", "|---|---|---:|---:|---|---:|---:|---:|"]
+        for c in checks:
+            md.append("| %s | %s | %d | %d | %s | %.1e | %.1e | %.2f |" % (
+                c["profile"], c["dialect"], c["holes"], c["lines"],
+                "ok" if c["ok"] else "%d problems" % c["problems"], c["pos_err"],
+                c["axis_err"], c["seconds"]))
+        md.append("")
+    return "\n".join(md), {"orders": rows, "hundred_k": big, "rs274": checks}
+
+
 SECTIONS = {"engine": bench_engine, "refine": bench_refine, "uniformity": bench_uniformity,
-            "speed": bench_speed_revolution}
+            "speed": bench_speed_revolution, "machine": bench_machine}
+
+
+MARK = "<!-- bench section: %s -->"
+
+
+def _existing_sections(path):
+    """{name: markdown} of the sections already in docs/benchmarks.md (kept by --only runs)."""
+    try:
+        with open(path) as fh:
+            text = fh.read()
+    except OSError:
+        return {}
+    out = {}
+    pieces = text.split("<!-- bench section: ")
+    for piece in pieces[1:]:
+        name, _, body = piece.partition(" -->")
+        out[name.strip()] = body.strip("\n")
+    return out
 
 
 def main(argv=None):
@@ -310,15 +477,25 @@ def main(argv=None):
     ap.add_argument("--no-write", action="store_true", help="do not rewrite docs/benchmarks.md")
     args = ap.parse_args(argv)
     names = [n for n in args.only.split(",") if n] or list(SECTIONS)
-    parts = ["# Benchmarks", "",
-             "Written by `make bench` (`tools/bench.py`) on %s." % time.strftime("%Y-%m-%d"),
-             "", "Machine: " + machine_description(), ""]
+    unknown = [n for n in names if n not in SECTIONS]
+    if unknown:
+        ap.error("unknown section(s) %s; known: %s" % (", ".join(unknown), ", ".join(SECTIONS)))
+    out = os.path.join(ROOT, "docs", "benchmarks.md")
+    # An --only run replaces its sections and keeps the others as they were.
+    sections = _existing_sections(out)
     for name in names:
+        load = os.getloadavg()[0]
         md, _ = SECTIONS[name](quick=args.quick)
-        parts.append(md)
+        sections[name] = "%s\n\n_Measured %s; 1-minute load average %.1f when it started (2 cores: above ~1 other work was running)._\n" % (
+            md.strip("\n"), time.strftime("%Y-%m-%d %H:%M"), load)
+    parts = ["# Benchmarks", "",
+             "Written by `make bench` (`tools/bench.py`; `--only NAME` re-measures one section "
+             "and keeps the others).", "", "Machine: " + machine_description(), ""]
+    for name in list(SECTIONS) + [n for n in sections if n not in SECTIONS]:
+        if name in sections:
+            parts += [MARK % name, sections[name], ""]
     text = "\n".join(parts) + "\n"
     if not args.no_write:
-        out = os.path.join(ROOT, "docs", "benchmarks.md")
         os.makedirs(os.path.dirname(out), exist_ok=True)
         tmp = out + ".tmp"
         with open(tmp, "w") as fh:

@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
 # Make sure the Debian 12 packages MicroPattern needs are installed.
 #
-#   tools/ensure_deps.sh [--with-linuxcnc] [--check]
+#   tools/ensure_deps.sh [--check]
 #
+# linuxcnc-uspace is in the default list: the G-code tests run every program
+# through LinuxCNC's own interpreter (rs274).  --with-linuxcnc is still accepted.
 # Already installed: returns at once without touching apt.
 # Missing packages, run as root: apt-get update && apt-get install them.
 # Missing packages, not root: prints the apt-get line to run and exits 1.
@@ -10,14 +12,14 @@
 set -euo pipefail
 
 packages=(freecad python3-numpy python3-scipy python3-pytest python3-hypothesis
-          python3-matplotlib xvfb xauth)
+          python3-matplotlib xvfb xauth linuxcnc-uspace)
 check_only=0
 
 for arg in "$@"; do
     case "$arg" in
-        --with-linuxcnc) packages+=(linuxcnc-uspace) ;;
+        --with-linuxcnc) ;;     # in the default list now
         --check) check_only=1 ;;
-        -h|--help) sed -n '2,9p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+        -h|--help) sed -n '2,11p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
         *) echo "ensure_deps.sh: unknown option '$arg'" >&2; exit 2 ;;
     esac
 done

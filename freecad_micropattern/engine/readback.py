@@ -1,0 +1,310 @@
+"""Reading a program back through LinuxCNC's own interpreter and checking every hole.
+
+``rs274 -g FILE.ngc < /dev/null`` (Debian package ``linuxcnc-uspace``) interprets
+a program without a machine and prints the canonical machine calls::
+
+    34 N..... STRAIGHT_FEED(0.0000, 0.0000, 19.9500, 30.0000, 0.0000, 90.0000)
+
+It rejects what a controller rejects (a rotary word in a canned cycle, an unknown
+G-code) and expands canned cycles into feeds, rapids and dwells.
+:func:`check_program` then replays the calls and proves, for a
+:class:`~.ordering.MachiningPlan`:
+
+* every feed is a drilling stroke along the commanded tool axis, towards the part;
+* every rotation is a rapid of its own (XYZ unchanged) at the safe height (3+2:
+  machine Z >= safe_z; TCP: the tip on the swing sphere about the pivot);
+* each stroke (its deepest peck), put back into CAD coordinates with the profile's
+  forward kinematics, ends ``depth`` below a planned point along that point's
+  rotary-setting normal (within ``tolerance`` degrees of its own normal), starting
+  from ``clearance`` above it; laser shots fire at the point with the output on;
+* every planned hole is drilled exactly once, in the planned order; none is missed.
+"""
+
+import os
+import re
+import shutil
+import subprocess
+import tempfile
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from . import machine
+from .errors import MicroPatternError
+
+_CALL = re.compile(r"^\s*\d+\s+N\S*\s+([A-Z_0-9]+)\((.*)\)\s*$")
+_MOVES = ("STRAIGHT_TRAVERSE", "STRAIGHT_FEED")
+
+
+def rs274_path():
+    """The ``rs274`` executable, or None."""
+    return shutil.which("rs274")
+
+
+def parse_calls(text):
+    """[(name, args)] of rs274's canonical output; args are floats where they parse."""
+    out = []
+    for line in text.splitlines():
+        m = _CALL.match(line)
+        if not m:
+            continue
+        raw = m.group(2)
+        args = []
+        for part in raw.split(","):
+            part = part.strip()
+            try:
+                args.append(float(part))
+            except ValueError:
+                args.append(part)
+        out.append((m.group(1), tuple(args)))
+    return out
+
+
+def run_rs274(path, timeout=300, rs274=None):
+    """Interpret ``path`` with LinuxCNC's rs274; returns its canonical calls.
+
+    Raises MicroPatternError with the interpreter's message when it rejects the
+    program (non-zero exit, or no PROGRAM_END), or when rs274 is not installed.
+    """
+    exe = rs274 or rs274_path()
+    if not exe:
+        raise MicroPatternError("rs274 (LinuxCNC's interpreter) is not installed: apt-get "
+                                "install linuxcnc-uspace")
+    name = os.path.abspath(os.fspath(path))
+    with tempfile.TemporaryDirectory(prefix="micropattern-rs274-") as work:
+        proc = subprocess.run([exe, "-g", name], stdin=subprocess.DEVNULL, capture_output=True,
+                              text=True, timeout=timeout, cwd=work)
+    problems = [ln.strip() for ln in proc.stderr.splitlines()
+                if ln.strip() and ln.strip() != "executing"]
+    calls = parse_calls(proc.stdout)
+    ended = any(c[0] == "PROGRAM_END" for c in calls)
+    if proc.returncode != 0 or not ended:
+        raise MicroPatternError("rs274 rejected %s (exit %d): %s"
+                                % (name, proc.returncode, " | ".join(problems) or
+                                   "no PROGRAM_END"))
+    return calls
+
+
+@dataclass
+class CheckResult:
+    """What the read-back found.
+
+    holes: (k,) int64 planned point index of each drilled hole, in program order;
+    problems: list of str (empty when the program is right); strokes, rotations,
+    laser_shots: counts; max_position_error_mm, max_axis_error_deg: the worst deviation
+    of a drilled hole from its planned pose.
+    """
+
+    holes: np.ndarray
+    problems: list = field(default_factory=list)
+    strokes: int = 0
+    rotations: int = 0
+    laser_shots: int = 0
+    max_position_error_mm: float = 0.0
+    max_axis_error_deg: float = 0.0
+    max_normal_error_deg: float = 0.0
+
+    @property
+    def ok(self):
+        return not self.problems
+
+    def as_dict(self):
+        return {"ok": self.ok, "holes": int(len(self.holes)), "problems": self.problems[:50],
+                "n_problems": len(self.problems), "strokes": self.strokes,
+                "rotations": self.rotations, "laser_shots": self.laser_shots,
+                "max_position_error_mm": self.max_position_error_mm,
+                "max_axis_error_deg": self.max_axis_error_deg,
+                "max_normal_error_deg": self.max_normal_error_deg}
+
+
+def check_program(calls, plan, options, program=None, position_tol=5e-4, angle_tol=2e-3):
+    """Check rs274's canonical calls of a program made by :func:`~.gcode.make_program`.
+
+    calls: from :func:`run_rs274`; plan: the MachiningPlan; options: the GcodeOptions
+    used; program: the :class:`~.gcode.Program` (for its safe height / swing radius).
+    position_tol (mm) and angle_tol (deg) cover the 4-decimal printout.
+    Returns :class:`CheckResult`.
+    """
+    opt = options.validated()
+    sol = plan.solution
+    prof = sol.profile
+    letters = "abc"
+    ti = letters.index(prof.tilt_letter.lower()) if prof.tilt_letter.lower() in letters else None
+    ri = letters.index(prof.rot_letter.lower()) if prof.rot_letter.lower() in letters else None
+    if ti is None or ri is None:
+        raise MicroPatternError("read-back handles rotary letters A, B, C only")
+    tcp_mode = opt.is_tcp
+    S = np.asarray(prof.signs)
+    O = np.asarray(prof.offset)
+    r = np.asarray(prof.pivot)
+    info = program.info if program is not None else {}
+    safe_z = info.get("safe_z", plan.model.safe_z)
+    radius = info.get("swing_radius")
+    problems = []
+
+    def to_part(pos):
+        xyz = np.asarray(pos[:3], dtype=np.float64)
+        t, c = pos[3 + ti], pos[3 + ri]
+        if tcp_mode:
+            return (xyz - O) * S
+        return machine.forward(prof, xyz[None, :], [t], [c])[0]
+
+    def axis_of(pos):
+        return machine.tool_axes(prof, [pos[3 + ti]], [pos[3 + ri]])[0]
+
+    pos = None
+    tcp_on = not (opt.dialect == "linuxcnc-tcp")        # linuxcnc-tcp: switched by M68 E3
+    laser_on = False
+    pending_motion_bit = None
+    strokes = []          # (start_part, end_part, axis, call number)
+    shots = []            # (point_part, axis, call number)
+    rotations = 0
+    for k, (name, args) in enumerate(calls):
+        if name == "SET_AUX_OUTPUT_VALUE" and len(args) >= 2 and args[0] == 3.0:
+            tcp_on = args[1] >= 0.5
+            continue
+        if name == "SET_AUX_OUTPUT_BIT" and args and int(args[0]) == opt.laser_output:
+            laser_on = True
+            continue
+        if name == "CLEAR_AUX_OUTPUT_BIT" and args and int(args[0]) == opt.laser_output:
+            laser_on = False
+            continue
+        if name == "SET_MOTION_OUTPUT_BIT" and args and int(args[0]) == opt.laser_output:
+            pending_motion_bit = True
+            continue
+        if name == "CLEAR_MOTION_OUTPUT_BIT" and args and int(args[0]) == opt.laser_output:
+            pending_motion_bit = False
+            continue
+        if name == "DWELL":
+            if laser_on and pos is not None:
+                shots.append((to_part(pos), axis_of(pos), k))
+            continue
+        if name not in _MOVES:
+            continue
+        new = tuple(float(a) for a in args[:6])
+        if pending_motion_bit is not None:      # M62/M63 switch with the next move
+            laser_on = pending_motion_bit
+            pending_motion_bit = None
+        if pos is None:
+            pos = new
+            continue
+        turned = (abs(new[3 + ti] - pos[3 + ti]) > 1e-9 or abs(new[3 + ri] - pos[3 + ri]) > 1e-9
+                  or any(abs(new[3 + j] - pos[3 + j]) > 1e-9 for j in range(3)
+                         if j not in (ti, ri)))
+        if turned:
+            rotations += 1
+            if name != "STRAIGHT_TRAVERSE":
+                problems.append("call %d: a feed turns the rotaries" % k)
+            if any(abs(new[j] - pos[j]) > 1e-9 for j in range(3)):
+                problems.append("call %d: a rotation moves X/Y/Z in the same block" % k)
+            if tcp_mode and tcp_on:
+                tip = (np.asarray(new[:3]) - O) * S
+                dist = float(np.linalg.norm(tip - r))
+                if radius is not None and dist < radius - 1e-3:
+                    problems.append("call %d: rotation with the tip %.4f mm from the pivot, "
+                                    "inside the swing sphere of %.4f mm" % (k, dist, radius))
+            elif not tcp_mode and new[2] < safe_z - 1e-3:
+                problems.append("call %d: rotation at machine Z %.4f, below the safe height "
+                                "%.4f" % (k, new[2], safe_z))
+        elif name == "STRAIGHT_FEED" and not (tcp_mode and not tcp_on):
+            a0, a1 = to_part(pos), to_part(new)
+            d = a1 - a0
+            length = float(np.linalg.norm(d))
+            if length > 1e-9:
+                axis = axis_of(new)
+                along = float(d @ axis)
+                off = float(np.linalg.norm(d - along * axis))
+                if along > -1e-9 or off > position_tol * 2:
+                    problems.append("call %d: a feed of %.4f mm that is not along -tool axis "
+                                    "(%.4f mm off the axis)" % (k, length, off))
+                elif laser_on and opt.cycle == "laser":
+                    pass
+                else:
+                    strokes.append((a0, a1, axis, k))
+        pos = new
+
+    # strokes -> holes: consecutive strokes on one axis line are one hole when each goes
+    # deeper or does not start from the hole's R point (G83 pecks, which LinuxCNC
+    # restarts 0.254 mm above the previous depth, and its last remnant peck); a stroke
+    # from the R point that goes no deeper drills the hole again
+    holes = []
+    for a0, a1, axis, k in strokes:
+        if holes and float(holes[-1][2] @ axis) > 1 - 1e-9:
+            w = a0 - holes[-1][0]
+            deeper = float((holes[-1][1] - a1) @ axis)
+            from_r = float(np.linalg.norm(w)) < position_tol * 2
+            if float(np.linalg.norm(w - (w @ axis) * axis)) < position_tol * 2 and \
+                    (deeper > position_tol or not from_r):
+                if deeper > 0:
+                    holes[-1][1] = a1
+                continue
+        holes.append([a0, a1, axis, k])
+    if opt.cycle == "laser":
+        found = [(p, ax, k) for p, ax, k in shots]
+        expect_offset = 0.0
+        if strokes and opt.laser_mode != "M62":
+            problems.append("%d drilling feeds in a laser program" % len(strokes))
+    else:
+        found = [(a1 + opt.depth * ax, ax, k) for a0, a1, ax, k in holes]
+        expect_offset = opt.depth
+        if shots:
+            problems.append("%d dwells with the laser output on in a drilling program"
+                            % len(shots))
+
+    order = np.asarray(plan.order, dtype=np.int64)
+    P = sol.points[order]
+    orient = np.asarray(sol.orientation, dtype=np.float64)[order]
+    orient = orient / np.linalg.norm(orient, axis=1)[:, None]
+    normals = np.asarray(sol.normals, dtype=np.float64)[order]
+    normals = normals / np.linalg.norm(normals, axis=1)[:, None]
+    matched = np.full(len(found), -1, dtype=np.int64)
+    max_pos = max_ax = max_n = 0.0
+    if len(found) and len(P):
+        pts = np.array([f[0] for f in found])
+        dist, nearest = cKDTree(P).query(pts)
+        for j, (pt, ax, k) in enumerate(found):
+            i = int(nearest[j])
+            if dist[j] > position_tol:
+                problems.append("call %d: a hole at %s is %.4f mm from the nearest planned "
+                                "point" % (k, np.round(pt, 4).tolist(), dist[j]))
+                continue
+            matched[j] = i
+            ang = float(np.degrees(np.arccos(np.clip(ax @ orient[i], -1, 1))))
+            nerr = float(np.degrees(np.arccos(np.clip(ax @ normals[i], -1, 1))))
+            max_pos = max(max_pos, float(dist[j]))
+            max_ax = max(max_ax, ang)
+            max_n = max(max_n, nerr)
+            if ang > angle_tol:
+                problems.append("call %d: hole %d drilled %.4f° off its planned axis"
+                                % (k, int(order[i]), ang))
+            if nerr > plan.tolerance + angle_tol:
+                problems.append("call %d: hole %d drilled %.4f° off its normal (tolerance "
+                                "%g°)" % (k, int(order[i]), nerr, plan.tolerance))
+        if opt.cycle != "laser":
+            for j, (a0, a1, ax, k) in enumerate(holes):
+                i = matched[j]
+                if i < 0:
+                    continue
+                start = float((a0 - P[i]) @ ax)
+                if abs(start - opt.clearance) > position_tol * 2:
+                    problems.append("call %d: hole %d's stroke starts %.4f mm above the "
+                                    "surface, not at the clearance %g" % (k, int(order[i]),
+                                                                          start, opt.clearance))
+    counts = np.bincount(matched[matched >= 0], minlength=len(P)) if len(P) else np.zeros(0)
+    for i in np.flatnonzero(counts > 1).tolist():
+        problems.append("hole %d drilled %d times" % (int(order[i]), int(counts[i])))
+    missing = np.flatnonzero(counts == 0)
+    if len(missing):
+        problems.append("%d planned holes not drilled (first: %s)"
+                        % (len(missing), order[missing[:5]].tolist()))
+    done = matched[matched >= 0]
+    if len(done) == len(P) and len(P) and not np.array_equal(done, np.arange(len(P))):
+        problems.append("holes drilled in another order than planned")
+    return CheckResult(order[done] if len(done) else np.zeros(0, dtype=np.int64), problems,
+                       len(strokes), rotations, len(shots), max_pos, max_ax, max_n)
+
+
+def check_file(path, plan, options, program=None, **kwargs):
+    """:func:`run_rs274` then :func:`check_program`."""
+    return check_program(run_rs274(path), plan, options, program, **kwargs)
