@@ -6,10 +6,9 @@
 # inside class bodies or functions.  Keep this file thin; real code lives in
 # the freecad_micropattern package, which is imported lazily where needed.
 #
-# Unit tests: once a top-level module TestMicroPattern.py exists, register it
-# here so that `freecadcmd -t TestMicroPattern` finds it:
-#
-#     import FreeCAD
-#     FreeCAD.__unit_test__ += ["TestMicroPattern"]
-#
-# (Not done yet: TestMicroPattern.py does not exist.)
+# `freecadcmd -t TestMicroPattern` runs the App-side tests (TestMicroPattern.py,
+# beside this file); the GUI suite is registered in InitGui.py.
+
+import FreeCAD
+
+FreeCAD.__unit_test__ += ["TestMicroPattern"]

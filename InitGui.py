@@ -4,9 +4,13 @@
 # Like Init.py it is exec()'d inside a function (no __file__, top-level names
 # invisible in class bodies and methods), so everything the class needs is
 # imported inside its methods.  Commands are registered in Initialize(), which
-# FreeCAD calls the first time the workbench is activated.
+# FreeCAD calls the first time the workbench is activated; the view provider
+# and the task panel load on their own when a document with a pattern opens.
 
+import FreeCAD
 import FreeCADGui as Gui
+
+FreeCAD.__unit_test__ += ["TestMicroPatternGui"]
 
 
 class MicroPatternWorkbench(Gui.Workbench):
@@ -24,7 +28,19 @@ class MicroPatternWorkbench(Gui.Workbench):
             os.path.join(package_dir, "..", "resources", "icons", "MicroPattern.svg"))
 
     def Initialize(self):
-        """Called once, when the workbench is first activated (nothing yet)."""
+        """Called once, when the workbench is first activated."""
+        from freecad_micropattern.gui import ICON_DIR, commands, preferences
+
+        commands.register()
+        self.appendToolbar("MicroPattern", commands.TOOLBAR)
+        self.appendMenu("&MicroPattern", commands.MENU)
+        Gui.addIconPath(ICON_DIR)
+        preferences.register_page()
+
+    def ContextMenu(self, recipient):
+        from freecad_micropattern.gui import commands
+
+        self.appendContextMenu("MicroPattern", commands.TOOLBAR)
 
     def Activated(self):
         pass

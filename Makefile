@@ -28,8 +28,9 @@ run: deps
 	cd "$(ROOT)" && $(PYTHON) tools/run_samples.py
 
 # pytest's cache would write .pytest_cache into the checkout; keep it clean.
-# When TestMicroPattern.py exists (registered in Init.py), also run
+# FreeCAD's own suites run from tests/test_freecad_suites.py (each with a timeout):
 #   FREECAD_USER_HOME=<tmp with Mod/MicroPattern -> repo> freecadcmd -t TestMicroPattern
+#   ... QTWEBENGINE_DISABLE_SANDBOX=1 xvfb-run -a freecad -t TestMicroPatternGui
 test: deps
 	cd "$(ROOT)" && PYTHONDONTWRITEBYTECODE=1 \
 	$(PYTHON) -m pytest $(PYTEST_ARGS) -p no:cacheprovider tests

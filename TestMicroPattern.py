@@ -1,0 +1,303 @@
+"""App-side tests of the MicroPattern feature, run by FreeCAD's own test runner.
+
+    FREECAD_USER_HOME=<tmp with Mod/MicroPattern -> repo> freecadcmd -t TestMicroPattern
+
+(``tests/test_freecad_suites.py`` runs it from ``make test``.)  Real FreeCAD,
+real documents, no mocks: create a pattern on a box face and a cylinder
+face, recompute after the cylinder changes, save and reopen, and compare
+the feature's CSV with the command line's for the same saved document.
+"""
+
+import json
+import math
+import os
+import shutil
+import subprocess
+import tempfile
+import unittest
+
+import FreeCAD
+
+import freecad_micropattern
+from freecad_micropattern.cad import feature
+from freecad_micropattern.engine.errors import MicroPatternError, SettingsError
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(freecad_micropattern.__file__)))
+PYTHON = "/usr/bin/python3"
+PITCH = 0.5
+CLI_TIMEOUT = 240
+
+
+def _parts(doc):
+    box = doc.addObject("Part::Box", "Box")
+    box.Length, box.Width, box.Height = 20.0, 10.0, 5.0
+    cyl = doc.addObject("Part::Cylinder", "Cylinder")
+    cyl.Radius, cyl.Height = 5.0, 10.0
+    cyl.Placement.Base = FreeCAD.Vector(40.0, 0.0, 0.0)
+    doc.recompute()
+    return box, cyl
+
+
+def _radii(obj, centre=(40.0, 0.0)):
+    pts = obj.Proxy.arrays(obj)[0]
+    on_cylinder = pts[pts[:, 0] > 30.0]
+    return [math.hypot(p[0] - centre[0], p[1] - centre[1]) for p in on_cylinder]
+
+
+class MicroPatternFeatureTest(unittest.TestCase):
+
+    def setUp(self):
+        self.doc = FreeCAD.newDocument("MicroPatternAppTest")
+        self.box, self.cyl = _parts(self.doc)
+        self.tmp = tempfile.mkdtemp(prefix="micropattern-app-")
+
+    def tearDown(self):
+        FreeCAD.closeDocument(self.doc.Name)
+        shutil.rmtree(self.tmp, ignore_errors=True)
+
+    def make(self, **settings):
+        settings.setdefault("pitch", PITCH)
+        return freecad_micropattern.make_pattern(
+            [(self.cyl, ("Face1",)), (self.box, ("Face6",))], **settings)
+
+    # ---------------------------------------------------------------- creating
+
+    def test_create(self):
+        obj = self.make()
+        self.assertEqual(obj.TypeId, "Part::FeaturePython")
+        self.assertEqual(obj.Proxy.Type, "MicroPattern")
+        self.assertTrue(feature.is_pattern(obj))
+        self.assertEqual(obj.Status, "ok")
+        self.assertGreater(obj.Count, 500)
+        self.assertEqual(len(obj.Points), obj.Count)
+        self.assertEqual(len(obj.Normals), obj.Count)
+        self.assertEqual(len(obj.Shape.Vertexes), obj.Count)
+        self.assertEqual(obj.Shape.ShapeType, "Compound")
+        # Faces kept in document order, as the CLI orders them.
+        self.assertEqual(obj.FaceSpec, "Box.Face6,Cylinder.Face1")
+        self.assertEqual([(o.Name, subs) for o, subs in obj.Faces],
+                         [("Box", ("Face6",)), ("Cylinder", ("Face1",))])
+        for name in ("Coverage", "Within5", "Holes"):
+            value = getattr(obj, name)
+            self.assertTrue(0.0 <= value <= 1.5, (name, value))
+        self.assertGreater(obj.Coverage, 0.5)
+        self.assertLess(obj.DeviationMax, 1e-6)
+        # Every setting is a property; results are read-only.
+        for p in feature.SETTING_PROPERTIES:
+            self.assertIn(p.name, obj.PropertiesList)
+        for name, _, _ in feature.RESULT_PROPERTIES:
+            self.assertIn("ReadOnly", obj.getEditorMode(name), name)
+        self.assertAlmostEqual(obj.Pitch.Value, PITCH)
+        self.assertTrue(obj.UsePitch)
+        self.assertEqual(feature.settings_from_object(obj).pitch, PITCH)
+        # The normals are unit vectors, outward on the cylinder (Face1 is its side).
+        pts, nrm, reachable = obj.Proxy.arrays(obj)
+        self.assertTrue(reachable.all())
+        lengths = (nrm ** 2).sum(axis=1) ** 0.5
+        self.assertLess(abs(lengths - 1.0).max(), 1e-9)
+        side = pts[:, 0] > 30.0
+        radial = pts[side] - [40.0, 0.0, 0.0]
+        radial[:, 2] = 0.0
+        self.assertGreater(((radial * nrm[side]).sum(axis=1)).min(), 0.0)
+
+    def test_settings_round_trip(self):
+        obj = self.make(method="slicing-chain", direction="x", invert_normals=True, margin=0.1,
+                        max_a=80.0)
+        s = feature.settings_from_object(obj)
+        self.assertEqual(s.direction, "x")
+        self.assertTrue(s.invert_normals)
+        self.assertAlmostEqual(s.margin, 0.1)
+        self.assertAlmostEqual(s.max_a, 80.0)
+        self.assertIsNone(s.deflection)
+        self.assertFalse(obj.UseDeflection)
+
+    def test_max_a_marks_unreachable_points(self):
+        # The box top faces +Z (A = 0); the cylinder side is at A = 90 deg.
+        obj = self.make(max_a=45.0)
+        pts = obj.Proxy.arrays(obj)[0]
+        on_side = int((pts[:, 0] > 30.0).sum())
+        self.assertEqual(obj.Unreachable, on_side)
+        self.assertEqual(len(obj.UnreachableIndices), on_side)
+        self.assertEqual(obj.Count, len(pts))
+
+    # ---------------------------------------------------------------- recompute
+
+    def test_recompute_after_the_base_changes(self):
+        obj = self.make()
+        count = obj.Count
+        self.assertLess(max(abs(r - 5.0) for r in _radii(obj)), 1e-6)
+        self.cyl.Radius = 8.0
+        self.doc.recompute()
+        self.assertEqual(obj.Status, "ok")
+        self.assertGreater(obj.Count, count)
+        self.assertLess(max(abs(r - 8.0) for r in _radii(obj)), 1e-6)
+        self.assertEqual(len(obj.Shape.Vertexes), obj.Count)
+
+    def test_a_setting_change_recomputes(self):
+        obj = self.make()
+        count = obj.Count
+        obj.Pitch = 2 * PITCH
+        self.doc.recompute()
+        self.assertLess(obj.Count, count / 2.5)
+        self.assertAlmostEqual(obj.PitchUsed, 2 * PITCH)
+
+    def test_a_broken_recompute_empties_the_results_without_a_traceback(self):
+        obj = self.make()
+        obj.Pitch = 0.0                     # invalid
+        self.doc.recompute()
+        self.assertTrue(obj.Status.startswith("error: pitch must be > 0"), obj.Status)
+        self.assertEqual(obj.Count, 0)
+        self.assertEqual(len(obj.Points), 0)
+        obj.Pitch = PITCH
+        self.doc.recompute()
+        self.assertEqual(obj.Status, "ok")
+        self.assertGreater(obj.Count, 0)
+
+    # ---------------------------------------------------------------- errors
+
+    def test_errors_make_nothing(self):
+        before = [o.Name for o in self.doc.Objects]
+        with self.assertRaises(MicroPatternError):
+            freecad_micropattern.make_pattern([], pitch=PITCH)
+        with self.assertRaises(SettingsError) as ctx:
+            freecad_micropattern.make_pattern([(self.box, ("Face6",))], pitch=-0.2)
+        self.assertIn("pitch must be > 0 mm", str(ctx.exception))
+        with self.assertRaises(SettingsError) as ctx:
+            freecad_micropattern.make_pattern([(self.box, ("Face6",))], pich=0.2)
+        self.assertIn("unknown setting", str(ctx.exception))
+        with self.assertRaises(MicroPatternError) as ctx:
+            freecad_micropattern.make_pattern([(self.box, ("Edge1",))], pitch=PITCH)
+        self.assertIn("not a face", str(ctx.exception))
+        with self.assertRaises(MicroPatternError) as ctx:
+            freecad_micropattern.make_pattern([(self.box, ("Face9",))], pitch=PITCH)
+        self.assertIn("Face9", str(ctx.exception))
+        with self.assertRaises(MicroPatternError) as ctx:
+            freecad_micropattern.make_pattern([(self.box, ("Face6",))], pitch=1000.0)
+        self.assertIn("no points", str(ctx.exception))
+        self.assertEqual([o.Name for o in self.doc.Objects], before)
+
+    def test_untessellatable_face_is_a_message(self):
+        import Part
+        wire = Part.makePolygon([FreeCAD.Vector(0, 0, 0), FreeCAD.Vector(1, 0, 0),
+                                 FreeCAD.Vector(2, 0, 0), FreeCAD.Vector(0, 0, 0)])
+        bad = self.doc.addObject("Part::Feature", "Degenerate")
+        bad.Shape = Part.Face(Part.Wire(wire))
+        self.doc.recompute()
+        before = [o.Name for o in self.doc.Objects]
+        with self.assertRaises(MicroPatternError) as ctx:
+            freecad_micropattern.make_pattern([(bad, ("Face1",))], pitch=PITCH)
+        self.assertIn("Degenerate.Face1 cannot be tessellated", str(ctx.exception))
+        self.assertEqual([o.Name for o in self.doc.Objects], before)
+
+    # ---------------------------------------------------------------- undo
+
+    def test_undo_redo(self):
+        self.doc.UndoMode = 1
+        self.doc.openTransaction("Create MicroPattern")
+        obj = self.make()
+        name = obj.Name
+        self.doc.commitTransaction()
+        self.assertIsNotNone(self.doc.getObject(name))
+        self.doc.undo()
+        self.assertIsNone(self.doc.getObject(name))
+        self.doc.redo()
+        again = self.doc.getObject(name)
+        self.assertIsNotNone(again)
+        self.assertGreater(again.Count, 0)
+
+    # ---------------------------------------------------------------- files
+
+    def test_save_and_reopen(self):
+        obj = self.make(method="slicing-chain", direction="y", max_a=45.0)
+        points = [tuple(v) for v in obj.Points]
+        normals = [tuple(v) for v in obj.Normals]
+        unreachable = list(obj.UnreachableIndices)
+        state = obj.Proxy.__getstate__()
+        json.dumps(state)
+        self.assertEqual(state, obj.Proxy.dumps())
+        path = os.path.join(self.tmp, "saved.FCStd")
+        self.doc.saveAs(path)
+        FreeCAD.closeDocument(self.doc.Name)
+        self.doc = FreeCAD.openDocument(path)
+        again = self.doc.getObject("MicroPattern")
+        self.assertIsNotNone(again)
+        self.assertEqual(type(again.Proxy).__module__, "freecad_micropattern.cad.feature")
+        self.assertEqual(type(again.Proxy).__name__, "MicroPatternFeature")
+        self.assertEqual(again.Proxy.Type, "MicroPattern")
+        self.assertEqual([tuple(v) for v in again.Points], points)     # bit for bit
+        self.assertEqual([tuple(v) for v in again.Normals], normals)
+        self.assertEqual(list(again.UnreachableIndices), unreachable)
+        self.assertEqual(again.Count, len(points))
+        self.assertEqual(again.Direction, "y")
+        self.assertEqual(len(again.Shape.Vertexes), len(points))
+        self.assertNotIn("Invalid", again.State)
+        # Still parametric after the reopen.
+        self.doc.getObject("Cylinder").Radius = 7.0
+        self.doc.recompute()
+        self.assertEqual(again.Status, "ok")
+        self.assertLess(max(abs(r - 7.0) for r in _radii(again)), 1e-6)
+
+    def test_state_pairs(self):
+        proxy = feature.MicroPatternFeature.__new__(feature.MicroPatternFeature)
+        self.assertIsNone(proxy.__setstate__({"Type": "MicroPattern", "Version": 1}))
+        self.assertEqual(proxy.Type, "MicroPattern")
+        proxy.loads("MicroPattern")
+        self.assertEqual(proxy.Type, "MicroPattern")
+        self.assertEqual(proxy.dumps(), {"Type": "MicroPattern", "Version": feature.VERSION})
+
+    # ---------------------------------------------------------------- the CLI
+
+    def test_same_points_and_csv_as_the_cli(self):
+        obj = self.make(max_a=60.0)
+        path = os.path.join(self.tmp, "parts.FCStd")
+        self.doc.saveAs(path)
+        ours = os.path.join(self.tmp, "feature.csv")
+        feature.write_csv(obj, ours)
+        theirs = os.path.join(self.tmp, "cli.csv")
+        report = os.path.join(self.tmp, "cli.json")
+        args = feature.command_line(obj, path, theirs) + ["--report", report, "--quiet"]
+        self.assertIn("--max-a=60.0", args)
+        env = dict(os.environ)
+        env.pop("PYTHONPATH", None)
+        proc = subprocess.run([PYTHON, "-m", "freecad_micropattern"] + args, cwd=REPO, env=env,
+                              stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, timeout=CLI_TIMEOUT)
+        self.assertEqual(proc.returncode, 0, proc.stderr.decode("utf-8", "replace"))
+        with open(ours, "rb") as a, open(theirs, "rb") as b:
+            mine, cli = a.read(), b.read()
+        self.assertGreater(mine.count(b"\n"), 100)
+        self.assertEqual(mine, cli)
+        with open(report, encoding="utf-8") as handle:
+            rep = json.load(handle)
+        self.assertEqual(rep["counts"]["points"], obj.Count)
+        self.assertEqual(rep["counts"]["excluded"], obj.Unreachable)
+        self.assertAlmostEqual(rep["coverage"], obj.Coverage, places=12)
+
+
+    def test_named_machine_profile_csv_is_the_cli_csv(self):
+        from freecad_micropattern.cad import export
+        names = [n for n in export.profile_names() if n != export.DEFAULT_PROFILE]
+        if not names:
+            self.skipTest("no machine profiles besides the thesis kinematics yet")
+        obj = self.make(method="slicing-chain", direction="x", machine={"profile": names[0]})
+        self.assertEqual(obj.MachineProfile, names[0])
+        self.assertEqual(obj.Status, "ok")
+        path = os.path.join(self.tmp, "parts.FCStd")
+        self.doc.saveAs(path)
+        ours = os.path.join(self.tmp, "feature.csv")
+        feature.write_csv(obj, ours)
+        theirs = os.path.join(self.tmp, "cli.csv")
+        args = feature.command_line(obj, path, theirs) + ["--quiet"]
+        self.assertIn("--machine=%s" % names[0], args)
+        env = dict(os.environ)
+        env.pop("PYTHONPATH", None)
+        proc = subprocess.run([PYTHON, "-m", "freecad_micropattern"] + args, cwd=REPO, env=env,
+                              stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, timeout=CLI_TIMEOUT)
+        self.assertEqual(proc.returncode, 0, proc.stderr.decode("utf-8", "replace"))
+        with open(ours, "rb") as a, open(theirs, "rb") as b:
+            self.assertEqual(a.read(), b.read())
+
+
+if __name__ == "__main__":  # pragma: no cover - FreeCAD's runner imports it
+    unittest.main()

@@ -1,0 +1,602 @@
+"""GUI tests of the MicroPattern workbench, run by FreeCAD's own test runner under Xvfb.
+
+    FREECAD_USER_HOME=<tmp with Mod/MicroPattern -> repo> QTWEBENGINE_DISABLE_SANDBOX=1 \\
+        xvfb-run -a freecad -t TestMicroPatternGui
+
+(``tests/test_freecad_suites.py`` runs it from ``make test`` and fails on
+any traceback in FreeCAD's output.)  The steps are what a designer does:
+switch to MicroPattern, click faces, run Create pattern, type a pitch,
+watch the preview, press OK, change the part, undo and redo, cancel, export
+the CSV; each is checked against the document, the Coin scene graph and the
+command line.  The tests run in order (``test_NN_...``) on one document.
+
+Environment: ``MICROPATTERN_SCREENSHOT`` (default ``docs/images/workbench.png``
+in the repository) is where the screenshot goes; ``MICROPATTERN_GUI_LOG``, if
+set, receives the Report view's text at the end.  A faulthandler watchdog
+ends FreeCAD (exit code 1) if the suite hangs.
+"""
+
+import faulthandler
+import math
+import os
+import shutil
+import subprocess
+import tempfile
+import time
+import unittest
+
+import FreeCAD
+import FreeCADGui as Gui
+
+import freecad_micropattern
+from freecad_micropattern.cad import feature
+from freecad_micropattern.gui import preferences, task_panel, testing
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(freecad_micropattern.__file__)))
+PYTHON = "/usr/bin/python3"
+#: The whole suite must finish within this (then the watchdog ends FreeCAD).
+WATCHDOG_SECONDS = float(os.environ.get("MICROPATTERN_GUI_WATCHDOG", "240"))
+SCREENSHOT = os.environ.get("MICROPATTERN_SCREENSHOT",
+                            os.path.join(REPO, "docs", "images", "workbench.png"))
+PITCH_TEXT = "500 µm"
+PITCH = 0.5
+METHOD = "slicing-chain"
+
+
+class State:
+    """What the ordered steps hand on to each other."""
+    doc = None
+    pattern = None
+    watchdog = None
+    tmp = None
+    log = None
+
+
+def _radii(obj, centre=(40.0, 0.0)):
+    pts = obj.Proxy.arrays(obj)[0]
+    side = pts[pts[:, 0] > 30.0]
+    return [math.hypot(p[0] - centre[0], p[1] - centre[1]) for p in side]
+
+
+def _open_panel_on(*faces):
+    Gui.Selection.clearSelection()
+    for obj_name, sub in faces:
+        Gui.Selection.addSelection(State.doc.Name, obj_name, sub)
+    Gui.runCommand("MicroPattern_Create", 0)
+    testing.process(0.05)
+    panel = task_panel.active_panel()
+    assert panel is not None, "Create pattern did not open the task panel"
+    return panel
+
+
+def _wait_preview(panel, timeout=60.0):
+    testing.wait_until(lambda: not panel.busy(), timeout, "the preview")
+
+
+class MicroPatternGuiTest(unittest.TestCase):
+
+    @classmethod
+    def setUpClass(cls):
+        State.tmp = tempfile.mkdtemp(prefix="micropattern-gui-")
+        State.log = open(os.path.join(State.tmp, "faulthandler.txt"), "w")
+        faulthandler.dump_traceback_later(WATCHDOG_SECONDS, exit=True, file=State.log)
+        State.watchdog = testing.ModalWatchdog()
+        State.saved_preferences = {key: preferences.get(key) for key in preferences.DEFAULTS}
+        preferences.set("PreviewDelay", 150)
+        Gui.activateWorkbench("MicroPatternWorkbench")
+        doc = FreeCAD.newDocument("MicroPatternGuiTest")
+        doc.UndoMode = 1
+        box = doc.addObject("Part::Box", "Box")
+        box.Length, box.Width, box.Height = 20.0, 10.0, 5.0
+        cyl = doc.addObject("Part::Cylinder", "Cylinder")
+        cyl.Radius, cyl.Height = 5.0, 10.0
+        cyl.Placement.Base = FreeCAD.Vector(40.0, 0.0, 0.0)
+        doc.recompute()
+        doc.clearUndos()
+        Gui.SendMsgToActiveView("ViewFit")
+        testing.process(0.1)
+        State.doc = doc
+
+    @classmethod
+    def tearDownClass(cls):
+        if State.watchdog is not None:
+            State.watchdog.stop()
+        for key, value in State.saved_preferences.items():     # the user's own values back
+            preferences.set(key, value)
+        log = os.environ.get("MICROPATTERN_GUI_LOG")
+        if log:
+            with open(log, "w", encoding="utf-8") as handle:
+                handle.write(testing.report_view_text())
+        faulthandler.cancel_dump_traceback_later()
+        shutil.rmtree(State.tmp, ignore_errors=True)
+
+    def tearDown(self):
+        panel = task_panel.active_panel()
+        if panel is not None:           # a failed step must not leave the panel open
+            panel.reject()
+            testing.process(0.05)
+        unexpected = list(State.watchdog.unexpected)
+        del State.watchdog.unexpected[:]
+        self.assertEqual(unexpected, [], "unexpected dialogs")
+
+    # ---------------------------------------------------------------- the workbench
+
+    def test_01_workbench(self):
+        self.assertEqual(Gui.activeWorkbench().__class__.__name__, "MicroPatternWorkbench")
+        commands = Gui.listCommands()
+        for name in ("MicroPattern_Create", "MicroPattern_ExportCSV", "MicroPattern_ExportGCode",
+                     "MicroPattern_CreateDatums"):
+            self.assertIn(name, commands)
+        actions = testing.toolbar_actions("MicroPattern")
+        self.assertIsNotNone(actions, "no MicroPattern toolbar")
+        self.assertIn("Create pattern", actions)
+        page = preferences.PreferencesPage()
+        page.loadSettings()
+        self.assertAlmostEqual(page.widgets["DefaultPitch"].property("rawValue"),
+                               preferences.get("DefaultPitch"))
+        page.widgets["DatumLimit"].setValue(123)
+        page.saveSettings()
+        self.assertEqual(preferences.get("DatumLimit"), 123)
+        # The page is in Edit > Preferences.
+        found = []
+
+        def look(dialog):
+            found.append(dialog.findChild(testing.QtGui.QWidget, "DefaultPitch") is not None)
+            dialog.reject()
+
+        State.watchdog.expect("QDialog", look)
+        Gui.showPreferences("MicroPattern", 0)
+        testing.process(0.05)
+        self.assertEqual(found, [True])
+
+    # ---------------------------------------------------------------- create through the panel
+
+    def test_02_create_pattern_in_the_panel(self):
+        doc = State.doc
+        scene_before = testing.scene_children()
+        panel = _open_panel_on(("Box", "Face6"), ("Cylinder", "Face1"))
+        self.assertEqual([panel.face_list.item(i).text() for i in range(panel.face_list.count())],
+                         ["Box.Face6", "Cylinder.Face1"])
+        self.assertEqual(testing.scene_children(), scene_before + 1)      # the preview node
+        panel.fields["method"].write(METHOD)
+        pitch = panel.fields["pitch"]
+        # Both spellings of a pitch are read by the quantity field.
+        testing.type_text(pitch.editor, "50 µm")
+        self.assertAlmostEqual(pitch.value(), 0.05, places=12)
+        testing.type_text(pitch.editor, "0.05 mm")
+        self.assertAlmostEqual(pitch.value(), 0.05, places=12)
+        testing.type_text(pitch.editor, PITCH_TEXT)
+        self.assertAlmostEqual(pitch.value(), PITCH, places=12)
+        # The preview is computed off the main thread: the event loop keeps turning.
+        gaps, last = [], [time.perf_counter()]
+
+        def beat():
+            now = time.perf_counter()
+            gaps.append(now - last[0])
+            last[0] = now
+
+        heart = testing.QtCore.QTimer()
+        heart.setInterval(20)
+        heart.timeout.connect(beat)
+        heart.start()
+        _wait_preview(panel)
+        heart.stop()
+        self.assertEqual(panel.last_error, "")
+        self.assertIsNotNone(panel.preview)
+        count = panel.preview.result.count
+        self.assertGreater(count, 500)
+        self.assertEqual(panel.figures["points"].text(), str(count))
+        self.assertTrue(panel.figures["coverage"].text().endswith("%"))
+        self.assertEqual(panel.nodes.point_count(), count)
+        self.assertEqual(panel.nodes.glyph_count(), count)
+        longest = max(gaps) if gaps else 0.0
+        testing.console("MICROPATTERN_TIMING preview_longest_event_gap_s=%.3f preview_s=%.2f\n"
+                        % (longest, panel.preview.seconds))
+        self.assertLess(longest, 1.0, "the GUI froze for %.2f s during the preview" % longest)
+        # The panel's own export writes the preview's CSV (compared with the feature's below).
+        panel_csv = os.path.join(State.tmp, "panel.csv")
+        self.assertEqual(panel.export_csv(panel_csv), panel_csv)
+        # OK creates the feature in one undoable step.
+        self.assertTrue(panel.accept())
+        testing.process(0.05)
+        self.assertIsNone(task_panel.active_panel())
+        scene = Gui.ActiveDocument.ActiveView.getSceneGraph()
+        self.assertEqual(scene.findChild(panel.nodes.root), -1)          # the preview is gone
+        patterns = [o for o in doc.Objects if feature.is_pattern(o)]
+        self.assertEqual(len(patterns), 1)
+        obj = patterns[0]
+        State.pattern = obj
+        self.assertEqual(obj.Status, "ok")
+        self.assertEqual(obj.Count, count)
+        self.assertAlmostEqual(obj.Pitch.Value, PITCH)
+        self.assertEqual(obj.Method, METHOD)
+        self.assertEqual(obj.FaceSpec, "Box.Face6,Cylinder.Face1")
+        self.assertEqual(type(obj.ViewObject.Proxy).__name__, "ViewProviderMicroPattern")
+        drawn = testing.coin_counts(obj)
+        self.assertEqual(drawn["points"], obj.Count)
+        self.assertEqual(drawn["glyphs"], obj.Count)
+        self.assertTrue(drawn["visible"])
+        self.assertEqual(doc.UndoNames[:1], ["Create MicroPattern"])
+        feature_csv = os.path.join(State.tmp, "feature.csv")
+        feature.write_csv(obj, feature_csv)
+        with open(panel_csv, "rb") as a, open(feature_csv, "rb") as b:
+            self.assertEqual(a.read(), b.read())
+
+    def test_03_recompute_after_the_radius_changes(self):
+        doc, obj = State.doc, State.pattern
+        count = obj.Count
+        doc.openTransaction("Radius")
+        doc.getObject("Cylinder").Radius = 7.0
+        doc.commitTransaction()
+        doc.recompute()
+        testing.process(0.05)
+        self.assertEqual(obj.Status, "ok")
+        self.assertGreater(obj.Count, count)
+        self.assertLess(max(abs(r - 7.0) for r in _radii(obj)), 1e-6)
+        self.assertEqual(testing.coin_counts(obj)["points"], obj.Count)
+        State.count_r7 = obj.Count
+        State.count_r5 = count
+
+    def test_04_undo_redo(self):
+        doc, obj = State.doc, State.pattern
+        name = obj.Name
+        doc.undo()                                      # the radius
+        doc.recompute()
+        testing.process(0.05)
+        self.assertEqual(doc.getObject("Cylinder").Radius.Value, 5.0)
+        self.assertEqual(obj.Count, State.count_r5)
+        self.assertEqual(testing.coin_counts(obj)["points"], State.count_r5)
+        doc.undo()                                      # the pattern
+        testing.process(0.05)
+        self.assertIsNone(doc.getObject(name))
+        doc.redo()
+        testing.process(0.05)
+        again = doc.getObject(name)
+        self.assertIsNotNone(again)
+        self.assertEqual(again.Count, State.count_r5)
+        self.assertEqual(testing.coin_counts(again)["points"], State.count_r5)
+        doc.redo()                                      # the radius again
+        doc.recompute()
+        testing.process(0.05)
+        self.assertEqual(again.Count, State.count_r7)
+        self.assertEqual(testing.coin_counts(again)["points"], State.count_r7)
+        State.pattern = again
+
+    def test_04b_unreachable_points_in_their_own_colour(self):
+        doc, obj = State.doc, State.pattern
+        doc.openTransaction("Maximum A")
+        obj.UseMaxA = True
+        obj.MaxA = 45.0                     # the cylinder's side (A = 90) is out of reach
+        doc.commitTransaction()
+        doc.recompute()
+        testing.process(0.05)
+        self.assertGreater(obj.Unreachable, 0)
+        self.assertLess(obj.Unreachable, obj.Count)
+        drawn = testing.coin_counts(obj)
+        self.assertEqual(drawn["unreachable"], obj.Unreachable)
+        self.assertEqual(drawn["points"], obj.Count)
+        drawn_colour = obj.ViewObject.Proxy.nodes.unreachable_color.rgb[0].getValue()
+        self.assertEqual(tuple(round(c, 2) for c in drawn_colour),
+                         tuple(round(c, 2) for c in obj.ViewObject.UnreachableColor[:3]))
+        doc.undo()
+        doc.recompute()
+        testing.process(0.05)
+        self.assertEqual(obj.Unreachable, 0)
+        self.assertEqual(testing.coin_counts(obj)["unreachable"], 0)
+
+    def test_05_cancel_leaves_nothing(self):
+        doc = State.doc
+        names = [o.Name for o in doc.Objects]
+        undo = list(doc.UndoNames)
+        scene = testing.scene_children()
+        panel = _open_panel_on(("Box", "Face2"))
+        panel.fields["method"].write(METHOD)
+        testing.type_text(panel.fields["pitch"].editor, "1 mm")
+        _wait_preview(panel)
+        self.assertGreater(panel.nodes.point_count(), 0)
+        self.assertTrue(panel.reject())
+        testing.process(0.05)
+        self.assertIsNone(task_panel.active_panel())
+        self.assertEqual([o.Name for o in doc.Objects], names)
+        self.assertEqual(list(doc.UndoNames), undo)
+        self.assertEqual(testing.scene_children(), scene)
+        self.assertFalse(Gui.Control.activeDialog())
+
+    def test_06_edit_by_double_click(self):
+        doc, obj = State.doc, State.pattern
+        count = obj.Count
+        vobj = obj.ViewObject
+        self.assertTrue(vobj.Proxy.doubleClicked(vobj))
+        testing.process(0.05)
+        panel = task_panel.active_panel()
+        self.assertIsNotNone(panel)
+        self.assertIs(panel.obj, obj)
+        self.assertFalse(testing.coin_counts(obj)["visible"])        # the preview replaces it
+        self.assertEqual(panel.face_list.count(), 2)
+        self.assertAlmostEqual(panel.fields["pitch"].value(), PITCH)
+        # Remove the box face from the list, set a coarser pitch.
+        panel.face_list.item(0).setSelected(True)
+        panel.remove_button.setChecked(True)
+        self.assertEqual(panel.face_list.count(), 1)
+        testing.type_text(panel.fields["pitch"].editor, "1 mm")
+        _wait_preview(panel)
+        self.assertEqual(panel.last_error, "")
+        self.assertTrue(panel.accept())
+        testing.process(0.05)
+        self.assertIsNone(Gui.ActiveDocument.getInEdit())
+        self.assertTrue(testing.coin_counts(obj)["visible"])
+        self.assertEqual(obj.FaceSpec, "Cylinder.Face1")
+        self.assertAlmostEqual(obj.Pitch.Value, 1.0)
+        self.assertLess(obj.Count, count)
+        self.assertEqual(testing.coin_counts(obj)["points"], obj.Count)
+        self.assertEqual(doc.UndoNames[0], "Edit MicroPattern")
+        doc.undo()
+        testing.process(0.05)
+        self.assertAlmostEqual(obj.Pitch.Value, PITCH)
+        self.assertEqual(obj.Count, count)
+        self.assertEqual(testing.coin_counts(obj)["points"], count)
+
+    def test_07_errors_are_messages(self):
+        doc = State.doc
+        names = [o.Name for o in doc.Objects]
+        panel = _open_panel_on()
+        _wait_preview(panel)
+        self.assertIn("no faces selected", panel.last_error)
+        self.assertFalse(panel.accept())                    # stays open, nothing made
+        self.assertIs(task_panel.active_panel(), panel)
+        Gui.Selection.addSelection(doc.Name, "Box", "Face6")  # picked while the panel is open
+        testing.process(0.05)
+        self.assertEqual(panel.face_list.count(), 1)
+        Gui.Selection.addSelection(doc.Name, "Box", "Edge1")  # the gate refuses edges
+        testing.process(0.05)
+        self.assertEqual(panel.face_list.count(), 1)
+        for text, expected in (("abc", "cannot read"), ("0 mm", "pitch must be > 0")):
+            testing.type_text(panel.fields["pitch"].editor, text)
+            _wait_preview(panel)
+            self.assertIn(expected, panel.last_error, text)
+            self.assertFalse(panel.accept())
+        # A face OpenCASCADE cannot mesh.
+        import Part
+        wire = Part.makePolygon([FreeCAD.Vector(0, 0, 0), FreeCAD.Vector(1, 0, 0),
+                                 FreeCAD.Vector(2, 0, 0), FreeCAD.Vector(0, 0, 0)])
+        bad = doc.addObject("Part::Feature", "Degenerate")
+        bad.Shape = Part.Face(Part.Wire(wire))
+        doc.recompute()
+        names.append(bad.Name)
+        panel.face_list.selectAll()
+        panel.remove_selected_items()
+        panel._add_link(bad, "Face1")
+        testing.type_text(panel.fields["pitch"].editor, "1 mm")
+        _wait_preview(panel)
+        self.assertIn("cannot be tessellated", panel.last_error)
+        self.assertFalse(panel.accept())
+        self.assertEqual([o.Name for o in doc.Objects], names)
+        panel.reject()
+        testing.process(0.05)
+        report = testing.report_view_text()
+        self.assertIn("no faces selected", report)
+        self.assertIn("cannot be tessellated", report)
+        doc.removeObject(bad.Name)
+
+    def test_08_direction_from_an_edge(self):
+        panel = _open_panel_on(("Box", "Face6"))
+        field = panel.fields["direction"]
+        field.pick.setChecked(True)
+        self.assertEqual(panel.mode, "direction")
+        Gui.Selection.addSelection(State.doc.Name, "Box", "Edge1")   # along z on a Part box
+        testing.process(0.05)
+        self.assertFalse(field.pick.isChecked())
+        edge = State.doc.getObject("Box").Shape.Edge1
+        d = edge.Curve.Direction
+        value = tuple(float(c) for c in field.value().split(","))
+        self.assertLess(sum((a - b) ** 2 for a, b in zip(value, (d.x, d.y, d.z))), 1e-20)
+        panel.reject()
+
+    # ---------------------------------------------------------------- files
+
+    def test_09_export_csv_is_the_cli_csv(self):
+        doc, obj = State.doc, State.pattern
+        path = os.path.join(State.tmp, "parts.FCStd")
+        doc.saveAs(path)
+        ours = os.path.join(State.tmp, "gui.csv")
+        Gui.Selection.clearSelection()
+        Gui.Selection.addSelection(State.doc.Name, obj.Name)
+        State.watchdog.expect("file", ours)
+        Gui.runCommand("MicroPattern_ExportCSV", 0)
+        testing.process(0.05)
+        self.assertEqual([k for k, _ in State.watchdog.seen][-1:], ["file"])
+        self.assertTrue(os.path.isfile(ours))
+        theirs = os.path.join(State.tmp, "cli.csv")
+        args = feature.command_line(obj, path, theirs) + ["--quiet"]
+        env = dict(os.environ)
+        env.pop("PYTHONPATH", None)
+        proc = subprocess.run([PYTHON, "-m", "freecad_micropattern"] + args, cwd=REPO, env=env,
+                              stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, timeout=180)
+        self.assertEqual(proc.returncode, 0, proc.stderr.decode("utf-8", "replace"))
+        with open(ours, "rb") as a, open(theirs, "rb") as b:
+            mine, cli = a.read(), b.read()
+        self.assertEqual(mine.count(b"\n"), obj.Count + 1)
+        self.assertEqual(mine, cli)
+
+    def test_10_reopen_in_the_gui(self):
+        doc = State.doc
+        path = doc.FileName
+        count = State.pattern.Count
+        FreeCAD.closeDocument(doc.Name)
+        testing.process(0.05)
+        doc = FreeCAD.openDocument(path)
+        doc.UndoMode = 1
+        testing.process(0.1)
+        obj = doc.getObject("MicroPattern")
+        self.assertIsNotNone(obj)
+        self.assertEqual(type(obj.ViewObject.Proxy).__name__, "ViewProviderMicroPattern")
+        self.assertEqual(obj.Count, count)
+        self.assertEqual(testing.coin_counts(obj)["points"], count)
+        State.doc, State.pattern = doc, obj
+
+    def test_11_gcode_command(self):
+        doc = State.doc
+        small = freecad_micropattern.make_pattern([(doc.getObject("Box"), ("Face6",))], pitch=4.0,
+                                                  method=METHOD, name="Small")
+        State.small = small
+        self.assertGreater(small.Count, 3)
+        doc.save()
+        Gui.Selection.clearSelection()
+        Gui.Selection.addSelection(doc.Name, small.Name)
+        from freecad_micropattern.gui import exporting
+        if not exporting.gcode_available():
+            State.watchdog.expect("message", testing.QtGui.QMessageBox.Ok)
+            Gui.runCommand("MicroPattern_ExportGCode", 0)
+            testing.process(0.05)
+            kind, text = State.watchdog.seen[-1]
+            self.assertEqual(kind, "message")
+            self.assertIn("not available yet", text)
+            return
+        ours = os.path.join(State.tmp, "gui.ngc")
+        State.watchdog.expect("file", ours)
+        Gui.runCommand("MicroPattern_ExportGCode", 0)
+        testing.process(0.05)
+        self.assertTrue(os.path.isfile(ours), "no G-code written")
+        theirs = os.path.join(State.tmp, "cli.ngc")
+        args = feature.command_line(small, doc.FileName, os.path.join(State.tmp, "small.csv"))
+        args += ["--gcode", theirs, "--quiet"]
+        env = dict(os.environ)
+        env.pop("PYTHONPATH", None)
+        proc = subprocess.run([PYTHON, "-m", "freecad_micropattern"] + args, cwd=REPO, env=env,
+                              stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, timeout=180)
+        self.assertEqual(proc.returncode, 0, proc.stderr.decode("utf-8", "replace"))
+        with open(ours, "rb") as a, open(theirs, "rb") as b:
+            mine, cli = a.read(), b.read()
+        self.assertIn(b"G21", mine)
+        self.assertEqual(mine, cli)
+
+    def test_12_datums(self):
+        doc = State.doc
+        small = State.small
+        n = small.Count
+        self.assertGreater(n, 3)
+        Gui.Selection.clearSelection()
+        Gui.Selection.addSelection(doc.Name, small.Name)
+        preferences.set("DatumLimit", n - 1)
+        before = len(doc.Objects)
+        State.watchdog.expect("message", testing.QtGui.QMessageBox.No)
+        Gui.runCommand("MicroPattern_CreateDatums", 0)
+        testing.process(0.05)
+        self.assertEqual(len(doc.Objects), before)               # answered No: nothing
+        State.watchdog.expect("message", testing.QtGui.QMessageBox.Yes)
+        Gui.runCommand("MicroPattern_CreateDatums", 0)
+        testing.process(0.05)
+        self.assertEqual(len(doc.Objects), before + 1 + 2 * n)   # group, points, lines
+        group = doc.getObject("MicroPatternDatums")
+        self.assertEqual(len(group.Group), 2 * n)
+        self.assertEqual(doc.UndoNames[0], "Create datums")
+        # In the active Body: PartDesign datums.
+        preferences.set("DatumLimit", 500)
+        body = doc.addObject("PartDesign::Body", "Body")
+        Gui.ActiveDocument.ActiveView.setActiveObject("pdbody", body)
+        Gui.Selection.clearSelection()
+        Gui.Selection.addSelection(doc.Name, small.Name)
+        Gui.runCommand("MicroPattern_CreateDatums", 0)
+        testing.process(0.05)
+        kinds = sorted({o.TypeId for o in body.Group})
+        self.assertEqual(kinds, ["PartDesign::Line", "PartDesign::Point"])
+        self.assertEqual(len(body.Group), 2 * n)
+        pts = small.Proxy.arrays(small)[0]
+        first = [o for o in body.Group if o.TypeId == "PartDesign::Point"][0]
+        self.assertLess((first.Placement.Base - FreeCAD.Vector(*pts[0])).Length, 1e-9)
+        Gui.ActiveDocument.ActiveView.setActiveObject("pdbody", None)
+
+    # ---------------------------------------------------------------- picture and speed
+
+    def test_13_screenshot(self):
+        doc, obj = State.doc, State.pattern
+        for o in doc.Objects:
+            if o.Name.startswith("MicroPattern") and o is not obj or o.Name in ("Small", "Body"):
+                o.ViewObject.Visibility = False
+        for o in doc.Objects:
+            if o.TypeId in ("Part::Vertex", "Part::Line", "PartDesign::Point", "PartDesign::Line"):
+                o.ViewObject.Visibility = False
+        obj.ViewObject.Visibility = True
+        obj.ViewObject.ShowNormals = True
+        obj.ViewObject.GlyphLength = 1.5
+        view = Gui.ActiveDocument.ActiveView
+        view.viewIsometric()
+        view.fitAll()
+        testing.process(0.2)
+        folder = os.path.dirname(SCREENSHOT)
+        os.makedirs(folder, exist_ok=True)
+        view.saveImage(SCREENSHOT, 800, 600, "White")
+        pixels = testing.image_pixels(SCREENSHOT)
+        point = testing.colour_share(pixels, tuple(obj.ViewObject.PointColor))
+        normal = testing.colour_share(pixels, tuple(obj.ViewObject.NormalColor))
+        white = testing.colour_share(pixels, (1.0, 1.0, 1.0), 2)
+        testing.console("MICROPATTERN_SCREENSHOT %s point=%.4f normal=%.4f white=%.3f\n"
+                        % (SCREENSHOT, point, normal, white))
+        self.assertGreater(point, 0.002, "the point colour is missing from the screenshot")
+        self.assertGreater(normal, 0.002, "the normal colour is missing from the screenshot")
+        self.assertLess(white, 0.995, "the screenshot is blank")
+
+    def test_14_200k_points_draw_fast(self):
+        """200 k points: the feature's own recompute work and the drawing take < 2 s.
+
+        The engine's share (tessellate, pattern, refine, quality) is reported, not
+        bounded here.  The budget is checked on CPU time, which other jobs on a busy
+        machine do not inflate; wall-clock times are printed beside it.
+        """
+        doc = State.doc
+        plate = doc.addObject("Part::Box", "Plate")
+        plate.Length, plate.Width, plate.Height = 100.0, 100.0, 1.0
+        plate.Placement.Base = FreeCAD.Vector(0, 40, 0)
+        doc.recompute()
+        t0 = time.perf_counter()
+        big = freecad_micropattern.make_pattern([(plate, ("Face6",))], pitch=0.2236,
+                                                method=METHOD, direction="x", name="Big")
+        first = time.perf_counter() - t0
+        testing.process(0.05)
+        self.assertGreater(big.Count, 195_000)
+        engine = big.ComputeTime
+        # The same recompute again with the engine's result handed over: what is left is
+        # the feature's work (machine angles, properties, vertex compound, Part's and our
+        # view provider) plus the redraw.
+        faces = feature.resolve_faces(big.Faces)
+        settings = feature.settings_from_object(big)
+        runs = []
+        for _ in range(3):                  # the best of three: less noise from other jobs
+            big.Proxy.set_precomputed(faces, settings, big.Proxy.last_result)
+            big.touch()
+            w0, c0 = time.perf_counter(), time.process_time()
+            doc.recompute()
+            testing.process(0.0)
+            Gui.ActiveDocument.ActiveView.fitAll()
+            Gui.ActiveDocument.ActiveView.redraw()
+            testing.process(0.0)
+            runs.append((time.process_time() - c0, time.perf_counter() - w0))
+        cpu, wall = min(runs)
+        vp = big.ViewObject.Proxy
+        w1, c1 = time.perf_counter(), time.process_time()
+        vp._drawn = None
+        vp.redraw()
+        Gui.ActiveDocument.ActiveView.redraw()
+        testing.process(0.0)
+        draw_wall, draw_cpu = time.perf_counter() - w1, time.process_time() - c1
+        self.assertEqual(big.Status, "ok")
+        self.assertEqual(testing.coin_counts(big)["points"], big.Count)
+        self.assertEqual(testing.coin_counts(big)["glyphs"], big.Count)
+        testing.console("MICROPATTERN_TIMING points=%d first_recompute_s=%.2f engine_s=%.2f "
+                        "feature_recompute_and_draw_s=%.2f (cpu %.2f) redraw_only_s=%.2f "
+                        "(cpu %.2f)\n" % (big.Count, first, engine, wall, cpu, draw_wall,
+                                          draw_cpu))
+        self.assertLess(cpu, 2.0, "recomputing and drawing %d points took %.2f s of CPU"
+                        % (big.Count, cpu))
+        doc.removeObject(big.Name)
+        doc.removeObject(plate.Name)
+
+    def test_99_no_traceback(self):
+        report = testing.report_view_text()
+        self.assertNotIn("Traceback", report, report[-4000:])
+
+
+if __name__ == "__main__":  # pragma: no cover - FreeCAD's runner imports it
+    unittest.main()

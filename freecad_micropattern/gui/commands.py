@@ -1,0 +1,154 @@
+"""The workbench's commands (names are stable: macros and toolbars use them).
+
+=========================  ===============================================
+MicroPattern_Create        open the task panel on the selected faces
+MicroPattern_ExportCSV     machine CSV of the selected pattern (file dialog)
+MicroPattern_ExportGCode   G-code of the selected pattern (file dialog)
+MicroPattern_CreateDatums  datum points and lines of the selected pattern
+=========================  ===============================================
+"""
+
+import FreeCAD
+import FreeCADGui as Gui
+from PySide import QtGui
+
+from ..cad import feature
+from ..engine.errors import MicroPatternError
+from . import datums, exporting, icon_path, preferences
+
+COMMANDS = ("MicroPattern_Create", "MicroPattern_ExportCSV", "MicroPattern_ExportGCode",
+            "MicroPattern_CreateDatums")
+TOOLBAR = list(COMMANDS)
+MENU = ["MicroPattern_Create", "Separator", "MicroPattern_ExportCSV", "MicroPattern_ExportGCode",
+        "Separator", "MicroPattern_CreateDatums"]
+
+
+def _qt(text):
+    return FreeCAD.Qt.QT_TRANSLATE_NOOP("MicroPattern", text)
+
+
+def selected_faces():
+    """Faces picked in the 3D view or the tree, as ``[(obj, ("Face1", ...))]``.
+
+    A whole shape object (tree selection) stands for all its faces; edges,
+    vertices and MicroPattern features are left out.
+    """
+    out = []
+    for sel in Gui.Selection.getSelectionEx():
+        obj = sel.Object
+        if feature.is_pattern(obj) or not hasattr(obj, "Shape"):
+            continue
+        subs = [s for s in sel.SubElementNames if s.startswith("Face")]
+        if subs:
+            out.append((obj, tuple(subs)))
+        elif not sel.SubElementNames and obj.Shape.Faces:
+            out.append((obj, tuple("Face%d" % (k + 1) for k in range(len(obj.Shape.Faces)))))
+    return out
+
+
+def selected_patterns():
+    return [o for o in Gui.Selection.getSelection() if feature.is_pattern(o)]
+
+
+class CommandCreate:
+    def GetResources(self):
+        return {"Pixmap": icon_path("MicroPattern_Create.svg"),
+                "MenuText": _qt("Create pattern"),
+                "ToolTip": _qt("Place a uniform pattern of points with their normals on the "
+                               "selected faces (or pick them in the task panel)"),
+                "Accel": "M, P"}
+
+    def IsActive(self):
+        return FreeCAD.ActiveDocument is not None and not Gui.Control.activeDialog()
+
+    def Activated(self):
+        from .task_panel import MicroPatternTaskPanel
+
+        doc = FreeCAD.ActiveDocument
+        if Gui.Control.activeDialog():
+            exporting.show_error("Create pattern", "close the open task panel first")
+            return
+        try:
+            faces = selected_faces()
+        except MicroPatternError as exc:
+            exporting.show_error("Create pattern", str(exc))
+            return
+        Gui.Control.showDialog(MicroPatternTaskPanel(doc, faces=faces))
+
+
+class _PatternCommand:
+    def IsActive(self):
+        return bool(FreeCAD.ActiveDocument is not None and selected_patterns())
+
+
+class CommandExportCSV(_PatternCommand):
+    def GetResources(self):
+        return {"Pixmap": icon_path("MicroPattern_ExportCSV.svg"),
+                "MenuText": _qt("Export machine CSV"),
+                "ToolTip": _qt("Write the selected pattern as the 11-column machine CSV "
+                               "(machine X/Y/Z, B, A, point, normal) — the command line's file")}
+
+    def Activated(self):
+        for obj in selected_patterns()[:1]:
+            exporting.export_csv(obj)
+
+
+class CommandExportGCode(_PatternCommand):
+    def GetResources(self):
+        return {"Pixmap": icon_path("MicroPattern_ExportGCode.svg"),
+                "MenuText": _qt("Export G-code"),
+                "ToolTip": _qt("Write a machining program for the selected pattern")}
+
+    def Activated(self):
+        for obj in selected_patterns()[:1]:
+            exporting.export_gcode(obj)
+
+
+class CommandCreateDatums(_PatternCommand):
+    def GetResources(self):
+        return {"Pixmap": icon_path("MicroPattern_CreateDatums.svg"),
+                "MenuText": _qt("Create datums"),
+                "ToolTip": _qt("Datum points and datum lines along the normals of the selected "
+                               "pattern (in the active Body, else Part objects in a group)")}
+
+    def Activated(self):
+        obj = selected_patterns()[0]
+        count = int(obj.Count)
+        if count == 0:
+            exporting.show_error("Create datums", "%s has no points (%s)" % (obj.Label, obj.Status))
+            return
+        limit = int(preferences.get("DatumLimit"))
+        if count > limit:
+            answer = QtGui.QMessageBox.question(
+                Gui.getMainWindow(), "Create datums",
+                "%s has %d points: create %d datum points and %d datum lines?\n\nThousands of "
+                "datums make the document slow (the limit of %d is set in Edit > Preferences > "
+                "MicroPattern)." % (obj.Label, count, count, count, limit),
+                QtGui.QMessageBox.Yes | QtGui.QMessageBox.No, QtGui.QMessageBox.No)
+            if answer != QtGui.QMessageBox.Yes:
+                return
+        view = Gui.ActiveDocument.ActiveView if Gui.ActiveDocument else None
+        body = view.getActiveObject("pdbody") if view is not None and hasattr(
+            view, "getActiveObject") else None
+        doc = obj.Document
+        doc.openTransaction("Create datums")
+        try:
+            made = datums.create_datums(obj, body)
+        except MicroPatternError as exc:
+            doc.abortTransaction()
+            exporting.show_error("Create datums", str(exc))
+            return
+        doc.commitTransaction()
+        FreeCAD.Console.PrintMessage("MicroPattern: %d datum objects created%s\n"
+                                     % (len(made), " in %s" % body.Label if body else ""))
+
+
+def register():
+    """Add the commands to FreeCAD (once; GUI only)."""
+    if getattr(register, "done", False):
+        return
+    Gui.addCommand("MicroPattern_Create", CommandCreate())
+    Gui.addCommand("MicroPattern_ExportCSV", CommandExportCSV())
+    Gui.addCommand("MicroPattern_ExportGCode", CommandExportGCode())
+    Gui.addCommand("MicroPattern_CreateDatums", CommandCreateDatums())
+    register.done = True

@@ -1,0 +1,140 @@
+"""File dialogs and messages of the export commands (CSV, G-code).
+
+The files themselves are written by the shared writers (``cad.export``,
+``cad.feature.write_csv``), so they are identical to the command line's.
+Dialogs are Qt's own (not the desktop's native one) unless the user turned
+FreeCAD's "use native file dialog" preference on: Qt's dialog behaves the
+same everywhere, including under Xvfb in the tests.
+"""
+
+import os
+
+import FreeCAD
+import FreeCADGui as Gui
+from PySide import QtGui
+
+from ..cad import export, feature
+from ..engine.errors import MicroPatternError
+
+GCODE_NOT_AVAILABLE = (
+    "G-code export is not available yet: it comes with the machine-output work "
+    "(machine profiles, hole ordering, post-processors). Export the machine CSV meanwhile.")
+
+
+def _native_dialogs():
+    group = FreeCAD.ParamGet("User parameter:BaseApp/Preferences/Dialog")
+    return not group.GetBool("DontUseNativeDialog", True)
+
+
+def _last_folder():
+    group = FreeCAD.ParamGet("User parameter:BaseApp/Preferences/Mod/MicroPattern")
+    folder = group.GetString("LastExportFolder", "")
+    if folder and os.path.isdir(folder):
+        return folder
+    doc = FreeCAD.ActiveDocument
+    if doc is not None and doc.FileName:
+        return os.path.dirname(doc.FileName)
+    return os.path.expanduser("~")
+
+
+def ask_save_path(title, default_name, file_filter, suffix):
+    """A file name from a save dialog (``suffix`` added when missing), or None."""
+    dialog = QtGui.QFileDialog(Gui.getMainWindow(), title, _last_folder(), file_filter)
+    dialog.setAcceptMode(QtGui.QFileDialog.AcceptSave)
+    dialog.setOption(QtGui.QFileDialog.DontUseNativeDialog, not _native_dialogs())
+    dialog.setDefaultSuffix(suffix.lstrip("."))
+    dialog.selectFile(default_name)
+    if not dialog.exec_():
+        return None
+    files = dialog.selectedFiles()
+    if not files or not files[0]:
+        return None
+    path = files[0]
+    if not path.lower().endswith(suffix.lower()):
+        path += suffix
+    FreeCAD.ParamGet("User parameter:BaseApp/Preferences/Mod/MicroPattern").SetString(
+        "LastExportFolder", os.path.dirname(os.path.abspath(path)))
+    return path
+
+
+def show_error(title, message):
+    FreeCAD.Console.PrintError("MicroPattern: %s\n" % message)
+    QtGui.QMessageBox.warning(Gui.getMainWindow(), title, message)
+
+
+def show_info(title, message):
+    FreeCAD.Console.PrintMessage("MicroPattern: %s\n" % message)
+    QtGui.QMessageBox.information(Gui.getMainWindow(), title, message)
+
+
+def safe_name(label):
+    return "".join(c if c.isalnum() or c in "-_." else "_" for c in label) or "pattern"
+
+
+def export_csv(obj, path=None):
+    """Ask for a file (unless ``path``) and write the feature's machine CSV.  Returns the path or None."""
+    if path is None:
+        path = ask_save_path("Export machine CSV", safe_name(obj.Label) + "_Results.csv",
+                             "Machine CSV (*.csv)", ".csv")
+        if path is None:
+            return None
+    try:
+        written = feature.write_csv(obj, path)
+    except MicroPatternError as exc:
+        show_error("Export machine CSV", str(exc))
+        return None
+    FreeCAD.Console.PrintMessage("MicroPattern: %d rows written to %s\n"
+                                 % (obj.Count - obj.Unreachable, written))
+    return written
+
+
+def export_output_csv(output, header, path=None, label="pattern"):
+    """The task panel's export: a preview's :class:`cad.export.MachineOutput`."""
+    if path is None:
+        path = ask_save_path("Export machine CSV", safe_name(label) + "_Results.csv",
+                             "Machine CSV (*.csv)", ".csv")
+        if path is None:
+            return None
+    try:
+        written = output.write_csv(path, header=header)
+    except MicroPatternError as exc:
+        show_error("Export machine CSV", str(exc))
+        return None
+    FreeCAD.Console.PrintMessage("MicroPattern: %d rows written to %s\n"
+                                 % (int(output.reachable.sum()), written))
+    return written
+
+
+def gcode_available():
+    return export.gcode_module() is not None
+
+
+def export_gcode(obj=None, path=None, job=None, label="pattern"):
+    """Ask for a file (unless ``path``) and write G-code for a feature or a preview job.
+
+    Without the engine's G-code module: a "not available yet" message.
+    """
+    if not gcode_available():
+        show_info("Export G-code", GCODE_NOT_AVAILABLE)
+        return None
+    if obj is not None:
+        label = obj.Label
+    if path is None:
+        path = ask_save_path("Export G-code", safe_name(label) + ".ngc",
+                             "G-code (*.ngc *.nc *.gcode)", ".ngc")
+        if path is None:
+            return None
+    try:
+        if obj is not None:
+            written = feature.write_gcode(obj, path)
+        else:
+            m = job.machine
+            result = job.result
+            written = export.write_gcode(path, result.points, result.normals, m["max_a"],
+                                         m["signs"], m["offset"], m["profile"], result.row,
+                                         title=label)
+    except MicroPatternError as exc:
+        show_error("Export G-code", str(exc))
+        return None
+    FreeCAD.Console.PrintMessage("MicroPattern: G-code written to %s\n" % written)
+    return written

@@ -1,0 +1,152 @@
+"""Helpers of the GUI test suite (``TestMicroPatternGui``): waiting, typing, dialogs, pixels.
+
+Everything here drives the real widgets (no mocks): text goes into the
+line edit of a ``Gui::QuantitySpinBox`` as a user types it, modal dialogs
+are answered by a watchdog timer that finds them as the user would see
+them, and screenshots are read back pixel by pixel.
+"""
+
+import time
+
+import numpy as np
+
+import FreeCAD
+import FreeCADGui as Gui
+from PySide import QtCore, QtGui
+
+
+def process(seconds=0.0):
+    """Run the event loop for ``seconds`` (at least once)."""
+    end = time.perf_counter() + seconds
+    while True:
+        QtGui.QApplication.processEvents()
+        Gui.updateGui()
+        if time.perf_counter() >= end:
+            return
+        time.sleep(0.005)
+
+
+def wait_until(predicate, timeout=30.0, what="condition"):
+    """Process events until ``predicate()`` is true; AssertionError after ``timeout`` s."""
+    end = time.perf_counter() + timeout
+    while not predicate():
+        if time.perf_counter() > end:
+            raise AssertionError("timed out after %.0f s waiting for %s" % (timeout, what))
+        QtGui.QApplication.processEvents()
+        time.sleep(0.005)
+    Gui.updateGui()
+
+
+def type_text(widget, text):
+    """Type ``text`` into a line edit, or into the line edit inside a spin box."""
+    line = widget if isinstance(widget, QtGui.QLineEdit) else widget.findChild(QtGui.QLineEdit)
+    if line is None:
+        raise AssertionError("%r has no line edit" % widget)
+    line.selectAll()
+    line.clear()
+    line.insert(text)          # emits textEdited/textChanged like typing does
+    line.textEdited.emit(text)
+    QtGui.QApplication.processEvents()
+
+
+class ModalWatchdog:
+    """Answers modal dialogs: queued answers first, anything unexpected is closed and recorded.
+
+    ``expect(kind, answer)``: the next modal widget must be a ``kind``
+    (``"file"``, ``"message"`` or a class name such as ``"QDialog"``);
+    ``answer`` is a file path for file dialogs, a ``QMessageBox.StandardButton``
+    for message boxes, or a callable that gets the widget (and closes it).
+    """
+
+    def __init__(self, interval_ms=100):
+        self.queue = []
+        self.seen = []          # (kind, text) of every dialog answered
+        self.unexpected = []
+        self.timer = QtCore.QTimer()
+        self.timer.setInterval(interval_ms)
+        self.timer.timeout.connect(self.check)
+        self.timer.start()
+
+    def stop(self):
+        self.timer.stop()
+
+    def expect(self, kind, answer):
+        self.queue.append((kind, answer))
+
+    def check(self):
+        widget = QtGui.QApplication.activeModalWidget()
+        if widget is None or not widget.isVisible():
+            return
+        kind = "file" if isinstance(widget, QtGui.QFileDialog) else (
+            "message" if isinstance(widget, QtGui.QMessageBox) else type(widget).__name__)
+        text = widget.text() if isinstance(widget, QtGui.QMessageBox) else widget.windowTitle()
+        if self.queue and self.queue[0][0] == kind:
+            _, answer = self.queue.pop(0)
+            self.seen.append((kind, text))
+            if callable(answer):
+                answer(widget)
+            elif kind == "file":
+                line = widget.findChild(QtGui.QLineEdit, "fileNameEdit")
+                line.setText(answer)
+                widget.accept()
+            else:
+                button = widget.button(answer)
+                if button is not None:
+                    button.click()
+                else:
+                    widget.done(int(answer))
+            return
+        self.unexpected.append((kind, text))
+        widget.reject() if hasattr(widget, "reject") else widget.close()
+
+
+def report_view_text():
+    """Everything the Report view shows so far."""
+    mw = Gui.getMainWindow()
+    for widget in mw.findChildren(QtGui.QTextEdit):
+        if widget.objectName() == "Report view":
+            return widget.toPlainText()
+    return ""
+
+
+def image_pixels(path):
+    """(h, w, 3) uint8 RGB of an image file."""
+    image = QtGui.QImage(path).convertToFormat(QtGui.QImage.Format_RGB32)
+    if image.isNull():
+        raise AssertionError("cannot read the image %s" % path)
+    w, h = image.width(), image.height()
+    data = np.frombuffer(image.constBits(), dtype=np.uint8, count=image.bytesPerLine() * h)
+    data = data.reshape(h, image.bytesPerLine())[:, :4 * w].reshape(h, w, 4)
+    return data[:, :, [2, 1, 0]].copy()         # BGRA in memory -> RGB
+
+
+def colour_share(pixels, rgb, tolerance=12):
+    """Share of pixels within ``tolerance`` (0-255 per channel) of ``rgb`` (0-1 floats)."""
+    target = np.array([round(c * 255) for c in rgb[:3]], dtype=np.int16)
+    diff = np.abs(pixels.astype(np.int16) - target).max(axis=2)
+    return float(np.count_nonzero(diff <= tolerance)) / diff.size
+
+
+def coin_counts(obj):
+    """What the feature's view provider draws: dict(points, unreachable, glyphs)."""
+    nodes = obj.ViewObject.Proxy.nodes
+    return {"points": nodes.point_count(), "unreachable": nodes.unreachable_count(),
+            "glyphs": nodes.glyph_count(), "visible": nodes.visible}
+
+
+def scene_children(gui_doc=None):
+    """Number of children of the active view's scene graph root."""
+    gui_doc = gui_doc or Gui.ActiveDocument
+    return gui_doc.ActiveView.getSceneGraph().getNumChildren()
+
+
+def toolbar_actions(name):
+    """Texts of the actions of a toolbar, or None when there is no such toolbar."""
+    for bar in Gui.getMainWindow().findChildren(QtGui.QToolBar):
+        if bar.objectName() == name or bar.windowTitle() == name:
+            return [a.text() for a in bar.actions()]
+    return None
+
+
+def console(message):
+    FreeCAD.Console.PrintMessage(message)

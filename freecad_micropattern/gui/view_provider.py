@@ -1,0 +1,215 @@
+"""View provider of the MicroPattern feature: points and normal glyphs in Coin.
+
+``freecad_micropattern.gui.view_provider.ViewProviderMicroPattern`` is
+written into every document that holds a pattern: never rename it.
+
+View properties: ``PointColor`` and ``PointSize`` (Part's own, reused),
+``UnreachableColor``, ``ShowNormals``, ``NormalColor``, ``NormalWidth`` and
+``GlyphLength`` (0: 1.5 × the pitch).  Redrawing is coalesced: a recompute
+sets several result properties in a row, and each ``updateData`` only asks
+for one redraw at the next turn of the event loop, except ``Count`` (set
+last by the feature), which redraws at once.
+"""
+
+import FreeCAD
+import FreeCADGui as Gui
+from PySide import QtCore, QtGui
+
+from . import icon_path, preferences
+from .coin_pattern import PatternNodes
+
+#: Result properties whose change means "draw again".
+DATA_PROPERTIES = ("Points", "Normals", "UnreachableIndices")
+STYLE_PROPERTIES = ("PointColor", "PointSize", "UnreachableColor", "NormalColor", "NormalWidth",
+                    "ShowNormals", "GlyphLength")
+DISPLAY_MODE = "Pattern"
+
+
+def _translate(text):
+    return FreeCAD.Qt.QT_TRANSLATE_NOOP("App::Property", text)
+
+
+def _rgb(color):
+    return tuple(color[:3])
+
+
+def add_view_properties(vobj):
+    """Add the pattern's view properties (defaults from the preferences)."""
+    props = vobj.PropertiesList
+
+    def add(type_id, name, doc, value):
+        if name not in props:
+            vobj.addProperty(type_id, name, "Pattern", _translate(doc))
+            setattr(vobj, name, value)
+
+    add("App::PropertyColor", "UnreachableColor", "colour of the points beyond the maximum A",
+        preferences.get("UnreachableColor"))
+    add("App::PropertyColor", "NormalColor", "colour of the normal glyphs",
+        preferences.get("NormalColor"))
+    add("App::PropertyBool", "ShowNormals", "draw a glyph along each point's normal",
+        preferences.get("ShowNormals"))
+    add("App::PropertyFloat", "NormalWidth", "line width of the normal glyphs (px)", 1.0)
+    add("App::PropertyLength", "GlyphLength", "length of the normal glyphs; 0: 1.5 × the pitch",
+        preferences.get("GlyphLength"))
+    for name, type_id, doc in (("PointColor", "App::PropertyColor", "colour of the points"),
+                               ("PointSize", "App::PropertyFloat", "size of the points (px)")):
+        if name not in props:
+            vobj.addProperty(type_id, name, "Pattern", _translate(doc))
+    vobj.PointColor = preferences.get("PointColor")
+    vobj.PointSize = float(preferences.get("PointSize"))
+
+
+class ViewProviderMicroPattern:
+    """Draws a MicroPattern feature; double-click edits it in the task panel."""
+
+    def __init__(self, vobj):
+        vobj.Proxy = self
+        add_view_properties(vobj)
+
+    # -- state: nothing to save (0.20 __getstate__/__setstate__, 0.21+ dumps/loads)
+    def __getstate__(self):
+        return None
+
+    def __setstate__(self, state):
+        return None
+
+    def dumps(self):
+        return None
+
+    def loads(self, state):
+        return None
+
+    # -- Coin
+    def attach(self, vobj):
+        self.ViewObject = vobj
+        self.nodes = PatternNodes()
+        self._scheduled = False
+        self._drawn = None
+        self.editing = False
+        vobj.addDisplayMode(self.nodes.root, DISPLAY_MODE)
+        self._apply_style(vobj)
+        self.schedule()
+
+    def getDisplayModes(self, vobj):
+        return [DISPLAY_MODE]
+
+    def getDefaultDisplayMode(self):
+        return DISPLAY_MODE
+
+    def setDisplayMode(self, mode):
+        return mode
+
+    def getIcon(self):
+        return icon_path("MicroPattern_Feature.svg")
+
+    def updateData(self, obj, prop):
+        if not hasattr(self, "nodes"):
+            return
+        if prop == "Count":
+            self.redraw()
+        elif prop in DATA_PROPERTIES:
+            self.schedule()
+
+    def onChanged(self, vobj, prop):
+        if not hasattr(self, "nodes"):
+            return
+        if prop in ("PointColor", "PointSize", "UnreachableColor", "NormalColor", "NormalWidth",
+                    "ShowNormals"):
+            self._apply_style(vobj)
+        elif prop == "GlyphLength":
+            self.nodes.set_glyph_length(self.glyph_length())
+
+    def _apply_style(self, vobj):
+        props = vobj.PropertiesList
+
+        def value(name, default):
+            return getattr(vobj, name) if name in props else default
+
+        self.nodes.set_style(
+            point_color=_rgb(value("PointColor", preferences.get("PointColor"))),
+            normal_color=_rgb(value("NormalColor", preferences.get("NormalColor"))),
+            unreachable_color=_rgb(value("UnreachableColor", preferences.get("UnreachableColor"))),
+            point_size=value("PointSize", preferences.get("PointSize")),
+            line_width=value("NormalWidth", 1.0))
+        self.nodes.show_normals(bool(value("ShowNormals", True)))
+
+    def glyph_length(self):
+        vobj = self.ViewObject
+        length = 0.0
+        if "GlyphLength" in vobj.PropertiesList:
+            length = float(vobj.GlyphLength.Value)
+        if length <= 0.0:
+            obj = vobj.Object
+            pitch = float(getattr(obj, "PitchUsed", 0.0) or 0.0)
+            if pitch <= 0.0 and hasattr(obj, "Pitch"):
+                pitch = float(obj.Pitch.Value)
+            length = 1.5 * pitch if pitch > 0 else 1.0
+        return length
+
+    def schedule(self):
+        """Redraw at the next turn of the event loop (several property changes, one redraw)."""
+        if not self._scheduled:
+            self._scheduled = True
+            QtCore.QTimer.singleShot(0, self._deferred_redraw)
+
+    def _deferred_redraw(self):
+        self._scheduled = False
+        try:
+            self.redraw()
+        except (ReferenceError, RuntimeError):
+            pass            # the object was deleted before the timer fired
+
+    def redraw(self):
+        """Draw the feature's current points and normals now."""
+        obj = self.ViewObject.Object
+        proxy = getattr(obj, "Proxy", None)
+        if proxy is None or not hasattr(proxy, "arrays"):
+            return
+        arrays = proxy.arrays(obj)
+        if arrays is self._drawn:       # a reference, not an id: ids of freed tuples come back
+            return
+        self._drawn = arrays
+        points, normals, reachable = arrays
+        self.nodes.set_data(points, normals, reachable, self.glyph_length())
+
+    def set_editing(self, editing):
+        """Hide the feature's drawing while the task panel previews its new state."""
+        self.editing = bool(editing)
+        self.nodes.set_visible(not editing)
+
+    # -- editing
+    def doubleClicked(self, vobj):
+        doc = Gui.getDocument(vobj.Object.Document.Name)
+        if not doc.getInEdit():
+            doc.setEdit(vobj.Object.Name, 0)
+        return True
+
+    def setupContextMenu(self, vobj, menu):
+        action = QtGui.QAction(QtGui.QIcon(icon_path("MicroPattern_Create.svg")),
+                               "Edit pattern", menu)
+        action.triggered.connect(lambda: self.doubleClicked(vobj))
+        menu.addAction(action)
+
+    def setEdit(self, vobj, mode=0):
+        if mode != 0:
+            return None
+        from .task_panel import MicroPatternTaskPanel
+
+        if Gui.Control.activeDialog():
+            FreeCAD.Console.PrintWarning("MicroPattern: close the open task panel first\n")
+            return False
+        panel = MicroPatternTaskPanel(vobj.Object.Document, obj=vobj.Object)
+        Gui.Control.showDialog(panel)
+        return True
+
+    def unsetEdit(self, vobj, mode=0):
+        if mode != 0:
+            return None
+        from . import task_panel
+
+        panel = task_panel.active_panel()
+        if panel is not None and panel.obj is vobj.Object:
+            panel.finish(close=False)
+        if Gui.Control.activeDialog():
+            Gui.Control.closeDialog()
+        return True
