@@ -448,8 +448,48 @@ def bench_machine(quick=False):
     return "\n".join(md), {"orders": rows, "hundred_k": big, "rs274": checks}
 
 
+def bench_gui(quick=False):
+    """The workbench's 200 k-point recompute and draw, from the GUI suite under Xvfb."""
+    import re
+    import shutil
+    import subprocess
+    import tempfile
+
+    home = tempfile.mkdtemp(prefix="mp_gui_")
+    os.makedirs(os.path.join(home, "Mod"))
+    os.symlink(ROOT, os.path.join(home, "Mod", "MicroPattern"))
+    env = dict(os.environ, FREECAD_USER_HOME=home, QTWEBENGINE_DISABLE_SANDBOX="1")
+    env.pop("PYTHONPATH", None)
+    cmd = [shutil.which("xvfb-run") or "xvfb-run", "-a", shutil.which("freecad") or "freecad",
+           "-t", "TestMicroPatternGui"]
+    done = subprocess.run(cmd, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                          stderr=subprocess.STDOUT, timeout=600)
+    out = done.stdout.decode("utf-8", "replace")
+    line = next((ln for ln in out.splitlines() if "MICROPATTERN_TIMING points=" in ln), "")
+    fig = dict(re.findall(r"(\w+)=([\d.]+)", line))
+    cpu = re.search(r"feature_recompute_and_draw_s=[\d.]+ \(cpu ([\d.]+)\)", line)
+    fig["cpu"] = cpu.group(1) if cpu else "–"
+    gap = re.search(r"preview_longest_event_gap_s=([\d.]+)", out)
+    print("gui: %s (suite exit %d)" % (line.strip(), done.returncode), flush=True)
+    md = ["## Workbench: 200 k points", "",
+          "From the GUI suite (`xvfb-run -a freecad -t TestMicroPatternGui`, test 14): a 100 × 100 mm "
+          "plate patterned at 0.2236 mm. *Feature recompute and draw* is the feature's own work "
+          "(machine angles, properties, vertex compound, view providers) plus the redraw, with the "
+          "engine's result handed over (best of three); the engine's share is shown beside it. "
+          "Target (issue 5): 200 k points draw and recompute in under 2 s. The live preview runs "
+          "in a worker thread; the longest gap between 20 ms timer beats while it ran is the "
+          "freeze a designer would feel.", "",
+          "| points | engine s | feature recompute + draw s (CPU s) | redraw only s | longest GUI event gap s |",
+          "|---:|---:|---:|---:|---:|",
+          "| %s | %s | %s (%s) | %s | %s |" % (
+              fig.get("points", "–"), fig.get("engine_s", "–"),
+              fig.get("feature_recompute_and_draw_s", "–"), fig.get("cpu", "–"),
+              fig.get("redraw_only_s", "–"), gap.group(1) if gap else "–"), ""]
+    return "\n".join(md), [fig]
+
+
 SECTIONS = {"engine": bench_engine, "refine": bench_refine, "uniformity": bench_uniformity,
-            "speed": bench_speed_revolution, "machine": bench_machine}
+            "speed": bench_speed_revolution, "machine": bench_machine, "gui": bench_gui}
 
 
 MARK = "<!-- bench section: %s -->"
