@@ -112,8 +112,21 @@ def rotation_matrices(b_deg, a_deg):
     return out
 
 
+class _Reachability:
+    """Shared by the solution types: which points the machine can reach (``reachable`` (N,) bool)."""
+
+    @property
+    def excluded_index(self):
+        """(k,) int64 indices of the points the machine cannot reach."""
+        return np.flatnonzero(~self.reachable)
+
+    @property
+    def n_excluded(self):
+        return int(np.count_nonzero(~self.reachable))
+
+
 @dataclass
-class MachineResult:
+class MachineResult(_Reachability):
     """Machine coordinates of a pattern.
 
     machine_xyz: (N, 3) float64 mm, S · (R · p) + offset.
@@ -137,15 +150,6 @@ class MachineResult:
     @property
     def count(self):
         return len(self.b_deg)
-
-    @property
-    def excluded_index(self):
-        """(k,) int64 indices of the points the machine cannot reach."""
-        return np.flatnonzero(~self.reachable)
-
-    @property
-    def n_excluded(self):
-        return int(np.count_nonzero(~self.reachable))
 
     def excluded_points(self, limit=None):
         """The first ``limit`` (all when None) excluded points, as JSON-ready dicts.
@@ -486,7 +490,7 @@ def _wrap180(x):
 
 
 @dataclass
-class MachineSolution:
+class MachineSolution(_Reachability):
     """Program words and machine XYZ of every point for one profile.
 
     tilt, rot:   (N,) float64 degrees, the program words (unwound along ``sequence``).
@@ -514,14 +518,6 @@ class MachineSolution:
     @property
     def count(self):
         return len(self.tilt)
-
-    @property
-    def excluded_index(self):
-        return np.flatnonzero(~self.reachable)
-
-    @property
-    def n_excluded(self):
-        return int(np.count_nonzero(~self.reachable))
 
     @property
     def iso(self):
