@@ -488,8 +488,117 @@ def bench_gui(quick=False):
     return "\n".join(md), [fig]
 
 
+def bench_texture(quick=False):
+    """Issue 7: spherical dimples built directly against Booleans; the 10 k and 100 k targets.
+
+    Each case runs in its own process (``freecad_micropattern.cad.texture_bench``)
+    with a time limit, so a strategy that does not finish is reported as
+    stopped instead of holding the machine.
+    """
+    import json
+    import subprocess
+
+    def case(timeout, **kw):
+        cmd = [sys.executable, "-m", "freecad_micropattern.cad.texture_bench", json.dumps(kw)]
+        t = time.perf_counter()
+        try:
+            done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=timeout)
+        except subprocess.TimeoutExpired:
+            out = {"case": kw, "status": "stopped after %d s" % timeout}
+        else:
+            lines = done.stdout.strip().splitlines()
+            if done.returncode != 0 or not lines:
+                tail = (done.stderr.strip().splitlines() or ["?"])[-1]
+                out = {"case": kw, "status": "exit %d: %s" % (done.returncode, tail)}
+            else:
+                out = json.loads(lines[-1])
+        out["wall_s"] = time.perf_counter() - t
+        t_tex = out.get("texture_s")
+        print("texture: %-8s %6s points %-9s %s: %s s%s, valid %s, volume error %s (%s)" % (
+            kw["surface"], out.get("points", kw.get("features")), kw.get("strategy", "auto"),
+            "first %d" % kw["first"] if kw.get("first") else "", "%.1f" % t_tex if t_tex else "–",
+            "", out.get("valid"), out.get("measured_error"), out.get("status")), flush=True)
+        return out
+
+    n_cmp = 500 if quick else 1000
+    n_big = 2000 if quick else 10000
+    first = 100 if quick else 500
+    strategies = []
+    for surface in ("cylinder", "bspline"):
+        for strategy in ("auto", "boolean", "single"):
+            strategies.append(case(900, surface=surface, features=n_cmp, strategy=strategy))
+    targets = []
+    for surface in ("plane", "cylinder", "bspline"):
+        targets.append(case(900, surface=surface, features=n_big))
+    baseline = [case(1800, surface=s, features=n_big, strategy="onebyone", first=first)
+                for s in ("cylinder", "bspline")]
+    hundred = None if quick else case(1800, surface="cylinder", features=100000)
+
+    def cell(r, key, fmt):
+        v = r.get(key)
+        return fmt % v if isinstance(v, (int, float)) and v == v else "–"
+
+    def per_feature_ms(r):
+        if r.get("texture_s") and r.get("points"):
+            return 1e3 * r["texture_s"] / r["points"]
+        return None
+
+    md = ["## Texture: spherical dimples at every pattern point (issue 7)", "",
+          "Each case patterns one face (`pattern_faces`, geodesic square layout, pitch from the "
+          "face area and the count), then `texture_solid` cuts a spherical dimple of D = pitch/2, "
+          "depth D/10 at every point, and checks the result: `isValid()`, one solid, volume "
+          "change against the sum of the dimples' volumes (1e-6 relative on planes, 1e-3 on "
+          "curved faces). *s* is the texture alone (pattern time beside it); the check (isValid "
+          "and volumes) is part of it. Faces: plane = top of a 100 × 100 × 10 box; cylinder = "
+          "lateral face r 10 × 20 mm; B-spline = the 55 × 55 mm wavy interpolated face "
+          "(tests/data/cad) on a 10 mm slab. Every case runs in its own process.", "",
+          "### Strategies on the same %d dimples" % n_cmp, "",
+          "*auto* (the default) builds the textured faces directly: rims solved in the face's "
+          "(u, v), tiles along Voronoi borders (one `generalFuse`), holes cut in the tiles, dimple "
+          "faces cut from their spheres, one `replaceShape`; no Boolean. *boolean*: the same "
+          "tiles, then multi-tool `Shape.cut` of 200 tools at a time. *single*: one multi-tool "
+          "`Shape.cut` with every tool on the untiled face (what the issue measured: 2 492 "
+          "dimples 46 s + 37 s `isValid`).", "",
+          "| face | strategy | dimples | texture s | ms / dimple | valid | volume error | checked by | status |",
+          "|---|---|---:|---:|---:|:-:|---:|---|---|"]
+    for r in strategies:
+        c = r["case"]
+        md.append("| %s | %s | %s | %s | %s | %s | %s | %s | %s |" % (
+            c["surface"], c["strategy"], r.get("points", c["features"]), cell(r, "texture_s", "%.1f"),
+            "%.2f" % per_feature_ms(r) if per_feature_ms(r) else "–", r.get("valid", "–"),
+            cell(r, "measured_error", "%.1e"), r.get("checked_by", "–"), r.get("status")))
+    md += ["", "### Targets", "",
+           "Targets (issue 7): 10 000 dimples on a cylinder face and on a B-spline face in "
+           "under 60 s each, 100 000 in under 15 minutes; the one-by-one Boolean approach on the "
+           "first %d features of the same pattern, as a ratio (one-by-one ms per feature over the "
+           "direct build's)." % first, "",
+           "| face | dimples | pattern s | texture s | ms / dimple | valid | volume error | checked by | peak MB | stages s |",
+           "|---|---:|---:|---:|---:|:-:|---:|---|---:|---|"]
+    for r in targets + ([hundred] if hundred else []):
+        c = r["case"]
+        stages = ", ".join("%s %.1f" % (k, v) for k, v in (r.get("timings") or {}).items()
+                           if k not in ("total", "check_input") and v >= 0.05)
+        md.append("| %s | %s | %s | %s | %s | %s | %s | %s | %s | %s |" % (
+            c["surface"], r.get("points", c["features"]), cell(r, "pattern_s", "%.1f"),
+            cell(r, "texture_s", "%.1f"),
+            "%.2f" % per_feature_ms(r) if per_feature_ms(r) else "–", r.get("valid", "–"),
+            cell(r, "measured_error", "%.1e"), r.get("checked_by", "–"),
+            cell(r, "peak_rss_mb", "%.0f"), stages or r.get("status")))
+    md += ["", "| face | one-by-one, first %d: s | ms / feature | direct build ms / feature | ratio |" % first,
+           "|---|---:|---:|---:|---:|"]
+    for r, t in zip(baseline, targets[1:]):
+        a, b = per_feature_ms(r), per_feature_ms(t)
+        md.append("| %s | %s | %s | %s | %s |" % (
+            r["case"]["surface"], cell(r, "texture_s", "%.1f"), "%.1f" % a if a else "–",
+            "%.2f" % b if b else "–", "**%.0f×**" % (a / b) if a and b else r.get("status")))
+    md.append("")
+    return "\n".join(md), {"strategies": strategies, "targets": targets, "baseline": baseline,
+                           "hundred_k": hundred}
+
+
 SECTIONS = {"engine": bench_engine, "refine": bench_refine, "uniformity": bench_uniformity,
-            "speed": bench_speed_revolution, "machine": bench_machine, "gui": bench_gui}
+            "speed": bench_speed_revolution, "machine": bench_machine, "gui": bench_gui,
+            "texture": bench_texture}
 
 
 MARK = "<!-- bench section: %s -->"

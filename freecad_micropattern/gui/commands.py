@@ -151,4 +151,6 @@ def register():
     Gui.addCommand("MicroPattern_ExportCSV", CommandExportCSV())
     Gui.addCommand("MicroPattern_ExportGCode", CommandExportGCode())
     Gui.addCommand("MicroPattern_CreateDatums", CommandCreateDatums())
+    from . import texture_command      # MicroPattern_Texture (adds itself to TOOLBAR and MENU)
+    texture_command.register()
     register.done = True

@@ -1,0 +1,110 @@
+"""One texture benchmark case, run in its own process by ``tools/bench.py`` (``make bench``).
+
+    /usr/bin/python3 -m freecad_micropattern.cad.texture_bench '{"surface": "cylinder", ...}'
+
+prints one JSON line: counts, timings, validity, volume error, peak memory.
+A case is run in a child process so a slow strategy can be stopped by a
+time limit and its memory does not add to the next case.
+
+Case keys: ``surface`` (``plane`` 100 × 100 × 10 box top, ``cylinder``
+r 10 × 20 lateral face, ``bspline`` the 55 × 55 mm wavy B-spline top of a
+10 mm slab), ``features`` (about how many), ``strategy`` (``auto``,
+``boolean``, ``single``, ``onebyone``), ``first`` (texture only the first
+n points, for the one-by-one baseline), ``feature`` (default sphere),
+``tile_size``.  The pattern pitch follows from the face area and the
+count; D = pitch / 2, depth = D / 10.
+"""
+
+import json
+import math
+import os
+import resource
+import sys
+import time
+
+
+def _wavy_face():
+    import importlib.util
+
+    here = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    spec = importlib.util.spec_from_file_location(
+        "make_cad_data", os.path.join(here, "tests", "data", "cad", "make_cad_data.py"))
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod.wavy_face()
+
+
+def case_solid(surface):
+    """(solid, textured face) of a benchmark surface."""
+    from .freecad_env import import_freecad
+
+    FreeCAD, Part, _, _ = import_freecad()
+    if surface == "plane":
+        solid = Part.makeBox(100, 100, 10)
+        face = [f for f in solid.Faces if abs(f.CenterOfMass.z - 10) < 1e-9][0]
+    elif surface == "cylinder":
+        solid = Part.makeCylinder(10, 20)
+        face = solid.Faces[0]
+    elif surface == "bspline":
+        top = _wavy_face()
+        solid = top.extrude(FreeCAD.Vector(0, 0, -10)).Solids[0]
+        face = [f for f in solid.Faces if type(f.Surface).__name__ == "BSplineSurface"
+                and f.Orientation == "Forward"][0]
+    else:
+        raise ValueError("unknown surface %r" % surface)
+    return solid, face
+
+
+def run_case(case):
+    """Run one case (see the module docstring); returns a JSON-serialisable dict."""
+    import numpy as np
+
+    from ..engine import Settings
+    from .run import pattern_faces
+    from .texture import TextureCheckError, TextureSpec, texture_solid
+
+    solid, face = case_solid(case["surface"])
+    count = int(case["features"])
+    pitch = math.sqrt(face.Area / count)
+    t = time.perf_counter()
+    pattern = pattern_faces([face], Settings(pitch=pitch), check=0)
+    t_pattern = time.perf_counter() - t
+    points, normals = pattern.points, pattern.normals
+    first = case.get("first")
+    if first:
+        points, normals = points[:first], normals[:first]
+    diameter = pitch / 2.0
+    spec = TextureSpec(feature=case.get("feature", "sphere"), diameter=diameter,
+                       depth=diameter / 10.0, strategy=case.get("strategy", "auto"),
+                       tile_size=int(case.get("tile_size", 64)))
+    t = time.perf_counter()
+    out = {"case": case, "points": int(len(points)), "pattern_s": t_pattern,
+           "pitch_mm": pitch, "diameter_mm": diameter}
+    try:
+        res = texture_solid(solid, points, normals, spec, faces=[face],
+                            face_ids=np.zeros(len(points), dtype=np.int64))
+        rep = res.report
+        out["status"] = "ok"
+    except TextureCheckError as exc:
+        rep = exc.report
+        out["status"] = "failed checks: %s" % exc
+    out["texture_s"] = time.perf_counter() - t
+    vol = rep["volume"]
+    out.update({"valid": rep.get("valid"), "solids": rep.get("solids"),
+                "features": rep["features"], "timings": rep["timings"],
+                "volume_error": vol.get("relative_error"),
+                "measured_error": vol.get("measured_relative_error"),
+                "checked_by": vol.get("checked_by"), "volume_ok": vol.get("ok"),
+                "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0})
+    return out
+
+
+def main(argv=None):
+    argv = sys.argv[1:] if argv is None else argv
+    case = json.loads(argv[0])
+    print(json.dumps(run_case(case), default=str))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,344 @@
+"""The texture features as tools: sizes, rim equations, solids and volumes.
+
+Every feature is a tool solid placed at a pattern point p with its axis
+along the outward unit normal n there; in the tool's local frame the origin
+is p and +z is n (outside the material), all lengths in mm:
+
+- ``sphere``: a spherical dimple of diameter D (on a plane) and depth h, the
+  laser-texturing shape: sphere radius R = (D²/4 + h²)/(2h), centre at
+  z = R − h (a bump with ``fuse``: centre at z = −(R − h)).  h ≤ D/2 (at
+  most a hemisphere: deeper would undercut).
+- ``hole``: a cylinder of diameter D, ``depth`` deep to the end of the full
+  diameter, with a 118° drill point below it (or a flat bottom); a pin with
+  ``fuse``.
+- ``cone``: a cone of base diameter D at the surface and apex ``depth``
+  below it (a conical pin with ``fuse``).
+- ``tool``: any solid given in its own frame; it is placed with its z axis
+  along n and its origin at p (``Rotation(Z, n)``, the shortest turn).
+
+A bump (``fuse``) is the mirror image of a dimple through the tangent
+plane, so every formula below is written for a cut and used for a fuse with
+z → −z (and the surface curvature negated).
+
+Volumes are exact on a plane.  On a curved face the surface near p is its
+osculating quadric z = ½·κ(θ)·r², κ(θ) the normal curvature in the tangent
+direction θ (negative where the surface falls away from n, as outside a
+cylinder); the removed (or added) volume is integrated exactly in r and by
+the trapezoid rule in θ (periodic, so it converges geometrically).  The
+neglected terms are of order (D·κ)² relative, below 1e-4 for dimples much
+smaller than the radius of curvature.
+"""
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..engine.errors import MicroPatternError
+from .freecad_env import import_freecad
+
+FreeCAD, Part, Mesh, MeshPart = import_freecad()
+
+KINDS = ("sphere", "hole", "cone", "tool")
+STRATEGIES = ("auto", "boolean", "single", "onebyone")
+
+#: Included angle of a twist drill's point (degrees).
+DRILL_POINT_ANGLE = 118.0
+
+
+class TextureError(MicroPatternError):
+    """A texture cannot be made as asked (bad size, pattern not on the solid, ...)."""
+
+
+class TextureCancelled(TextureError):
+    """The user cancelled a texture run; nothing was changed."""
+
+
+def _positive(name, value):
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise TextureError("%s must be a number in mm, got %r" % (name, value))
+    if value <= 0:
+        raise TextureError("%s must be > 0 mm, got %g" % (name, value))
+    return float(value)
+
+
+@dataclass(frozen=True)
+class TextureSpec:
+    """What to make at every pattern point (mm, degrees).
+
+    feature: sphere, hole, cone or tool; diameter D and depth (height for a
+    fuse); fuse: add material (bumps, pins) instead of removing it;
+    drill_point: holes end in a point of ``point_angle`` (else flat);
+    tool_shape: the tool solid for ``tool`` (its own frame, z along the
+    normal); skip_boundary: leave out features that would cross the face
+    boundary; strategy: ``auto`` (build the textured faces directly where
+    the geometry allows, Booleans for the rest), ``boolean`` (tiled
+    multi-tool Booleans for all), ``single`` (one multi-tool Boolean),
+    ``onebyone`` (one Boolean per feature, the baseline); tile_size:
+    features per tile of the direct build; chunk_size: tools per Boolean.
+    """
+
+    feature: str = "sphere"
+    diameter: float = None
+    depth: float = None
+    fuse: bool = False
+    drill_point: bool = True
+    point_angle: float = DRILL_POINT_ANGLE
+    tool_shape: object = field(default=None, compare=False, repr=False)
+    tool_name: str = None
+    skip_boundary: bool = False
+    strategy: str = "auto"
+    tile_size: int = 64
+    chunk_size: int = 200
+    check: bool = True
+
+    def __post_init__(self):
+        if self.feature not in KINDS:
+            raise TextureError("feature must be one of %s, got %r" % (", ".join(KINDS), self.feature))
+        if self.strategy not in STRATEGIES:
+            raise TextureError("strategy must be one of %s, got %r"
+                               % (", ".join(STRATEGIES), self.strategy))
+        if self.feature == "tool":
+            shape = self.tool_shape
+            if shape is None or not isinstance(shape, Part.Shape) or shape.isNull():
+                raise TextureError("feature 'tool' needs a tool solid (tool:FILE on the command line)")
+            if not shape.Solids:
+                raise TextureError("the tool %s holds no solid (only %d faces); give a closed solid"
+                                   % (self.tool_name or "shape", len(shape.Faces)))
+            if self.diameter is None:
+                object.__setattr__(self, "diameter", 2.0 * tool_radius(shape))
+            if self.depth is None:
+                bb = shape.BoundBox
+                object.__setattr__(self, "depth", max(-bb.ZMin, bb.ZMax) if not self.fuse
+                                   else max(bb.ZMax, 1e-9))
+        if self.diameter is None:
+            raise TextureError("give the feature diameter D (--diameter), in mm")
+        if self.depth is None:
+            raise TextureError("give the feature depth (--depth), in mm")
+        _positive("diameter", self.diameter)
+        _positive("depth", self.depth)
+        if self.feature == "sphere" and self.depth > self.diameter / 2.0 * (1 + 1e-12):
+            raise TextureError(
+                "a spherical dimple can be at most a hemisphere: depth %g mm is more than D/2 = %g mm; "
+                "use a smaller depth or a larger diameter" % (self.depth, self.diameter / 2.0))
+        if self.feature == "hole" and self.drill_point:
+            if not 10.0 <= self.point_angle < 180.0:
+                raise TextureError("point_angle must be between 10 and 180 degrees, got %g"
+                                   % self.point_angle)
+        for name in ("tile_size", "chunk_size"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise TextureError("%s must be a positive whole number, got %r" % (name, value))
+
+    # -- sizes
+    @property
+    def radius(self):
+        """a = D/2 (mm)."""
+        return self.diameter / 2.0
+
+    @property
+    def sphere_radius(self):
+        """R = (D²/4 + h²)/(2h) (sphere only)."""
+        h = self.depth
+        return (self.diameter ** 2 / 4.0 + h * h) / (2.0 * h)
+
+    @property
+    def tip(self):
+        """Length of a hole's drill point below ``depth`` (0 for flat holes and other kinds)."""
+        if self.feature != "hole" or not self.drill_point:
+            return 0.0
+        return self.radius / math.tan(math.radians(self.point_angle) / 2.0)
+
+    @property
+    def reach(self):
+        """How far the tool goes into the material (cut) or above the surface (fuse), mm."""
+        if self.feature == "tool":
+            bb = self.tool_shape.BoundBox
+            return max(-bb.ZMin, 0.0) if not self.fuse else max(bb.ZMax, 0.0)
+        return self.depth + self.tip
+
+    @property
+    def sign(self):
+        """+1 for a cut, −1 for a fuse (the mirror factor on z)."""
+        return -1.0 if self.fuse else 1.0
+
+    def describe(self):
+        """One line for messages and reports."""
+        what = {"sphere": "spherical %s" % ("bump" if self.fuse else "dimple"),
+                "hole": "pin" if self.fuse else ("drilled hole" if self.drill_point else "flat hole"),
+                "cone": "conical %s" % ("pin" if self.fuse else "dimple"),
+                "tool": "tool %s" % (self.tool_name or "solid")}[self.feature]
+        return "%s D %g mm, %s %g mm" % (what, self.diameter, "height" if self.fuse else "depth",
+                                          self.depth)
+
+    def as_dict(self):
+        return {"feature": self.feature, "diameter_mm": self.diameter, "depth_mm": self.depth,
+                "fuse": self.fuse, "drill_point": self.drill_point if self.feature == "hole" else None,
+                "point_angle_deg": self.point_angle if self.feature == "hole" else None,
+                "tool": self.tool_name, "skip_boundary": self.skip_boundary,
+                "strategy": self.strategy, "tile_size": self.tile_size,
+                "chunk_size": self.chunk_size,
+                "sphere_radius_mm": self.sphere_radius if self.feature == "sphere" else None}
+
+
+def tool_radius(shape):
+    """Largest distance from the z axis of a tool solid's bounding box corners (mm)."""
+    bb = shape.BoundBox
+    xs = (bb.XMin, bb.XMax)
+    ys = (bb.YMin, bb.YMax)
+    return max(math.hypot(x, y) for x in xs for y in ys)
+
+
+# ---------------------------------------------------------------- rim equation
+
+def rim_function(spec, r2, z):
+    """f(r², z) in the tool frame (cut convention): < 0 inside the tool's side wall, 0 on it.
+
+    r2, z: arrays of squared distance from the axis and height along n (mm²,
+    mm); for a fuse pass −z.  The rim of a feature is where the surface
+    meets f = 0.
+    """
+    a = spec.radius
+    if spec.feature == "sphere":
+        c = spec.sphere_radius - spec.depth
+        return r2 + (z - c) ** 2 - spec.sphere_radius ** 2
+    if spec.feature == "cone":
+        return np.sqrt(np.maximum(r2, 0.0)) - a * (1.0 + z / spec.depth)
+    if spec.feature == "tool":
+        a = tool_radius(spec.tool_shape)
+    return r2 - a * a
+
+
+# ---------------------------------------------------------------- volumes
+
+def feature_volumes(spec, kappa):
+    """Volume (mm³) each feature removes (cut) or adds (fuse).
+
+    kappa: (k, M) normal curvatures of the surface at each feature's point in
+    M equally spaced tangent directions (1/mm, negative where the surface
+    falls away from the outward normal), or None for a plane.  Returns (k,)
+    float64; NaN for a user tool on a curved face (no closed form).
+    """
+    if kappa is None:
+        kappa = np.zeros((1, 1))
+        single = True
+    else:
+        kappa = np.asarray(kappa, dtype=np.float64)
+        single = False
+    k = spec.sign * kappa          # a bump is a dimple on the mirrored surface
+    a, h = spec.radius, spec.depth
+    if spec.feature == "sphere":
+        R = spec.sphere_radius
+        c = R - h
+        q = R * R - c * c            # = D²/4
+        b = 1.0 - c * k
+        s = 2.0 * q / (b + np.sqrt(b * b + k * k * q))      # r*² of the rim, stable as k -> 0
+        inner = k * s * s / 8.0 - c * s / 2.0 + (R ** 3 - np.maximum(R * R - s, 0.0) ** 1.5) / 3.0
+    elif spec.feature == "cone":
+        disc = np.maximum((h / a) ** 2 - 2.0 * k * h, 0.0)
+        r = 2.0 * h / (h / a + np.sqrt(disc))
+        inner = k * r ** 4 / 8.0 + h * r * r / 2.0 - h * r ** 3 / (3.0 * a)
+    elif spec.feature == "hole":
+        bottom = a * a * (h + spec.tip / 3.0) / 2.0          # ∫ -z_b r dr, flat part and point
+        inner = k * a ** 4 / 8.0 + bottom
+    else:
+        vol = tool_volume_on_plane(spec)
+        return np.where(np.all(k == 0, axis=1), vol, np.nan)
+    vol = 2.0 * math.pi * inner.mean(axis=1)
+    return vol[:1] if single else vol
+
+
+def planar_volume(spec):
+    """Volume of one feature on a plane (mm³)."""
+    return float(feature_volumes(spec, None)[0])
+
+
+_TOOL_VOLUME_CACHE = {}
+
+
+def tool_volume_on_plane(spec):
+    """Volume of a user tool below (cut) or above (fuse) its z = 0 plane, by one Boolean."""
+    key = (id(spec.tool_shape), spec.fuse)
+    if key not in _TOOL_VOLUME_CACHE:
+        bb = spec.tool_shape.BoundBox
+        size = 4.0 * max(bb.DiagonalLength, 1.0)
+        z0 = 0.0 if spec.fuse else -size
+        half = Part.makeBox(size, size, size, FreeCAD.Vector(-size / 2, -size / 2, z0))
+        _TOOL_VOLUME_CACHE[key] = float(spec.tool_shape.common(half).Volume)
+    return _TOOL_VOLUME_CACHE[key]
+
+
+# ---------------------------------------------------------------- solids
+
+def rotation_to(n):
+    """The shortest rotation taking +Z to the unit vector n (FreeCAD.Rotation)."""
+    return FreeCAD.Rotation(FreeCAD.Vector(0, 0, 1), FreeCAD.Vector(*[float(c) for c in n]))
+
+
+def placement(p, n):
+    """Placement of a tool frame at point p with z along n."""
+    return FreeCAD.Placement(FreeCAD.Vector(*[float(c) for c in p]), rotation_to(n))
+
+
+def _profile_solid(points):
+    """Revolve a closed profile [(r, z), ...] in the xz plane about the z axis (a solid)."""
+    pts = [FreeCAD.Vector(r, 0.0, z) for r, z in points]
+    wire = Part.makePolygon(pts + [pts[0]])
+    return Part.Face(wire).revolve(FreeCAD.Vector(), FreeCAD.Vector(0, 0, 1), 360)
+
+
+def local_tool(spec, above=None):
+    """The tool solid in its local frame, reaching ``above`` mm beyond the surface.
+
+    For a cut the tool starts at z = +above (outside the material) and goes
+    down; for a fuse it starts at z = −above (inside) and goes up.  ``above``
+    None gives a tool whose cap lies exactly in the plane z = 0 (used on
+    planar faces: its rim is then the exact circle of radius D/2).
+    """
+    s = spec.sign
+    top = 0.0 if above is None else float(above)
+    a = spec.radius
+    if spec.feature == "tool":
+        return spec.tool_shape.copy()
+    if spec.feature == "sphere":
+        R = spec.sphere_radius
+        c = R - spec.depth
+        # the cap plane's latitude seen from the centre (z axis +z)
+        if s > 0:                       # centre at +c, cap plane at z = +top
+            ratio = (top - c) / R
+            if ratio >= 1.0 - 1e-12:
+                return Part.makeSphere(R, FreeCAD.Vector(0, 0, c))
+            lat = math.degrees(math.asin(max(-1.0, ratio)))
+            return Part.makeSphere(R, FreeCAD.Vector(0, 0, c), FreeCAD.Vector(0, 0, 1), -90, lat)
+        ratio = (c - top) / R            # centre at -c, cap plane at z = -top
+        if ratio <= -1.0 + 1e-12:
+            return Part.makeSphere(R, FreeCAD.Vector(0, 0, -c))
+        lat = math.degrees(math.asin(min(1.0, ratio)))
+        return Part.makeSphere(R, FreeCAD.Vector(0, 0, -c), FreeCAD.Vector(0, 0, 1), lat, 90)
+    d = spec.depth
+    if spec.feature == "hole":
+        prof = [(0.0, top), (a, top), (a, -d)]
+        prof.append((0.0, -d - spec.tip) if spec.tip > 0 else (0.0, -d))
+    else:  # cone
+        if top > 0:
+            # continue the cone's flank above the surface
+            prof = [(0.0, top), (a * (1.0 + top / d), top), (0.0, -d)]
+        else:
+            prof = [(0.0, 0.0), (a, 0.0), (0.0, -d)]
+    if s < 0:
+        prof = [(r, -z) for r, z in prof]
+    return _profile_solid(prof)
+
+
+def cap_face_index(tool_local):
+    """Index of the face of a local tool that lies in the plane z = 0 (its cap), or None."""
+    for i, f in enumerate(tool_local.Faces):
+        bb = f.BoundBox
+        if abs(bb.ZMin) < 1e-9 and abs(bb.ZMax) < 1e-9:
+            return i
+    return None
+
+
+def placed(tool_local, p, n):
+    """A copy of a local tool placed at p with z along n."""
+    return tool_local.transformed(placement(p, n).toMatrix(), True)

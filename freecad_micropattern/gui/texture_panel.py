@@ -1,0 +1,209 @@
+"""The Texture task panel: feature, size, density, preview, progress and Cancel.
+
+Opened by ``MicroPattern_Texture`` on a selected pattern (new feature) or by
+double-clicking a texture (edit).  ``Preview`` draws the features as
+instanced Coin shapes without building them; OK builds the textured solid
+inside one undo transaction (progress bar, Cancel stops between tiles and
+leaves the document as it was).  With a density set, the pattern's pitch
+follows from D (the pattern gets ``DimpleDiameter`` and ``Density``).
+"""
+
+import FreeCADGui as Gui
+from PySide import QtCore, QtGui
+
+from ..cad import texture_feature
+from ..cad.texture_tools import KINDS
+from ..engine.errors import MicroPatternError
+from .texture_viewprovider import ViewProviderTexture
+
+
+def _spin(value, lo, hi, decimals, suffix):
+    box = QtGui.QDoubleSpinBox()
+    box.setRange(lo, hi)
+    box.setDecimals(decimals)
+    box.setSuffix(suffix)
+    box.setValue(value)
+    return box
+
+
+class TexturePanel:
+    """Task panel; ``obj`` edits an existing texture, ``pattern`` (+ ``tool``) makes a new one."""
+
+    def __init__(self, obj=None, pattern=None, tool=None):
+        self.obj = obj
+        self.pattern = pattern if obj is None else obj.Pattern
+        self.tool = tool if obj is None else obj.Tool
+        self.cancelled = False
+        self.running = False
+        self.form = QtGui.QWidget()
+        self.form.setWindowTitle("MicroPattern texture")
+        layout = QtGui.QFormLayout(self.form)
+        self.kind = QtGui.QComboBox()
+        self.kind.addItems(list(KINDS))
+        self.diameter = _spin(0.1, 1e-4, 1e4, 4, " mm")
+        self.depth = _spin(0.01, 1e-5, 1e4, 4, " mm")
+        self.use_density = QtGui.QCheckBox("pitch from density")
+        self.density = _spin(0.1, 0.001, 0.9, 3, "")
+        self.fuse = QtGui.QCheckBox("add material (bumps, pins)")
+        self.drill = QtGui.QCheckBox("holes end in a 118° drill point")
+        self.skip = QtGui.QCheckBox("skip features crossing the face boundary")
+        self.preview = QtGui.QCheckBox("preview only (instanced shapes, no Booleans)")
+        self.info = QtGui.QLabel()
+        self.info.setWordWrap(True)
+        self.bar = QtGui.QProgressBar()
+        self.bar.setRange(0, 1000)
+        self.cancel_button = QtGui.QPushButton("Cancel texturing")
+        self.cancel_button.setEnabled(False)
+        layout.addRow("Feature", self.kind)
+        layout.addRow("Diameter D", self.diameter)
+        layout.addRow("Depth / height", self.depth)
+        layout.addRow(self.use_density, self.density)
+        layout.addRow(self.fuse)
+        layout.addRow(self.drill)
+        layout.addRow(self.skip)
+        layout.addRow(self.preview)
+        layout.addRow(self.info)
+        layout.addRow(self.bar)
+        layout.addRow(self.cancel_button)
+        self._load()
+        for widget in (self.diameter, self.depth, self.density):
+            widget.valueChanged.connect(self._refresh)
+        for widget in (self.use_density, self.fuse, self.preview):
+            widget.toggled.connect(self._refresh)
+        self.kind.currentIndexChanged.connect(self._refresh)
+        self.cancel_button.clicked.connect(self._cancel)
+        self._refresh()
+
+    # -- values
+    def _load(self):
+        src = self.obj
+        if src is not None:
+            self.kind.setCurrentIndex(list(KINDS).index(src.Feature))
+            self.diameter.setValue(float(src.Diameter.Value))
+            self.depth.setValue(float(src.Depth.Value))
+            self.fuse.setChecked(bool(src.Fuse))
+            self.drill.setChecked(bool(src.DrillPoint))
+            self.skip.setChecked(bool(src.SkipBoundary))
+            self.preview.setChecked(bool(src.Preview))
+        else:
+            self.drill.setChecked(True)
+            if self.tool is not None:
+                self.kind.setCurrentIndex(list(KINDS).index("tool"))
+            pitch = self._pattern_pitch()
+            if pitch:
+                self.diameter.setValue(round(0.5 * pitch, 4))
+                self.depth.setValue(round(0.05 * pitch, 4))
+
+    def _pattern_pitch(self):
+        pattern = self.pattern
+        if pattern is None:
+            return None
+        used = float(getattr(pattern, "PitchUsed", 0.0) or 0.0)
+        if used > 0:
+            return used
+        pitch = getattr(pattern, "Pitch", None)
+        return float(pitch.Value) if pitch is not None else None
+
+    def values(self):
+        """Property values of the feature (``create``'s keyword arguments)."""
+        out = {"feature": self.kind.currentText(), "diameter": self.diameter.value(),
+               "depth": self.depth.value(), "fuse": self.fuse.isChecked(),
+               "drill_point": self.drill.isChecked(), "skip_boundary": self.skip.isChecked(),
+               "preview": self.preview.isChecked()}
+        if out["feature"] == "tool":
+            out["tool"] = self.tool
+        return out
+
+    def _density_pitch(self):
+        if not self.use_density.isChecked():
+            return None
+        from ..cad.texture import pitch_for
+
+        layout = getattr(self.pattern, "Layout", "square") if self.pattern else "square"
+        return pitch_for(self.diameter.value(), self.density.value(), layout)
+
+    def _refresh(self, *args):
+        pitch = self._density_pitch() or self._pattern_pitch()
+        lines = []
+        if pitch:
+            lines.append("pattern pitch %.4g mm%s" % (pitch, " (from D and density)"
+                                                      if self.use_density.isChecked() else ""))
+            if self.diameter.value() > pitch:
+                lines.append("<b>D is larger than the pitch: neighbouring features overlap</b>")
+        if self.kind.currentText() == "sphere" and self.depth.value() > self.diameter.value() / 2:
+            lines.append("<b>a spherical dimple is at most a hemisphere (depth ≤ D/2)</b>")
+        if self.obj is not None and self.obj.Status:
+            lines.append("last run: %s" % self.obj.Status)
+        self.info.setText("<br>".join(lines))
+
+    # -- running
+    def _cancel(self):
+        self.cancelled = True
+
+    def _progress(self, fraction, text):
+        self.bar.setValue(int(1000 * fraction))
+        self.bar.setFormat("%s (%%p%%)" % text)
+        QtGui.QApplication.processEvents(QtCore.QEventLoop.AllEvents, 50)
+
+    def _apply_density(self, doc):
+        if not self.use_density.isChecked() or self.pattern is None:
+            return
+        from ..cad import feature
+
+        settings = feature.settings_from_object(self.pattern).replace(
+            pitch=None, dimple_diameter=self.diameter.value(), density=self.density.value())
+        feature.apply_settings(self.pattern, settings)
+
+    def accept(self):
+        if self.running:
+            return False
+        doc = (self.obj or self.pattern).Document
+        self.cancelled = False
+        self.running = True
+        self.cancel_button.setEnabled(True)
+        doc.openTransaction("MicroPattern texture")
+        try:
+            self._apply_density(doc)
+            values = self.values()
+            if self.obj is None:
+                obj = texture_feature.create(pattern=self.pattern, doc=doc,
+                                             view_provider=ViewProviderTexture, **values)
+            else:
+                obj = self.obj
+                texture_feature.apply_spec(obj, values)
+            obj.Proxy.progress = self._progress
+            obj.Proxy.cancel = lambda: self.cancelled
+            doc.recompute()
+            obj.Proxy.progress = None
+            obj.Proxy.cancel = None
+            if obj.Status not in ("ok", "preview"):
+                raise MicroPatternError(obj.Status)
+        except MicroPatternError as exc:
+            doc.abortTransaction()
+            self.running = False
+            self.cancel_button.setEnabled(False)
+            self.bar.setValue(0)
+            QtGui.QMessageBox.warning(Gui.getMainWindow(), "MicroPattern texture", str(exc))
+            return False
+        doc.commitTransaction()
+        base = texture_feature.base_object(obj)
+        if base is not None and getattr(base, "ViewObject", None) is not None and \
+                obj.Status == "ok":
+            base.ViewObject.Visibility = False
+        self.running = False
+        Gui.Control.closeDialog()
+        if self.obj is not None:
+            Gui.ActiveDocument.resetEdit()
+        return True
+
+    def reject(self):
+        if self.running:
+            self.cancelled = True
+            return False
+        Gui.Control.closeDialog()
+        if self.obj is not None:
+            Gui.ActiveDocument.resetEdit()
+        return True
+
+    def getStandardButtons(self):
+        return int(QtGui.QDialogButtonBox.Ok | QtGui.QDialogButtonBox.Cancel)

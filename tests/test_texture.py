@@ -1,0 +1,336 @@
+"""The texture (issue 7): features at pattern points, checked solids, bad inputs, CLI, App feature.
+
+Real FreeCAD; every case is small (at most a few hundred features) so the
+file runs in well under a minute.  Speed is measured by ``make bench``.
+"""
+
+import json
+import math
+import os
+import subprocess
+
+import numpy as np
+import pytest
+
+from cad_support import FreeCAD, MAKE, Part  # noqa: F401  (FreeCAD first)
+from freecad_micropattern.cad.texture import (TextureCancelled, TextureError, TextureSpec,
+                                              export_step, texture_solid)
+from freecad_micropattern.cad.texture_tools import planar_volume
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+PY = "/usr/bin/python3"
+V = FreeCAD.Vector
+
+
+def grid_on_top(size=20.0, height=5.0, pitch=1.0, margin=None):
+    """Points and normals of a square grid on the top face of a box (size × size × height)."""
+    margin = pitch / 2 if margin is None else margin
+    xs = np.arange(margin, size - margin + 1e-9, pitch)
+    gx, gy = np.meshgrid(xs, xs, indexing="ij")
+    pts = np.column_stack([gx.ravel(), gy.ravel(), np.full(gx.size, height)])
+    return pts, np.tile([0.0, 0.0, 1.0], (len(pts), 1))
+
+
+def grid_on_cylinder(radius=10.0, length=20.0, pitch=1.0):
+    nu = int(round(2 * math.pi * radius / pitch))
+    nv = int(round(length / pitch))
+    u = (np.arange(nu) + 0.5) * 2 * math.pi / nu
+    v = (np.arange(nv) + 0.5) * length / nv
+    gu, gv = np.meshgrid(u, v, indexing="ij")
+    gu, gv = gu.ravel(), gv.ravel()
+    pts = np.column_stack([radius * np.cos(gu), radius * np.sin(gu), gv])
+    nrm = np.column_stack([np.cos(gu), np.sin(gu), np.zeros_like(gu)])
+    return pts, nrm
+
+
+def check_result(res, n, tol):
+    rep = res.report
+    assert rep["valid"] is True and rep["solids"] == 1
+    assert res.shape.isValid() and len(res.shape.Solids) == 1
+    assert rep["features"]["total"] == n
+    vol = rep["volume"]
+    assert vol["ok"] is True, vol
+    err = vol["measured_relative_error"]
+    assert abs(err) <= tol, vol
+    return rep
+
+
+# ---------------------------------------------------------------- geometry
+
+def test_spherical_dimples_on_a_plane_exact_volume():
+    box = Part.makeBox(20, 20, 5)
+    pts, nrm = grid_on_top()
+    spec = TextureSpec(feature="sphere", diameter=0.5, depth=0.05)
+    res = texture_solid(box, pts, nrm, spec)
+    rep = check_result(res, len(pts), 1e-6)
+    assert rep["features"]["direct"] == len(pts)           # no Boolean at all
+    assert rep["volume"]["tolerance"] == 1e-6
+    removed = box.Volume - res.shape.Volume
+    assert removed == pytest.approx(len(pts) * planar_volume(spec), rel=1e-6)
+    spheres = [f for f in res.shape.Faces if type(f.Surface).__name__ == "Sphere"]
+    assert len(spheres) == len(pts)
+
+
+def test_spherical_dimples_on_a_cylinder_within_1e3():
+    cyl = Part.makeCylinder(10, 20)
+    pts, nrm = grid_on_cylinder(pitch=1.2)
+    spec = TextureSpec(feature="sphere", diameter=0.5, depth=0.05)
+    res = texture_solid(cyl, pts, nrm, spec, faces=[cyl.Faces[0]],
+                        face_ids=np.zeros(len(pts), dtype=int))
+    rep = check_result(res, len(pts), 1e-3)
+    assert rep["volume"]["tolerance"] == 1e-3
+    assert rep["features"]["direct"] == len(pts)
+    # on a convex face a dimple removes less than on a plane
+    assert rep["volume"]["expected"] < len(pts) * planar_volume(spec)
+
+
+def test_bumps_fuse_on_a_plane():
+    box = Part.makeBox(20, 20, 5)
+    pts, nrm = grid_on_top(pitch=2.0)
+    spec = TextureSpec(feature="sphere", diameter=1.0, depth=0.2, fuse=True)
+    res = texture_solid(box, pts, nrm, spec)
+    check_result(res, len(pts), 1e-6)
+    added = res.shape.Volume - box.Volume
+    assert added == pytest.approx(len(pts) * planar_volume(spec), rel=1e-6)
+    assert res.shape.BoundBox.ZMax == pytest.approx(5.2, abs=1e-7)
+
+
+def test_bumps_fuse_on_a_cylinder():
+    cyl = Part.makeCylinder(10, 20)
+    pts, nrm = grid_on_cylinder(pitch=2.0)
+    spec = TextureSpec(feature="sphere", diameter=0.8, depth=0.1, fuse=True)
+    res = texture_solid(cyl, pts, nrm, spec)
+    check_result(res, len(pts), 1e-3)
+    assert res.shape.Volume > cyl.Volume
+
+
+@pytest.mark.parametrize("kind,kw", [("hole", {}), ("hole", {"drill_point": False}),
+                                     ("cone", {}), ("hole", {"fuse": True})])
+def test_holes_cones_and_pins_on_a_plane(kind, kw):
+    box = Part.makeBox(20, 20, 5)
+    pts, nrm = grid_on_top(pitch=2.0)
+    spec = TextureSpec(feature=kind, diameter=0.6, depth=0.5, **kw)
+    res = texture_solid(box, pts, nrm, spec)
+    check_result(res, len(pts), 1e-6)
+
+
+def test_holes_on_a_cylinder_use_tiled_booleans():
+    cyl = Part.makeCylinder(10, 20)
+    pts, nrm = grid_on_cylinder(pitch=2.5)
+    spec = TextureSpec(feature="hole", diameter=0.6, depth=0.4)
+    res = texture_solid(cyl, pts, nrm, spec)
+    rep = check_result(res, len(pts), 1e-3)
+    assert rep["features"]["boolean"] == len(pts)
+
+
+def test_user_tool_on_a_plane(tmp_path):
+    tool = Part.makeBox(0.4, 0.4, 0.6, V(-0.2, -0.2, -0.3))      # half of it below z = 0
+    path = str(tmp_path / "tool.step")
+    tool.exportStep(path)
+    from freecad_micropattern.cad.texture import load_tool
+
+    box = Part.makeBox(20, 20, 5)
+    pts, nrm = grid_on_top(pitch=4.0)
+    spec = TextureSpec(feature="tool", tool_shape=load_tool(path), tool_name="tool.step")
+    res = texture_solid(box, pts, nrm, spec)
+    check_result(res, len(pts), 1e-6)
+    assert box.Volume - res.shape.Volume == pytest.approx(len(pts) * 0.4 * 0.4 * 0.3, rel=1e-9)
+
+
+def test_step_round_trip_keeps_the_volume(tmp_path):
+    cyl = Part.makeCylinder(10, 20)
+    pts, nrm = grid_on_cylinder(pitch=2.0)
+    res = texture_solid(cyl, pts, nrm, TextureSpec(feature="sphere", diameter=0.6, depth=0.06))
+    path = export_step(res.shape, str(tmp_path / "textured.step"))
+    back = Part.read(path)
+    assert len(back.Solids) == 1 and back.isValid()
+    assert back.Volume == pytest.approx(res.shape.Volume, rel=1e-9)
+    assert not [f for f in os.listdir(str(tmp_path)) if f.startswith(".texture-")]
+
+
+def test_skip_boundary_and_boundary_features():
+    box = Part.makeBox(20, 20, 5)
+    pts, nrm = grid_on_top(pitch=2.0, margin=0.1)       # the outer ring crosses the edges
+    spec = TextureSpec(feature="sphere", diameter=0.8, depth=0.08)
+    res = texture_solid(box, pts, nrm, spec)
+    rep = res.report
+    n_edge = int(np.sum((pts[:, 0] < 0.5) | (pts[:, 0] > 19.5) | (pts[:, 1] < 0.5) |
+                        (pts[:, 1] > 19.5)))
+    assert rep["features"]["boundary"] == n_edge
+    assert rep["features"]["boolean"] == n_edge and rep["valid"]
+    assert rep["volume"]["ok"] is True                  # boundary ones measured one by one
+    skipped = texture_solid(box, pts, nrm, TextureSpec(feature="sphere", diameter=0.8, depth=0.08,
+                                                       skip_boundary=True))
+    srep = skipped.report
+    assert srep["features"]["skipped_boundary"] == n_edge
+    assert srep["features"]["direct"] == len(pts) - n_edge
+    assert box.Volume - skipped.shape.Volume == pytest.approx(
+        (len(pts) - n_edge) * planar_volume(spec), rel=1e-6)
+
+
+def test_overlapping_features_are_reported():
+    box = Part.makeBox(20, 20, 5)
+    pts = np.array([[5.0, 5.0, 5.0], [5.3, 5.0, 5.0], [12.0, 12.0, 5.0]])
+    nrm = np.tile([0.0, 0.0, 1.0], (3, 1))
+    spec = TextureSpec(feature="sphere", diameter=0.5, depth=0.05)
+    res = texture_solid(box, pts, nrm, spec)
+    rep = res.report
+    assert rep["overlaps"]["pairs"] == 1 and rep["overlaps"]["listed"] == [[0, 1]]
+    assert rep["features"]["overlapping"] == 2 and rep["features"]["direct"] == 1
+    assert any("overlap" in w for w in rep["warnings"])
+    assert rep["valid"] and rep["volume"]["ok"] is True  # the union, counted once
+    assert box.Volume - res.shape.Volume < 3 * planar_volume(spec)
+
+
+def test_progress_and_cancel():
+    box = Part.makeBox(20, 20, 5)
+    pts, nrm = grid_on_top(pitch=2.0)
+    seen = []
+    texture_solid(box, pts, nrm, TextureSpec(feature="sphere", diameter=0.5, depth=0.05),
+                  progress=lambda f, text: seen.append(f))
+    assert seen and seen[-1] == 1.0 and all(b >= a - 1e-12 for a, b in zip(seen, seen[1:]))
+    calls = []
+
+    def cancel():
+        calls.append(1)
+        return len(calls) > 2
+
+    with pytest.raises(TextureCancelled):
+        texture_solid(box, pts, nrm, TextureSpec(feature="sphere", diameter=0.5, depth=0.05),
+                      cancel=cancel)
+
+
+# ---------------------------------------------------------------- bad input
+
+def test_bad_sizes():
+    with pytest.raises(TextureError, match="diameter must be > 0 mm"):
+        TextureSpec(feature="sphere", diameter=0.0, depth=0.01)
+    with pytest.raises(TextureError, match="diameter must be > 0 mm"):
+        TextureSpec(feature="hole", diameter=-1.0, depth=0.01)
+    with pytest.raises(TextureError, match="depth must be > 0 mm"):
+        TextureSpec(feature="sphere", diameter=0.2, depth=0.0)
+    with pytest.raises(TextureError, match="at most a hemisphere"):
+        TextureSpec(feature="sphere", diameter=0.2, depth=0.2)
+    with pytest.raises(TextureError, match="feature must be one of"):
+        TextureSpec(feature="star", diameter=0.2, depth=0.1)
+
+
+def test_pattern_not_on_the_solid():
+    box = Part.makeBox(20, 20, 5)
+    other = Part.makeBox(20, 20, 5, V(0, 0, 10))
+    pts, nrm = grid_on_top(height=15.0, pitch=4.0)              # on the other box
+    spec = TextureSpec(feature="sphere", diameter=0.5, depth=0.05)
+    with pytest.raises(TextureError, match="not on the faces of the solid"):
+        texture_solid(box, pts, nrm, spec)
+    with pytest.raises(TextureError, match="not a face of the solid"):
+        texture_solid(box, pts, nrm, spec, faces=[other.Faces[5]])
+    with pytest.raises(TextureError, match="point into the solid"):
+        texture_solid(box, grid_on_top(pitch=4.0)[0], -grid_on_top(pitch=4.0)[1], spec)
+
+
+def test_depth_larger_than_the_wall():
+    plate = Part.makeBox(20, 20, 0.3)
+    pts, nrm = grid_on_top(height=0.3, pitch=4.0)
+    with pytest.raises(TextureError, match="larger than the wall"):
+        texture_solid(plate, pts, nrm, TextureSpec(feature="hole", diameter=0.5, depth=0.4))
+    # a fuse may be taller than the plate is thick
+    res = texture_solid(plate, pts, nrm, TextureSpec(feature="hole", diameter=0.5, depth=0.4,
+                                                     fuse=True))
+    assert res.report["valid"]
+
+
+# ---------------------------------------------------------------- the App feature
+
+def test_feature_recomputes_when_the_pattern_changes(tmp_path):
+    from freecad_micropattern.cad import feature, texture_feature
+    from freecad_micropattern.engine.errors import MicroPatternError
+
+    doc = FreeCAD.newDocument("TextureFeature")
+    try:
+        box = doc.addObject("Part::Box", "Box")
+        box.Length, box.Width, box.Height = 10, 10, 3
+        doc.recompute()
+        top = [i + 1 for i, f in enumerate(box.Shape.Faces) if abs(f.CenterOfMass.z - 3) < 1e-9][0]
+        pat = feature.make_pattern([(box, ("Face%d" % top,))], pitch=1.0)
+        tex = texture_feature.make_texture(pat, feature="sphere", diameter=0.4, depth=0.04)
+        assert tex.Proxy.Type == "MicroPatternTexture" and tex.Status == "ok"
+        assert tex.FeatureCount == pat.Count == 100 and tex.Valid
+        assert abs(tex.VolumeError) < 1e-6
+        before = tex.Shape.Volume
+        pat.Pitch = 2.0
+        doc.recompute()
+        assert 0 < pat.Count < 100 and tex.FeatureCount == pat.Count and tex.Status == "ok"
+        assert tex.Shape.Volume > before
+        report = json.loads(tex.Report)
+        assert report["features"]["total"] == pat.Count
+        # bad inputs leave nothing behind
+        names = [o.Name for o in doc.Objects]
+        with pytest.raises(MicroPatternError, match="diameter must be > 0"):
+            texture_feature.make_texture(pat, feature="sphere", diameter=0.0, depth=0.04)
+        with pytest.raises(MicroPatternError, match="larger than the wall"):
+            texture_feature.make_texture(pat, feature="hole", diameter=0.4, depth=5.0)
+        assert [o.Name for o in doc.Objects] == names
+        # plain points and normals, and the proxy survives save / reopen
+        pts, nrm = grid_on_top(size=10, height=3, pitch=2.5)
+        plain = texture_feature.make_texture(base=box, points=pts, normals=nrm, feature="cone",
+                                             diameter=0.5, depth=0.3, name="Plain")
+        assert plain.FeatureCount == len(pts) and plain.Valid
+        path = str(tmp_path / "texture.FCStd")
+        doc.saveAs(path)
+    finally:
+        FreeCAD.closeDocument(doc.Name)
+    doc = FreeCAD.openDocument(path)
+    try:
+        tex = doc.getObject("Texture")
+        assert tex.Proxy.Type == "MicroPatternTexture"
+        doc.getObject("MicroPattern").Pitch = 5.0
+        doc.recompute()
+        assert tex.Status == "ok" and tex.FeatureCount == doc.getObject("MicroPattern").Count
+    finally:
+        FreeCAD.closeDocument(doc.Name)
+
+
+# ---------------------------------------------------------------- the command line
+
+def _cli(*args, cwd):
+    env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1", PYTHONPATH=REPO)
+    return subprocess.run([PY, "-m", "freecad_micropattern"] + [str(a) for a in args],
+                          cwd=str(cwd), capture_output=True, text=True, timeout=300, env=env)
+
+
+def test_cli_texture_on_a_step_file(tmp_path):
+    src = str(tmp_path / "tray.step")
+    MAKE.tray_solid().exportStep(src)
+    top, _ = MAKE.tray_face_numbers(MAKE.tray_solid())
+    out = tmp_path / "textured.step"
+    proc = _cli("texture", src, "--faces", "Face%d" % top, "--pitch", "1.5", "--feature", "sphere",
+                "--diameter", "500um", "--depth", "0.05", "--out", out, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert "Traceback" not in proc.stderr
+    report = json.loads((tmp_path / "textured.json").read_text())
+    assert report["status"] == "ok"
+    feats = report["result"]["features"]
+    assert feats["total"] == report["pattern"]["points"] > 100
+    assert report["result"]["valid"] and report["result"]["volume"]["ok"]
+    assert abs(report["step_roundtrip"]["relative_difference"]) < 1e-6
+    back = Part.read(str(out))
+    assert back.isValid() and len(back.Solids) == 1
+    before = Part.read(src).Volume
+    assert before - back.Volume == pytest.approx(report["result"]["volume"]["expected"], rel=1e-6)
+    assert (os.stat(str(out)).st_mode & 0o044) == 0o044        # not left 0600 by mkstemp
+
+
+def test_cli_texture_bad_input(tmp_path):
+    src = str(tmp_path / "tray.step")
+    MAKE.tray_solid().exportStep(src)
+    out = tmp_path / "t.step"
+    proc = _cli("texture", src, "--pitch", "2", "--feature", "sphere", "--diameter", "0",
+                "--depth", "0.05", "--out", out, cwd=tmp_path)
+    assert proc.returncode == 2 and "diameter must be > 0 mm" in proc.stderr
+    proc = _cli("texture", src, "--pitch", "2", "--feature", "hole", "--diameter", "0.5",
+                "--depth", "20", "--out", out, cwd=tmp_path)
+    assert proc.returncode == 2 and "larger than the wall" in proc.stderr
+    proc = _cli("texture", src, "--pitch", "2", "--feature", "star", "--diameter", "0.5",
+                "--depth", "0.1", "--out", out, cwd=tmp_path)
+    assert proc.returncode == 2 and "sphere, hole, cone or tool:FILE" in proc.stderr
+    assert not out.exists() and "Traceback" not in proc.stderr
