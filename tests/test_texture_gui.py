@@ -1,0 +1,95 @@
+"""The Texture command in the real GUI (FreeCAD under Xvfb, about 20 s).
+
+A designer's steps: select a pattern, run ``MicroPattern_Texture``, tick the
+preview (instanced Coin shapes, no Boolean), OK; build it; change the
+pattern's pitch and see the texture follow; undo.  The script runs inside
+``freecad`` and writes what it saw to a JSON file; any traceback fails.
+"""
+
+import json
+import os
+import shutil
+import subprocess
+import textwrap
+
+import pytest
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+SCRIPT = textwrap.dedent('''
+    import json, os, traceback
+    out = {}
+    try:
+        import FreeCAD, FreeCADGui as Gui
+        Gui.activateWorkbench("MicroPatternWorkbench")
+        out["registered"] = "MicroPattern_Texture" in Gui.listCommands()
+        from freecad_micropattern.gui import commands
+        out["toolbar"] = "MicroPattern_Texture" in commands.TOOLBAR
+        doc = FreeCAD.newDocument("TextureGui")
+        doc.UndoMode = 1
+        box = doc.addObject("Part::Box", "Box")
+        box.Length, box.Width, box.Height = 10, 10, 3
+        doc.recompute()
+        from freecad_micropattern.cad import feature
+        from freecad_micropattern.gui.view_provider import ViewProviderMicroPattern
+        top = [i + 1 for i, f in enumerate(box.Shape.Faces) if abs(f.CenterOfMass.z - 3) < 1e-9][0]
+        pat = feature.make_pattern([(box, ("Face%d" % top,))], pitch=1.0,
+                                   view_provider=ViewProviderMicroPattern)
+        Gui.Selection.clearSelection()
+        Gui.Selection.addSelection(doc.Name, pat.Name)
+        Gui.runCommand("MicroPattern_Texture", 0)
+        out["dialog"] = bool(Gui.Control.activeDialog())
+        import gc
+        from freecad_micropattern.gui.texture_panel import TexturePanel
+        panel = [o for o in gc.get_objects() if isinstance(o, TexturePanel)][-1]
+        panel.diameter.setValue(0.4)
+        panel.depth.setValue(0.04)
+        panel.preview.setChecked(True)
+        out["accepted"] = bool(panel.accept())
+        tex = [o for o in doc.Objects if o.Name.startswith("Texture")][0]
+        sw = tex.ViewObject.Proxy.switch
+        out["preview"] = [tex.Status, sw.whichChild.getValue(), sw.getNumChildren()]
+        tex.Preview = False
+        doc.recompute()
+        out["built"] = [tex.Status, tex.FeatureCount, pat.Count, tex.Valid, sw.whichChild.getValue()]
+        pat.Pitch = 2.0
+        doc.recompute()
+        out["after_pitch"] = [pat.Count, tex.FeatureCount, tex.Status]
+        n = len(doc.Objects)
+        doc.undo()
+        out["undo"] = [n, len(doc.Objects)]
+    except Exception:
+        out["error"] = traceback.format_exc()
+    with open(os.environ["TEXTURE_GUI_OUT"], "w") as fh:
+        json.dump(out, fh)
+    os._exit(0)
+''')
+
+
+@pytest.mark.skipif(not (shutil.which("freecad") and shutil.which("xvfb-run")),
+                    reason="needs the FreeCAD GUI and xvfb-run")
+def test_texture_command_in_the_gui(tmp_path):
+    home = tmp_path / "home"
+    (home / "Mod").mkdir(parents=True)
+    os.symlink(REPO, str(home / "Mod" / "MicroPattern"))
+    script = tmp_path / "texture_gui.py"
+    script.write_text(SCRIPT)
+    result = tmp_path / "out.json"
+    env = dict(os.environ, FREECAD_USER_HOME=str(home), QTWEBENGINE_DISABLE_SANDBOX="1",
+               TEXTURE_GUI_OUT=str(result))
+    env.pop("PYTHONPATH", None)
+    proc = subprocess.run([shutil.which("xvfb-run"), "-a", shutil.which("freecad"), str(script)],
+                          env=env, stdin=subprocess.DEVNULL, capture_output=True, text=True,
+                          timeout=240)
+    assert result.exists(), "no result; FreeCAD said:\n%s\n%s" % (proc.stdout[-3000:],
+                                                                 proc.stderr[-3000:])
+    out = json.loads(result.read_text())
+    assert "error" not in out, out.get("error")
+    assert "Traceback" not in proc.stdout + proc.stderr
+    assert out["registered"] and out["toolbar"] and out["dialog"] and out["accepted"]
+    assert out["preview"] == ["preview", 0, 1]                     # instanced shapes drawn
+    status, made, points, valid, which = out["built"]
+    assert status == "ok" and made == points == 100 and valid and which == -1
+    count, made, status = out["after_pitch"]
+    assert status == "ok" and made == count < 100                   # the texture followed
+    assert out["undo"][1] == out["undo"][0] - 1                     # undo removed it
