@@ -530,7 +530,9 @@ def bench_texture(quick=False):
     targets = []
     for surface in ("plane", "cylinder", "bspline"):
         targets.append(case(900, surface=surface, features=n_big))
-    baseline = [case(1800, surface=s, features=n_big, strategy="onebyone", first=first)
+    cap = 120 if quick else 600
+    baseline = [case(cap + 600, surface=s, features=n_big, strategy="onebyone", first=first,
+                     time_cap=cap)
                 for s in ("cylinder", "bspline")]
     hundred = None if quick else case(1800, surface="cylinder", features=100000)
 
@@ -539,6 +541,8 @@ def bench_texture(quick=False):
         return fmt % v if isinstance(v, (int, float)) and v == v else "–"
 
     def per_feature_ms(r):
+        if r.get("ms_per_boolean"):
+            return r["ms_per_boolean"]          # stopped at the time cap
         if r.get("texture_s") and r.get("points"):
             return 1e3 * r["texture_s"] / r["points"]
         return None
@@ -570,8 +574,9 @@ def bench_texture(quick=False):
     md += ["", "### Targets", "",
            "Targets (issue 7): 10 000 dimples on a cylinder face and on a B-spline face in "
            "under 60 s each, 100 000 in under 15 minutes; the one-by-one Boolean approach on the "
-           "first %d features of the same pattern, as a ratio (one-by-one ms per feature over the "
-           "direct build's)." % first, "",
+           "first %d features of the same pattern (stopped after %d s, per-feature time from "
+           "the Booleans done), as a ratio (one-by-one ms per feature over the direct build's)."
+           % (first, cap), "",
            "| face | dimples | pattern s | texture s | ms / dimple | valid | volume error | checked by | peak MB | stages s |",
            "|---|---:|---:|---:|---:|:-:|---:|---|---:|---|"]
     for r in targets + ([hundred] if hundred else []):
@@ -584,13 +589,16 @@ def bench_texture(quick=False):
             "%.2f" % per_feature_ms(r) if per_feature_ms(r) else "–", r.get("valid", "–"),
             cell(r, "measured_error", "%.1e"), r.get("checked_by", "–"),
             cell(r, "peak_rss_mb", "%.0f"), stages or r.get("status")))
-    md += ["", "| face | one-by-one, first %d: s | ms / feature | direct build ms / feature | ratio |" % first,
-           "|---|---:|---:|---:|---:|"]
+    md += ["", "| face | one-by-one, first %d | s | ms / feature | direct build ms / feature | ratio |" % first,
+           "|---|---|---:|---:|---:|---:|"]
     for r, t in zip(baseline, targets[1:]):
         a, b = per_feature_ms(r), per_feature_ms(t)
-        md.append("| %s | %s | %s | %s | %s |" % (
-            r["case"]["surface"], cell(r, "texture_s", "%.1f"), "%.1f" % a if a else "–",
-            "%.2f" % b if b else "–", "**%.0f×**" % (a / b) if a and b else r.get("status")))
+        done = r.get("booleans_done")
+        md.append("| %s | %s | %s | %s | %s | %s |" % (
+            r["case"]["surface"], ("%d done, stopped" % done) if done is not None else
+            ("valid" if r.get("valid") else r.get("status")), cell(r, "texture_s", "%.1f"),
+            "%.1f" % a if a else "–", "%.2f" % b if b else "–",
+            "**%.0f×**" % (a / b) if a and b else "–"))
     md.append("")
     return "\n".join(md), {"strategies": strategies, "targets": targets, "baseline": baseline,
                            "hundred_k": hundred}

@@ -625,10 +625,9 @@ def _volume_check(solid, spec, infos, loc, kappa, built, boundary, overlapping, 
            "tolerance": tol, "ok": ok, "checked_by": "solid volume",
            "notes": notes, "per_feature_planar_mm3": planar_volume(spec)}
     noise = OCC_VOLUME_ACCURACY * abs(before)
-    # Measure the features themselves when the solid's volume misses the tolerance (or uses
-    # more than half of it) by no more than OpenCASCADE's own accuracy.
-    close = ok is False or (ok is True and abs(rel) > 0.5 * tol)
-    if close and abs(change - expected) <= noise:
+    # Measure the features themselves when the solid's volume misses the tolerance by no more
+    # than OpenCASCADE's own accuracy (about 1 ms a feature, so only then).
+    if ok is False and abs(change - expected) <= noise:
         passed_globally = ok is True
         if not passed_globally:
             notes.append("the solid's volume misses the tolerance by less than OpenCASCADE's "

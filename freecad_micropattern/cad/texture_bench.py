@@ -11,7 +11,8 @@ r 10 × 20 lateral face, ``bspline`` the 55 × 55 mm wavy B-spline top of a
 10 mm slab), ``features`` (about how many), ``strategy`` (``auto``,
 ``boolean``, ``single``, ``onebyone``), ``first`` (texture only the first
 n points, for the one-by-one baseline), ``feature`` (default sphere),
-``tile_size``.  The pattern pitch follows from the face area and the
+``tile_size``, ``time_cap`` (seconds: stop between Booleans and report how many were
+done).  The pattern pitch follows from the face area and the
 count; D = pitch / 2, depth = D / 10.
 """
 
@@ -61,7 +62,7 @@ def run_case(case):
 
     from ..engine import Settings
     from .run import pattern_faces
-    from .texture import TextureCheckError, TextureSpec, texture_solid
+    from .texture import TextureCancelled, TextureCheckError, TextureSpec, texture_solid
 
     solid, face = case_solid(case["surface"])
     count = int(case["features"])
@@ -80,14 +81,33 @@ def run_case(case):
     t = time.perf_counter()
     out = {"case": case, "points": int(len(points)), "pattern_s": t_pattern,
            "pitch_mm": pitch, "diameter_mm": diameter}
+    cap = case.get("time_cap")
+    booleans_done = [0]
+
+    def progress(fraction, text):
+        if text.startswith("Boolean: "):
+            booleans_done[0] = int(text.split()[1])
+
+    def cancel():
+        return cap is not None and time.perf_counter() - t > cap
+
     try:
         res = texture_solid(solid, points, normals, spec, faces=[face],
-                            face_ids=np.zeros(len(points), dtype=np.int64))
+                            face_ids=np.zeros(len(points), dtype=np.int64), progress=progress,
+                            cancel=cancel)
         rep = res.report
         out["status"] = "ok"
     except TextureCheckError as exc:
         rep = exc.report
         out["status"] = "failed checks: %s" % exc
+    except TextureCancelled:
+        elapsed = time.perf_counter() - t
+        out.update({"status": "stopped at the %d s cap after %d of %d Booleans"
+                    % (cap, booleans_done[0], len(points)), "texture_s": elapsed,
+                    "booleans_done": booleans_done[0],
+                    "ms_per_boolean": 1e3 * elapsed / max(1, booleans_done[0]),
+                    "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0})
+        return out
     out["texture_s"] = time.perf_counter() - t
     vol = rep["volume"]
     out.update({"valid": rep.get("valid"), "solids": rep.get("solids"),
