@@ -37,6 +37,7 @@ from ..engine.errors import MicroPatternError, SettingsError
 from ..engine.settings import FIELDS, Settings
 from . import export
 from .freecad_env import import_freecad
+from .proxy_state import ProxyState
 
 FreeCAD, Part, Mesh, MeshPart = import_freecad()
 
@@ -555,7 +556,7 @@ def vertex_compound(points):
 
 # ---------------------------------------------------------------- the proxy
 
-class MicroPatternFeature:
+class MicroPatternFeature(ProxyState):
     """App proxy of a MicroPattern feature (``Part::FeaturePython``).
 
     Transient (never saved): the last result (:class:`run.CadPatternResult`)
@@ -563,30 +564,14 @@ class MicroPatternFeature:
     provider and the exports do not convert 200 k Vectors again.
     """
 
+    TYPE = TYPE
+    VERSION = VERSION
+
     def __init__(self, obj):
-        self.Type = TYPE
-        self.Version = VERSION
+        self._init_state()
         obj.Proxy = self
         add_properties(obj)
         obj.Status = "not computed yet"
-
-    # -- state (0.20 uses __getstate__/__setstate__, 0.21+ dumps/loads)
-    def __getstate__(self):
-        return {"Type": TYPE, "Version": VERSION}
-
-    def __setstate__(self, state):
-        state = state or {}
-        if isinstance(state, str):      # a Draft-style plain type string
-            state = {"Type": state}
-        self.Type = state.get("Type", TYPE)
-        self.Version = state.get("Version", VERSION)
-        return None
-
-    def dumps(self):
-        return self.__getstate__()
-
-    def loads(self, state):
-        return self.__setstate__(state)
 
     # -- document events
     def onDocumentRestored(self, obj):

@@ -23,6 +23,7 @@ import numpy as np
 
 from ..engine.errors import MicroPatternError
 from .freecad_env import import_freecad
+from .proxy_state import ProxyState
 from .texture_tools import KINDS, STRATEGIES, TextureSpec
 
 FreeCAD, Part, Mesh, MeshPart = import_freecad()
@@ -159,36 +160,21 @@ def pattern_input(obj):
     return points, normals, faces, face_ids
 
 
-class MicroPatternTextureFeature:
+class MicroPatternTextureFeature(ProxyState):
     """App proxy of a MicroPattern Texture feature (``Part::FeaturePython``).
 
     Transient: ``last_result`` (:class:`texture.TextureResult`) of the last
     recompute, for the GUI and scripts.
     """
 
+    TYPE = TYPE
+    VERSION = VERSION
+
     def __init__(self, obj):
-        self.Type = TYPE
-        self.Version = VERSION
+        self._init_state()
         obj.Proxy = self
         add_properties(obj)
         obj.Status = "not computed yet"
-
-    def __getstate__(self):
-        return {"Type": TYPE, "Version": VERSION}
-
-    def __setstate__(self, state):
-        state = state or {}
-        if isinstance(state, str):
-            state = {"Type": state}
-        self.Type = state.get("Type", TYPE)
-        self.Version = state.get("Version", VERSION)
-        return None
-
-    def dumps(self):
-        return self.__getstate__()
-
-    def loads(self, state):
-        return self.__setstate__(state)
 
     def onDocumentRestored(self, obj):
         self.Type = TYPE

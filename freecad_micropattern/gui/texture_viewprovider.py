@@ -17,6 +17,7 @@ import math
 import FreeCAD
 import FreeCADGui as Gui
 
+from ..cad.proxy_state import StatelessViewProxy
 from . import icon_path
 
 #: Instances drawn by the preview at most.
@@ -75,23 +76,11 @@ def preview_node(points, normals, feature, diameter, depth, fuse, limit=PREVIEW_
     return root
 
 
-class ViewProviderTexture:
+class ViewProviderTexture(StatelessViewProxy):
     """Draws a texture feature (Part's drawing plus the optional preview)."""
 
     def __init__(self, vobj):
         vobj.Proxy = self
-
-    def __getstate__(self):
-        return None
-
-    def __setstate__(self, state):
-        return None
-
-    def dumps(self):
-        return None
-
-    def loads(self, state):
-        return None
 
     def attach(self, vobj):
         from pivy import coin

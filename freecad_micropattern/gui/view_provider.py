@@ -15,6 +15,7 @@ import FreeCAD
 import FreeCADGui as Gui
 from PySide import QtCore, QtGui
 
+from ..cad.proxy_state import StatelessViewProxy
 from . import icon_path, preferences
 from .coin_pattern import PatternNodes
 
@@ -59,25 +60,12 @@ def add_view_properties(vobj):
     vobj.PointSize = float(preferences.get("PointSize"))
 
 
-class ViewProviderMicroPattern:
+class ViewProviderMicroPattern(StatelessViewProxy):
     """Draws a MicroPattern feature; double-click edits it in the task panel."""
 
     def __init__(self, vobj):
         vobj.Proxy = self
         add_view_properties(vobj)
-
-    # -- state: nothing to save (0.20 __getstate__/__setstate__, 0.21+ dumps/loads)
-    def __getstate__(self):
-        return None
-
-    def __setstate__(self, state):
-        return None
-
-    def dumps(self):
-        return None
-
-    def loads(self, state):
-        return None
 
     # -- Coin
     def attach(self, vobj):

@@ -1,0 +1,51 @@
+"""What a FeaturePython proxy saves in the document: its type name and version.
+
+FreeCAD 0.20 pickles a proxy through ``__getstate__``/``__setstate__``, 0.21
+and later through ``dumps``/``loads``; both store ``{"Type", "Version"}``.
+A subclass sets ``TYPE`` and ``VERSION``.  The stored class name is the
+subclass's own, so documents saved before this mixin existed still open.
+"""
+
+
+class ProxyState:
+    """Mixin: ``self.Type`` and ``self.Version`` saved with the document."""
+
+    TYPE = ""
+    VERSION = 1
+
+    def _init_state(self):
+        self.Type = self.TYPE
+        self.Version = self.VERSION
+
+    def __getstate__(self):
+        return {"Type": self.TYPE, "Version": self.VERSION}
+
+    def __setstate__(self, state):
+        state = state or {}
+        if isinstance(state, str):      # a Draft-style plain type string
+            state = {"Type": state}
+        self.Type = state.get("Type", self.TYPE)
+        self.Version = state.get("Version", self.VERSION)
+        return None
+
+    def dumps(self):
+        return self.__getstate__()
+
+    def loads(self, state):
+        return self.__setstate__(state)
+
+
+class StatelessViewProxy:
+    """Mixin for view providers that save nothing (all their state is rebuilt in attach)."""
+
+    def __getstate__(self):
+        return None
+
+    def __setstate__(self, state):
+        return None
+
+    def dumps(self):
+        return None
+
+    def loads(self, state):
+        return None
