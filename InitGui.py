@@ -53,3 +53,18 @@ class MicroPatternWorkbench(Gui.Workbench):
 
 
 Gui.addWorkbench(MicroPatternWorkbench())
+
+
+def _install_restore_observer():
+    """Patterns and textures made without the GUI get our view providers when opened."""
+    import FreeCAD
+
+    try:
+        from freecad_micropattern.gui import restore
+
+        restore.install()
+    except Exception as exc:            # never stop FreeCAD from starting
+        FreeCAD.Console.PrintWarning("MicroPattern: %s\n" % exc)
+
+
+_install_restore_observer()

@@ -12,6 +12,7 @@ Modules::
     view_provider  Coin drawing of a MicroPattern feature
     coin_pattern   the Coin nodes of points and normal glyphs (feature and preview)
     preferences    Edit > Preferences > MicroPattern and the defaults it stores
+    restore        our view providers for documents made without the GUI (FreeCADCmd)
     datums         points as datum points and lines
     exporting      file dialogs and messages of the export commands
     testing        helpers of the GUI test suite (TestMicroPatternGui)

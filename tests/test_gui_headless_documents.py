@@ -1,0 +1,104 @@
+"""A document made without the GUI (FreeCADCmd, a batch script) opened in the GUI.
+
+The pattern and the texture are made and saved in this (headless) process;
+FreeCAD's GUI under Xvfb then opens the file straight away, without
+activating the workbench, as a designer would from the start page.  The
+objects must come up with MicroPattern's own view providers: point glyphs
+in the Coin scene and double-click editing, not Part's default drawing.
+"""
+
+import json
+import os
+import shutil
+import subprocess
+import textwrap
+
+import pytest
+
+from cad_support import FreeCAD  # noqa: F401  (FreeCAD importable, GuiUp False)
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+SCRIPT = textwrap.dedent('''
+    import json, os, traceback
+    out = {}
+    try:
+        import FreeCAD, FreeCADGui as Gui
+        from freecad_micropattern.gui import testing
+        doc = FreeCAD.openDocument(os.environ["HEADLESS_DOC"])
+        testing.process(0.3)
+        pat, tex = doc.getObject("MicroPattern"), doc.getObject("Texture")
+        out["types"] = [type(pat.ViewObject.Proxy).__name__, type(tex.ViewObject.Proxy).__name__]
+        out["display_mode"] = pat.ViewObject.DisplayMode
+        out["count"] = pat.Count
+        out["coin"] = testing.coin_counts(pat)
+        out["texture_icon"] = os.path.basename(tex.ViewObject.Proxy.getIcon())
+        out["edit"] = bool(Gui.ActiveDocument.setEdit(pat.Name, 0))
+        testing.process(0.2)
+        out["dialog"] = bool(Gui.Control.activeDialog())
+        Gui.ActiveDocument.resetEdit()
+        testing.process(0.1)
+        path = os.path.join(os.path.dirname(os.environ["HEADLESS_DOC"]), "saved_in_gui.FCStd")
+        doc.saveAs(path)
+        FreeCAD.closeDocument(doc.Name)
+        doc = FreeCAD.openDocument(path)
+        testing.process(0.3)
+        out["types_after_save"] = [type(doc.getObject(n).ViewObject.Proxy).__name__
+                                   for n in ("MicroPattern", "Texture")]
+        out["report"] = testing.report_view_text()
+    except Exception:
+        out["error"] = traceback.format_exc()
+    with open(os.environ["HEADLESS_OUT"], "w") as fh:
+        json.dump(out, fh)
+    os._exit(0)
+''')
+
+
+def _make_headless_document(path):
+    import freecad_micropattern
+    from freecad_micropattern.cad import texture_feature
+
+    assert not FreeCAD.GuiUp
+    doc = FreeCAD.newDocument("Headless")
+    try:
+        box = doc.addObject("Part::Box", "Box")
+        box.Length, box.Width, box.Height = 10, 10, 3
+        doc.recompute()
+        top = [i + 1 for i, f in enumerate(box.Shape.Faces) if abs(f.CenterOfMass.z - 3) < 1e-9][0]
+        pat = freecad_micropattern.make_pattern([(box, ("Face%d" % top,))], pitch=1.0, doc=doc)
+        tex = texture_feature.make_texture(pat, feature="sphere", diameter=0.4, depth=0.04)
+        assert (pat.Name, tex.Name) == ("MicroPattern", "Texture") and tex.Status == "ok"
+        doc.saveAs(str(path))
+        return pat.Count
+    finally:
+        FreeCAD.closeDocument(doc.Name)
+
+
+@pytest.mark.skipif(not (shutil.which("freecad") and shutil.which("xvfb-run")),
+                    reason="needs the FreeCAD GUI and xvfb-run")
+def test_headless_document_opens_with_our_view_providers(tmp_path):
+    count = _make_headless_document(tmp_path / "headless.FCStd")
+    home = tmp_path / "home"
+    (home / "Mod").mkdir(parents=True)
+    os.symlink(REPO, str(home / "Mod" / "MicroPattern"))
+    script = tmp_path / "open_headless.py"
+    script.write_text(SCRIPT)
+    result = tmp_path / "out.json"
+    env = dict(os.environ, FREECAD_USER_HOME=str(home), QTWEBENGINE_DISABLE_SANDBOX="1",
+               HEADLESS_DOC=str(tmp_path / "headless.FCStd"), HEADLESS_OUT=str(result))
+    env.pop("PYTHONPATH", None)
+    proc = subprocess.run([shutil.which("xvfb-run"), "-a", shutil.which("freecad"), str(script)],
+                          env=env, stdin=subprocess.DEVNULL, capture_output=True, text=True,
+                          timeout=240)
+    assert result.exists(), "no result; FreeCAD said:\n%s\n%s" % (proc.stdout[-3000:],
+                                                                 proc.stderr[-3000:])
+    out = json.loads(result.read_text())
+    assert "error" not in out, out.get("error")
+    assert "Traceback" not in proc.stdout + proc.stderr + out["report"], out["report"][-3000:]
+    assert out["types"] == ["ViewProviderMicroPattern", "ViewProviderTexture"]
+    assert out["display_mode"] == "Pattern"
+    assert out["count"] == count == 100
+    assert out["coin"]["points"] == count                  # the glyphs are drawn
+    assert out["texture_icon"] == "MicroPattern_Texture.svg"
+    assert out["edit"] and out["dialog"]                    # double-click editing works
+    assert out["types_after_save"] == ["ViewProviderMicroPattern", "ViewProviderTexture"]
