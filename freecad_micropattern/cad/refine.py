@@ -10,23 +10,23 @@ step uses the part of the residual in the current tangent plane, so the
 answer is the true foot point even though the derivatives of the start
 are reused.
 
-Cost: OCC has no vectorised evaluation, so every step is one C call per
-point (``Surface.value`` 0.6 µs, ``Surface.getDN`` 1.1 µs,
-``Surface.normal`` 1 µs): about 8 calls a point in all, fed and read through ``itertools.starmap`` and
-``numpy.fromiter`` without Python-level loops; ``Surface.parameter`` (OCC's
-own projection, 0.4 ms on a B-spline) is used only for the few points whose
-start is far off, and by :mod:`.verify` to check a sample independently.
+Cost: the surface is evaluated through :mod:`.surface_eval`: in numpy for
+planes, cylinders, cones, spheres, tori and surfaces of revolution or
+extrusion of B-spline curves (checked against OCC on the face first), else
+one OCC call per point (``Surface.value`` 0.6 µs, ``Surface.getDN`` 1.1 µs,
+``Surface.normal`` 1 µs; about 8 calls a point).  ``Surface.parameter``
+(OCC's own projection, 0.4 ms on a B-spline) is used only for the few points
+whose start is far off, and by :mod:`.verify` to check a sample
+independently.
 """
 
 import time
 from dataclasses import dataclass, field
-from itertools import chain, starmap
-
 import numpy as np
 
 from ..engine.errors import SettingsError
 from .freecad_env import import_freecad
-from .tessellate import values
+from .surface_eval import evaluator
 
 FreeCAD, Part, Mesh, MeshPart = import_freecad()
 
@@ -94,16 +94,6 @@ def topology_corner_uv(tess, topology):
     return cuv, flipped
 
 
-def _derivatives(surface, uv):
-    lst = uv.tolist()
-    n = len(lst)
-    du = np.fromiter(chain.from_iterable(starmap(surface.getDN, ((u, v, 1, 0) for u, v in lst))),
-                     dtype=np.float64, count=3 * n).reshape(n, 3)
-    dv = np.fromiter(chain.from_iterable(starmap(surface.getDN, ((u, v, 0, 1) for u, v in lst))),
-                     dtype=np.float64, count=3 * n).reshape(n, 3)
-    return du, dv
-
-
 def _bounds(face, surface):
     """(u0, u1, v0, v1) to clamp to, with ±inf where the face wraps a periodic direction."""
     u0, u1, v0, v1 = face.ParameterRange
@@ -119,7 +109,8 @@ def _bounds(face, surface):
     return out
 
 
-def project(surface, points, uv, bounds, max_iterations=MAX_ITERATIONS, tolerance=STEP_TOLERANCE):
+def project(surface, points, uv, bounds, max_iterations=MAX_ITERATIONS, tolerance=STEP_TOLERANCE,
+            ev=None):
     """Closest points of ``surface`` to ``points`` by Gauss-Newton from ``uv``.
 
     points: (n, 3) mm; uv: (n, 2) start; bounds: (u0, u1, v0, v1) clamp box.
@@ -133,9 +124,12 @@ def project(surface, points, uv, bounds, max_iterations=MAX_ITERATIONS, toleranc
     derivatives.  A point stops at the last evaluated (u, v) once the step
     it would take is below ``tolerance``, so ``S(u, v)`` and the normal need
     no further evaluation.
+    ev: the surface's :func:`surface_eval.evaluator` (made here if None).
     Returns ``(uv (n, 2), s (n, 3) = S(uv), normal (n, 3) surface.normal at
     uv (NaN rows where undefined), iterations (n,) int64, converged (n,) bool)``.
     """
+    if ev is None:
+        ev = evaluator(surface, bounds)
     uv = np.array(uv, dtype=np.float64).reshape(-1, 2)
     lo = np.array([bounds[0], bounds[2]])
     hi = np.array([bounds[1], bounds[3]])
@@ -151,11 +145,12 @@ def project(surface, points, uv, bounds, max_iterations=MAX_ITERATIONS, toleranc
         if len(active) == 0:
             break
         q = uv[active]
-        s = values(surface, q)
-        nrm = _normals(surface, q)
+        # Fresh derivatives cost nothing extra when the evaluation is vectorised.
+        fresh = it == 0 or it == REFRESH_AT or ev.kind != "occ"
+        s, nrm, d_u_, d_v_ = ev.evaluate(q, derivatives=fresh)
         out_s[active], out_n[active] = s, nrm
-        if it == 0 or it == REFRESH_AT:
-            su[active], sv[active] = _derivatives(surface, q)
+        if fresh:
+            su[active], sv[active] = d_u_, d_v_
         a_u, a_v = su[active], sv[active]
         r = points[active] - s
         good = np.all(np.isfinite(nrm), axis=1)
@@ -184,21 +179,9 @@ def project(surface, points, uv, bounds, max_iterations=MAX_ITERATIONS, toleranc
         active = active[move]
         uv[active] = np.clip(q, lo, hi)
     if len(active):                      # out of iterations: evaluate where they ended
-        out_s[active] = values(surface, uv[active])
-        out_n[active] = _normals(surface, uv[active])
+        out_s[active] = ev.value(uv[active])
+        out_n[active] = ev.normal(uv[active])
     return uv, out_s, out_n, iters, converged
-
-
-def _normals(surface, uv):
-    """(n, 3) ``surface.normal`` at uv; NaN rows where it is undefined (a pole)."""
-    def one(u, v):
-        try:
-            return tuple(surface.normal(u, v))
-        except Exception:  # noqa: BLE001 - singular point
-            return (np.nan, np.nan, np.nan)
-    n = len(uv)
-    return np.fromiter(chain.from_iterable(starmap(one, uv.tolist())),
-                       dtype=np.float64, count=3 * n).reshape(n, 3)
 
 
 def _angle_deg(a, b):
@@ -242,26 +225,30 @@ def refine_points(tess, topology, tri, bary, points, normals, mode="exact", inve
     iters = np.zeros(n, dtype=np.int64)
     conv = np.zeros(n, dtype=bool)
     restarts = reverted = singular = 0
+    kinds = {}
     for k in np.unique(face):
         idx = np.nonzero(face == k)[0]
         surface = tess.surfaces[k]
+        bounds = _bounds(tess.faces[k], surface)
+        ev = evaluator(surface, bounds)
+        kinds[ev.kind] = kinds.get(ev.kind, 0) + len(idx)
         p = points[idx]
         start = uv0[idx]
-        s0 = values(surface, start)
+        s0 = ev.value(start)
         d0 = np.linalg.norm(p - s0, axis=1)
         far = np.nonzero(d0 > far_limit)[0]
         if len(far):
             restarts += len(far)
             start[far] = [surface.parameter(FreeCAD.Vector(*q)) for q in p[far].tolist()]
-            s0[far] = values(surface, start[far])
+            s0[far] = ev.value(start[far])
             d0[far] = np.linalg.norm(p[far] - s0[far], axis=1)
-        fuv, s, nrm, it, ok = project(surface, p, start, _bounds(tess.faces[k], surface))
+        fuv, s, nrm, it, ok = project(surface, p, start, bounds, ev=ev)
         d = np.linalg.norm(p - s, axis=1)
         worse = d > d0 * (1 + 1e-9) + STEP_TOLERANCE
         if np.any(worse):                   # never end farther than the start
             reverted += int(np.count_nonzero(worse))
             fuv[worse], s[worse] = start[worse], s0[worse]
-            nrm[worse] = _normals(surface, start[worse])
+            nrm[worse] = ev.normal(start[worse])
         nrm = nrm * tess.normal_sign[k]
         bad = ~np.all(np.isfinite(nrm), axis=1)
         if np.any(bad):
@@ -290,6 +277,7 @@ def refine_points(tess, topology, tri, bary, points, normals, mode="exact", inve
         "singular_normals": int(singular),
         "flipped_by_mesh_orientation": int(np.count_nonzero(orientation * (-1 if invert else 1) < 0)),
         "offset_max_mm": float(offset.max()) if n else 0.0,
+        "evaluation": kinds,
         "seconds": time.perf_counter() - t0,
     }
     return Refinement(out_p, out_n, uv, proj, exact_n, face, offset, deviation,

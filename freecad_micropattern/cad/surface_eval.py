@@ -1,0 +1,379 @@
+"""Surface evaluation for many parameters at once: S(u, v), dS/du, dS/dv, unit normal.
+
+OpenCASCADE evaluates one point a call (``Surface.value`` ~0.6 µs,
+``getDN`` ~1.1 µs, ``normal`` ~1 µs), and the exact refinement needs about
+eight calls a point: 10-16 s for the million points of the glass at
+d = 0.1 mm.  :func:`evaluator` returns, for the surfaces CAD parts are mostly
+made of, an evaluator that does the same in numpy (and scipy's B-splines):
+
+- ``Plane``, ``Cylinder``, ``Cone``, ``Sphere``, ``Toroid`` (frame and sizes
+  read from OCC's own derivatives at (0, 0));
+- ``SurfaceOfRevolution`` and ``SurfaceOfExtrusion`` whose basis curve is a
+  B-spline or Bézier curve (rational or not, periodic or not);
+
+and for every other surface :class:`OccEvaluator`, the one-call-a-point
+loop.  A vectorised evaluator is used only after it has matched OCC on a
+7 × 7 grid over the face's parameter range (value, both derivatives and the
+normal, to 1e-9 of the face's size); otherwise OCC's is used.  Normals where
+S_u × S_v vanishes (a pole, an apex) are asked of OCC point by point, as
+before, and are NaN where OCC has none either.
+
+Arrays: uv (n, 2) float64; value, derivatives, normal: (n, 3) float64 mm
+(normal unit, NaN rows where undefined).
+"""
+
+from itertools import chain, starmap
+
+import numpy as np
+
+#: A vectorised evaluator must match OCC to this, relative to the face's size.
+MATCH_TOLERANCE = 1e-9
+#: Grid (per direction) of the check against OCC.
+CHECK_GRID = 7
+#: Points evaluated at a time by the numpy evaluators.
+CHUNK = 1 << 14
+
+
+def _fromiter(items, n):
+    return np.fromiter(chain.from_iterable(items), dtype=np.float64, count=3 * n).reshape(n, 3)
+
+
+class OccEvaluator:
+    """OCC's own evaluation, one C call per point (any surface)."""
+
+    kind = "occ"
+
+    def __init__(self, surface):
+        self.surface = surface
+
+    def value(self, uv):
+        uv = np.asarray(uv, dtype=np.float64).reshape(-1, 2)
+        return _fromiter(starmap(self.surface.value, uv.tolist()), len(uv))
+
+    def derivatives(self, uv):
+        """(du (n, 3), dv (n, 3))."""
+        uv = np.asarray(uv, dtype=np.float64).reshape(-1, 2)
+        lst, n, dn = uv.tolist(), len(uv), self.surface.getDN
+        du = _fromiter(starmap(dn, ((u, v, 1, 0) for u, v in lst)), n)
+        dv = _fromiter(starmap(dn, ((u, v, 0, 1) for u, v in lst)), n)
+        return du, dv
+
+    def normal(self, uv):
+        uv = np.asarray(uv, dtype=np.float64).reshape(-1, 2)
+        surface = self.surface
+
+        def one(u, v):
+            try:
+                return tuple(surface.normal(u, v))
+            except Exception:  # noqa: BLE001 - singular point
+                return (np.nan, np.nan, np.nan)
+
+        return _fromiter(starmap(one, uv.tolist()), len(uv))
+
+    def evaluate(self, uv, derivatives=True):
+        """(S, unit normal, Su, Sv) at uv; Su and Sv are None unless ``derivatives``."""
+        du, dv = self.derivatives(uv) if derivatives else (None, None)
+        return self.value(uv), self.normal(uv), du, dv
+
+
+class _Vectorised(OccEvaluator):
+    """Base of the numpy evaluators: subclasses give ``_eval(u, v) -> (S, Su, Sv)``.
+
+    Work goes in chunks of :data:`CHUNK` points, so the temporaries stay in cache.
+    """
+
+    def _all(self, uv):
+        uv = np.asarray(uv, dtype=np.float64).reshape(-1, 2)
+        n = len(uv)
+        s, su, sv = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+        for a in range(0, n, CHUNK):
+            b = min(n, a + CHUNK)
+            s[a:b], su[a:b], sv[a:b] = self._eval(uv[a:b, 0], uv[a:b, 1])
+        return uv, s, su, sv
+
+    def value(self, uv):
+        return self._all(uv)[1]
+
+    def derivatives(self, uv):
+        return self._all(uv)[2:]
+
+    def normal(self, uv):
+        return self.evaluate(uv)[1]
+
+    def evaluate(self, uv, derivatives=True):
+        uv, s, su, sv = self._all(uv)
+        c = _cross(su, sv)
+        length = np.sqrt(np.einsum("ij,ij->i", c, c))
+        scale = np.sqrt(np.einsum("ij,ij->i", su, su) * np.einsum("ij,ij->i", sv, sv))
+        weak = ~(length > 1e-10 * scale)
+        c /= np.where(weak, 1.0, length)[:, None]
+        if np.any(weak):                      # poles and apexes: OCC decides, as before
+            c[weak] = OccEvaluator.normal(self, uv[weak])
+        return s, c, su, sv
+
+
+def _cross(a, b):
+    """Row-wise a × b of two (n, 3) arrays (numpy's cross is several times slower)."""
+    out = np.empty_like(a)
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
+
+
+def _skew(d):
+    """(3, 3) K with q @ K = d × q for rows q."""
+    return np.array([[0.0, d[2], -d[1]], [-d[2], 0.0, d[0]], [d[1], -d[0], 0.0]])
+
+
+def _vec(v):
+    return np.array([v.x, v.y, v.z], dtype=np.float64)
+
+
+class PlaneEvaluator(_Vectorised):
+    kind = "plane"
+
+    def __init__(self, surface):
+        super().__init__(surface)
+        self.o = _vec(surface.value(0.0, 0.0))
+        self.x = _vec(surface.getDN(0.0, 0.0, 1, 0))
+        self.y = _vec(surface.getDN(0.0, 0.0, 0, 1))
+
+    def _eval(self, u, v):
+        s = self.o + u[:, None] * self.x + v[:, None] * self.y
+        n = len(u)
+        return s, np.broadcast_to(self.x, (n, 3)).copy(), np.broadcast_to(self.y, (n, 3)).copy()
+
+
+class _RevolvedFrame:
+    """x, y (unit, radial at u = 0 and u = π/2) and z (axis) of a surface of revolution type."""
+
+    @staticmethod
+    def axes(surface):
+        z = _vec(surface.Axis)
+        z /= np.linalg.norm(z)
+        du = _vec(surface.getDN(0.0, 0.0, 1, 0))          # = ρ(0) · y
+        y = du / np.linalg.norm(du)
+        x = np.cross(y, z)
+        return x, y, z
+
+
+class CylinderEvaluator(_Vectorised):
+    """OCC: S = C + R (cos u X + sin u Y) + v Z."""
+
+    kind = "cylinder"
+
+    def __init__(self, surface):
+        super().__init__(surface)
+        self.x, self.y, self.z = _RevolvedFrame.axes(surface)
+        self.r = float(surface.Radius)
+        self.c = _vec(surface.value(0.0, 0.0)) - self.r * self.x
+
+    def _eval(self, u, v):
+        cu, su_ = np.cos(u)[:, None], np.sin(u)[:, None]
+        radial = cu * self.x + su_ * self.y
+        s = self.c + self.r * radial + v[:, None] * self.z
+        d_u = self.r * (-su_ * self.x + cu * self.y)
+        d_v = np.broadcast_to(self.z, s.shape).copy()
+        return s, d_u, d_v
+
+
+class ConeEvaluator(_Vectorised):
+    """OCC: S = C + (R + v sin a)(cos u X + sin u Y) + v cos a Z (a: semi-angle)."""
+
+    kind = "cone"
+
+    def __init__(self, surface):
+        super().__init__(surface)
+        self.x, self.y, self.z = _RevolvedFrame.axes(surface)
+        self.r = float(surface.Radius)
+        a = float(surface.SemiAngle)
+        self.sa, self.ca = np.sin(a), np.cos(a)
+        self.c = _vec(surface.value(0.0, 0.0)) - self.r * self.x
+
+    def _eval(self, u, v):
+        cu, su_ = np.cos(u)[:, None], np.sin(u)[:, None]
+        radial = cu * self.x + su_ * self.y
+        rho = (self.r + v * self.sa)[:, None]
+        s = self.c + rho * radial + (v * self.ca)[:, None] * self.z
+        d_u = rho * (-su_ * self.x + cu * self.y)
+        d_v = self.sa * radial + self.ca * self.z
+        return s, d_u, d_v
+
+
+class SphereEvaluator(_Vectorised):
+    """OCC: S = C + R cos v (cos u X + sin u Y) + R sin v Z."""
+
+    kind = "sphere"
+
+    def __init__(self, surface):
+        super().__init__(surface)
+        self.x, self.y, self.z = _RevolvedFrame.axes(surface)
+        self.r = float(surface.Radius)
+        self.c = _vec(surface.Center)
+
+    def _eval(self, u, v):
+        cu, su_ = np.cos(u)[:, None], np.sin(u)[:, None]
+        cv, sv_ = np.cos(v)[:, None], np.sin(v)[:, None]
+        radial = cu * self.x + su_ * self.y
+        s = self.c + self.r * (cv * radial + sv_ * self.z)
+        d_u = self.r * cv * (-su_ * self.x + cu * self.y)
+        d_v = self.r * (-sv_ * radial + cv * self.z)
+        return s, d_u, d_v
+
+
+class ToroidEvaluator(_Vectorised):
+    """OCC: S = C + (R + r cos v)(cos u X + sin u Y) + r sin v Z."""
+
+    kind = "toroid"
+
+    def __init__(self, surface):
+        super().__init__(surface)
+        self.x, self.y, self.z = _RevolvedFrame.axes(surface)
+        self.big = float(surface.MajorRadius)
+        self.small = float(surface.MinorRadius)
+        self.c = _vec(surface.Center)
+
+    def _eval(self, u, v):
+        cu, su_ = np.cos(u)[:, None], np.sin(u)[:, None]
+        cv, sv_ = np.cos(v)[:, None], np.sin(v)[:, None]
+        radial = cu * self.x + su_ * self.y
+        rho = self.big + self.small * cv
+        s = self.c + rho * radial + self.small * sv_ * self.z
+        d_u = rho * (-su_ * self.x + cu * self.y)
+        d_v = self.small * (-sv_ * radial + cv * self.z)
+        return s, d_u, d_v
+
+
+class CurveEvaluator:
+    """A B-spline or Bézier curve (rational or not) as scipy B-splines: C(t), C'(t)."""
+
+    def __init__(self, curve):
+        from scipy.interpolate import BSpline
+
+        kind = type(curve).__name__
+        if kind == "BezierCurve":
+            c = curve.copy()
+            poles, weights = c.getPoles(), c.getWeights()
+            degree = c.Degree
+            knots = np.concatenate([np.zeros(degree + 1), np.ones(degree + 1)])
+        elif kind == "BSplineCurve":
+            c = curve.copy()
+            if c.isPeriodic():
+                c.setNotPeriodic()          # same geometry and parameters, clamped knots
+            poles, weights, degree = c.getPoles(), c.getWeights(), c.Degree
+            knots = np.repeat(np.array(c.getKnots(), dtype=np.float64),
+                              np.array(c.getMultiplicities(), dtype=np.int64))
+        else:
+            raise TypeError("not a B-spline or Bézier curve: %s" % kind)
+        p = np.array([[q.x, q.y, q.z] for q in poles], dtype=np.float64)
+        w = np.array(weights, dtype=np.float64).reshape(-1)
+        self.rational = bool(np.ptp(w) > 0)
+        coef = np.column_stack([p * w[:, None], w]) if self.rational else p
+        self.spline = BSpline(knots, coef, degree, extrapolate=True)
+        self.d1 = self.spline.derivative(1)
+
+    def eval(self, t):
+        """(C (n, 3), C' (n, 3)) at (n,) parameters."""
+        a, da = self.spline(t), self.d1(t)
+        if not self.rational:
+            return a, da
+        w, dw = a[:, 3:], da[:, 3:]
+        c = a[:, :3] / w
+        return c, (da[:, :3] - dw * c) / w
+
+
+class RevolutionEvaluator(_Vectorised):
+    """OCC: S(u, v) = the basis curve C(v) turned by u about the axis (Location, Direction)."""
+
+    kind = "revolution"
+
+    def __init__(self, surface):
+        super().__init__(surface)
+        self.curve = CurveEvaluator(surface.BasisCurve)
+        self.loc = _vec(surface.Location)
+        d = _vec(surface.Direction)
+        self.d = d / np.linalg.norm(d)
+        self.k = _skew(self.d)
+
+    def _eval(self, u, v):
+        c, dc = self.curve.eval(v)
+        q = c - self.loc
+        cu, su_ = np.cos(u)[:, None], np.sin(u)[:, None]
+        d, k = self.d, self.k
+        along = (q @ d)[:, None] * d
+        perp = q - along
+        turn = q @ k                                   # d × q
+        s = self.loc + along + cu * perp + su_ * turn
+        d_u = cu * turn - su_ * perp
+        dalong = (dc @ d)[:, None] * d
+        d_v = dalong + cu * (dc - dalong) + su_ * (dc @ k)
+        return s, d_u, d_v
+
+
+class ExtrusionEvaluator(_Vectorised):
+    """OCC: S(u, v) = C(u) + v D."""
+
+    kind = "extrusion"
+
+    def __init__(self, surface):
+        super().__init__(surface)
+        self.curve = CurveEvaluator(surface.BasisCurve)
+        self.dir = _vec(surface.Direction)
+
+    def _eval(self, u, v):
+        c, dc = self.curve.eval(u)
+        s = c + v[:, None] * self.dir
+        return s, dc, np.broadcast_to(self.dir, s.shape).copy()
+
+
+VECTORISED = {"Plane": PlaneEvaluator, "Cylinder": CylinderEvaluator, "Cone": ConeEvaluator,
+              "Sphere": SphereEvaluator, "Toroid": ToroidEvaluator,
+              "SurfaceOfRevolution": RevolutionEvaluator, "SurfaceOfExtrusion": ExtrusionEvaluator}
+
+
+def _check_grid(bounds):
+    u0, u1, v0, v1 = bounds
+    lo = [u0 if np.isfinite(u0) else 0.0, v0 if np.isfinite(v0) else 0.0]
+    hi = [u1 if np.isfinite(u1) else 2.0 * np.pi, v1 if np.isfinite(v1) else 2.0 * np.pi]
+    g = np.linspace(0.0, 1.0, CHECK_GRID)
+    uu, vv = np.meshgrid(lo[0] + g * (hi[0] - lo[0]), lo[1] + g * (hi[1] - lo[1]))
+    return np.column_stack([uu.ravel(), vv.ravel()])
+
+
+def matches_occ(ev, bounds):
+    """True when ``ev`` agrees with OCC on a grid over ``bounds`` (u0, u1, v0, v1)."""
+    occ = OccEvaluator(ev.surface)
+    uv = _check_grid(bounds)
+    s_occ, s_ev = occ.value(uv), ev.value(uv)
+    size = max(1.0, float(np.ptp(s_occ, axis=0).max()), float(np.abs(s_occ).max()))
+    if not np.all(np.abs(s_occ - s_ev) <= MATCH_TOLERANCE * size):
+        return False
+    for a, b in zip(occ.derivatives(uv), ev.derivatives(uv)):
+        scale = max(1.0, float(np.abs(a).max()))
+        if not np.all(np.abs(a - b) <= MATCH_TOLERANCE * scale):
+            return False
+    n_occ, n_ev = occ.normal(uv), ev.normal(uv)
+    both = np.all(np.isfinite(n_occ), axis=1) & np.all(np.isfinite(n_ev), axis=1)
+    return bool(np.all(np.abs(n_occ[both] - n_ev[both]) <= 1e-8))
+
+
+def evaluator(surface, bounds=None):
+    """The fastest evaluator of ``surface`` that matches OCC over ``bounds``.
+
+    bounds: (u0, u1, v0, v1) of the face (±inf for a periodic direction the
+    face wraps); default the surface's own ``bounds()``.
+    """
+    cls = VECTORISED.get(type(surface).__name__)
+    if cls is None:
+        return OccEvaluator(surface)
+    if bounds is None:
+        bounds = surface.bounds()
+    bounds = [float(b) if abs(float(b)) < 1e50 else float(np.sign(b)) * np.inf for b in bounds]
+    try:
+        ev = cls(surface)
+        if matches_occ(ev, bounds):
+            return ev
+    except Exception:  # noqa: BLE001 - anything unexpected: OCC's own evaluation
+        pass
+    return OccEvaluator(surface)
