@@ -334,3 +334,24 @@ def test_cli_texture_bad_input(tmp_path):
                 "--depth", "0.1", "--out", out, cwd=tmp_path)
     assert proc.returncode == 2 and "sphere, hole, cone or tool:FILE" in proc.stderr
     assert not out.exists() and "Traceback" not in proc.stderr
+
+
+def test_readme_example_textures_the_bundled_seal_ring(tmp_path):
+    """The README's texture command, verbatim, on resources/samples/seal.step (also in make run)."""
+    src = os.path.join(REPO, "resources", "samples", "seal.step")
+    ring = Part.read(src).Solids[0]
+    sealing = ring.Faces[1]
+    assert type(sealing.Surface).__name__ == "Plane" and abs(sealing.CenterOfMass.z - 10) < 1e-9
+    out = tmp_path / "seal_textured.step"
+    proc = _cli("texture", src, "--faces", "Face2", "--feature", "sphere", "--diameter", "0.2",
+                "--depth", "0.01", "--density", "0.15", "--skip-boundary", "--out", out,
+                cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads((tmp_path / "seal_textured.json").read_text())
+    res = report["result"]
+    assert res["features"]["total"] == res["features"]["direct"] == 2602     # as the README says
+    assert res["valid"] and res["solids"] == 1 and res["volume"]["ok"]
+    assert abs(res["volume"]["relative_error"]) < 1e-6                      # a planar face
+    back = Part.read(str(out))
+    assert back.isValid() and len(back.Solids) == 1
+    assert ring.Volume - back.Volume == pytest.approx(res["volume"]["expected"], rel=1e-6)

@@ -9,8 +9,9 @@ every argument that starts with "-" for itself, so there are no options.)
 It also runs under Debian's plain /usr/bin/python3.
 
 Writes, for each of plane / arc / glass, ``<name>.step`` (the exact B-rep
-face), ``<name>.stl`` (binary STL tessellated with MeshPart) and a
-``README.md`` with the measured facts, which are printed as well.
+face), ``<name>.stl`` (binary STL tessellated with MeshPart), the solid
+``seal.step`` (for ``texture``) and a ``README.md`` with the measured facts,
+which are printed as well.
 
 The surfaces (thesis chapter 4 and appendices A and B):
 
@@ -27,6 +28,10 @@ arc
     +Z, so its area is the thesis' 562.12 mm^2.  The thesis' own curve
     (appendix B) is a sketch spline whose exact shape the thesis does not
     give; a circular arc with the same end points and length stands in for it.
+seal
+    A solid to texture: the seal ring of a mechanical face seal, outer
+    diameter 40 mm, inner 30 mm, 10 mm high, axis +Z.  Face2 is its sealing
+    face (the flat annulus at z = 10) and Face1 its outer cylinder.
 """
 
 import math
@@ -163,6 +168,36 @@ def make_glass():
     return face, text
 
 
+# --- a solid to texture (seal ring) -------------------------------------------
+SEAL_OUTER, SEAL_INNER, SEAL_HEIGHT = 20.0, 15.0, 10.0  # mm (radii, height)
+
+
+def make_seal():
+    ring = Part.makeCylinder(SEAL_OUTER, SEAL_HEIGHT).cut(
+        Part.makeCylinder(SEAL_INNER, SEAL_HEIGHT)).Solids[0].removeSplitter()
+    faces = ring.Faces
+    top = [i for i, f in enumerate(faces) if type(f.Surface).__name__ == "Plane"
+           and abs(f.CenterOfMass.z - SEAL_HEIGHT) < 1e-9]
+    outer = [i for i, f in enumerate(faces) if type(f.Surface).__name__ == "Cylinder"
+             and abs(f.Surface.Radius - SEAL_OUTER) < 1e-9]
+    if top != [1] or outer != [0] or not ring.isValid():
+        raise RuntimeError("the seal ring's faces are not in the expected order "
+                           "(Face1 outer cylinder, Face2 top annulus)")
+    return ring
+
+
+def write_solid_sample(out_dir, name, solid):
+    path = os.path.join(out_dir, name + ".step")
+    solid.exportStep(path)
+    back = Part.read(path)
+    if len(back.Solids) != 1 or abs(back.Solids[0].Volume - solid.Volume) > 1e-6 * solid.Volume:
+        raise RuntimeError("%s does not read back as the same solid" % path)
+    names = ["Face%d %s %.3f mm²" % (i + 1, type(f.Surface).__name__, f.Area)
+             for i, f in enumerate(back.Solids[0].Faces)]
+    return {"name": name, "volume": solid.Volume, "faces": names,
+            "step_bytes": os.path.getsize(path)}
+
+
 def exact_bound_box(shape):
     """Bounding box of the exact geometry.
 
@@ -250,6 +285,7 @@ def main(argv):
                                       ("glass", make_glass, GLASS_DEFLECTION)):
         face, text = builder()
         facts.append(write_sample(out_dir, name, face, deflection, text))
+    seal = write_solid_sample(out_dir, "seal", make_seal())
     lines = [
         "# Sample surfaces",
         "",
@@ -260,13 +296,28 @@ def main(argv):
         "STL files are made with `MeshPart.meshFromShape(Shape=face,",
         "LinearDeflection=d, AngularDeflection=%g, Relative=False)`. Units: mm."
         % ANGULAR_DEFLECTION,
-        "Each STEP file holds one face; FreeCAD reads it back as a Shell of that",
+        "Each surface's STEP file holds one face; FreeCAD reads it back as a Shell of that",
         "one face. Normals (the face orientation, and the STL facet winding) point",
         "to the side named below.",
         "",
     ]
     for fact in facts:
         lines += describe(fact)
+    lines += [
+        "## seal (`seal.step`): a solid to texture",
+        "",
+        "The seal ring of a mechanical face seal: outer diameter %g mm, inner %g mm, %g mm "
+        "high, axis +Z, as one solid (STEP only). Face2 is the sealing face (the annulus at "
+        "z = %g) that `make run` textures with micro-dimples; Face1 is the outer cylinder."
+        % (2 * SEAL_OUTER, 2 * SEAL_INNER, SEAL_HEIGHT, SEAL_HEIGHT),
+        "",
+        "| fact | value |",
+        "|---|---|",
+        "| volume | %.3f mm³ |" % seal["volume"],
+        "| faces (as read back) | %s |" % "; ".join(seal["faces"]),
+        "| file size | STEP %d bytes |" % seal["step_bytes"],
+        "",
+    ]
     with open(os.path.join(out_dir, "README.md"), "w", encoding="utf-8") as handle:
         handle.write("\n".join(lines))
     print()  # FreeCAD's progress output does not end its line

@@ -3,8 +3,9 @@
 
 Each sample (the thesis' three surface kinds, as STEP) is patterned by
 ``python3 -m freecad_micropattern pattern``; the machine CSVs and reports go to
-``build/run/``.  The table is read back from the reports, so it shows what the
-CLI wrote.
+``build/run/``.  Then the seal ring's sealing face is textured with
+micro-dimples (``texture``), written as a STEP file that is read back.  The
+tables are read back from the reports, so they show what the CLI wrote.
 """
 
 import json
@@ -20,6 +21,12 @@ RUNS = [
     ("plane.step", 0.35, []),
     ("arc.step", 0.35, []),
     ("glass.step", 0.5, []),
+]
+
+# (solid, CLI options) — laser-textured seal face: 200 µm dimples, 10 µm deep, 15 % of the area
+TEXTURE_RUNS = [
+    ("seal.step", ["--faces", "Face2", "--feature", "sphere", "--diameter", "0.2",
+                   "--depth", "0.01", "--density", "0.15", "--skip-boundary"]),
 ]
 
 
@@ -49,6 +56,34 @@ def main():
         print("%-11s %6g %8d %8.1f%% %8.1f%% %6.2f%% %9.1e mm %7.2f  %s" % (
             sample, pitch, n, 100 * cov, 100 * (w5 or 0), 100 * (holes or 0), dev or 0.0, t,
             os.path.relpath(csv, ROOT)))
+    return texture_samples()
+
+
+def texture_samples():
+    rows = []
+    for sample, options in TEXTURE_RUNS:
+        stem = os.path.splitext(sample)[0]
+        step = os.path.join(OUT, stem + "_textured.step")
+        report = os.path.join(OUT, stem + "_textured.json")
+        cmd = [sys.executable, "-m", "freecad_micropattern", "texture",
+               os.path.join(ROOT, "resources", "samples", sample)] + options + \
+              ["--out", step, "--report", report, "--quiet"]
+        done = subprocess.run(cmd, cwd=ROOT)
+        if done.returncode != 0:
+            print("make run: texturing %s failed (exit %d): %s" % (sample, done.returncode,
+                                                                   " ".join(cmd)), file=sys.stderr)
+            return done.returncode
+        with open(report) as fh:
+            rep = json.load(fh)
+        res, vol = rep["result"], rep["result"]["volume"]
+        rows.append((sample, res["features"]["total"], res["valid"], vol["relative_error"],
+                     rep["step_roundtrip"]["relative_difference"], rep["timings"]["total"], step))
+    print()
+    print("%-11s %8s %6s %14s %16s %7s  %s" % ("part", "dimples", "valid", "volume error",
+                                              "STEP read back", "time s", "textured STEP"))
+    for sample, n, valid, err, back, t, step in rows:
+        print("%-11s %8d %6s %14.1e %16.1e %7.2f  %s" % (sample, n, valid, err, back, t,
+                                                        os.path.relpath(step, ROOT)))
     return 0
 
 
