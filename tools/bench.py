@@ -503,8 +503,16 @@ def bench_texture(quick=False):
         t = time.perf_counter()
         try:
             done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=timeout)
-        except subprocess.TimeoutExpired:
+        except subprocess.TimeoutExpired as exc:
             out = {"case": kw, "status": "stopped after %d s" % timeout}
+            err = exc.stderr.decode() if isinstance(exc.stderr, bytes) else (exc.stderr or "")
+            progress = [line.split() for line in err.splitlines() if line.startswith("booleans ")]
+            if progress:                 # how far it got before one Boolean did not return
+                done, seconds = int(progress[-1][1]), float(progress[-1][2])
+                out.update({"status": "stopped after %d s: %d Booleans done in %.0f s, the "
+                                      "next one had not returned" % (timeout, done, seconds),
+                            "booleans_done": done, "texture_s": seconds,
+                            "ms_per_boolean": 1e3 * seconds / max(1, done)})
         else:
             lines = done.stdout.strip().splitlines()
             if done.returncode != 0 or not lines:
@@ -531,7 +539,7 @@ def bench_texture(quick=False):
     for surface in ("plane", "cylinder", "bspline"):
         targets.append(case(900, surface=surface, features=n_big))
     cap = 120 if quick else 600
-    baseline = [case(cap + 600, surface=s, features=n_big, strategy="onebyone", first=first,
+    baseline = [case(cap + 120, surface=s, features=n_big, strategy="onebyone", first=first,
                      time_cap=cap)
                 for s in ("cylinder", "bspline")]
     hundred = None if quick else case(1800, surface="cylinder", features=100000)
@@ -560,7 +568,8 @@ def bench_texture(quick=False):
           "*auto* (the default) builds the textured faces directly: rims solved in the face's "
           "(u, v), tiles along Voronoi borders (one `generalFuse`), holes cut in the tiles, dimple "
           "faces cut from their spheres, one `replaceShape`; no Boolean. *boolean*: the same "
-          "tiles, then multi-tool `Shape.cut` of 200 tools at a time. *single*: one multi-tool "
+          "tiles, then multi-tool `Shape.cut` of 200 tools at a time (FreeCAD runs a multi-tool "
+          "`cut` in OpenCASCADE's parallel mode, `SetRunParallel(true)`). *single*: one multi-tool "
           "`Shape.cut` with every tool on the untiled face (what the issue measured: 2 492 "
           "dimples 46 s + 37 s `isValid`).", "",
           "| face | strategy | dimples | texture s | ms / dimple | valid | volume error | checked by | status |",

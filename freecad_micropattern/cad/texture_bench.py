@@ -12,7 +12,8 @@ r 10 × 20 lateral face, ``bspline`` the 55 × 55 mm wavy B-spline top of a
 ``boolean``, ``single``, ``onebyone``), ``first`` (texture only the first
 n points, for the one-by-one baseline), ``feature`` (default sphere),
 ``tile_size``, ``time_cap`` (seconds: stop between Booleans and report how many were
-done).  The pattern pitch follows from the face area and the
+done; each Boolean also prints ``booleans DONE SECONDS`` on stderr, for when one
+never returns).  The pattern pitch follows from the face area and the
 count; D = pitch / 2, depth = D / 10.
 """
 
@@ -87,6 +88,10 @@ def run_case(case):
     def progress(fraction, text):
         if text.startswith("Boolean: "):
             booleans_done[0] = int(text.split()[1])
+            # For the parent: if one Boolean never returns, the last line still tells how far
+            # the run got (``tools/bench.py`` reads it after its time limit).
+            print("booleans %d %.3f" % (booleans_done[0], time.perf_counter() - t),
+                  file=sys.stderr, flush=True)
 
     def cancel():
         return cap is not None and time.perf_counter() - t > cap
