@@ -1,5 +1,7 @@
 """A document made without the GUI (FreeCADCmd, a batch script) opened in the GUI.
 
+(And a pattern a script adds inside the GUI without giving a view provider.)
+
 The pattern and the texture are made and saved in this (headless) process;
 FreeCAD's GUI under Xvfb then opens the file straight away, without
 activating the workbench, as a designer would from the start page.  The
@@ -38,6 +40,14 @@ SCRIPT = textwrap.dedent('''
         out["dialog"] = bool(Gui.Control.activeDialog())
         Gui.ActiveDocument.resetEdit()
         testing.process(0.1)
+        from freecad_micropattern.cad import feature
+        top = [i + 1 for i, f in enumerate(doc.getObject("Box").Shape.Faces)
+               if abs(f.CenterOfMass.z - 3) < 1e-9][0]
+        scripted = feature.make_pattern([(doc.getObject("Box"), ("Face%d" % top,))], pitch=2.0,
+                                        name="Scripted")         # no view provider given
+        testing.process(0.2)
+        out["scripted"] = [type(scripted.ViewObject.Proxy).__name__,
+                           testing.coin_counts(scripted)["points"], scripted.Count]
         path = os.path.join(os.path.dirname(os.environ["HEADLESS_DOC"]), "saved_in_gui.FCStd")
         doc.saveAs(path)
         FreeCAD.closeDocument(doc.Name)
@@ -102,3 +112,5 @@ def test_headless_document_opens_with_our_view_providers(tmp_path):
     assert out["texture_icon"] == "MicroPattern_Texture.svg"
     assert out["edit"] and out["dialog"]                    # double-click editing works
     assert out["types_after_save"] == ["ViewProviderMicroPattern", "ViewProviderTexture"]
+    kind, drawn, made = out["scripted"]               # made by a script inside the GUI
+    assert kind == "ViewProviderMicroPattern" and drawn == made == 25

@@ -97,3 +97,11 @@ def test_normal_at_a_pole_is_asked_of_occ():
     assert np.array_equal(np.isfinite(got), np.isfinite(occ))
     both = np.isfinite(got) & np.isfinite(occ)
     np.testing.assert_allclose(got[both], occ[both], atol=1e-12)
+
+
+def test_periodic_curve_parameters_wrap_as_occs():
+    loop = _bspline_curve([(3, 0, 0), (4, 0, 1), (3.5, 0, 2), (2.5, 0, 1)], periodic=True)
+    ev = se.CurveEvaluator(loop)
+    t = np.array([-1.0, 0.5, loop.LastParameter + 0.7, 3 * loop.LastParameter + 0.1])
+    ref = np.array([tuple(loop.value(x)) for x in t])
+    np.testing.assert_allclose(ev.eval(t)[0], ref, atol=1e-12)

@@ -6,8 +6,8 @@ eight calls a point: 10-16 s for the million points of the glass at
 d = 0.1 mm.  :func:`evaluator` returns, for the surfaces CAD parts are mostly
 made of, an evaluator that does the same in numpy (and scipy's B-splines):
 
-- ``Plane``, ``Cylinder``, ``Cone``, ``Sphere``, ``Toroid`` (frame and sizes
-  read from OCC's own derivatives at (0, 0));
+- ``Plane``, ``Cylinder``, ``Cone``, ``Sphere``, ``Toroid`` (axis and radii
+  from the surface, the direction of u = 0 from OCC's own dS/du at (0, 0));
 - ``SurfaceOfRevolution`` and ``SurfaceOfExtrusion`` whose basis curve is a
   B-spline or Bézier curve (rational or not, periodic or not);
 
@@ -260,7 +260,10 @@ class CurveEvaluator:
         elif kind == "BSplineCurve":
             c = curve.copy()
             if c.isPeriodic():
-                c.setNotPeriodic()          # same geometry and parameters, clamped knots
+                # Parameters outside the period wrap round, as OCC's do; the clamped
+                # (non-periodic) form has the same geometry and parameters within it.
+                self.period = (float(c.FirstParameter), float(c.period()))
+                c.setNotPeriodic()
             poles, weights, degree = c.getPoles(), c.getWeights(), c.Degree
             knots = np.repeat(np.array(c.getKnots(), dtype=np.float64),
                               np.array(c.getMultiplicities(), dtype=np.int64))
@@ -273,8 +276,13 @@ class CurveEvaluator:
         self.spline = BSpline(knots, coef, degree, extrapolate=True)
         self.d1 = self.spline.derivative(1)
 
+    period = None
+
     def eval(self, t):
         """(C (n, 3), C' (n, 3)) at (n,) parameters."""
+        if self.period is not None:
+            first, length = self.period
+            t = first + np.mod(np.asarray(t, dtype=np.float64) - first, length)
         a, da = self.spline(t), self.d1(t)
         if not self.rational:
             return a, da

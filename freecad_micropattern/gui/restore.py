@@ -5,10 +5,10 @@ script) stores no view provider proxy, so when a designer opens it in the
 GUI, FreeCAD draws a MicroPattern feature with Part's default view provider:
 no point glyphs, no double-click edit.  :func:`install` (called from
 InitGui.py at start-up, before any document opens) adds an App document
-observer; when a document is opened (or activated) it gives each pattern
-and texture whose view object has no proxy of ours the right one, on the
-next event-loop turn, once the GUI document has restored its own view
-objects.
+observer; when a document is opened (or activated), or a script adds a
+feature without a view provider, it gives each pattern and texture whose
+view object has no proxy of ours the right one, on the next event-loop
+turn, once the GUI document has restored its own view objects.
 """
 
 import FreeCAD
@@ -79,7 +79,11 @@ def adopt(doc):
     return adopted
 
 
+_pending = set()
+
+
 def _adopt_later(name, tries=100):
+    _pending.discard(name)
     try:
         doc = FreeCAD.listDocuments().get(name)
         if doc is None:
@@ -93,8 +97,12 @@ def _adopt_later(name, tries=100):
 
 
 def _schedule(name, msec=0, tries=100):
+    """Adopt in document ``name`` after ``msec``; at most one check pending a document."""
     from PySide import QtCore
 
+    if name in _pending:
+        return
+    _pending.add(name)
     QtCore.QTimer.singleShot(msec, lambda: _adopt_later(name, tries))
 
 
@@ -117,6 +125,13 @@ class _RestoreObserver:
 
     def slotActivateDocument(self, doc):
         self._later(doc)
+
+    def slotCreatedObject(self, obj):              # made by a script without a view provider
+        try:
+            if obj.TypeId == "Part::FeaturePython":
+                self._later(obj.Document)
+        except Exception as exc:
+            FreeCAD.Console.PrintWarning("MicroPattern: %s\n" % exc)
 
     def slotFinishRestoreDocument(self, doc):      # FreeCAD versions that pass it on
         self._later(doc)
