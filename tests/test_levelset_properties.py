@@ -118,7 +118,8 @@ def test_consecutive_points_are_one_pitch_apart_along_the_chain(case, mode):
     gaps = np.diff(s)[same]
     for c in np.unique(placed.chain):
         sel = placed.chain == c
-        g = np.diff(s[sel])
+        # consecutive positions (a point where the chain folds onto itself is dropped)
+        g = np.diff(s[sel])[np.diff(placed.index[sel]) == 1]
         if ch.chain_closed[c] and mode == "centred":
             step = ch.chain_length[c] / np.rint(ch.chain_length[c] / pitch)
             np.testing.assert_allclose(g, step, rtol=1e-7, atol=1e-9)

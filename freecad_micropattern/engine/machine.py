@@ -39,6 +39,20 @@ THESIS_KINEMATICS = ("B = atan2(nx, ny), A = atan2(hypot(nx, ny), nz); "
                      "machine_xyz = S * (R * p) + offset; B = 0 when the normal is parallel to Z")
 
 
+def atan2_deg(y, x):
+    """Degrees of arctan2(y, x) on contiguous copies of (N,) arrays.
+
+    numpy picks a vectorised arctan2 kernel or the scalar one by the layout of
+    its inputs, and the two differ in the last bit for about a quarter of the
+    values; a strided column of an (N, 3) array took one or the other with
+    the alignment of the temporaries.  Contiguous inputs always take the same
+    kernel, so the same normal gives the same angle to the bit wherever it is
+    computed (the thesis CSV and the machine profiles agree exactly).
+    """
+    return np.degrees(np.arctan2(np.ascontiguousarray(y, dtype=np.float64),
+                                 np.ascontiguousarray(x, dtype=np.float64)))
+
+
 def _as_vectors(name, values):
     arr = np.asarray(values, dtype=np.float64)
     if arr.ndim == 1 and arr.size == 3:
@@ -82,8 +96,8 @@ def thesis_angles(normals):
     length = np.linalg.norm(n, axis=1)
     r = np.hypot(n[:, 0], n[:, 1])
     parallel = r <= PARALLEL_TOLERANCE * length
-    b = np.where(parallel, 0.0, np.degrees(np.arctan2(n[:, 0], n[:, 1])))
-    a = np.degrees(np.arctan2(np.where(parallel, 0.0, r), n[:, 2]))
+    b = np.where(parallel, 0.0, atan2_deg(n[:, 0], n[:, 1]))
+    a = atan2_deg(np.where(parallel, 0.0, r), n[:, 2])
     return b + 0.0, a + 0.0          # + 0.0 turns -0.0 into 0.0
 
 
@@ -314,15 +328,15 @@ def table_terms(normals, topology):
     safe = np.where(parallel, 1.0, rho_raw)
     if topology == "table-AC":
         # Rz(c) brings n into the YZ plane (y >= 0), Rx(t) onto +Z.
-        c = np.where(parallel, 0.0, np.degrees(np.arctan2(raw[:, 0], raw[:, 1])))
+        c = np.where(parallel, 0.0, atan2_deg(raw[:, 0], raw[:, 1]))
         cr = np.where(parallel, 1.0, raw[:, 1] / safe)
         sr = np.where(parallel, 0.0, raw[:, 0] / safe)
     else:
         # Rz(c) brings n into the XZ plane (x <= 0), Ry(t) onto +Z.
-        c = np.where(parallel, 0.0, np.degrees(np.arctan2(raw[:, 1], -raw[:, 0])))
+        c = np.where(parallel, 0.0, atan2_deg(raw[:, 1], -raw[:, 0]))
         cr = np.where(parallel, 1.0, -raw[:, 0] / safe)
         sr = np.where(parallel, 0.0, raw[:, 1] / safe)
-    t = np.degrees(np.arctan2(np.where(parallel, 0.0, rho_raw), raw[:, 2]))
+    t = atan2_deg(np.where(parallel, 0.0, rho_raw), raw[:, 2])
     ct = nz
     st = rho
     return t + 0.0, c + 0.0, ct, st, cr, sr, parallel

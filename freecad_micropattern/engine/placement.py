@@ -173,4 +173,30 @@ def place_along_chains(segs, chains, pitch, margin=None, mode="centred", phase=N
     pa = segs.node_points[segs.seg_start[seg]]
     pb = segs.node_points[segs.seg_end[seg]]
     points = pa + frac[:, None] * (pb - pa)
+    keep = _not_coincident(segs, seg, points, d)
+    if keep is not None:
+        seg, frac, points, k = seg[keep], frac[keep], points[keep], k[keep]
     return Placed(seg, frac, points, c[seg], k)
+
+
+def _not_coincident(segs, seg, points, pitch):
+    """(N,) bool keeping the first of points that coincide in space, or None if none do.
+
+    A level through a ridge of vertices (vertices exactly on the level with
+    both neighbours below) is a zero-width loop round the ridge: its two sides
+    are the same curve, and a layout symmetric about the fold puts a point on
+    both.  Such points can only lie on segments whose two nodes sit exactly on
+    mesh vertices (t = 0 or 1), so only those are compared.
+    """
+    at_vertex = (segs.node_t <= 0.0) | (segs.node_t >= 1.0)
+    cand = np.flatnonzero(at_vertex[segs.seg_start[seg]] & at_vertex[segs.seg_end[seg]])
+    if len(cand) < 2:
+        return None
+    from scipy.spatial import cKDTree
+
+    pairs = cKDTree(points[cand]).query_pairs(1e-9 * max(1.0, pitch), output_type="ndarray")
+    if len(pairs) == 0:
+        return None
+    keep = np.ones(len(points), dtype=bool)
+    keep[cand[pairs.max(axis=1)]] = False
+    return keep
