@@ -9,17 +9,10 @@ objects must come up with MicroPattern's own view providers: point glyphs
 in the Coin scene and double-click editing, not Part's default drawing.
 """
 
-import json
-import os
-import shutil
-import subprocess
 import textwrap
 
-import pytest
-
 from cad_support import FreeCAD  # noqa: F401  (FreeCAD importable, GuiUp False)
-
-REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+from gui_support import needs_gui, run_gui_script
 
 SCRIPT = textwrap.dedent('''
     import json, os, traceback
@@ -58,7 +51,7 @@ SCRIPT = textwrap.dedent('''
         out["report"] = testing.report_view_text()
     except Exception:
         out["error"] = traceback.format_exc()
-    with open(os.environ["HEADLESS_OUT"], "w") as fh:
+    with open(os.environ["GUI_OUT"], "w") as fh:
         json.dump(out, fh)
     os._exit(0)
 ''')
@@ -84,27 +77,11 @@ def _make_headless_document(path):
         FreeCAD.closeDocument(doc.Name)
 
 
-@pytest.mark.skipif(not (shutil.which("freecad") and shutil.which("xvfb-run")),
-                    reason="needs the FreeCAD GUI and xvfb-run")
+@needs_gui
 def test_headless_document_opens_with_our_view_providers(tmp_path):
     count = _make_headless_document(tmp_path / "headless.FCStd")
-    home = tmp_path / "home"
-    (home / "Mod").mkdir(parents=True)
-    os.symlink(REPO, str(home / "Mod" / "MicroPattern"))
-    script = tmp_path / "open_headless.py"
-    script.write_text(SCRIPT)
-    result = tmp_path / "out.json"
-    env = dict(os.environ, FREECAD_USER_HOME=str(home), QTWEBENGINE_DISABLE_SANDBOX="1",
-               HEADLESS_DOC=str(tmp_path / "headless.FCStd"), HEADLESS_OUT=str(result))
-    env.pop("PYTHONPATH", None)
-    proc = subprocess.run([shutil.which("xvfb-run"), "-a", shutil.which("freecad"), str(script)],
-                          env=env, stdin=subprocess.DEVNULL, capture_output=True, text=True,
-                          timeout=240)
-    assert result.exists(), "no result; FreeCAD said:\n%s\n%s" % (proc.stdout[-3000:],
-                                                                 proc.stderr[-3000:])
-    out = json.loads(result.read_text())
-    assert "error" not in out, out.get("error")
-    assert "Traceback" not in proc.stdout + proc.stderr + out["report"], out["report"][-3000:]
+    out, _ = run_gui_script(tmp_path, SCRIPT, {"HEADLESS_DOC": str(tmp_path / "headless.FCStd")})
+    assert "Traceback" not in out["report"], out["report"][-3000:]
     assert out["types"] == ["ViewProviderMicroPattern", "ViewProviderTexture"]
     assert out["display_mode"] == "Pattern"
     assert out["count"] == count == 100

@@ -6,15 +6,9 @@ pattern's pitch and see the texture follow; undo.  The script runs inside
 ``freecad`` and writes what it saw to a JSON file; any traceback fails.
 """
 
-import json
-import os
-import shutil
-import subprocess
 import textwrap
 
-import pytest
-
-REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+from gui_support import needs_gui, run_gui_script
 
 SCRIPT = textwrap.dedent('''
     import json, os, traceback
@@ -60,32 +54,15 @@ SCRIPT = textwrap.dedent('''
         out["undo"] = [n, len(doc.Objects)]
     except Exception:
         out["error"] = traceback.format_exc()
-    with open(os.environ["TEXTURE_GUI_OUT"], "w") as fh:
+    with open(os.environ["GUI_OUT"], "w") as fh:
         json.dump(out, fh)
     os._exit(0)
 ''')
 
 
-@pytest.mark.skipif(not (shutil.which("freecad") and shutil.which("xvfb-run")),
-                    reason="needs the FreeCAD GUI and xvfb-run")
+@needs_gui
 def test_texture_command_in_the_gui(tmp_path):
-    home = tmp_path / "home"
-    (home / "Mod").mkdir(parents=True)
-    os.symlink(REPO, str(home / "Mod" / "MicroPattern"))
-    script = tmp_path / "texture_gui.py"
-    script.write_text(SCRIPT)
-    result = tmp_path / "out.json"
-    env = dict(os.environ, FREECAD_USER_HOME=str(home), QTWEBENGINE_DISABLE_SANDBOX="1",
-               TEXTURE_GUI_OUT=str(result))
-    env.pop("PYTHONPATH", None)
-    proc = subprocess.run([shutil.which("xvfb-run"), "-a", shutil.which("freecad"), str(script)],
-                          env=env, stdin=subprocess.DEVNULL, capture_output=True, text=True,
-                          timeout=240)
-    assert result.exists(), "no result; FreeCAD said:\n%s\n%s" % (proc.stdout[-3000:],
-                                                                 proc.stderr[-3000:])
-    out = json.loads(result.read_text())
-    assert "error" not in out, out.get("error")
-    assert "Traceback" not in proc.stdout + proc.stderr
+    out, _ = run_gui_script(tmp_path, SCRIPT)
     assert out["registered"] and out["toolbar"] and out["dialog"] and out["accepted"]
     assert out["preview"] == ["preview", 0, 1]                     # instanced shapes drawn
     status, made, points, valid, which = out["built"]
