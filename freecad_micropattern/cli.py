@@ -995,7 +995,9 @@ def add_texture_parser(sub, common):
     feat.add_argument("--strategy", default="auto", choices=["auto", "boolean", "single",
                                                              "onebyone"],
                       help="auto: build the textured faces directly where possible (default); "
-                           "boolean: tiled multi-tool Booleans; single: one Boolean; onebyone")
+                           "boolean: tiled multi-tool Booleans; single: one Boolean with every "
+                           "tool; onebyone: one Boolean per feature (the slow baseline of make "
+                           "bench: on B-spline faces OpenCASCADE can stall on one of them)")
     feat.add_argument("--tile-size", type=int, default=64, metavar="N",
                       help="features per tile (default: 64)")
     out = t.add_argument_group("output")

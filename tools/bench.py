@@ -584,8 +584,9 @@ def bench_texture(quick=False):
            "Targets (issue 7): 10 000 dimples on a cylinder face and on a B-spline face in "
            "under 60 s each, 100 000 in under 15 minutes; the one-by-one Boolean approach on the "
            "first %d features of the same pattern (stopped after %d s, per-feature time from "
-           "the Booleans done), as a ratio (one-by-one ms per feature over the direct build's)."
-           % (first, cap), "",
+           "the Booleans done; when one Boolean does not return at all, the run is ended by a "
+           "time limit and the figures are those of the Booleans before it), as a ratio "
+           "(one-by-one ms per feature over the direct build's)." % (first, cap), "",
            "| face | dimples | pattern s | texture s | ms / dimple | valid | volume error | checked by | peak MB | stages s |",
            "|---|---:|---:|---:|---:|:-:|---:|---|---:|---|"]
     for r in targets + ([hundred] if hundred else []):
