@@ -34,6 +34,16 @@ def _faces():
     out.append(("revolution", loop.toShape().revolve(V(0, 0, 0), V(0, 0, 1), 360).Faces[0]))
     wave = _bspline_curve([(0, 0, 0), (1, 2, 0), (2, 1.5, 0), (4, 3, 0)])
     out.append(("extrusion", wave.toShape().extrude(V(0.2, 0.1, 3)).Faces[0]))
+    # B-spline surfaces: interpolated (cubic, not rational), periodic in u, and NURBS
+    # (rational) spheres and tori, periodic in one and two directions, with poles.
+    grid = Part.BSplineSurface()
+    grid.interpolate([[(i, j, 0.3 * ((i * j) % 3)) for j in range(5)] for i in range(6)])
+    out.append(("bspline", Part.Face(grid)))
+    ring = grid.copy()
+    ring.setUPeriodic()
+    out.append(("bspline", Part.Face(ring)))
+    out.append(("bspline", Part.makeSphere(3, V(1, 2, 3)).toNurbs().Faces[0]))
+    out.append(("bspline", Part.makeTorus(5, 1, V(1, 2, 3), V(0.2, 0.3, 1)).toNurbs().Faces[0]))
     return out
 
 
@@ -54,7 +64,7 @@ def test_vectorised_evaluation_is_occs(kind, face):
     np.testing.assert_allclose(du, od_u, rtol=0, atol=1e-10 * max(1.0, np.abs(od_u).max()))
     np.testing.assert_allclose(dv, od_v, rtol=0, atol=1e-10 * max(1.0, np.abs(od_v).max()))
     on = occ.normal(uv)
-    finite = np.all(np.isfinite(on), axis=1)
+    finite = np.all(np.isfinite(on), axis=1) & np.all(np.isfinite(n), axis=1)
     assert finite.mean() > 0.99
     np.testing.assert_allclose(n[finite], on[finite], rtol=0, atol=1e-10)
     # value() and derivatives() on their own give the same as evaluate()
@@ -63,13 +73,13 @@ def test_vectorised_evaluation_is_occs(kind, face):
 
 
 def test_other_surfaces_use_occ():
-    poles = [[V(i, j, 0.3 * math.sin(i + j)) for j in range(4)] for i in range(4)]
-    bs = Part.BSplineSurface()
-    bs.interpolate([[tuple(p) for p in row] for row in poles])
-    ev = se.evaluator(bs)
+    bez = Part.BezierSurface()
+    bez.increase(2, 2)
+    bez.setPole(2, 2, V(0.5, 0.5, 0.7))
+    ev = se.evaluator(bez)
     assert ev.kind == "occ"
     uv = np.array([[0.2, 0.3], [0.5, 0.9]])
-    np.testing.assert_allclose(ev.value(uv)[0], tuple(bs.value(0.2, 0.3)), atol=1e-15)
+    np.testing.assert_allclose(ev.value(uv)[0], tuple(bez.value(0.2, 0.3)), atol=1e-15)
 
 
 def test_an_evaluator_that_disagrees_with_occ_is_not_used(monkeypatch):

@@ -10,6 +10,8 @@ made of, an evaluator that does the same in numpy (and scipy's B-splines):
   from the surface, the direction of u = 0 from OCC's own dS/du at (0, 0));
 - ``SurfaceOfRevolution`` and ``SurfaceOfExtrusion`` whose basis curve is a
   B-spline or Bézier curve (rational or not, periodic or not);
+- ``BSplineSurface`` (rational or not, periodic or not: the NURBS Book's
+  basis functions, vectorised over the points);
 
 and for every other surface :class:`OccEvaluator`, the one-call-a-point
 loop.  A vectorised evaluator is used only after it has matched OCC on a
@@ -104,7 +106,9 @@ class _Vectorised(OccEvaluator):
         uv, s, su, sv = self._all(uv)
         c = _cross(su, sv)
         length = np.sqrt(np.einsum("ij,ij->i", c, c))
-        scale = np.sqrt(np.einsum("ij,ij->i", su, su) * np.einsum("ij,ij->i", sv, sv))
+        # Degenerate where one derivative (nearly) vanishes against the other: at a pole
+        # |S_u| is rounding noise, and so would be the direction of S_u × S_v.
+        scale = np.maximum(np.einsum("ij,ij->i", su, su), np.einsum("ij,ij->i", sv, sv))
         weak = ~(length > 1e-10 * scale)
         c /= np.where(weak, 1.0, length)[:, None]
         if np.any(weak):                      # poles and apexes: OCC decides, as before
@@ -335,9 +339,104 @@ class ExtrusionEvaluator(_Vectorised):
         return s, dc, np.broadcast_to(self.dir, s.shape).copy()
 
 
+def basis_with_derivatives(knots, degree, t):
+    """Non-zero B-spline basis functions and their first derivatives at (n,) parameters.
+
+    knots: the full (clamped) knot vector; Returns (span (n,) int64, N (n, p+1),
+    dN (n, p+1)): N[:, r] is the value of basis function span - p + r (the
+    NURBS Book's BasisFuns, vectorised over the points, with the derivative
+    from the degree p - 1 functions).
+    """
+    T = np.asarray(knots, dtype=np.float64)
+    p = int(degree)
+    n_basis = len(T) - p - 1
+    t = np.asarray(t, dtype=np.float64)
+    span = np.clip(np.searchsorted(T, t, side="right") - 1, p, n_basis - 1)
+    N = np.zeros((len(t), p + 1))
+    N[:, 0] = 1.0
+    left = np.zeros((len(t), p + 1))
+    right = np.zeros((len(t), p + 1))
+    lower = None
+    for j in range(1, p + 1):
+        left[:, j] = t - T[span + 1 - j]
+        right[:, j] = T[span + j] - t
+        if j == p:
+            lower = N[:, :p].copy()           # the degree p - 1 functions, for dN
+        saved = np.zeros(len(t))
+        for r in range(j):
+            den = right[:, r + 1] + left[:, j - r]
+            temp = np.divide(N[:, r], den, out=np.zeros(len(t)), where=den != 0)
+            N[:, r] = saved + right[:, r + 1] * temp
+            saved = left[:, j - r] * temp
+        N[:, j] = saved
+    dN = np.zeros_like(N)
+    if p >= 1:
+        for r in range(p + 1):
+            if r >= 1:
+                den = T[span + r] - T[span - p + r]
+                dN[:, r] += np.divide(p * lower[:, r - 1], den, out=np.zeros(len(t)),
+                                      where=den != 0)
+            if r <= p - 1:
+                den = T[span + r + 1] - T[span - p + r + 1]
+                dN[:, r] -= np.divide(p * lower[:, r], den, out=np.zeros(len(t)),
+                                      where=den != 0)
+    return span, N, dN
+
+
+class BSplineSurfaceEvaluator(_Vectorised):
+    """Tensor-product (rational) B-spline: S = Σ Nu_i Nv_j w_ij P_ij / Σ Nu_i Nv_j w_ij."""
+
+    kind = "bspline"
+
+    def __init__(self, surface):
+        super().__init__(surface)
+        c = surface.copy()
+        self.periods = [None, None]
+        if c.isUPeriodic():
+            u0, u1, _, _ = c.bounds()
+            self.periods[0] = (float(u0), float(c.UPeriod()))
+            c.setUNotPeriodic()
+        if c.isVPeriodic():
+            _, _, v0, v1 = c.bounds()
+            self.periods[1] = (float(v0), float(c.VPeriod()))
+            c.setVNotPeriodic()
+        self.p, self.q = int(c.UDegree), int(c.VDegree)
+        self.tu = np.repeat(np.array(c.getUKnots(), dtype=np.float64),
+                            np.array(c.getUMultiplicities(), dtype=np.int64))
+        self.tv = np.repeat(np.array(c.getVKnots(), dtype=np.float64),
+                            np.array(c.getVMultiplicities(), dtype=np.int64))
+        poles = np.array([[[q.x, q.y, q.z] for q in row] for row in c.getPoles()], dtype=np.float64)
+        w = np.array(c.getWeights(), dtype=np.float64)
+        self.rational = bool(np.ptp(w) > 0)
+        self.pw = np.concatenate([poles * w[..., None], w[..., None]], axis=2) if self.rational \
+            else poles
+
+    def _wrap(self, x, k):
+        if self.periods[k] is None:
+            return x
+        first, length = self.periods[k]
+        return first + np.mod(x - first, length)
+
+    def _eval(self, u, v):
+        iu, nu, dnu = basis_with_derivatives(self.tu, self.p, self._wrap(u, 0))
+        iv, nv, dnv = basis_with_derivatives(self.tv, self.q, self._wrap(v, 1))
+        a = iu[:, None] - self.p + np.arange(self.p + 1)
+        b = iv[:, None] - self.q + np.arange(self.q + 1)
+        g = self.pw[a[:, :, None], b[:, None, :]]                # (n, p+1, q+1, k)
+        s = np.einsum("na,nb,nabk->nk", nu, nv, g, optimize=True)
+        su = np.einsum("na,nb,nabk->nk", dnu, nv, g, optimize=True)
+        sv = np.einsum("na,nb,nabk->nk", nu, dnv, g, optimize=True)
+        if not self.rational:
+            return s, su, sv
+        w, wu, wv = s[:, 3:], su[:, 3:], sv[:, 3:]
+        pt = s[:, :3] / w
+        return pt, (su[:, :3] - wu * pt) / w, (sv[:, :3] - wv * pt) / w
+
+
 VECTORISED = {"Plane": PlaneEvaluator, "Cylinder": CylinderEvaluator, "Cone": ConeEvaluator,
               "Sphere": SphereEvaluator, "Toroid": ToroidEvaluator,
-              "SurfaceOfRevolution": RevolutionEvaluator, "SurfaceOfExtrusion": ExtrusionEvaluator}
+              "SurfaceOfRevolution": RevolutionEvaluator, "SurfaceOfExtrusion": ExtrusionEvaluator,
+              "BSplineSurface": BSplineSurfaceEvaluator}
 
 
 def _check_grid(bounds):
