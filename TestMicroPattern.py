@@ -252,7 +252,8 @@ class MicroPatternFeatureTest(unittest.TestCase):
         path = os.path.join(self.tmp, "parts.FCStd")
         self.doc.saveAs(path)
         ours = os.path.join(self.tmp, "feature.csv")
-        feature.write_csv(obj, ours)
+        ours_report = os.path.join(self.tmp, "feature.json")
+        feature.write_csv(obj, ours, report=ours_report)
         theirs = os.path.join(self.tmp, "cli.csv")
         report = os.path.join(self.tmp, "cli.json")
         args = feature.command_line(obj, path, theirs) + ["--report", report, "--quiet"]
@@ -272,6 +273,13 @@ class MicroPatternFeatureTest(unittest.TestCase):
         self.assertEqual(rep["counts"]["points"], obj.Count)
         self.assertEqual(rep["counts"]["excluded"], obj.Unreachable)
         self.assertAlmostEqual(rep["coverage"], obj.Coverage, places=12)
+        # the feature's own report: the same counts, excluded points and machine entry
+        with open(ours_report, encoding="utf-8") as handle:
+            mine_rep = json.load(handle)
+        self.assertGreater(mine_rep["counts"]["excluded"], 0)
+        for key in ("counts", "excluded", "machine", "faces"):
+            self.assertEqual(mine_rep[key], rep[key], key)
+        self.assertEqual(mine_rep["settings"]["pitch"], rep["settings"]["pitch"])
 
 
     def test_named_machine_profile_csv_is_the_cli_csv(self):

@@ -418,6 +418,17 @@ class MicroPatternGuiTest(unittest.TestCase):
             mine, cli = a.read(), b.read()
         self.assertEqual(mine.count(b"\n"), obj.Count + 1)
         self.assertEqual(mine, cli)
+        # the JSON report beside it carries the figures the command line's report has
+        import json
+
+        with open(os.path.join(State.tmp, "gui.json"), encoding="utf-8") as handle:
+            ours_report = json.load(handle)
+        with open(os.path.join(State.tmp, "cli.json"), encoding="utf-8") as handle:
+            cli_report = json.load(handle)
+        self.assertEqual(ours_report["counts"], cli_report["counts"])
+        self.assertEqual(ours_report["machine"], cli_report["machine"])
+        self.assertEqual(ours_report["faces"], cli_report["faces"])
+        self.assertAlmostEqual(ours_report["coverage"], cli_report["coverage"], places=6)
 
     def test_10_reopen_in_the_gui(self):
         doc = State.doc

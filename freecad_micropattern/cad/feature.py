@@ -803,8 +803,16 @@ def make_pattern(faces, doc=None, name="MicroPattern", view_provider=None, recom
     return obj
 
 
-def write_csv(obj, path):
-    """Write the feature's machine CSV to ``path`` (the CLI's writer and machine rule)."""
+#: Excluded (unreachable) points listed one by one in a report, as the command line does.
+REPORT_EXCLUDED_LISTED = 1000
+
+
+def write_csv(obj, path, report=None):
+    """Write the feature's machine CSV to ``path`` (the CLI's writer and machine rule).
+
+    report: optional path of a JSON report beside it (:func:`report_of`).
+    Returns the CSV path.
+    """
     if not is_pattern(obj):
         raise MicroPatternError("%s is not a MicroPattern feature" % getattr(obj, "Label", obj))
     if obj.Count == 0:
@@ -813,7 +821,58 @@ def write_csv(obj, path):
     m = machine_values(obj)
     out = export.machine_output(points, normals, m["max_a"], m["signs"], m["offset"],
                                 m["profile"], obj.Proxy.rows(obj))
-    return out.write_csv(path, header=m["header"])
+    written = out.write_csv(path, header=m["header"])
+    if report is not None:
+        from ..engine.writers import write_json
+
+        write_json(report, report_of(obj, out, written, report))
+    return written
+
+
+def report_of(obj, output, csv_path=None, report_path=None):
+    """The JSON report of a feature's export: the command line's keys that a saved feature
+    holds (settings, counts, quality, excluded points, machine), without its timings."""
+    from .. import __version__
+
+    m = machine_values(obj)
+    n = int(obj.Count)
+    n_excl = int(output.n_excluded)
+    solution = output.solution
+    if output.plan is None:
+        machine = export.machine_profile(m["max_a"], m["signs"], m["offset"]).convention()
+    else:
+        from ..engine import machining
+
+        machine = machining.convention(output.plan)
+    direction = getattr(obj, "DirectionUsed", None)
+    doc = obj.Document
+    return {
+        "tool": {"name": "MicroPattern", "version": __version__, "command": "workbench export"},
+        "input": doc.FileName or doc.Name,
+        "object": obj.Label,
+        "faces": obj.FaceSpec,
+        "outputs": {"csv": csv_path, "report": report_path, "header": m["header"],
+                    "rows": n - n_excl},
+        "settings": settings_values(obj),
+        "counts": {"points": n, "written": n - n_excl, "excluded": n_excl},
+        "area_mm2": float(obj.Area),
+        "coverage": float(obj.Coverage),
+        "quality": {"coverage": float(obj.Coverage), "within5": float(obj.Within5),
+                    "crowded": float(obj.Crowded), "holes": float(obj.Holes),
+                    "deviation_max": float(obj.DeviationMax),
+                    "normal_error_max_deg": float(obj.NormalErrorMax)},
+        "pitch_used_mm": float(obj.PitchUsed),
+        "direction": None if direction is None else [float(c) for c in direction],
+        "deflection_used_mm": float(obj.DeflectionUsed),
+        "excluded": {
+            "count": n_excl,
+            "listed": int(min(n_excl, REPORT_EXCLUDED_LISTED)),
+            "note": "index is the point's position in the full pattern, before exclusion",
+            "points": solution.excluded_points(REPORT_EXCLUDED_LISTED),
+        },
+        "machine": machine,
+        "status": obj.Status,
+    }
 
 
 def write_gcode(obj, path, title=None):

@@ -78,13 +78,15 @@ def export_csv(obj, path=None):
                              "Machine CSV (*.csv)", ".csv")
         if path is None:
             return None
+    report = os.path.splitext(path)[0] + ".json"      # beside it, as the command line does
     try:
-        written = feature.write_csv(obj, path)
+        written = feature.write_csv(obj, path, report=report)
     except MicroPatternError as exc:
         show_error("Export machine CSV", str(exc))
         return None
-    FreeCAD.Console.PrintMessage("MicroPattern: %d rows written to %s\n"
-                                 % (obj.Count - obj.Unreachable, written))
+    FreeCAD.Console.PrintMessage("MicroPattern: %d rows written to %s (report %s)\n"
+                                 % (obj.Count - obj.Unreachable, written,
+                                    os.path.basename(report)))
     return written
 
 
