@@ -28,7 +28,17 @@ PITCH = 0.5
 CLI_TIMEOUT = 240
 
 
-def _parts(doc):
+def run_cli(args, timeout=CLI_TIMEOUT):
+    """Run ``python3 -m freecad_micropattern ARGS`` as a user would (no PYTHONPATH); the result."""
+    env = dict(os.environ)
+    env.pop("PYTHONPATH", None)
+    return subprocess.run([PYTHON, "-m", "freecad_micropattern"] + list(args), cwd=REPO, env=env,
+                          stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                          stderr=subprocess.PIPE, timeout=timeout)
+
+
+def make_parts(doc):
+    """The box and the cylinder both suites pattern, recomputed: (box, cylinder)."""
     box = doc.addObject("Part::Box", "Box")
     box.Length, box.Width, box.Height = 20.0, 10.0, 5.0
     cyl = doc.addObject("Part::Cylinder", "Cylinder")
@@ -48,7 +58,7 @@ class MicroPatternFeatureTest(unittest.TestCase):
 
     def setUp(self):
         self.doc = FreeCAD.newDocument("MicroPatternAppTest")
-        self.box, self.cyl = _parts(self.doc)
+        self.box, self.cyl = make_parts(self.doc)
         self.tmp = tempfile.mkdtemp(prefix="micropattern-app-")
 
     def tearDown(self):
@@ -258,11 +268,7 @@ class MicroPatternFeatureTest(unittest.TestCase):
         report = os.path.join(self.tmp, "cli.json")
         args = feature.command_line(obj, path, theirs) + ["--report", report, "--quiet"]
         self.assertIn("--max-a=60.0", args)
-        env = dict(os.environ)
-        env.pop("PYTHONPATH", None)
-        proc = subprocess.run([PYTHON, "-m", "freecad_micropattern"] + args, cwd=REPO, env=env,
-                              stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                              stderr=subprocess.PIPE, timeout=CLI_TIMEOUT)
+        proc = run_cli(args)
         self.assertEqual(proc.returncode, 0, proc.stderr.decode("utf-8", "replace"))
         with open(ours, "rb") as a, open(theirs, "rb") as b:
             mine, cli = a.read(), b.read()
@@ -297,11 +303,7 @@ class MicroPatternFeatureTest(unittest.TestCase):
         theirs = os.path.join(self.tmp, "cli.csv")
         args = feature.command_line(obj, path, theirs) + ["--quiet"]
         self.assertIn("--machine=%s" % names[0], args)
-        env = dict(os.environ)
-        env.pop("PYTHONPATH", None)
-        proc = subprocess.run([PYTHON, "-m", "freecad_micropattern"] + args, cwd=REPO, env=env,
-                              stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                              stderr=subprocess.PIPE, timeout=CLI_TIMEOUT)
+        proc = run_cli(args)
         self.assertEqual(proc.returncode, 0, proc.stderr.decode("utf-8", "replace"))
         with open(ours, "rb") as a, open(theirs, "rb") as b:
             self.assertEqual(a.read(), b.read())

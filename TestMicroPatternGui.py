@@ -20,7 +20,6 @@ import faulthandler
 import math
 import os
 import shutil
-import subprocess
 import tempfile
 import time
 import unittest
@@ -31,9 +30,10 @@ import FreeCADGui as Gui
 import freecad_micropattern
 from freecad_micropattern.cad import feature
 from freecad_micropattern.gui import preferences, task_panel, testing
+# Functions only: importing the test class would make FreeCAD's runner run it here too.
+from TestMicroPattern import make_parts, run_cli
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(freecad_micropattern.__file__)))
-PYTHON = "/usr/bin/python3"
 #: The whole suite must finish within this (then the watchdog ends FreeCAD).
 WATCHDOG_SECONDS = float(os.environ.get("MICROPATTERN_GUI_WATCHDOG", "240"))
 SCREENSHOT = os.environ.get("MICROPATTERN_SCREENSHOT",
@@ -86,12 +86,7 @@ class MicroPatternGuiTest(unittest.TestCase):
         Gui.activateWorkbench("MicroPatternWorkbench")
         doc = FreeCAD.newDocument("MicroPatternGuiTest")
         doc.UndoMode = 1
-        box = doc.addObject("Part::Box", "Box")
-        box.Length, box.Width, box.Height = 20.0, 10.0, 5.0
-        cyl = doc.addObject("Part::Cylinder", "Cylinder")
-        cyl.Radius, cyl.Height = 5.0, 10.0
-        cyl.Placement.Base = FreeCAD.Vector(40.0, 0.0, 0.0)
-        doc.recompute()
+        make_parts(doc)
         doc.clearUndos()
         Gui.SendMsgToActiveView("ViewFit")
         testing.process(0.1)
@@ -408,11 +403,7 @@ class MicroPatternGuiTest(unittest.TestCase):
         self.assertTrue(os.path.isfile(ours))
         theirs = os.path.join(State.tmp, "cli.csv")
         args = feature.command_line(obj, path, theirs) + ["--quiet"]
-        env = dict(os.environ)
-        env.pop("PYTHONPATH", None)
-        proc = subprocess.run([PYTHON, "-m", "freecad_micropattern"] + args, cwd=REPO, env=env,
-                              stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                              stderr=subprocess.PIPE, timeout=180)
+        proc = run_cli(args, timeout=180)
         self.assertEqual(proc.returncode, 0, proc.stderr.decode("utf-8", "replace"))
         with open(ours, "rb") as a, open(theirs, "rb") as b:
             mine, cli = a.read(), b.read()
@@ -472,11 +463,7 @@ class MicroPatternGuiTest(unittest.TestCase):
         theirs = os.path.join(State.tmp, "cli.ngc")
         args = feature.command_line(small, doc.FileName, os.path.join(State.tmp, "small.csv"))
         args += ["--gcode", theirs, "--quiet"]
-        env = dict(os.environ)
-        env.pop("PYTHONPATH", None)
-        proc = subprocess.run([PYTHON, "-m", "freecad_micropattern"] + args, cwd=REPO, env=env,
-                              stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                              stderr=subprocess.PIPE, timeout=180)
+        proc = run_cli(args, timeout=180)
         self.assertEqual(proc.returncode, 0, proc.stderr.decode("utf-8", "replace"))
         with open(ours, "rb") as a, open(theirs, "rb") as b:
             mine, cli = a.read(), b.read()

@@ -37,9 +37,6 @@ EXIT_OK, EXIT_INTERNAL, EXIT_USAGE = 0, 1, 2
 MESH_EXTENSIONS = (".stl", ".wrl", ".vrml", ".wrz")
 CAD_EXTENSIONS = (".step", ".stp", ".iges", ".igs", ".brep", ".brp", ".fcstd")
 
-#: Excluded points listed one by one in a report (the count is always there).
-EXCLUDED_LISTED = 1000
-
 #: Job keys that are not settings.
 JOB_KEYS = ("input", "faces", "out", "report", "header", "signs", "offset",
             "machine", "order", "tolerance", "extended", "gcode", "gcode_options")
@@ -305,6 +302,19 @@ def make_settings(values):
     return Settings(**clean)
 
 
+def _check_outputs(input_path, out, report, what):
+    """Refuse outputs that overwrite the input or each other, or cannot be written."""
+    from freecad_micropattern.engine.writers import check_writable
+
+    for target in (out, report):
+        if os.path.exists(target) and os.path.samefile(target, input_path):
+            raise _fail("the output %s would overwrite the input file" % target)
+    if out == report:
+        raise _fail("%s and the report cannot both be %s" % (what, out))
+    check_writable(out)
+    check_writable(report)
+
+
 def prepare_job(input, settings_values, faces="all", out=None, report=None, header=True,
                 signs=(1, 1, 1), offset=(0, 0, 0), machine_options=None):
     """Validate everything that can be checked before the heavy work.
@@ -314,20 +324,13 @@ def prepare_job(input, settings_values, faces="all", out=None, report=None, head
     Raises MicroPatternError (or SettingsError) with the first problem.
     """
     from freecad_micropattern.engine import machine
-    from freecad_micropattern.engine.writers import check_writable
 
     settings = make_settings(settings_values)
     input_path = check_input(input)
     out_path, report_path = default_outputs(input_path, out, report)
     if not isinstance(faces, str) or not faces.strip():
         raise _fail("faces must be a text such as 'all' or 'Face1,Face3', got %r" % (faces,))
-    for target in (out_path, report_path):
-        if os.path.exists(target) and os.path.samefile(target, input_path):
-            raise _fail("the output %s would overwrite the input file" % target)
-    if out_path == report_path:
-        raise _fail("the CSV and the report cannot both be %s" % out_path)
-    check_writable(out_path)
-    check_writable(report_path)
+    _check_outputs(input_path, out_path, report_path, "the CSV")
     signs = tuple(machine.check_signs(signs).tolist())
     offset = tuple(machine.check_offset(offset).tolist())
     mjob = None
@@ -606,12 +609,7 @@ def run_job(job, progress, command="pattern"):
         "tessellation": outcome.tessellation,
         "direction": outcome.direction,
         "faces_patterned": _face_summary(outcome),
-        "excluded": {
-            "count": int(n_excl),
-            "listed": int(min(n_excl, EXCLUDED_LISTED)),
-            "note": "index is the point's position in the full pattern, before exclusion",
-            "points": solved.excluded_points(EXCLUDED_LISTED),
-        },
+        "excluded": export.excluded_report(solved),
         "info": outcome.info,
         "pipeline": outcome.pipeline,
         "machine": profile.convention() if machine_report is None else machine_report["machine"],
@@ -905,7 +903,6 @@ def cmd_info(args):
 def cmd_texture(args):
     """``texture``: pattern the faces, put a feature at every point, write STEP and a report."""
     from freecad_micropattern.engine.settings import FIELDS
-    from freecad_micropattern.engine.writers import check_writable
 
     values = {name: getattr(args, name) for name in FIELDS if hasattr(args, name)}
     if "pitch" not in values and "density" in values and "dimple_diameter" not in values:
@@ -919,13 +916,7 @@ def cmd_texture(args):
     if not out.lower().endswith((".step", ".stp")):
         raise _fail("--out must name a .step or .stp file, got %s" % out)
     report = os.path.abspath(args.report) if args.report else os.path.splitext(out)[0] + ".json"
-    for target in (out, report):
-        if os.path.exists(target) and os.path.samefile(target, input_path):
-            raise _fail("the output %s would overwrite the input file" % target)
-    if out == report:
-        raise _fail("the STEP file and the report cannot both be %s" % out)
-    check_writable(out)
-    check_writable(report)
+    _check_outputs(input_path, out, report, "the STEP file")
     cad, reason = _load_cad_layer()
     if cad is None:
         raise _cad_unavailable(input_path, reason)

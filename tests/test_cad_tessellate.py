@@ -8,8 +8,8 @@ import pytest
 
 from cad_support import HERE, MAKE, FreeCAD, MeshPart, Part, data  # noqa: E402,F401
 from freecad_micropattern.cad import load_cad, select_faces  # noqa: E402
-from freecad_micropattern.cad.tessellate import (default_deflection, tessellate_faces,  # noqa: E402
-                                                 values)
+from freecad_micropattern.cad.surface_eval import occ_values as values  # noqa: E402
+from freecad_micropattern.cad.tessellate import default_deflection, tessellate_faces  # noqa: E402
 from freecad_micropattern.engine import build_topology  # noqa: E402
 
 

@@ -56,6 +56,18 @@ def solve_machine(points, normals, max_a=None, signs=(1.0, 1.0, 1.0), offset=(0.
                             np.asarray(normals, dtype=np.float64).reshape(-1, 3))
 
 
+#: Excluded points listed one by one in a report (the count is always there).
+EXCLUDED_LISTED = 1000
+
+
+def excluded_report(solution):
+    """The report's "excluded" entry of a machine solution (CLI and workbench alike)."""
+    n = int(solution.n_excluded)
+    return {"count": n, "listed": int(min(n, EXCLUDED_LISTED)),
+            "note": "index is the point's position in the full pattern, before exclusion",
+            "points": solution.excluded_points(EXCLUDED_LISTED)}
+
+
 def write_machine_csv(path, solved, header=True):
     """Write the reachable points of ``solved`` as the 11-column machine CSV.
 

@@ -566,12 +566,7 @@ class MicroPatternFeature(ProxyState):
 
     TYPE = TYPE
     VERSION = VERSION
-
-    def __init__(self, obj):
-        self._init_state()
-        obj.Proxy = self
-        add_properties(obj)
-        obj.Status = "not computed yet"
+    add_properties = staticmethod(add_properties)
 
     # -- document events
     def onDocumentRestored(self, obj):
@@ -803,8 +798,14 @@ def make_pattern(faces, doc=None, name="MicroPattern", view_provider=None, recom
     return obj
 
 
-#: Excluded (unreachable) points listed one by one in a report, as the command line does.
-REPORT_EXCLUDED_LISTED = 1000
+def _export_input(obj):
+    """(points (N, 3), normals (N, 3), machine_values) of a pattern with points to export."""
+    if not is_pattern(obj):
+        raise MicroPatternError("%s is not a MicroPattern feature" % getattr(obj, "Label", obj))
+    if obj.Count == 0:
+        raise MicroPatternError("%s has no points to export (%s)" % (obj.Label, obj.Status))
+    points, normals, _ = obj.Proxy.arrays(obj)
+    return points, normals, machine_values(obj)
 
 
 def write_csv(obj, path, report=None):
@@ -813,12 +814,7 @@ def write_csv(obj, path, report=None):
     report: optional path of a JSON report beside it (:func:`report_of`).
     Returns the CSV path.
     """
-    if not is_pattern(obj):
-        raise MicroPatternError("%s is not a MicroPattern feature" % getattr(obj, "Label", obj))
-    if obj.Count == 0:
-        raise MicroPatternError("%s has no points to export (%s)" % (obj.Label, obj.Status))
-    points, normals, _ = obj.Proxy.arrays(obj)
-    m = machine_values(obj)
+    points, normals, m = _export_input(obj)
     out = export.machine_output(points, normals, m["max_a"], m["signs"], m["offset"],
                                 m["profile"], obj.Proxy.rows(obj))
     written = out.write_csv(path, header=m["header"])
@@ -837,7 +833,6 @@ def report_of(obj, output, csv_path=None, report_path=None):
     m = machine_values(obj)
     n = int(obj.Count)
     n_excl = int(output.n_excluded)
-    solution = output.solution
     if output.plan is None:
         machine = export.machine_profile(m["max_a"], m["signs"], m["offset"]).convention()
     else:
@@ -864,12 +859,7 @@ def report_of(obj, output, csv_path=None, report_path=None):
         "pitch_used_mm": float(obj.PitchUsed),
         "direction": None if direction is None else [float(c) for c in direction],
         "deflection_used_mm": float(obj.DeflectionUsed),
-        "excluded": {
-            "count": n_excl,
-            "listed": int(min(n_excl, REPORT_EXCLUDED_LISTED)),
-            "note": "index is the point's position in the full pattern, before exclusion",
-            "points": solution.excluded_points(REPORT_EXCLUDED_LISTED),
-        },
+        "excluded": export.excluded_report(output.solution),
         "machine": machine,
         "status": obj.Status,
     }
@@ -877,12 +867,7 @@ def report_of(obj, output, csv_path=None, report_path=None):
 
 def write_gcode(obj, path, title=None):
     """Write a G-code program of the feature (the command line's ``--machine P --gcode``)."""
-    if not is_pattern(obj):
-        raise MicroPatternError("%s is not a MicroPattern feature" % getattr(obj, "Label", obj))
-    if obj.Count == 0:
-        raise MicroPatternError("%s has no points to export (%s)" % (obj.Label, obj.Status))
-    points, normals, _ = obj.Proxy.arrays(obj)
-    m = machine_values(obj)
+    points, normals, m = _export_input(obj)
     if title is None:
         import os
         title = os.path.basename(obj.Document.FileName) if obj.Document.FileName else obj.Label

@@ -8,14 +8,26 @@ subclass's own, so documents saved before this mixin existed still open.
 
 
 class ProxyState:
-    """Mixin: ``self.Type`` and ``self.Version`` saved with the document."""
+    """Mixin: ``self.Type`` and ``self.Version`` saved with the document.
+
+    A subclass sets ``TYPE``, ``VERSION`` and ``add_properties`` (a
+    staticmethod adding the object's properties); ``__init__`` attaches the
+    proxy to a new object.
+    """
 
     TYPE = ""
     VERSION = 1
 
-    def _init_state(self):
+    @staticmethod
+    def add_properties(obj):
+        raise NotImplementedError
+
+    def __init__(self, obj):
         self.Type = self.TYPE
         self.Version = self.VERSION
+        obj.Proxy = self
+        self.add_properties(obj)
+        obj.Status = "not computed yet"
 
     def __getstate__(self):
         return {"Type": self.TYPE, "Version": self.VERSION}

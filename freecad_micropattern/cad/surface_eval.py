@@ -15,9 +15,9 @@ made of, an evaluator that does the same in numpy (and scipy's B-splines):
 
 and for every other surface :class:`OccEvaluator`, the one-call-a-point
 loop.  A vectorised evaluator is used only after it has matched OCC on a
-7 × 7 grid over the face's parameter range (value, both derivatives and the
-normal, to 1e-9 of the face's size); otherwise OCC's is used.  Normals where
-S_u × S_v vanishes (a pole, an apex) are asked of OCC point by point, as
+7 × 7 grid over the face's parameter range (value and both derivatives to
+1e-9 of their size, the unit normal to 1e-8); otherwise OCC's is used.
+Normals where S_u × S_v vanishes (a pole, an apex) are asked of OCC point by point, as
 before, and are NaN where OCC has none either.
 
 Arrays: uv (n, 2) float64; value, derivatives, normal: (n, 3) float64 mm
@@ -40,6 +40,31 @@ def _fromiter(items, n):
     return np.fromiter(chain.from_iterable(items), dtype=np.float64, count=3 * n).reshape(n, 3)
 
 
+def occ_values(surface, uv):
+    """(n, 3) ``surface.value(u, v)`` at (n, 2) parameters, one OCC call each."""
+    uv = np.asarray(uv, dtype=np.float64).reshape(-1, 2)
+    return _fromiter(starmap(surface.value, uv.tolist()), len(uv))
+
+
+def occ_dn(surface, uv, du, dv):
+    """(n, 3) ``surface.getDN(u, v, du, dv)`` (a derivative of any order), one call each."""
+    uv = np.asarray(uv, dtype=np.float64).reshape(-1, 2)
+    return _fromiter(starmap(surface.getDN, ((u, v, du, dv) for u, v in uv.tolist())), len(uv))
+
+
+def occ_normals(surface, uv):
+    """(n, 3) ``surface.normal(u, v)``; NaN rows where OCC has none (a pole)."""
+    uv = np.asarray(uv, dtype=np.float64).reshape(-1, 2)
+
+    def one(u, v):
+        try:
+            return tuple(surface.normal(u, v))
+        except Exception:  # noqa: BLE001 - singular point
+            return (np.nan, np.nan, np.nan)
+
+    return _fromiter(starmap(one, uv.tolist()), len(uv))
+
+
 class OccEvaluator:
     """OCC's own evaluation, one C call per point (any surface)."""
 
@@ -49,28 +74,14 @@ class OccEvaluator:
         self.surface = surface
 
     def value(self, uv):
-        uv = np.asarray(uv, dtype=np.float64).reshape(-1, 2)
-        return _fromiter(starmap(self.surface.value, uv.tolist()), len(uv))
+        return occ_values(self.surface, uv)
 
     def derivatives(self, uv):
         """(du (n, 3), dv (n, 3))."""
-        uv = np.asarray(uv, dtype=np.float64).reshape(-1, 2)
-        lst, n, dn = uv.tolist(), len(uv), self.surface.getDN
-        du = _fromiter(starmap(dn, ((u, v, 1, 0) for u, v in lst)), n)
-        dv = _fromiter(starmap(dn, ((u, v, 0, 1) for u, v in lst)), n)
-        return du, dv
+        return occ_dn(self.surface, uv, 1, 0), occ_dn(self.surface, uv, 0, 1)
 
     def normal(self, uv):
-        uv = np.asarray(uv, dtype=np.float64).reshape(-1, 2)
-        surface = self.surface
-
-        def one(u, v):
-            try:
-                return tuple(surface.normal(u, v))
-            except Exception:  # noqa: BLE001 - singular point
-                return (np.nan, np.nan, np.nan)
-
-        return _fromiter(starmap(one, uv.tolist()), len(uv))
+        return occ_normals(self.surface, uv)
 
     def evaluate(self, uv, derivatives=True):
         """(S, unit normal, Su, Sv) at uv; Su and Sv are None unless ``derivatives``."""
@@ -149,104 +160,88 @@ class PlaneEvaluator(_Vectorised):
         return s, np.broadcast_to(self.x, (n, 3)).copy(), np.broadcast_to(self.y, (n, 3)).copy()
 
 
-class _RevolvedFrame:
-    """x, y (unit, radial at u = 0 and u = π/2) and z (axis) of a surface of revolution type."""
+class _Elementary(_Vectorised):
+    """Cylinder, cone, sphere, torus: S = C + ρ(v) (cos u X + sin u Y) + h(v) Z.
 
-    @staticmethod
-    def axes(surface):
+    Subclasses give ``_profile(v) -> (ρ, h, dρ/dv, dh/dv)`` and the centre C.
+    X, Y, Z: unit axes, Z the surface's axis and Y along OCC's dS/du at (0, 0).
+    """
+
+    def __init__(self, surface):
+        super().__init__(surface)
         z = _vec(surface.Axis)
-        z /= np.linalg.norm(z)
-        du = _vec(surface.getDN(0.0, 0.0, 1, 0))          # = ρ(0) · y
-        y = du / np.linalg.norm(du)
-        x = np.cross(y, z)
-        return x, y, z
+        self.z = z / np.linalg.norm(z)
+        du = _vec(surface.getDN(0.0, 0.0, 1, 0))          # = ρ(0) · Y
+        self.y = du / np.linalg.norm(du)
+        self.x = np.cross(self.y, self.z)
+
+    def _eval(self, u, v):
+        cu, su_ = np.cos(u)[:, None], np.sin(u)[:, None]
+        radial = cu * self.x + su_ * self.y
+        rho, h, drho, dh = (np.broadcast_to(a, v.shape)[:, None] for a in self._profile(v))
+        s = self.c + rho * radial + h * self.z
+        return s, rho * (cu * self.y - su_ * self.x), drho * radial + dh * self.z
 
 
-class CylinderEvaluator(_Vectorised):
-    """OCC: S = C + R (cos u X + sin u Y) + v Z."""
+class CylinderEvaluator(_Elementary):
+    """OCC: ρ = R, h = v."""
 
     kind = "cylinder"
 
     def __init__(self, surface):
         super().__init__(surface)
-        self.x, self.y, self.z = _RevolvedFrame.axes(surface)
         self.r = float(surface.Radius)
         self.c = _vec(surface.value(0.0, 0.0)) - self.r * self.x
 
-    def _eval(self, u, v):
-        cu, su_ = np.cos(u)[:, None], np.sin(u)[:, None]
-        radial = cu * self.x + su_ * self.y
-        s = self.c + self.r * radial + v[:, None] * self.z
-        d_u = self.r * (-su_ * self.x + cu * self.y)
-        d_v = np.broadcast_to(self.z, s.shape).copy()
-        return s, d_u, d_v
+    def _profile(self, v):
+        return self.r, v, 0.0, 1.0
 
 
-class ConeEvaluator(_Vectorised):
-    """OCC: S = C + (R + v sin a)(cos u X + sin u Y) + v cos a Z (a: semi-angle)."""
+class ConeEvaluator(_Elementary):
+    """OCC: ρ = R + v sin a, h = v cos a (a: the semi-angle)."""
 
     kind = "cone"
 
     def __init__(self, surface):
         super().__init__(surface)
-        self.x, self.y, self.z = _RevolvedFrame.axes(surface)
         self.r = float(surface.Radius)
         a = float(surface.SemiAngle)
         self.sa, self.ca = np.sin(a), np.cos(a)
         self.c = _vec(surface.value(0.0, 0.0)) - self.r * self.x
 
-    def _eval(self, u, v):
-        cu, su_ = np.cos(u)[:, None], np.sin(u)[:, None]
-        radial = cu * self.x + su_ * self.y
-        rho = (self.r + v * self.sa)[:, None]
-        s = self.c + rho * radial + (v * self.ca)[:, None] * self.z
-        d_u = rho * (-su_ * self.x + cu * self.y)
-        d_v = self.sa * radial + self.ca * self.z
-        return s, d_u, d_v
+    def _profile(self, v):
+        return self.r + v * self.sa, v * self.ca, self.sa, self.ca
 
 
-class SphereEvaluator(_Vectorised):
-    """OCC: S = C + R cos v (cos u X + sin u Y) + R sin v Z."""
+class SphereEvaluator(_Elementary):
+    """OCC: ρ = R cos v, h = R sin v."""
 
     kind = "sphere"
 
     def __init__(self, surface):
         super().__init__(surface)
-        self.x, self.y, self.z = _RevolvedFrame.axes(surface)
         self.r = float(surface.Radius)
         self.c = _vec(surface.Center)
 
-    def _eval(self, u, v):
-        cu, su_ = np.cos(u)[:, None], np.sin(u)[:, None]
-        cv, sv_ = np.cos(v)[:, None], np.sin(v)[:, None]
-        radial = cu * self.x + su_ * self.y
-        s = self.c + self.r * (cv * radial + sv_ * self.z)
-        d_u = self.r * cv * (-su_ * self.x + cu * self.y)
-        d_v = self.r * (-sv_ * radial + cv * self.z)
-        return s, d_u, d_v
+    def _profile(self, v):
+        cv, sv = np.cos(v), np.sin(v)
+        return self.r * cv, self.r * sv, -self.r * sv, self.r * cv
 
 
-class ToroidEvaluator(_Vectorised):
-    """OCC: S = C + (R + r cos v)(cos u X + sin u Y) + r sin v Z."""
+class ToroidEvaluator(_Elementary):
+    """OCC: ρ = R + r cos v, h = r sin v."""
 
     kind = "toroid"
 
     def __init__(self, surface):
         super().__init__(surface)
-        self.x, self.y, self.z = _RevolvedFrame.axes(surface)
         self.big = float(surface.MajorRadius)
         self.small = float(surface.MinorRadius)
         self.c = _vec(surface.Center)
 
-    def _eval(self, u, v):
-        cu, su_ = np.cos(u)[:, None], np.sin(u)[:, None]
-        cv, sv_ = np.cos(v)[:, None], np.sin(v)[:, None]
-        radial = cu * self.x + su_ * self.y
-        rho = self.big + self.small * cv
-        s = self.c + rho * radial + self.small * sv_ * self.z
-        d_u = rho * (-su_ * self.x + cu * self.y)
-        d_v = self.small * (-sv_ * radial + cv * self.z)
-        return s, d_u, d_v
+    def _profile(self, v):
+        cv, sv = np.cos(v), np.sin(v)
+        return self.big + self.small * cv, self.small * sv, -self.small * sv, self.small * cv
 
 
 class CurveEvaluator:

@@ -31,7 +31,7 @@ them), so the triangulation of the caller's shapes is never touched.
 import math
 import time
 from dataclasses import dataclass, field
-from itertools import chain, product, starmap
+from itertools import chain, product
 from typing import List
 
 import numpy as np
@@ -41,6 +41,7 @@ from ..engine import TriMesh
 from ..engine.errors import MicroPatternError
 from .freecad_env import import_freecad
 from .sewing import share_edges
+from .surface_eval import occ_values
 
 FreeCAD, Part, Mesh, MeshPart = import_freecad()
 
@@ -115,14 +116,6 @@ class Tessellation:
             "faces": len(self.faces),
             **{k: v for k, v in self.report.items() if k != "per_face"},
         }
-
-
-def values(surface, uv):
-    """(n, 3) float64 ``surface.value(u, v)`` of (n, 2) parameters (one C call per point)."""
-    uv = np.asarray(uv, dtype=np.float64).reshape(-1, 2)
-    flat = np.fromiter(chain.from_iterable(starmap(surface.value, uv.tolist())),
-                       dtype=np.float64, count=3 * len(uv))
-    return flat.reshape(-1, 3)
 
 
 def _vectors(items):
@@ -349,7 +342,7 @@ def tessellate_faces(faces, deflection, angular_deflection=DEFAULT_ANGULAR_DEFLE
         uv = np.asarray(uv_list, dtype=np.float64).reshape(-1, 2)
         if len(uv):
             _check_surface(face, surface, uv)
-            node_pt, dist, ok = match_nodes(pts, values(surface, uv))
+            node_pt, dist, ok = match_nodes(pts, occ_values(surface, uv))
         else:
             ok = False
         if ok:

@@ -628,10 +628,8 @@ def _volume_check(solid, spec, infos, loc, kappa, built, boundary, overlapping, 
     # Measure the features themselves when the solid's volume misses the tolerance by no more
     # than OpenCASCADE's own accuracy (about 1 ms a feature, so only then).
     if ok is False and abs(change - expected) <= noise:
-        passed_globally = ok is True
-        if not passed_globally:
-            notes.append("the solid's volume misses the tolerance by less than OpenCASCADE's "
-                         "integration accuracy (%.0e of %.6g mm³)" % (OCC_VOLUME_ACCURACY, before))
+        notes.append("the solid's volume misses the tolerance by less than OpenCASCADE's "
+                     "integration accuracy (%.0e of %.6g mm³)" % (OCC_VOLUME_ACCURACY, before))
         idx, lens = local() if local is not None else (np.zeros(0, dtype=np.int64), None)
         others = built.copy()
         others[idx] = False
@@ -639,28 +637,22 @@ def _volume_check(solid, spec, infos, loc, kappa, built, boundary, overlapping, 
                 difference is not None:
             measured = float(difference())
             rel_diff = (measured - expected) / expected if expected > 0 else float("nan")
-            good = bool(abs(rel_diff) <= tol)
             out.update({"difference": measured, "difference_relative_error": rel_diff,
-                        "ok": good or passed_globally})
-            if good or not passed_globally:
-                out.update({"measured_relative_error": rel_diff,
-                            "checked_by": "Boolean difference of the solid before and after"})
+                        "ok": bool(abs(rel_diff) <= tol), "measured_relative_error": rel_diff,
+                        "checked_by": "Boolean difference of the solid before and after"})
             notes.append("the material between the solid before and after (one Boolean) was "
                          "measured: %.9g mm³" % measured)
         elif len(idx) and not np.any(others):
             per = (lens - vol[idx]) / np.where(vol[idx] > 0, vol[idx], 1.0)
             measured = float(lens.sum())
             rel_local = (measured - expected) / expected if expected > 0 else float("nan")
-            good = bool(abs(rel_local) <= tol)
             out.update({"feature_sum": measured, "feature_relative_error": rel_local,
                         "feature_relative_error_max": float(np.max(np.abs(per))),
-                        "ok": good or passed_globally})
-            if good or not passed_globally:
-                out.update({"measured_relative_error": rel_local,
-                            "checked_by": "features one by one"})
+                        "ok": bool(abs(rel_local) <= tol), "measured_relative_error": rel_local,
+                        "checked_by": "features one by one"})
             notes.append("the %d features were measured one by one (each feature's faces with the "
                          "part of the face inside its rim)" % len(idx))
-        elif not passed_globally:
+        else:
             out.update({"ok": None, "checked_by": "not decidable"})
             notes.append("%d features made by Booleans cannot be measured one by one: the volume "
                          "is within OpenCASCADE's accuracy but not checked to the tolerance"

@@ -169,19 +169,11 @@ class MicroPatternTextureFeature(ProxyState):
 
     TYPE = TYPE
     VERSION = VERSION
-
-    def __init__(self, obj):
-        self._init_state()
-        obj.Proxy = self
-        add_properties(obj)
-        obj.Status = "not computed yet"
+    add_properties = staticmethod(add_properties)
 
     def onDocumentRestored(self, obj):
         self.Type = TYPE
         add_properties(obj)
-
-    def onChanged(self, obj, prop):
-        pass
 
     def execute(self, obj):
         from .texture import TextureCheckError, one_solid, texture_solid

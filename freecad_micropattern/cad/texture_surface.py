@@ -15,36 +15,18 @@ derivatives) is followed until the rim equation of the tool is zero
 """
 
 from dataclasses import dataclass
-from itertools import chain, starmap
 
 import numpy as np
 from scipy.spatial import cKDTree
 
 from .freecad_env import import_freecad
+from .surface_eval import occ_dn, occ_normals, occ_values
 from .texture_tools import TextureError, rim_function
 
 FreeCAD, Part, Mesh, MeshPart = import_freecad()
 
 #: Tangent directions sampled around each feature (rims, curvature, volume).
 RIM_SAMPLES = 32
-
-
-def _values(surface, uv):
-    """(n, 3) ``surface.value`` at (n, 2) parameters."""
-    n = len(uv)
-    if n == 0:
-        return np.zeros((0, 3))
-    return np.fromiter(chain.from_iterable(starmap(surface.value, uv.tolist())),
-                       dtype=np.float64, count=3 * n).reshape(n, 3)
-
-
-def _dn(surface, uv, du, dv):
-    n = len(uv)
-    if n == 0:
-        return np.zeros((0, 3))
-    args = [(u, v, du, dv) for u, v in uv.tolist()]
-    return np.fromiter(chain.from_iterable(starmap(surface.getDN, args)),
-                       dtype=np.float64, count=3 * n).reshape(n, 3)
 
 
 @dataclass
@@ -83,15 +65,7 @@ class FaceInfo:
 
     def normals(self, uv):
         """(n, 3) outward unit normals (NaN rows at singular points)."""
-        def one(u, v):
-            try:
-                return tuple(self.surface.normal(u, v))
-            except Exception:  # noqa: BLE001 - a pole: no normal
-                return (np.nan, np.nan, np.nan)
-        n = len(uv)
-        out = np.fromiter(chain.from_iterable(starmap(one, uv.tolist())), dtype=np.float64,
-                          count=3 * n).reshape(n, 3)
-        return self.sign * out
+        return self.sign * occ_normals(self.surface, uv)
 
     def inside(self, uv, slack=0.0):
         """(n,) bool: (u, v) inside the face domain (outer polygon, outside every inner one).
@@ -120,8 +94,8 @@ class FaceInfo:
         """mm per unit of (u, v) near the middle of the face (the larger of the two)."""
         u0, u1, v0, v1 = self.bounds
         uv = np.array([[0.5 * (u0 + u1), 0.5 * (v0 + v1)]])
-        su = np.linalg.norm(_dn(self.surface, uv, 1, 0))
-        sv = np.linalg.norm(_dn(self.surface, uv, 0, 1))
+        su = np.linalg.norm(occ_dn(self.surface, uv, 1, 0))
+        sv = np.linalg.norm(occ_dn(self.surface, uv, 0, 1))
         return max(su, sv, 1e-12)
 
 
@@ -185,7 +159,7 @@ def _project_on(info, points, grid=48, tolerance=1e-3):
     vs = np.linspace(v0, v1, grid)
     gu, gv = np.meshgrid(us, vs, indexing="ij")
     guv = np.column_stack([gu.ravel(), gv.ravel()])
-    gpts = _values(info.surface, guv)
+    gpts = occ_values(info.surface, guv)
     _, nearest = cKDTree(gpts).query(points)
     uv, foot, _, _, _ = project(info.surface, np.asarray(points, float), guv[nearest],
                                 (u0, u1, v0, v1))
@@ -278,8 +252,8 @@ class LocalFrames:
 
 def local_frames(info, uv, normals, samples=RIM_SAMPLES, curvature=True):
     """:class:`LocalFrames` at (k, 2) parameters of one face (normals: outward, (k, 3))."""
-    su = _dn(info.surface, uv, 1, 0)
-    sv = _dn(info.surface, uv, 0, 1)
+    su = occ_dn(info.surface, uv, 1, 0)
+    sv = occ_dn(info.surface, uv, 0, 1)
     n = normals
     e1 = su - np.einsum("ij,ij->i", su, n)[:, None] * n
     length = np.linalg.norm(e1, axis=1)
@@ -303,9 +277,9 @@ def local_frames(info, uv, normals, samples=RIM_SAMPLES, curvature=True):
     wu = (G[:, None] * a - F[:, None] * b) / det[:, None]
     wv = (E[:, None] * b - F[:, None] * a) / det[:, None]
     if curvature and not info.planar:
-        suu = _dn(info.surface, uv, 2, 0)
-        suv = _dn(info.surface, uv, 1, 1)
-        svv = _dn(info.surface, uv, 0, 2)
+        suu = occ_dn(info.surface, uv, 2, 0)
+        suv = occ_dn(info.surface, uv, 1, 1)
+        svv = occ_dn(info.surface, uv, 0, 2)
         L = np.einsum("ij,ij->i", suu, n)
         M = np.einsum("ij,ij->i", suv, n)
         N = np.einsum("ij,ij->i", svv, n)
@@ -367,7 +341,7 @@ def solve_rims(info, spec, uv, points, normals, frames, iterations=40, tolerance
         q_uv = np.stack([uv[:, None, 0] + rho * wu, uv[:, None, 1] + rho * wv], axis=-1)
         clamped = np.clip(q_uv, lo, hi)
         out = np.any(clamped != q_uv, axis=-1)
-        q = _values(surface, clamped.reshape(-1, 2)).reshape(k, M, 3)
+        q = occ_values(surface, clamped.reshape(-1, 2)).reshape(k, M, 3)
         d = q - p
         z = s * np.einsum("kmj,kmj->km", d, nn)
         r2 = np.einsum("kmj,kmj->km", d, d) - z * z

@@ -112,18 +112,7 @@ def rotation_matrices(b_deg, a_deg):
     a = np.radians(np.atleast_1d(np.asarray(a_deg, dtype=np.float64)))
     if b.shape != a.shape:
         raise MicroPatternError("b_deg and a_deg differ in shape: %s and %s" % (b.shape, a.shape))
-    cB, sB, cA, sA = np.cos(b), np.sin(b), np.cos(a), np.sin(a)
-    out = np.zeros(b.shape + (3, 3))
-    # Rx(A) · Rz(B), multiplied out.
-    out[..., 0, 0] = cB
-    out[..., 0, 1] = -sB
-    out[..., 1, 0] = cA * sB
-    out[..., 1, 1] = cA * cB
-    out[..., 1, 2] = -sA
-    out[..., 2, 0] = sA * sB
-    out[..., 2, 1] = sA * cB
-    out[..., 2, 2] = cA
-    return out
+    return _matrices_from_terms("x", np.cos(a), np.sin(a), np.cos(b), np.sin(b))
 
 
 class _Reachability:
@@ -271,16 +260,22 @@ class Profile:
 
     def convention(self):
         """JSON-ready description for reports."""
-        return {
-            "profile": self.name,
-            "kinematics": self.description,
-            "tool_axis": "+Z",
-            "signs": [float(c) for c in self.signs],
-            "offset_mm": [float(c) for c in self.offset],
-            "max_a_deg": self.max_a,
-            "units": {"length": "mm", "angle": "deg"},
-            "columns": list(CSV_COLUMNS),
-        }
+        return convention_entry(self.name, self.description, self.signs, self.offset,
+                                self.max_a)
+
+
+def convention_entry(name, description, signs, offset, max_a):
+    """The report's "machine" entry every profile starts from (JSON-ready)."""
+    return {
+        "profile": name,
+        "kinematics": description,
+        "tool_axis": "+Z",
+        "signs": [float(c) for c in signs],
+        "offset_mm": [float(c) for c in offset],
+        "max_a_deg": max_a,
+        "units": {"length": "mm", "angle": "deg"},
+        "columns": list(CSV_COLUMNS),
+    }
 
 
 #: The default profile: thesis kinematics, machine axes along the CAD axes.

@@ -90,19 +90,10 @@ def convention(plan):
     """The report's "machine" entry: the thesis keys plus the profile and the order."""
     sol = plan.solution
     prof = sol.profile
-    out = {
-        "profile": prof.name,
-        "kinematics": prof.description,
-        "tool_axis": "+Z",
-        "signs": [float(c) for c in prof.signs],
-        "offset_mm": [float(c) for c in prof.offset],
-        "max_a_deg": sol.max_tilt,
-        "units": {"length": "mm", "angle": "deg"},
-        "columns": list(CSV_COLUMNS),
-        "column_meaning": {"b_deg": "%s words (rot about Z)" % prof.rot_letter,
-                           "a_deg": "%s words (tilt)" % prof.tilt_letter},
-    }
-    out.update(prof.summary())
+    out = prof.convention()
+    out["max_a_deg"] = sol.max_tilt
+    out["column_meaning"] = {"b_deg": "%s words (rot about Z)" % prof.rot_letter,
+                             "a_deg": "%s words (tilt)" % prof.tilt_letter}
     out["definition"] = prof.to_dict()
     return out
 

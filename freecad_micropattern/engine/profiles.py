@@ -156,12 +156,9 @@ class MachineProfile:
 
     def convention(self):
         """JSON-ready description for reports (the thesis profile's keys and more)."""
-        from .machine import CSV_COLUMNS
+        from .machine import convention_entry
 
-        out = {"profile": self.name, "kinematics": self.description, "tool_axis": "+Z",
-               "signs": [float(c) for c in self.signs],
-               "offset_mm": [float(c) for c in self.offset], "max_a_deg": None,
-               "units": {"length": "mm", "angle": "deg"}, "columns": list(CSV_COLUMNS)}
+        out = convention_entry(self.name, self.description, self.signs, self.offset, None)
         out.update(self.summary())
         return out
 
