@@ -1,6 +1,6 @@
 """MicroPattern: uniform micro-patterns of points on CAD faces."""
 
-__version__ = "0.1.0"
+from ._version import __version__  # noqa: F401  (the public version string)
 
 
 def make_pattern(faces, **settings):

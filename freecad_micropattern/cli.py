@@ -30,7 +30,7 @@ import time
 import traceback
 import typing
 
-from freecad_micropattern import __version__
+from freecad_micropattern._version import __version__
 
 EXIT_OK, EXIT_INTERNAL, EXIT_USAGE = 0, 1, 2
 
@@ -284,22 +284,9 @@ def check_input(path):
 
 def make_settings(values):
     """Settings from a dict of field values (``max-a`` and ``max_a`` both accepted)."""
-    from freecad_micropattern.engine.settings import FIELDS, Settings
-    from freecad_micropattern.engine.errors import SettingsError
+    from freecad_micropattern.engine.settings import Settings
 
-    clean = {}
-    for key, value in values.items():
-        name = str(key).replace("-", "_")
-        if name not in FIELDS:
-            raise SettingsError("unknown setting %r; known settings: %s"
-                                % (key, ", ".join(FIELDS)))
-        if name in ("direction", "cut_direction") and isinstance(value, list):
-            value = tuple(value)
-        clean[name] = value
-    if "pitch" not in clean and not ("dimple_diameter" in clean and "density" in clean):
-        raise SettingsError("--pitch is required (the distance between points, in mm), "
-                            "or give --dimple-diameter with --density")
-    return Settings(**clean)
+    return Settings.from_mapping(values)
 
 
 def _check_outputs(input_path, out, report, what):
@@ -1155,6 +1142,22 @@ def join_signed_values(argv):
     return out
 
 
+def user_message(exc):
+    """The text of a MicroPatternError in the command line's words.
+
+    The engine and the CAD layer name settings as the API does (``pitch``,
+    ``max_a``); when the error says which setting it is about, the option
+    that sets it is added (``(option --pitch)``) unless the text names it.
+    """
+    text = str(exc)
+    setting = getattr(exc, "setting", None)
+    if setting:
+        flag = "--" + str(setting).replace("_", "-")
+        if flag not in text:
+            text += " (option %s)" % flag
+    return text
+
+
 def main(argv=None):
     """Run the command line; returns the exit code (never raises, except SystemExit)."""
     parser = build_parser()
@@ -1175,7 +1178,7 @@ def main(argv=None):
     try:
         return args.func(args)
     except errors as exc:
-        print("error: %s" % exc, file=sys.stderr)
+        print("error: %s" % user_message(exc), file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)

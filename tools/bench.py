@@ -31,7 +31,7 @@ import Part  # noqa: E402
 
 from freecad_micropattern.engine import Settings, TriMesh, build_topology, pattern  # noqa: E402
 from freecad_micropattern.engine.methods import plane_levels  # noqa: E402
-from freecad_micropattern.engine.pattern import topology_vertex_normals  # noqa: E402
+from freecad_micropattern.engine.patterning import topology_vertex_normals  # noqa: E402
 
 CACHE = os.path.join(ROOT, "build", "bench")
 SAMPLES = os.path.join(ROOT, "resources", "samples")

@@ -724,15 +724,7 @@ def is_pattern(obj):
 
 def check_settings(values):
     """:class:`Settings` from a dict of field values; unknown names are refused by name."""
-    clean = {}
-    for key, value in values.items():
-        name = str(key).replace("-", "_")
-        if name not in FIELDS:
-            raise SettingsError("unknown setting %r; known settings: %s" % (key, ", ".join(FIELDS)))
-        if isinstance(value, list):
-            value = tuple(value)
-        clean[name] = value
-    return Settings(**clean)
+    return Settings.from_mapping(values)
 
 
 def create(faces, settings, doc=None, name="MicroPattern", view_provider=None, machine=None):
@@ -828,7 +820,7 @@ def write_csv(obj, path, report=None):
 def report_of(obj, output, csv_path=None, report_path=None):
     """The JSON report of a feature's export: the command line's keys that a saved feature
     holds (settings, counts, quality, excluded points, machine), without its timings."""
-    from .. import __version__
+    from .._version import __version__
 
     m = machine_values(obj)
     n = int(obj.Count)

@@ -15,7 +15,7 @@ import numpy as np
 
 from .. import engine
 from ..engine.errors import MicroPatternError, SettingsError
-from ..engine.pattern import estimate_points
+from ..engine.patterning import estimate_points
 from .faces import select_faces
 from .freecad_env import import_freecad
 from .loading import file_kind, final_objects, load_cad

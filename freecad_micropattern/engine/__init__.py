@@ -6,22 +6,42 @@ Public API (scripts depend on it)::
     mesh = read_mesh("part.stl")
     result = pattern(mesh, Settings(pitch=0.35, method="slicing-chain", direction="x"))
     result.points, result.normals, result.quality
+
+Importing this package (or a light module such as ``engine.errors``) loads
+neither numpy's heavier users nor scipy: each public name below is imported
+from its module on first use, like the CAD layer's table in ``cad/__init__.py``.
+No submodule may share a name with an export here: importing a submodule binds
+it on the package and would hide the function of the same name.
 """
 
-from .errors import MeshReadError, MicroPatternError, SettingsError, TopologyError
-from .mesh import TriMesh
-from .pattern import PatternResult, pattern
-from .settings import METHODS, Settings
-from .topology import Topology, build_topology
+import importlib
+
+_EXPORTS = {
+    "MicroPatternError": "errors",
+    "MeshReadError": "errors",
+    "SettingsError": "errors",
+    "TopologyError": "errors",
+    "TriMesh": "mesh",
+    "PatternResult": "patterning",
+    "pattern": "patterning",
+    "METHODS": "settings",
+    "Settings": "settings",
+    "Topology": "topology",
+    "build_topology": "topology",
+    "read_mesh": "readers",
+}
+
+__all__ = sorted(_EXPORTS)
 
 
-def read_mesh(path):
-    """Read an STL (ASCII or binary) or VRML 1.0/2.0 file into a :class:`TriMesh`."""
-    from .readers import read_mesh as _read
+def __getattr__(name):
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError("module %r has no attribute %r" % (__name__, name))
+    value = getattr(importlib.import_module("." + module, __name__), name)
+    globals()[name] = value
+    return value
 
-    return _read(path)
 
-
-__all__ = ["read_mesh", "pattern", "Settings", "PatternResult", "TriMesh", "Topology",
-           "build_topology", "METHODS", "MicroPatternError", "MeshReadError",
-           "SettingsError", "TopologyError"]
+def __dir__():
+    return sorted(list(globals()) + list(_EXPORTS))

@@ -6,7 +6,17 @@ with a message that names the file or the setting and says what to fix.
 
 
 class MicroPatternError(Exception):
-    """Base class of every error the product raises on purpose."""
+    """Base class of every error the product raises on purpose.
+
+    ``setting`` names the setting the error is about (``"pitch"``,
+    ``"max_a"``, a texture's ``"depth"``) or is ``None``.  Messages use the
+    setting's own name; a front end that calls it something else (the
+    command line's ``--pitch``) adds its word from ``setting``.
+    """
+
+    def __init__(self, *args, setting=None):
+        super().__init__(*args)
+        self.setting = setting
 
 
 class MeshReadError(MicroPatternError, ValueError):
@@ -25,6 +35,9 @@ class MeshReadError(MicroPatternError, ValueError):
         if where:
             text += " (at %s)" % where
         super().__init__(text)
+
+    def __reduce__(self):
+        return (type(self), (self.path, self.problem, self.where))
 
 
 class SettingsError(MicroPatternError, ValueError):

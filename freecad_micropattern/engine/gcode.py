@@ -165,7 +165,7 @@ def round_words(values, decimals):
 
 
 def _header(plan, prof, opt, info, counts, mode_text):
-    from .. import __version__
+    from .._version import __version__
 
     sol = plan.solution
     tl, rl = prof.tilt_letter, prof.rot_letter

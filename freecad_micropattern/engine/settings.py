@@ -9,6 +9,7 @@ frozen and validated on construction: an invalid value raises
 
 import dataclasses
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Optional, Tuple, Union
 
@@ -77,6 +78,29 @@ class Settings:
         if self.layout != "auto":
             return self.layout
         return "square" if self.method in ("geodesic", "auto") else "rows"
+
+    @classmethod
+    def from_mapping(cls, values):
+        """Settings from a mapping of field values: a job file entry, feature properties, the CLI.
+
+        Keys may use ``-`` or ``_`` (``max-a`` and ``max_a``); list values of
+        vector fields become tuples (JSON has no tuples).  An unknown key is
+        refused by name, every value is validated as in the constructor.
+        Raises :class:`~.errors.SettingsError`.
+        """
+        if not isinstance(values, Mapping):
+            raise SettingsError("settings must be a mapping of names to values, got %s"
+                                % type(values).__name__)
+        clean = {}
+        for key, value in values.items():
+            name = str(key).replace("-", "_")
+            if name not in FIELDS:
+                raise SettingsError("unknown setting %r; known settings: %s"
+                                    % (key, ", ".join(FIELDS)))
+            if isinstance(value, list):
+                value = tuple(value)
+            clean[name] = value
+        return cls(**clean)
 
     def replace(self, **changes):
         """A copy with some fields changed (validated again)."""
@@ -172,7 +196,8 @@ def validate(s):
             raise SettingsError("density must be between 0 and 0.9 (an area share: 0.1 is 10 %%), got %g" % rho)
     if s.pitch is None:
         if s.dimple_diameter is None or s.density is None:
-            raise SettingsError("give the pitch, or a dimple_diameter together with a density")
+            raise SettingsError("give the pitch, or a dimple_diameter together with a density",
+                                setting="pitch")
     else:
         pitch = _number("pitch", s.pitch, "mm")
         if s.dimple_diameter is not None and s.density is not None:

@@ -31,7 +31,7 @@ from PySide import QtCore, QtGui
 
 from ..cad import export, feature
 from ..engine.errors import MicroPatternError, SettingsError
-from ..engine.pattern import estimate_points
+from ..engine.patterning import estimate_points
 from ..engine.settings import DIRECTIONS, FIELDS
 from . import exporting, icon_path, preferences
 from .coin_pattern import PatternNodes
