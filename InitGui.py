@@ -20,27 +20,25 @@ class MicroPatternWorkbench(Gui.Workbench):
     ToolTip = "Uniform micro-patterning of arbitrary surfaces"
 
     def __init__(self):
-        import os
-        import freecad_micropattern
+        from freecad_micropattern.gui.icons import icon_path
 
-        package_dir = os.path.dirname(os.path.abspath(freecad_micropattern.__file__))
-        self.__class__.Icon = os.path.normpath(
-            os.path.join(package_dir, "..", "resources", "icons", "MicroPattern.svg"))
+        self.__class__.Icon = icon_path("MicroPattern.svg")
 
     def Initialize(self):
         """Called once, when the workbench is first activated."""
-        from freecad_micropattern.gui import ICON_DIR, commands, preferences
+        from freecad_micropattern.gui import commands, preferences, toolbar
+        from freecad_micropattern.gui.icons import ICON_DIR
 
         commands.register()
-        self.appendToolbar("MicroPattern", commands.TOOLBAR)
-        self.appendMenu("&MicroPattern", commands.MENU)
+        self.appendToolbar("MicroPattern", toolbar.TOOLBAR)
+        self.appendMenu("&MicroPattern", toolbar.MENU)
         Gui.addIconPath(ICON_DIR)
         preferences.register_page()
 
     def ContextMenu(self, recipient):
-        from freecad_micropattern.gui import commands
+        from freecad_micropattern.gui import toolbar
 
-        self.appendContextMenu("MicroPattern", commands.TOOLBAR)
+        self.appendContextMenu("MicroPattern", toolbar.TOOLBAR)
 
     def Activated(self):
         pass

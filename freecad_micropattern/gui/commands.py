@@ -5,7 +5,10 @@ MicroPattern_Create        open the task panel on the selected faces
 MicroPattern_ExportCSV     machine CSV of the selected pattern (file dialog)
 MicroPattern_ExportGCode   G-code of the selected pattern (file dialog)
 MicroPattern_CreateDatums  datum points and lines of the selected pattern
+MicroPattern_Texture       (``texture_command``) texture the solid under a pattern
 =========================  ===============================================
+
+Their order on the toolbar and in the menu is in ``toolbar``.
 """
 
 import FreeCAD
@@ -14,17 +17,11 @@ from PySide import QtGui
 
 from ..cad import feature
 from ..engine.errors import MicroPatternError
-from . import datums, exporting, icon_path, preferences
+from . import datums, exporting, preferences, texture_command
+from .icons import icon_path
+from .toolbar import MENU, TOOLBAR  # noqa: F401  (scripts and tests read commands.TOOLBAR)
 
-COMMANDS = ("MicroPattern_Create", "MicroPattern_ExportCSV", "MicroPattern_ExportGCode",
-            "MicroPattern_CreateDatums")
-TOOLBAR = list(COMMANDS)
-MENU = ["MicroPattern_Create", "Separator", "MicroPattern_ExportCSV", "MicroPattern_ExportGCode",
-        "Separator", "MicroPattern_CreateDatums"]
-
-
-def _qt(text):
-    return FreeCAD.Qt.QT_TRANSLATE_NOOP("MicroPattern", text)
+QT_TRANSLATE_NOOP = FreeCAD.Qt.QT_TRANSLATE_NOOP
 
 
 def selected_faces():
@@ -53,9 +50,10 @@ def selected_patterns():
 class CommandCreate:
     def GetResources(self):
         return {"Pixmap": icon_path("MicroPattern_Create.svg"),
-                "MenuText": _qt("Create pattern"),
-                "ToolTip": _qt("Place a uniform pattern of points with their normals on the "
-                               "selected faces (or pick them in the task panel)"),
+                "MenuText": QT_TRANSLATE_NOOP("MicroPattern", "Create pattern"),
+                "ToolTip": QT_TRANSLATE_NOOP("MicroPattern", "Place a uniform pattern of points "
+                                             "with their normals on the selected faces (or pick "
+                                             "them in the task panel)"),
                 "Accel": "M, P"}
 
     def IsActive(self):
@@ -81,35 +79,47 @@ class _PatternCommand:
         return bool(FreeCAD.ActiveDocument is not None and selected_patterns())
 
 
-class CommandExportCSV(_PatternCommand):
+class CommandExport(_PatternCommand):
+    """Write the first selected pattern with ``export(obj)`` (which asks for the file)."""
+
+    def __init__(self, icon, menu_text, tool_tip, export):
+        self.resources = {"Pixmap": icon_path(icon), "MenuText": menu_text, "ToolTip": tool_tip}
+        self.export = export
+
     def GetResources(self):
-        return {"Pixmap": icon_path("MicroPattern_ExportCSV.svg"),
-                "MenuText": _qt("Export machine CSV"),
-                "ToolTip": _qt("Write the selected pattern as the 11-column machine CSV "
-                               "(machine X/Y/Z, B, A, point, normal) — the command line's file")}
+        return dict(self.resources)
 
     def Activated(self):
         for obj in selected_patterns()[:1]:
-            exporting.export_csv(obj)
+            self.export(obj)
 
 
-class CommandExportGCode(_PatternCommand):
-    def GetResources(self):
-        return {"Pixmap": icon_path("MicroPattern_ExportGCode.svg"),
-                "MenuText": _qt("Export G-code"),
-                "ToolTip": _qt("Write a machining program for the selected pattern")}
-
-    def Activated(self):
-        for obj in selected_patterns()[:1]:
-            exporting.export_gcode(obj)
+def export_commands():
+    """``{name: command}`` of the two export commands."""
+    return {
+        "MicroPattern_ExportCSV": CommandExport(
+            "MicroPattern_ExportCSV.svg",
+            QT_TRANSLATE_NOOP("MicroPattern", "Export machine CSV"),
+            QT_TRANSLATE_NOOP("MicroPattern", "Write the selected pattern as the 11-column "
+                              "machine CSV (machine X/Y/Z, B, A, point, normal) — the command "
+                              "line's file"),
+            exporting.export_csv),
+        "MicroPattern_ExportGCode": CommandExport(
+            "MicroPattern_ExportGCode.svg",
+            QT_TRANSLATE_NOOP("MicroPattern", "Export G-code"),
+            QT_TRANSLATE_NOOP("MicroPattern", "Write a machining program for the selected "
+                              "pattern"),
+            exporting.export_gcode),
+    }
 
 
 class CommandCreateDatums(_PatternCommand):
     def GetResources(self):
         return {"Pixmap": icon_path("MicroPattern_CreateDatums.svg"),
-                "MenuText": _qt("Create datums"),
-                "ToolTip": _qt("Datum points and datum lines along the normals of the selected "
-                               "pattern (in the active Body, else Part objects in a group)")}
+                "MenuText": QT_TRANSLATE_NOOP("MicroPattern", "Create datums"),
+                "ToolTip": QT_TRANSLATE_NOOP("MicroPattern", "Datum points and datum lines along "
+                                             "the normals of the selected pattern (in the active "
+                                             "Body, else Part objects in a group)")}
 
     def Activated(self):
         obj = selected_patterns()[0]
@@ -148,9 +158,8 @@ def register():
     if getattr(register, "done", False):
         return
     Gui.addCommand("MicroPattern_Create", CommandCreate())
-    Gui.addCommand("MicroPattern_ExportCSV", CommandExportCSV())
-    Gui.addCommand("MicroPattern_ExportGCode", CommandExportGCode())
+    for name, command in export_commands().items():
+        Gui.addCommand(name, command)
     Gui.addCommand("MicroPattern_CreateDatums", CommandCreateDatums())
-    from . import texture_command      # MicroPattern_Texture (adds itself to TOOLBAR and MENU)
     texture_command.register()
     register.done = True

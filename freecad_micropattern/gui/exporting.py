@@ -71,18 +71,31 @@ def safe_name(label):
     return "".join(c if c.isalnum() or c in "-_." else "_" for c in label) or "pattern"
 
 
-def export_csv(obj, path=None):
-    """Ask for a file (unless ``path``) and write the feature's machine CSV.  Returns the path or None."""
-    if path is None:
-        path = ask_save_path("Export machine CSV", safe_name(obj.Label) + "_Results.csv",
-                             "Machine CSV (*.csv)", ".csv")
-        if path is None:
-            return None
-    report = os.path.splitext(path)[0] + ".json"      # beside it, as the command line does
+def _csv_path(path, label):
+    """``path``, or one asked for in a save dialog (None: cancelled)."""
+    if path is not None:
+        return path
+    return ask_save_path("Export machine CSV", safe_name(label) + "_Results.csv",
+                         "Machine CSV (*.csv)", ".csv")
+
+
+def _write(title, write):
+    """The path ``write()`` returns, or None once its MicroPatternError is shown."""
     try:
-        written = feature.write_csv(obj, path, report=report)
+        return write()
     except MicroPatternError as exc:
-        show_error("Export machine CSV", str(exc))
+        show_error(title, str(exc))
+        return None
+
+
+def export_csv(obj, path=None):
+    """Ask for a file (unless ``path``), write the feature's machine CSV; the path or None."""
+    path = _csv_path(path, obj.Label)
+    if path is None:
+        return None
+    report = os.path.splitext(path)[0] + ".json"      # beside it, as the command line does
+    written = _write("Export machine CSV", lambda: feature.write_csv(obj, path, report=report))
+    if written is None:
         return None
     FreeCAD.Console.PrintMessage("MicroPattern: %d rows written to %s (report %s)\n"
                                  % (obj.Count - obj.Unreachable, written,
@@ -92,15 +105,11 @@ def export_csv(obj, path=None):
 
 def export_output_csv(output, header, path=None, label="pattern"):
     """The task panel's export: a preview's :class:`cad.export.MachineOutput`."""
+    path = _csv_path(path, label)
     if path is None:
-        path = ask_save_path("Export machine CSV", safe_name(label) + "_Results.csv",
-                             "Machine CSV (*.csv)", ".csv")
-        if path is None:
-            return None
-    try:
-        written = output.write_csv(path, header=header)
-    except MicroPatternError as exc:
-        show_error("Export machine CSV", str(exc))
+        return None
+    written = _write("Export machine CSV", lambda: output.write_csv(path, header=header))
+    if written is None:
         return None
     FreeCAD.Console.PrintMessage("MicroPattern: %d rows written to %s\n"
                                  % (int(output.reachable.sum()), written))
@@ -126,17 +135,17 @@ def export_gcode(obj=None, path=None, job=None, label="pattern"):
                              "G-code (*.ngc *.nc *.gcode)", ".ngc")
         if path is None:
             return None
-    try:
+
+    def write():
         if obj is not None:
-            written = feature.write_gcode(obj, path)
-        else:
-            m = job.machine
-            result = job.result
-            written = export.write_gcode(path, result.points, result.normals, m["max_a"],
-                                         m["signs"], m["offset"], m["profile"], result.row,
-                                         title=label)
-    except MicroPatternError as exc:
-        show_error("Export G-code", str(exc))
+            return feature.write_gcode(obj, path)
+        m = job.machine
+        result = job.result
+        return export.write_gcode(path, result.points, result.normals, m["max_a"], m["signs"],
+                                  m["offset"], m["profile"], result.row, title=label)
+
+    written = _write("Export G-code", write)
+    if written is None:
         return None
     FreeCAD.Console.PrintMessage("MicroPattern: G-code written to %s\n" % written)
     return written

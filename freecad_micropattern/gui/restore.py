@@ -22,7 +22,13 @@ VIEW_PROVIDERS = {
 _observer = None
 
 
-def _view_provider_class(type_name):
+def view_provider_class(type_name):
+    """Our view provider class for a feature's proxy ``Type`` (``"MicroPattern"``, ...).
+
+    Imported by name, so the task panels that attach a view provider to the
+    feature they create do not import the view provider modules (which open
+    those panels).
+    """
     import importlib
 
     module, name = VIEW_PROVIDERS[type_name]
@@ -43,8 +49,8 @@ def _attach(cls, vobj):
     if modes and vobj.DisplayMode not in modes:
         enums = list(vobj.getEnumerationsOfProperty("DisplayMode"))
         vobj.DisplayMode = enums + [m for m in modes if m not in enums]
-        vobj.DisplayMode = proxy.getDefaultDisplayMode() if hasattr(proxy, "getDefaultDisplayMode") \
-            else modes[0]
+        vobj.DisplayMode = proxy.getDefaultDisplayMode() \
+            if hasattr(proxy, "getDefaultDisplayMode") else modes[0]
     return proxy
 
 
@@ -63,7 +69,7 @@ def adopt(doc):
         vobj = getattr(obj, "ViewObject", None)
         if vobj is None:
             continue
-        cls = _view_provider_class(type_name)
+        cls = view_provider_class(type_name)
         if isinstance(getattr(vobj, "Proxy", None), cls):
             continue
         try:

@@ -1,57 +1,38 @@
 """The Create / Edit pattern task panel, with a live preview.
 
-The settings fields are made from :data:`cad.feature.SETTING_PROPERTIES`
-(which come from :data:`engine.settings.FIELDS`): lengths and angles are
-``Gui::QuantitySpinBox`` fields (``50 µm`` and ``0.05 mm`` both work),
-choices are combo boxes, optional settings have a check box that switches
-between their value and the default.
+The settings fields (``fields``) are made from :data:`cad.feature.SETTING_PROPERTIES`
+(which come from :data:`engine.settings.FIELDS`); the faces are picked in
+the 3D view (``face_selection``).
 
 Live preview without freezing FreeCAD: every edit restarts a single-shot
 timer (``PreviewDelay`` ms, 400 by default); when it fires, the settings
 and faces are read in the main thread (milliseconds) and the pattern is
-computed in a worker thread on copies of the faces.  A timer polls the
-worker every 40 ms; the result is drawn in the 3D view and the figures are
-updated.  An edit made while the worker runs is computed after it, and the
-stale result is dropped.  OK creates (or updates) the feature in one
-undoable transaction, reusing the preview's result when nothing changed;
-Cancel leaves the document as it was.
+computed in a worker thread on copies of the faces (``preview_job``).  A
+timer polls the worker every 40 ms; the result is drawn in the 3D view and
+the figures are updated.  An edit made while the worker runs is computed
+after it, and the stale result is dropped.  OK creates (or updates) the
+feature in one undoable transaction (``panel_base``), reusing the preview's
+result when nothing changed; Cancel leaves the document as it was.
 """
 
 import dataclasses
-import threading
-import time
 import traceback
-import warnings
-
-import numpy as np
 
 import FreeCAD
 import FreeCADGui as Gui
 from PySide import QtCore, QtGui
 
 from ..cad import export, feature
-from ..engine.errors import MicroPatternError, SettingsError
+from ..engine.errors import MicroPatternError
 from ..engine.patterning import estimate_points
-from ..engine.settings import DIRECTIONS, FIELDS
-from . import exporting, icon_path, preferences
+from ..engine.settings import FIELDS
+from . import exporting, preferences
 from .coin_pattern import PatternNodes
-
-#: No live preview above this many (estimated) points; OK still computes them.
-PREVIEW_LIMIT = 1_500_000
-POLL_MS = 40
-
-LABELS = {
-    "pitch": "Pitch", "method": "Method", "direction": "Slicing direction", "layout": "Layout",
-    "seed": "Rows start from", "dimple_diameter": "Dimple diameter", "density": "Dimple density",
-    "margin": "Margin", "placement": "Placement", "normals": "Normals",
-    "invert_normals": "Invert normals", "cut_direction": "Cut direction",
-    "deflection": "Tessellation deflection", "max_a": "Maximum A", "max_points": "Maximum points",
-}
-#: Fields shown in the "Advanced" box.
-ADVANCED = ("seed", "dimple_diameter", "density", "placement", "cut_direction", "max_points")
-#: What an unchecked optional field means.
-DEFAULT_TEXT = {"pitch": "from dimple diameter and density", "margin": "pitch / 2",
-                "deflection": "tied to the pitch", "max_a": "no limit"}
+from .face_selection import FaceSelection
+from .fields import ADVANCED, DirectionField, QuantityField, field_label, make_field
+from .icons import icon_path
+from .panel_base import TaskPanelBase, close_dialog, task_box
+from .preview_job import POLL_MS, PREVIEW_LIMIT, PreviewJob
 
 _ACTIVE = None
 
@@ -61,360 +42,12 @@ def active_panel():
     return _ACTIVE
 
 
-def _label(name):
-    return LABELS.get(name, name.replace("_", " ").capitalize())
-
-
-# ---------------------------------------------------------------- fields
-
-class Field:
-    """One settings field's widget(s); ``value()`` raises SettingsError for unreadable text."""
-
-    def __init__(self, prop, on_change):
-        self.prop = prop
-        self.name = prop.field
-        self.on_change = on_change
-        self.use = None
-        self.widget = QtGui.QWidget()
-        layout = QtGui.QHBoxLayout(self.widget)
-        layout.setContentsMargins(0, 0, 0, 0)
-        if prop.use_name:
-            self.use = QtGui.QCheckBox()
-            self.use.setToolTip("Checked: use the value. Unchecked: %s"
-                                % DEFAULT_TEXT.get(self.name, "the default"))
-            self.use.toggled.connect(self._use_toggled)
-            layout.addWidget(self.use)
-        self.editor = self.make_editor()
-        self.editor.setToolTip(prop.help)
-        self.widget.setToolTip(prop.help)
-        layout.addWidget(self.editor, 1)
-        self.extra(layout)
-
-    def make_editor(self):
-        raise NotImplementedError
-
-    def extra(self, layout):
-        pass
-
-    def _use_toggled(self, checked):
-        self.editor.setEnabled(checked)
-        self.on_change()
-
-    def used(self):
-        return self.use is None or self.use.isChecked()
-
-    def value(self):
-        if not self.used():
-            return None
-        return self.read()
-
-    def set_value(self, value):
-        if self.use is not None:
-            self.use.blockSignals(True)
-            self.use.setChecked(value is not None)
-            self.use.blockSignals(False)
-            self.editor.setEnabled(value is not None)
-        if value is not None:
-            self.write(value)
-
-
-class QuantityField(Field):
-    """A length (mm) or an angle (deg) in a ``Gui::QuantitySpinBox``."""
-
-    UNIT_TYPES = {"mm": ("Length",), "deg": ("Angle",)}
-
-    def make_editor(self):
-        box = Gui.UiLoader().createWidget("Gui::QuantitySpinBox")
-        box.setProperty("unit", self.prop.unit)
-        box.setProperty("minimum", 0.0)
-        box.setProperty("maximum", 180.0 if self.prop.unit == "deg" else 1.0e9)
-        try:
-            box.setProperty("decimals", 6)
-        except Exception:  # noqa: BLE001 - older QuantitySpinBox without the property
-            pass
-        self.line = box.findChild(QtGui.QLineEdit)
-        self._value = 0.0
-        self._typed = False
-        self._setting = False
-        if self.line is not None:
-            self.line.textEdited.connect(self._edited)
-            self.line.textChanged.connect(self._changed)
-        return box
-
-    def _edited(self, text):
-        self._typed = True
-
-    def _changed(self, text):
-        if not self._setting:
-            self._typed = True
-            self.on_change()
-
-    def text(self):
-        return self.line.text() if self.line is not None else ""
-
-    def read(self):
-        if not self._typed:
-            return self._value
-        parsed = self._parse(self.text().strip())
-        # The widget's own value has full precision even after it reformats the text
-        # with the user's display decimals; it refuses values out of its range, which
-        # then go on to the settings' own checks with the typed value.
-        raw = self.editor.property("rawValue")
-        low = self.editor.property("minimum")
-        high = self.editor.property("maximum")
-        if raw is None or (low is not None and parsed < low) or (high is not None and parsed > high):
-            return parsed
-        return float(raw)
-
-    def _parse(self, text):
-        unit = self.prop.unit
-        example = "0.35 mm or 350 µm" if unit == "mm" else "55°"
-        if not text:
-            raise SettingsError("%s: enter a value (e.g. %s)" % (_label(self.name).lower(), example))
-        try:
-            q = FreeCAD.Units.Quantity(text.replace(",", "."))
-        except Exception:  # noqa: BLE001 - FreeCAD's parser raises ValueError or its own
-            raise SettingsError("%s: cannot read %r as a %s (write e.g. %s)"
-                                % (_label(self.name).lower(), text,
-                                   "length" if unit == "mm" else "angle", example)) from None
-        kind = q.Unit.Type
-        if kind in ("", "Unit", None) or q.Unit == FreeCAD.Units.Unit():
-            return float(q.Value)
-        if kind not in self.UNIT_TYPES.get(unit, ()):
-            raise SettingsError("%s must be a %s, got %s (%r)"
-                                % (_label(self.name).lower(),
-                                   "length" if unit == "mm" else "angle", kind, text))
-        return float(q.getValueAs(unit))
-
-    def write(self, value):
-        self._setting = True
-        try:
-            self.editor.setProperty("rawValue", float(value))
-        finally:
-            self._setting = False
-        self._value = float(value)
-        self._typed = False
-
-
-class NumberField(Field):
-    def make_editor(self):
-        box = QtGui.QDoubleSpinBox()
-        box.setDecimals(6)
-        box.setRange(-1.0e12, 1.0e12)
-        box.setSingleStep(0.01)
-        box.valueChanged.connect(lambda *_: self.on_change())
-        return box
-
-    def read(self):
-        return float(self.editor.value())
-
-    def write(self, value):
-        self.editor.blockSignals(True)
-        self.editor.setValue(float(value))
-        self.editor.blockSignals(False)
-
-
-class IntegerField(Field):
-    def make_editor(self):
-        box = QtGui.QSpinBox()
-        box.setRange(1, 2 ** 31 - 1)
-        box.valueChanged.connect(lambda *_: self.on_change())
-        return box
-
-    def read(self):
-        return int(self.editor.value())
-
-    def write(self, value):
-        self.editor.blockSignals(True)
-        self.editor.setValue(int(value))
-        self.editor.blockSignals(False)
-
-
-class BoolField(Field):
-    def make_editor(self):
-        box = QtGui.QCheckBox()
-        box.toggled.connect(lambda *_: self.on_change())
-        return box
-
-    def read(self):
-        return bool(self.editor.isChecked())
-
-    def write(self, value):
-        self.editor.blockSignals(True)
-        self.editor.setChecked(bool(value))
-        self.editor.blockSignals(False)
-
-
-class ChoiceField(Field):
-    def make_editor(self):
-        box = QtGui.QComboBox()
-        box.addItems(list(self.prop.choices))
-        box.currentIndexChanged.connect(lambda *_: self.on_change())
-        return box
-
-    def read(self):
-        return str(self.editor.currentText())
-
-    def write(self, value):
-        self.editor.blockSignals(True)
-        index = self.editor.findText(str(value))
-        if index >= 0:
-            self.editor.setCurrentIndex(index)
-        self.editor.blockSignals(False)
-
-
-class TextField(Field):
-    def make_editor(self):
-        box = QtGui.QLineEdit()
-        box.textChanged.connect(lambda *_: self.on_change())
-        return box
-
-    def read(self):
-        return str(self.editor.text()).strip()
-
-    def write(self, value):
-        self.editor.blockSignals(True)
-        self.editor.setText(str(value))
-        self.editor.blockSignals(False)
-
-
-class DirectionField(Field):
-    """x / y / z / auto, ux,uy,uz, or picked from an edge or a planar face."""
-
-    def make_editor(self):
-        box = QtGui.QComboBox()
-        box.setEditable(True)
-        box.addItems(list(DIRECTIONS))
-        box.setInsertPolicy(QtGui.QComboBox.NoInsert)
-        box.editTextChanged.connect(lambda *_: self.on_change())
-        return box
-
-    def extra(self, layout):
-        self.pick = QtGui.QToolButton()
-        self.pick.setText("From selection")
-        self.pick.setCheckable(True)
-        self.pick.setToolTip("Then click a straight edge (planes across it) or a planar face "
-                             "(planes parallel to it) in the 3D view")
-        layout.addWidget(self.pick)
-
-    def read(self):
-        return str(self.editor.currentText()).strip()
-
-    def write(self, value):
-        if isinstance(value, (list, tuple)):
-            value = ",".join("%.12g" % float(c) for c in value)
-        self.editor.blockSignals(True)
-        self.editor.setEditText(str(value))
-        self.editor.blockSignals(False)
-
-
-def make_field(prop, on_change):
-    if prop.choices:
-        return ChoiceField(prop, on_change)
-    if prop.kind is bool:
-        return BoolField(prop, on_change)
-    if prop.kind is int:
-        return IntegerField(prop, on_change)
-    if prop.kind is float and prop.unit in ("mm", "deg"):
-        return QuantityField(prop, on_change)
-    if prop.kind is float:
-        return NumberField(prop, on_change)
-    if prop.kind is str and "direction" in prop.field:
-        return DirectionField(prop, on_change)
-    return TextField(prop, on_change)
-
-
-# ---------------------------------------------------------------- the worker
-
-class PreviewJob(threading.Thread):
-    """One pattern computation off the main thread (on copies of the faces)."""
-
-    def __init__(self, generation, faces, settings, machine):
-        super().__init__(name="MicroPattern preview %d" % generation, daemon=True)
-        self.generation = generation
-        self.faces = faces
-        self.settings = settings
-        self.machine = machine
-        self.result = None
-        self.solved = None
-        self.error = None
-        self.trace = None
-        self.caught = []
-        self.seconds = 0.0
-        self.finished = threading.Event()
-
-    def run(self):
-        t0 = time.perf_counter()
-        try:
-            # Nothing may reach FreeCAD's Report view (a Qt widget) from this thread.
-            with warnings.catch_warnings(record=True) as caught, np.errstate(all="ignore"):
-                warnings.simplefilter("always")
-                result = feature.compute(self.faces, self.settings)
-                if result.count == 0:
-                    raise MicroPatternError(feature.no_points_message(
-                        self.settings, result.tessellation.get("area_mm2", 0.0)))
-                m = self.machine
-                solved = export.machine_output(result.points, result.normals, m["max_a"],
-                                               m["signs"], m["offset"], m["profile"], result.row)
-                self.caught = [str(w.message) for w in caught]
-            self.result, self.solved = result, solved
-        except MicroPatternError as exc:
-            self.error = str(exc)
-        except Exception as exc:  # noqa: BLE001 - a bug: shown, and printed by the main thread
-            self.error = "internal error: %s: %s (please report)" % (type(exc).__name__, exc)
-            self.trace = traceback.format_exc()
-        finally:
-            self.seconds = time.perf_counter() - t0
-            self.finished.set()
-
-
-# ---------------------------------------------------------------- selection
-
-class _Gate:
-    """Faces only (edges and planar faces while a direction is being picked)."""
-
-    def __init__(self, panel):
-        self.panel = panel
-
-    def allow(self, doc, obj, sub):
-        panel = self.panel
-        if panel.closed or doc is None or doc.Name != panel.doc.Name:
-            return False
-        if obj is None or feature.is_pattern(obj) or not sub:
-            return False
-        if panel.mode == "direction":
-            if sub.startswith("Edge"):
-                return True
-            if sub.startswith("Face"):
-                try:
-                    return panel.direction_of(obj, sub) is not None
-                except Exception:  # noqa: BLE001 - not a usable face
-                    return False
-            return False
-        return sub.startswith("Face")
-
-
-class _Observer:
-    def __init__(self, panel):
-        self.panel = panel
-
-    def addSelection(self, doc, obj, sub, pnt):
-        self.panel.picked(doc, obj, sub)
-
-    def removeSelection(self, doc, obj, sub):
-        pass
-
-    def setSelection(self, doc):
-        pass
-
-    def clearSelection(self, doc):
-        pass
-
-
-# ---------------------------------------------------------------- the panel
-
-class MicroPatternTaskPanel:
+class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
     """Create a MicroPattern feature (``obj`` None) or edit one."""
+
+    FEATURE_TYPE = feature.TYPE
+    #: Anything raised while making the feature aborts it (a bug is reported as one).
+    ABORT_ON = (Exception,)
 
     def __init__(self, doc, faces=None, obj=None):
         global _ACTIVE
@@ -431,7 +64,7 @@ class MicroPatternTaskPanel:
         self.last_error = ""
 
         self.fields = {}
-        self.form = [self._faces_box(), self._settings_box(), self._results_box(),
+        self.form = [self.faces_box(), self._settings_box(), self._results_box(),
                      self._advanced_box()]
         self._load(faces)
 
@@ -454,49 +87,13 @@ class MicroPatternTaskPanel:
             if hasattr(vp, "set_editing"):
                 vp.set_editing(True)
 
-        self.gate = _Gate(self)
-        self.observer = _Observer(self)
-        Gui.Selection.addSelectionGate(self.gate)
-        Gui.Selection.addObserver(self.observer)
+        self.start_selection()
         _ACTIVE = self
         self.schedule(0)
 
     # -- building
-    def _box(self, title, icon="MicroPattern_Create.svg"):
-        w = QtGui.QWidget()
-        w.setWindowTitle(title)
-        w.setWindowIcon(QtGui.QIcon(icon_path(icon)))
-        return w
-
-    def _faces_box(self):
-        w = self._box("Faces")
-        layout = QtGui.QVBoxLayout(w)
-        hint = QtGui.QLabel("Click faces in the 3D view to add them. Remove: select entries "
-                            "and press Remove, or press Remove and click faces.")
-        hint.setWordWrap(True)
-        layout.addWidget(hint)
-        row = QtGui.QHBoxLayout()
-        self.add_button = QtGui.QPushButton("Add")
-        self.add_button.setCheckable(True)
-        self.add_button.setChecked(True)
-        self.remove_button = QtGui.QPushButton("Remove")
-        self.remove_button.setCheckable(True)
-        self.add_button.toggled.connect(self._add_toggled)
-        self.remove_button.toggled.connect(self._remove_toggled)
-        row.addWidget(self.add_button)
-        row.addWidget(self.remove_button)
-        layout.addLayout(row)
-        self.face_list = QtGui.QListWidget()
-        self.face_list.setSelectionMode(QtGui.QAbstractItemView.ExtendedSelection)
-        self.face_list.setMinimumHeight(80)
-        layout.addWidget(self.face_list)
-        shortcut = QtGui.QShortcut(QtGui.QKeySequence(QtGui.QKeySequence.Delete), self.face_list)
-        shortcut.activated.connect(self.remove_selected_items)
-        self._shortcut = shortcut
-        return w
-
     def _settings_box(self):
-        w = self._box("Pattern")
+        w = task_box("Pattern")
         self.settings_layout = QtGui.QFormLayout(w)
         for p in feature.SETTING_PROPERTIES:
             if p.field in ADVANCED:
@@ -511,7 +108,7 @@ class MicroPatternTaskPanel:
         return w
 
     def _advanced_box(self):
-        w = self._box("Advanced")
+        w = task_box("Advanced")
         layout = QtGui.QFormLayout(w)
         for p in feature.SETTING_PROPERTIES:
             if p.field in ADVANCED:
@@ -522,11 +119,11 @@ class MicroPatternTaskPanel:
         f = make_field(p, self.schedule)
         if isinstance(f, DirectionField):
             f.pick.toggled.connect(lambda on, field=f: self._pick_toggled(field, on))
-        layout.addRow(_label(p.field), f.widget)
+        layout.addRow(field_label(p.field), f.widget)
         self.fields[p.field] = f
 
     def _results_box(self):
-        w = self._box("Preview")
+        w = task_box("Preview")
         layout = QtGui.QVBoxLayout(w)
         form = QtGui.QFormLayout()
         self.figures = {}
@@ -593,135 +190,7 @@ class MicroPatternTaskPanel:
         return {"margin": pitch / 2.0, "deflection": pitch / 20.0, "max_a": 90.0,
                 "pitch": pitch}.get(name, 0.0)
 
-    # -- faces
-    def link_list(self):
-        """The faces for ``Faces`` (``[(obj, ("Face1", ...))]``, document order)."""
-        return feature.normalise_links([(o, (s,)) for o, s in self.links]) if self.links else []
-
-    def _add_link(self, obj, sub, schedule=True):
-        key = (obj.Name, sub)
-        if any((o.Name, s) == key for o, s in self.links):
-            return False
-        self.links.append((obj, sub))
-        item = QtGui.QListWidgetItem("%s.%s" % (obj.Label, sub))
-        item.setToolTip("%s.%s" % (obj.Name, sub))
-        item.setData(QtCore.Qt.UserRole, "%s.%s" % (obj.Name, sub))
-        self.face_list.addItem(item)
-        if schedule:
-            self.schedule()
-        return True
-
-    def _remove_link(self, name, sub):
-        for i, (o, s) in enumerate(self.links):
-            if (o.Name, s) == (name, sub):
-                del self.links[i]
-                self.face_list.takeItem(i)
-                self.schedule()
-                return True
-        return False
-
-    def remove_selected_items(self):
-        rows = sorted((self.face_list.row(item) for item in self.face_list.selectedItems()),
-                      reverse=True)
-        for row in rows:
-            del self.links[row]
-            self.face_list.takeItem(row)
-        if rows:
-            self.schedule()
-        return len(rows)
-
-    def _add_toggled(self, on):
-        if on:
-            self.remove_button.blockSignals(True)
-            self.remove_button.setChecked(False)
-            self.remove_button.blockSignals(False)
-            self.mode = "add"
-        elif not self.remove_button.isChecked():
-            self.mode = None
-
-    def _remove_toggled(self, on):
-        if on and self.face_list.selectedItems():
-            self.remove_selected_items()
-            self.remove_button.blockSignals(True)
-            self.remove_button.setChecked(False)
-            self.remove_button.blockSignals(False)
-            return
-        if on:
-            self.add_button.blockSignals(True)
-            self.add_button.setChecked(False)
-            self.add_button.blockSignals(False)
-            self.mode = "remove"
-        else:
-            self.mode = "add" if self.add_button.isChecked() else None
-
-    def _pick_toggled(self, field, on):
-        if on:
-            self._picking = field
-            self.mode = "direction"
-            self.set_status("Click a straight edge or a planar face for the %s."
-                            % _label(field.name).lower())
-        else:
-            self._picking = None
-            self.mode = "add" if self.add_button.isChecked() else (
-                "remove" if self.remove_button.isChecked() else None)
-
-    def picked(self, doc, obj_name, sub):
-        """Selection observer: a click in the 3D view (or a scripted addSelection)."""
-        if self.closed or doc != self.doc.Name or not sub:
-            return
-        obj = self.doc.getObject(obj_name)
-        if obj is None:
-            return
-        if self.mode == "direction" and getattr(self, "_picking", None) is not None:
-            field = self._picking
-            try:
-                vec = self.direction_of(obj, sub)
-            except MicroPatternError as exc:
-                self.set_status(str(exc), error=True)
-                vec = None
-            if vec is not None:
-                field.write(tuple(vec))
-                field.pick.setChecked(False)
-                self.schedule()
-            QtCore.QTimer.singleShot(0, lambda: self._unselect(obj_name, sub))
-            return
-        if not sub.startswith("Face"):
-            return
-        if self.mode == "add":
-            self._add_link(obj, sub)
-        elif self.mode == "remove":
-            self._remove_link(obj.Name, sub)
-            QtCore.QTimer.singleShot(0, lambda: self._unselect(obj_name, sub))
-
-    def _unselect(self, obj_name, sub):
-        if not self.closed:
-            Gui.Selection.removeSelection(self.doc.Name, obj_name, sub)
-
-    def direction_of(self, obj, sub):
-        """Unit slicing direction from a straight edge (along it) or a planar face (its normal)."""
-        shape = feature._global_shape(obj)
-        element = shape.getElement(sub)
-        if sub.startswith("Edge"):
-            curve = element.Curve
-            if hasattr(curve, "Direction"):
-                v = curve.Direction
-            else:
-                v = element.Vertexes[-1].Point.sub(element.Vertexes[0].Point)
-            if v.Length < 1e-12:
-                raise MicroPatternError("%s.%s is closed: pick a straight edge or a planar face"
-                                        % (obj.Label, sub))
-        elif sub.startswith("Face"):
-            surface = element.Surface
-            if type(surface).__name__ != "Plane":
-                return None
-            u0, u1, v0, v1 = element.ParameterRange
-            v = element.normalAt((u0 + u1) / 2.0, (v0 + v1) / 2.0)
-        else:
-            return None
-        v.normalize()
-        return (v.x, v.y, v.z)
-
-    # -- settings
+    # -- settings (the faces: FaceSelection)
     def read_values(self):
         values = {}
         for name, field in self.fields.items():
@@ -891,11 +360,11 @@ class MicroPatternTaskPanel:
         return exporting.export_gcode(None, path, job=job,
                                       label=self.obj.Label if self.obj else "pattern")
 
-    # -- the dialog's buttons
-    def getStandardButtons(self):
-        return int(QtGui.QDialogButtonBox.Ok | QtGui.QDialogButtonBox.Cancel)
+    # -- OK (the transaction itself: TaskPanelBase.accept)
+    def document(self):
+        return self.doc
 
-    def accept(self):
+    def before_accept(self):
         if self.closed:
             return True
         if not self.alive():
@@ -908,49 +377,51 @@ class MicroPatternTaskPanel:
         except MicroPatternError as exc:
             self.report_error(str(exc))
             return False
-        job = self.current_preview()
-        creating = self.obj is None
-        doc = self.doc
-        name = "Create MicroPattern" if creating else "Edit MicroPattern"
-        before = None if creating else self._snapshot(self.obj)
-        created = None
+        self._inputs = (settings, links, faces, self.current_preview())
+        self._before = None if self.obj is None else self._snapshot(self.obj)
+        self._made = None
         QtGui.QApplication.setOverrideCursor(QtCore.Qt.WaitCursor)
-        doc.openTransaction(name)
-        try:
-            from .view_provider import ViewProviderMicroPattern
+        return None
 
-            if creating:
-                created = feature.create(links, settings, doc, view_provider=ViewProviderMicroPattern,
-                                         machine=self.machine_values())
-                obj = created
-            else:
-                obj = self.obj
-                feature.apply_settings(obj, settings)
-                if feature.face_spec(obj.Faces) != feature.face_spec(links):
-                    obj.Faces = links
-                feature.apply_machine(obj, self.machine_values())
-            if job is not None and job.result is not None:
-                obj.Proxy.set_precomputed(faces, settings, job.result)
-            doc.recompute()
-            if obj.Status != "ok":
-                status = obj.Status
-                raise MicroPatternError(status[7:] if status.startswith("error: ") else status)
-        except Exception as exc:  # noqa: BLE001 - nothing half-made stays in the document
-            doc.abortTransaction()
-            self._undo_partial(created, before)
-            QtGui.QApplication.restoreOverrideCursor()
-            if isinstance(exc, MicroPatternError):
-                self.report_error(str(exc))
-            else:
-                FreeCAD.Console.PrintError("MicroPattern: %s" % traceback.format_exc())
-                self.report_error("internal error: %s: %s (please report)"
-                                  % (type(exc).__name__, exc))
-            return False
-        doc.commitTransaction()
+    def transaction_name(self):
+        return "Create MicroPattern" if self.obj is None else "Edit MicroPattern"
+
+    def apply(self, doc):
+        settings, links, faces, job = self._inputs
+        if self.obj is None:
+            self._made = feature.create(links, settings, doc, view_provider=self.view_provider(),
+                                        machine=self.machine_values())
+            obj = self._made
+        else:
+            obj = self.obj
+            feature.apply_settings(obj, settings)
+            if feature.face_spec(obj.Faces) != feature.face_spec(links):
+                obj.Faces = links
+            feature.apply_machine(obj, self.machine_values())
+        if job is not None and job.result is not None:
+            obj.Proxy.set_precomputed(faces, settings, job.result)
+        doc.recompute()
+        if obj.Status != "ok":
+            status = obj.Status
+            raise MicroPatternError(status[7:] if status.startswith("error: ") else status)
+        return obj
+
+    def aborted(self, exc):
+        self._undo_partial(self._made, self._before)
+        QtGui.QApplication.restoreOverrideCursor()
+        if isinstance(exc, MicroPatternError):
+            self.report_error(str(exc))
+        else:
+            FreeCAD.Console.PrintError("MicroPattern: %s" % traceback.format_exc())
+            self.report_error("internal error: %s: %s (please report)"
+                              % (type(exc).__name__, exc))
+
+    def accepted(self, obj):
         QtGui.QApplication.restoreOverrideCursor()
         self.created = obj
+
+    def close(self):
         self.finish()
-        return True
 
     def _snapshot(self, obj):
         return {"values": feature.settings_values(obj), "faces": list(obj.Faces),
@@ -973,10 +444,6 @@ class MicroPatternTaskPanel:
                 feature.apply_machine(self.obj, before["machine"])
                 doc.recompute()
 
-    def reject(self):
-        self.finish()
-        return True
-
     def finish(self, close=True):
         """Stop the preview, restore the view and selection, close the dialog."""
         global _ACTIVE
@@ -985,11 +452,7 @@ class MicroPatternTaskPanel:
         self.closed = True
         self.debounce.stop()
         self.poll.stop()
-        try:
-            Gui.Selection.removeObserver(self.observer)
-        except Exception:  # noqa: BLE001 - already removed
-            pass
-        Gui.Selection.removeSelectionGate()
+        self.stop_selection()
         alive = self.alive()
         if self.scene is not None:
             if alive:
@@ -1002,8 +465,4 @@ class MicroPatternTaskPanel:
         if _ACTIVE is self:
             _ACTIVE = None
         if close:
-            in_edit = self.gui_doc.getInEdit() if self.obj is not None and alive else None
-            if in_edit is not None and getattr(in_edit, "Object", None) is self.obj:
-                self.gui_doc.resetEdit()
-            if Gui.Control.activeDialog():
-                Gui.Control.closeDialog()
+            close_dialog(self.gui_doc if alive else None, self.obj)

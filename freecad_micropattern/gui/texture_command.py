@@ -2,20 +2,17 @@
 
 Select a MicroPattern feature (and, for a user tool, one more solid), run
 the command, set the feature in the task panel, OK.  Registered from
-``commands.register()``; it adds itself to the workbench's toolbar and menu.
+``commands.register()``; its place on the toolbar and in the menu is in ``toolbar``.
 """
 
 import FreeCAD
 import FreeCADGui as Gui
 
 from ..cad import feature
-from . import icon_path
+from .icons import icon_path
 
 COMMAND = "MicroPattern_Texture"
-
-
-def _qt(text):
-    return FreeCAD.Qt.QT_TRANSLATE_NOOP("MicroPattern", text)
+QT_TRANSLATE_NOOP = FreeCAD.Qt.QT_TRANSLATE_NOOP
 
 
 def selection():
@@ -32,9 +29,10 @@ def selection():
 class CommandTexture:
     def GetResources(self):
         return {"Pixmap": icon_path("MicroPattern_Texture.svg"),
-                "MenuText": _qt("Texture"),
-                "ToolTip": _qt("Cut a dimple, hole or cone (or add a bump) at every point of the "
-                               "selected pattern, as a parametric textured solid")}
+                "MenuText": QT_TRANSLATE_NOOP("MicroPattern", "Texture"),
+                "ToolTip": QT_TRANSLATE_NOOP("MicroPattern", "Cut a dimple, hole or cone (or add a "
+                                             "bump) at every point of the selected pattern, as a "
+                                             "parametric textured solid")}
 
     def IsActive(self):
         return FreeCAD.ActiveDocument is not None and selection()[0] is not None
@@ -52,14 +50,8 @@ class CommandTexture:
 
 
 def register():
-    """Add the command and put it on the workbench's toolbar and menu (GUI only, once)."""
+    """Add the command to FreeCAD (GUI only, once)."""
     if getattr(register, "done", False):
         return
-    from . import commands
-
     Gui.addCommand(COMMAND, CommandTexture())
-    if COMMAND not in commands.TOOLBAR:
-        commands.TOOLBAR.append(COMMAND)
-    if COMMAND not in commands.MENU:
-        commands.MENU.extend(["Separator", COMMAND])
     register.done = True

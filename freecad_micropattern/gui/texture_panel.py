@@ -14,7 +14,7 @@ from PySide import QtCore, QtGui
 from ..cad import texture_feature
 from ..cad.texture_tools import KINDS
 from ..engine.errors import MicroPatternError
-from .texture_viewprovider import ViewProviderTexture
+from .panel_base import TaskPanelBase
 
 
 def _spin(value, lo, hi, decimals, suffix):
@@ -26,8 +26,10 @@ def _spin(value, lo, hi, decimals, suffix):
     return box
 
 
-class TexturePanel:
+class TexturePanel(TaskPanelBase):
     """Task panel; ``obj`` edits an existing texture, ``pattern`` (+ ``tool``) makes a new one."""
+
+    FEATURE_TYPE = texture_feature.TYPE
 
     def __init__(self, obj=None, pattern=None, tool=None):
         self.obj = obj
@@ -154,56 +156,54 @@ class TexturePanel:
             pitch=None, dimple_diameter=self.diameter.value(), density=self.density.value())
         feature.apply_settings(self.pattern, settings)
 
-    def accept(self):
+    # -- OK (the transaction itself: TaskPanelBase.accept)
+    def document(self):
+        return (self.obj or self.pattern).Document
+
+    def before_accept(self):
         if self.running:
             return False
-        doc = (self.obj or self.pattern).Document
         self.cancelled = False
         self.running = True
         self.cancel_button.setEnabled(True)
-        doc.openTransaction("MicroPattern texture")
-        try:
-            self._apply_density(doc)
-            values = self.values()
-            if self.obj is None:
-                obj = texture_feature.create(pattern=self.pattern, doc=doc,
-                                             view_provider=ViewProviderTexture, **values)
-            else:
-                obj = self.obj
-                texture_feature.apply_spec(obj, values)
-            obj.Proxy.progress = self._progress
-            obj.Proxy.cancel = lambda: self.cancelled
-            doc.recompute()
-            obj.Proxy.progress = None
-            obj.Proxy.cancel = None
-            if obj.Status not in ("ok", "preview"):
-                raise MicroPatternError(obj.Status)
-        except MicroPatternError as exc:
-            doc.abortTransaction()
-            self.running = False
-            self.cancel_button.setEnabled(False)
-            self.bar.setValue(0)
-            QtGui.QMessageBox.warning(Gui.getMainWindow(), "MicroPattern texture", str(exc))
-            return False
-        doc.commitTransaction()
+        return None
+
+    def transaction_name(self):
+        return "MicroPattern texture"
+
+    def apply(self, doc):
+        self._apply_density(doc)
+        values = self.values()
+        if self.obj is None:
+            obj = texture_feature.create(pattern=self.pattern, doc=doc,
+                                         view_provider=self.view_provider(), **values)
+        else:
+            obj = self.obj
+            texture_feature.apply_spec(obj, values)
+        obj.Proxy.progress = self._progress
+        obj.Proxy.cancel = lambda: self.cancelled
+        doc.recompute()
+        obj.Proxy.progress = None
+        obj.Proxy.cancel = None
+        if obj.Status not in ("ok", "preview"):
+            raise MicroPatternError(obj.Status)
+        return obj
+
+    def aborted(self, exc):
+        self.running = False
+        self.cancel_button.setEnabled(False)
+        self.bar.setValue(0)
+        QtGui.QMessageBox.warning(Gui.getMainWindow(), "MicroPattern texture", str(exc))
+
+    def accepted(self, obj):
         base = texture_feature.base_object(obj)
         if base is not None and getattr(base, "ViewObject", None) is not None and \
                 obj.Status == "ok":
             base.ViewObject.Visibility = False
         self.running = False
-        Gui.Control.closeDialog()
-        if self.obj is not None:
-            Gui.ActiveDocument.resetEdit()
-        return True
 
     def reject(self):
         if self.running:
             self.cancelled = True
             return False
-        Gui.Control.closeDialog()
-        if self.obj is not None:
-            Gui.ActiveDocument.resetEdit()
-        return True
-
-    def getStandardButtons(self):
-        return int(QtGui.QDialogButtonBox.Ok | QtGui.QDialogButtonBox.Cancel)
+        return super().reject()

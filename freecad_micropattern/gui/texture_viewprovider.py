@@ -14,11 +14,10 @@ drawn (every k-th point beyond that).
 
 import math
 
-import FreeCAD
 import FreeCADGui as Gui
 
-from ..cad.proxy_state import StatelessViewProxy
-from . import icon_path
+from .edit_view import EditableViewProxy
+from .icons import icon_path
 
 #: Instances drawn by the preview at most.
 PREVIEW_LIMIT = 20000
@@ -76,7 +75,7 @@ def preview_node(points, normals, feature, diameter, depth, fuse, limit=PREVIEW_
     return root
 
 
-class ViewProviderTexture(StatelessViewProxy):
+class ViewProviderTexture(EditableViewProxy):
     """Draws a texture feature (Part's drawing plus the optional preview)."""
 
     def __init__(self, vobj):
@@ -119,22 +118,11 @@ class ViewProviderTexture(StatelessViewProxy):
     def onChanged(self, vobj, prop):
         pass
 
-    def doubleClicked(self, vobj):
-        doc = Gui.getDocument(vobj.Object.Document.Name)
-        if not doc.getInEdit():
-            doc.setEdit(vobj.Object.Name, 0)
-        return True
-
-    def setEdit(self, vobj, mode=0):
-        if mode != 0:
-            return None
-        if Gui.Control.activeDialog():
-            FreeCAD.Console.PrintWarning("MicroPattern: close the open task panel first\n")
-            return False
+    def edit_panel(self, vobj):
+        # imported here: a document with textures opens without loading the panel
         from .texture_panel import TexturePanel
 
-        Gui.Control.showDialog(TexturePanel(obj=vobj.Object))
-        return True
+        return TexturePanel(obj=vobj.Object)
 
     def unsetEdit(self, vobj, mode=0):
         if mode != 0:

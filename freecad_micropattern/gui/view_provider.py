@@ -15,19 +15,17 @@ import FreeCAD
 import FreeCADGui as Gui
 from PySide import QtCore, QtGui
 
-from ..cad.proxy_state import StatelessViewProxy
-from . import icon_path, preferences
+from . import preferences
 from .coin_pattern import PatternNodes
+from .edit_view import EditableViewProxy
+from .icons import icon_path
 
 #: Result properties whose change means "draw again".
 DATA_PROPERTIES = ("Points", "Normals", "UnreachableIndices")
 STYLE_PROPERTIES = ("PointColor", "PointSize", "UnreachableColor", "NormalColor", "NormalWidth",
                     "ShowNormals", "GlyphLength")
 DISPLAY_MODE = "Pattern"
-
-
-def _translate(text):
-    return FreeCAD.Qt.QT_TRANSLATE_NOOP("App::Property", text)
+QT_TRANSLATE_NOOP = FreeCAD.Qt.QT_TRANSLATE_NOOP
 
 
 def _rgb(color):
@@ -40,27 +38,36 @@ def add_view_properties(vobj):
 
     def add(type_id, name, doc, value):
         if name not in props:
-            vobj.addProperty(type_id, name, "Pattern", _translate(doc))
+            vobj.addProperty(type_id, name, "Pattern", doc)
             setattr(vobj, name, value)
 
-    add("App::PropertyColor", "UnreachableColor", "colour of the points beyond the maximum A",
+    add("App::PropertyColor", "UnreachableColor",
+        QT_TRANSLATE_NOOP("App::Property", "colour of the points beyond the maximum A"),
         preferences.get("UnreachableColor"))
-    add("App::PropertyColor", "NormalColor", "colour of the normal glyphs",
+    add("App::PropertyColor", "NormalColor",
+        QT_TRANSLATE_NOOP("App::Property", "colour of the normal glyphs"),
         preferences.get("NormalColor"))
-    add("App::PropertyBool", "ShowNormals", "draw a glyph along each point's normal",
+    add("App::PropertyBool", "ShowNormals",
+        QT_TRANSLATE_NOOP("App::Property", "draw a glyph along each point's normal"),
         preferences.get("ShowNormals"))
-    add("App::PropertyFloat", "NormalWidth", "line width of the normal glyphs (px)", 1.0)
-    add("App::PropertyLength", "GlyphLength", "length of the normal glyphs; 0: 1.5 × the pitch",
+    add("App::PropertyFloat", "NormalWidth",
+        QT_TRANSLATE_NOOP("App::Property", "line width of the normal glyphs (px)"), 1.0)
+    add("App::PropertyLength", "GlyphLength",
+        QT_TRANSLATE_NOOP("App::Property", "length of the normal glyphs; 0: 1.5 × the pitch"),
         preferences.get("GlyphLength"))
-    for name, type_id, doc in (("PointColor", "App::PropertyColor", "colour of the points"),
-                               ("PointSize", "App::PropertyFloat", "size of the points (px)")):
+    # Part's own view properties: added only when missing, set from the preferences always
+    for name, type_id, doc in (
+            ("PointColor", "App::PropertyColor",
+             QT_TRANSLATE_NOOP("App::Property", "colour of the points")),
+            ("PointSize", "App::PropertyFloat",
+             QT_TRANSLATE_NOOP("App::Property", "size of the points (px)"))):
         if name not in props:
-            vobj.addProperty(type_id, name, "Pattern", _translate(doc))
+            vobj.addProperty(type_id, name, "Pattern", doc)
     vobj.PointColor = preferences.get("PointColor")
     vobj.PointSize = float(preferences.get("PointSize"))
 
 
-class ViewProviderMicroPattern(StatelessViewProxy):
+class ViewProviderMicroPattern(EditableViewProxy):
     """Draws a MicroPattern feature; double-click edits it in the task panel."""
 
     def __init__(self, vobj):
@@ -165,30 +172,18 @@ class ViewProviderMicroPattern(StatelessViewProxy):
         self.editing = bool(editing)
         self.nodes.set_visible(not editing)
 
-    # -- editing
-    def doubleClicked(self, vobj):
-        doc = Gui.getDocument(vobj.Object.Document.Name)
-        if not doc.getInEdit():
-            doc.setEdit(vobj.Object.Name, 0)
-        return True
-
+    # -- editing (double-click and setEdit: EditableViewProxy)
     def setupContextMenu(self, vobj, menu):
         action = QtGui.QAction(QtGui.QIcon(icon_path("MicroPattern_Create.svg")),
                                "Edit pattern", menu)
         action.triggered.connect(lambda: self.doubleClicked(vobj))
         menu.addAction(action)
 
-    def setEdit(self, vobj, mode=0):
-        if mode != 0:
-            return None
+    def edit_panel(self, vobj):
+        # imported here: a document with patterns opens without loading the panel's modules
         from .task_panel import MicroPatternTaskPanel
 
-        if Gui.Control.activeDialog():
-            FreeCAD.Console.PrintWarning("MicroPattern: close the open task panel first\n")
-            return False
-        panel = MicroPatternTaskPanel(vobj.Object.Document, obj=vobj.Object)
-        Gui.Control.showDialog(panel)
-        return True
+        return MicroPatternTaskPanel(vobj.Object.Document, obj=vobj.Object)
 
     def unsetEdit(self, vobj, mode=0):
         if mode != 0:

@@ -1,0 +1,296 @@
+"""The task panel's settings fields: one widget (row) per setting of the Settings schema.
+
+:func:`make_field` picks the widget from the setting's
+:class:`cad.feature.SETTING_PROPERTIES` entry (which come from
+:data:`engine.settings.FIELDS`): lengths (mm) and angles (deg) are
+``Gui::QuantitySpinBox`` fields (``50 µm`` and ``0.05 mm`` both work),
+choices are combo boxes, optional settings have a check box that switches
+between their value and the default.  ``value()`` reads a field (None: the
+default), ``set_value()`` shows one without signalling a change.
+"""
+
+import FreeCAD
+import FreeCADGui as Gui
+from PySide import QtGui
+
+from ..engine.errors import SettingsError
+from ..engine.settings import DIRECTIONS
+
+LABELS = {
+    "pitch": "Pitch", "method": "Method", "direction": "Slicing direction", "layout": "Layout",
+    "seed": "Rows start from", "dimple_diameter": "Dimple diameter", "density": "Dimple density",
+    "margin": "Margin", "placement": "Placement", "normals": "Normals",
+    "invert_normals": "Invert normals", "cut_direction": "Cut direction",
+    "deflection": "Tessellation deflection", "max_a": "Maximum A", "max_points": "Maximum points",
+}
+#: Fields shown in the "Advanced" box.
+ADVANCED = ("seed", "dimple_diameter", "density", "placement", "cut_direction", "max_points")
+#: What an unchecked optional field means.
+DEFAULT_TEXT = {"pitch": "from dimple diameter and density", "margin": "pitch / 2",
+                "deflection": "tied to the pitch", "max_a": "no limit"}
+
+
+def field_label(name):
+    """The row label of setting ``name`` (``"max_a"`` -> ``"Maximum A"``)."""
+    return LABELS.get(name, name.replace("_", " ").capitalize())
+
+
+class Field:
+    """One settings field's widget(s); ``value()`` raises SettingsError for unreadable text."""
+
+    def __init__(self, prop, on_change):
+        self.prop = prop
+        self.name = prop.field
+        self.on_change = on_change
+        self.use = None
+        self.widget = QtGui.QWidget()
+        layout = QtGui.QHBoxLayout(self.widget)
+        layout.setContentsMargins(0, 0, 0, 0)
+        if prop.use_name:
+            self.use = QtGui.QCheckBox()
+            self.use.setToolTip("Checked: use the value. Unchecked: %s"
+                                % DEFAULT_TEXT.get(self.name, "the default"))
+            self.use.toggled.connect(self._use_toggled)
+            layout.addWidget(self.use)
+        self.editor = self.make_editor()
+        self.editor.setToolTip(prop.help)
+        self.widget.setToolTip(prop.help)
+        layout.addWidget(self.editor, 1)
+        self.extra(layout)
+
+    def make_editor(self):
+        raise NotImplementedError
+
+    def extra(self, layout):
+        pass
+
+    def changed(self, *args):
+        """Slot of the editor's change signal (whatever it passes)."""
+        self.on_change()
+
+    def write(self, value):
+        """Show ``value`` in the editor without signalling a change."""
+        self.editor.blockSignals(True)
+        self.show(value)
+        self.editor.blockSignals(False)
+
+    def show(self, value):
+        raise NotImplementedError
+
+    def _use_toggled(self, checked):
+        self.editor.setEnabled(checked)
+        self.on_change()
+
+    def used(self):
+        return self.use is None or self.use.isChecked()
+
+    def value(self):
+        if not self.used():
+            return None
+        return self.read()
+
+    def set_value(self, value):
+        if self.use is not None:
+            self.use.blockSignals(True)
+            self.use.setChecked(value is not None)
+            self.use.blockSignals(False)
+            self.editor.setEnabled(value is not None)
+        if value is not None:
+            self.write(value)
+
+
+class QuantityField(Field):
+    """A length (mm) or an angle (deg) in a ``Gui::QuantitySpinBox``."""
+
+    UNIT_TYPES = {"mm": ("Length",), "deg": ("Angle",)}
+
+    def make_editor(self):
+        box = Gui.UiLoader().createWidget("Gui::QuantitySpinBox")
+        box.setProperty("unit", self.prop.unit)
+        box.setProperty("minimum", 0.0)
+        box.setProperty("maximum", 180.0 if self.prop.unit == "deg" else 1.0e9)
+        try:
+            box.setProperty("decimals", 6)
+        except Exception:  # noqa: BLE001 - older QuantitySpinBox without the property
+            pass
+        self.line = box.findChild(QtGui.QLineEdit)
+        self._value = 0.0
+        self._typed = False
+        self._setting = False
+        if self.line is not None:
+            self.line.textEdited.connect(self._edited)
+            self.line.textChanged.connect(self._changed)
+        return box
+
+    def _edited(self, text):
+        self._typed = True
+
+    def _changed(self, text):
+        if not self._setting:
+            self._typed = True
+            self.on_change()
+
+    def text(self):
+        return self.line.text() if self.line is not None else ""
+
+    def read(self):
+        if not self._typed:
+            return self._value
+        parsed = self._parse(self.text().strip())
+        # The widget's own value has full precision even after it reformats the text
+        # with the user's display decimals; it refuses values out of its range, which
+        # then go on to the settings' own checks with the typed value.
+        raw = self.editor.property("rawValue")
+        low = self.editor.property("minimum")
+        high = self.editor.property("maximum")
+        if raw is None or (low is not None and parsed < low) or \
+                (high is not None and parsed > high):
+            return parsed
+        return float(raw)
+
+    def _parse(self, text):
+        unit = self.prop.unit
+        example = "0.35 mm or 350 µm" if unit == "mm" else "55°"
+        if not text:
+            raise SettingsError("%s: enter a value (e.g. %s)"
+                                % (field_label(self.name).lower(), example))
+        try:
+            q = FreeCAD.Units.Quantity(text.replace(",", "."))
+        except Exception:  # noqa: BLE001 - FreeCAD's parser raises ValueError or its own
+            raise SettingsError("%s: cannot read %r as a %s (write e.g. %s)"
+                                % (field_label(self.name).lower(), text,
+                                   "length" if unit == "mm" else "angle", example)) from None
+        kind = q.Unit.Type
+        if kind in ("", "Unit", None) or q.Unit == FreeCAD.Units.Unit():
+            return float(q.Value)
+        if kind not in self.UNIT_TYPES.get(unit, ()):
+            raise SettingsError("%s must be a %s, got %s (%r)"
+                                % (field_label(self.name).lower(),
+                                   "length" if unit == "mm" else "angle", kind, text))
+        return float(q.getValueAs(unit))
+
+    def write(self, value):
+        self._setting = True
+        try:
+            self.editor.setProperty("rawValue", float(value))
+        finally:
+            self._setting = False
+        self._value = float(value)
+        self._typed = False
+
+
+class NumberField(Field):
+    def make_editor(self):
+        box = QtGui.QDoubleSpinBox()
+        box.setDecimals(6)
+        box.setRange(-1.0e12, 1.0e12)
+        box.setSingleStep(0.01)
+        box.valueChanged.connect(self.changed)
+        return box
+
+    def read(self):
+        return float(self.editor.value())
+
+    def show(self, value):
+        self.editor.setValue(float(value))
+
+
+class IntegerField(Field):
+    def make_editor(self):
+        box = QtGui.QSpinBox()
+        box.setRange(1, 2 ** 31 - 1)
+        box.valueChanged.connect(self.changed)
+        return box
+
+    def read(self):
+        return int(self.editor.value())
+
+    def show(self, value):
+        self.editor.setValue(int(value))
+
+
+class BoolField(Field):
+    def make_editor(self):
+        box = QtGui.QCheckBox()
+        box.toggled.connect(self.changed)
+        return box
+
+    def read(self):
+        return bool(self.editor.isChecked())
+
+    def show(self, value):
+        self.editor.setChecked(bool(value))
+
+
+class ChoiceField(Field):
+    def make_editor(self):
+        box = QtGui.QComboBox()
+        box.addItems(list(self.prop.choices))
+        box.currentIndexChanged.connect(self.changed)
+        return box
+
+    def read(self):
+        return str(self.editor.currentText())
+
+    def show(self, value):
+        index = self.editor.findText(str(value))
+        if index >= 0:
+            self.editor.setCurrentIndex(index)
+
+
+class TextField(Field):
+    def make_editor(self):
+        box = QtGui.QLineEdit()
+        box.textChanged.connect(self.changed)
+        return box
+
+    def read(self):
+        return str(self.editor.text()).strip()
+
+    def show(self, value):
+        self.editor.setText(str(value))
+
+
+class DirectionField(Field):
+    """x / y / z / auto, ux,uy,uz, or picked from an edge or a planar face."""
+
+    def make_editor(self):
+        box = QtGui.QComboBox()
+        box.setEditable(True)
+        box.addItems(list(DIRECTIONS))
+        box.setInsertPolicy(QtGui.QComboBox.NoInsert)
+        box.editTextChanged.connect(self.changed)
+        return box
+
+    def extra(self, layout):
+        self.pick = QtGui.QToolButton()
+        self.pick.setText("From selection")
+        self.pick.setCheckable(True)
+        self.pick.setToolTip("Then click a straight edge (planes across it) or a planar face "
+                             "(planes parallel to it) in the 3D view")
+        layout.addWidget(self.pick)
+
+    def read(self):
+        return str(self.editor.currentText()).strip()
+
+    def show(self, value):
+        if isinstance(value, (list, tuple)):
+            value = ",".join("%.12g" % float(c) for c in value)
+        self.editor.setEditText(str(value))
+
+
+def make_field(prop, on_change):
+    """The field of one ``SETTING_PROPERTIES`` entry; ``on_change()`` is called on every edit."""
+    if prop.choices:
+        return ChoiceField(prop, on_change)
+    if prop.kind is bool:
+        return BoolField(prop, on_change)
+    if prop.kind is int:
+        return IntegerField(prop, on_change)
+    if prop.kind is float and prop.unit in ("mm", "deg"):
+        return QuantityField(prop, on_change)
+    if prop.kind is float:
+        return NumberField(prop, on_change)
+    if prop.kind is str and "direction" in prop.field:
+        return DirectionField(prop, on_change)
+    return TextField(prop, on_change)

@@ -1,0 +1,67 @@
+"""The task panel's live preview: one pattern computation in a worker thread.
+
+The panel reads the settings and faces in the main thread (milliseconds),
+then a :class:`PreviewJob` computes the pattern and its machine angles on
+copies of the faces off the main thread, so FreeCAD does not freeze.  The
+panel polls ``finished`` every :data:`POLL_MS` ms and draws the result; a
+job whose settings went stale is dropped by the panel.  Nothing in the job
+touches Qt or FreeCAD's console (its warnings are collected in ``caught``
+and printed by the main thread).
+"""
+
+import threading
+import time
+import traceback
+import warnings
+
+import numpy as np
+
+from ..cad import export, feature
+from ..engine.errors import MicroPatternError
+
+#: No live preview above this many (estimated) points; OK still computes them.
+PREVIEW_LIMIT = 1_500_000
+#: How often the panel looks whether the job has finished (ms).
+POLL_MS = 40
+
+
+class PreviewJob(threading.Thread):
+    """One pattern computation off the main thread (on copies of the faces)."""
+
+    def __init__(self, generation, faces, settings, machine):
+        super().__init__(name="MicroPattern preview %d" % generation, daemon=True)
+        self.generation = generation
+        self.faces = faces
+        self.settings = settings
+        self.machine = machine
+        self.result = None
+        self.solved = None
+        self.error = None
+        self.trace = None
+        self.caught = []
+        self.seconds = 0.0
+        self.finished = threading.Event()
+
+    def run(self):
+        t0 = time.perf_counter()
+        try:
+            # Nothing may reach FreeCAD's Report view (a Qt widget) from this thread.
+            with warnings.catch_warnings(record=True) as caught, np.errstate(all="ignore"):
+                warnings.simplefilter("always")
+                result = feature.compute(self.faces, self.settings)
+                if result.count == 0:
+                    raise MicroPatternError(feature.no_points_message(
+                        self.settings, result.tessellation.get("area_mm2", 0.0)))
+                m = self.machine
+                solved = export.machine_output(result.points, result.normals, m["max_a"],
+                                               m["signs"], m["offset"], m["profile"], result.row)
+                self.caught = [str(w.message) for w in caught]
+            self.result, self.solved = result, solved
+        except MicroPatternError as exc:
+            self.error = str(exc)
+        except Exception as exc:  # noqa: BLE001 - a bug: shown, and printed by the main thread
+            self.error = "internal error: %s: %s (please report)" % (type(exc).__name__, exc)
+            self.trace = traceback.format_exc()
+        finally:
+            self.seconds = time.perf_counter() - t0
+            self.finished.set()
