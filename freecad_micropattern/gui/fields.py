@@ -180,33 +180,25 @@ class QuantityField(Field):
 
 
 class NumberField(Field):
+    """A plain number: an int setting in a QSpinBox (1 and up), a float one in a QDoubleSpinBox."""
+
     def make_editor(self):
-        box = QtGui.QDoubleSpinBox()
-        box.setDecimals(6)
-        box.setRange(-1.0e12, 1.0e12)
-        box.setSingleStep(0.01)
+        if self.prop.kind is int:
+            box = QtGui.QSpinBox()
+            box.setRange(1, 2 ** 31 - 1)
+        else:
+            box = QtGui.QDoubleSpinBox()
+            box.setDecimals(6)
+            box.setRange(-1.0e12, 1.0e12)
+            box.setSingleStep(0.01)
         box.valueChanged.connect(self.changed)
         return box
 
     def read(self):
-        return float(self.editor.value())
+        return self.prop.kind(self.editor.value())
 
     def show(self, value):
-        self.editor.setValue(float(value))
-
-
-class IntegerField(Field):
-    def make_editor(self):
-        box = QtGui.QSpinBox()
-        box.setRange(1, 2 ** 31 - 1)
-        box.valueChanged.connect(self.changed)
-        return box
-
-    def read(self):
-        return int(self.editor.value())
-
-    def show(self, value):
-        self.editor.setValue(int(value))
+        self.editor.setValue(self.prop.kind(value))
 
 
 class BoolField(Field):
@@ -285,11 +277,9 @@ def make_field(prop, on_change):
         return ChoiceField(prop, on_change)
     if prop.kind is bool:
         return BoolField(prop, on_change)
-    if prop.kind is int:
-        return IntegerField(prop, on_change)
     if prop.kind is float and prop.unit in ("mm", "deg"):
         return QuantityField(prop, on_change)
-    if prop.kind is float:
+    if prop.kind in (int, float):
         return NumberField(prop, on_change)
     if prop.kind is str and "direction" in prop.field:
         return DirectionField(prop, on_change)

@@ -26,7 +26,25 @@ POLL_MS = 40
 
 
 class PreviewJob(threading.Thread):
-    """One pattern computation off the main thread (on copies of the faces)."""
+    """One pattern computation off the main thread (on copies of the faces).
+
+    Parameters
+    ----------
+    generation : int
+        The panel's count of started previews (names the thread).
+    faces : list of (obj, Part.Face)
+        The faces from ``feature.resolve_faces``, placed in the document's frame.
+    settings : engine.Settings
+        The checked settings (lengths in mm, angles in deg).
+    machine : dict
+        ``max_a`` (deg or None), ``signs`` (3,) of ±1, ``offset`` (3,) mm and
+        ``profile`` (a machine profile name).
+
+    Once ``finished`` is set: ``result`` (the pattern: ``points`` (n, 3)
+    float64 mm, ``normals`` (n, 3) unit vectors) and ``solved`` (its
+    ``cad.export.MachineOutput``), or ``error`` (the message; ``trace`` too
+    for a bug); ``caught`` (warnings' texts) and ``seconds`` (wall time).
+    """
 
     def __init__(self, generation, faces, settings, machine):
         super().__init__(name="MicroPattern preview %d" % generation, daemon=True)
