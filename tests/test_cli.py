@@ -1,7 +1,7 @@
 """The command line, end to end: ``/usr/bin/python3 -m freecad_micropattern ...``.
 
 Most tests run the CLI in a subprocess, as a designer would.  The in-process
-tests replace the CAD layer lookup (``cli._load_cad_layer``) so that this
+tests replace the CAD layer lookup (``cli.cad_layer.load_cad_layer``) so that this
 pytest process never imports FreeCAD.
 """
 
@@ -22,6 +22,8 @@ from scipy.spatial import cKDTree
 
 import freecad_micropattern
 from freecad_micropattern import cli
+from freecad_micropattern.cli import cad_layer as cli_cad_layer
+from freecad_micropattern.cli import compute as cli_compute
 from freecad_micropattern.engine.machine import CSV_COLUMNS, solve_thesis
 from freecad_micropattern.engine.settings import FIELDS, METHODS
 from freecad_micropattern.engine.writers import read_machine_csv
@@ -565,7 +567,7 @@ def test_installed_addon_layout(tmp_path, freecad_home):
 
 @pytest.fixture
 def no_cad(monkeypatch):
-    monkeypatch.setattr(cli, "_load_cad_layer",
+    monkeypatch.setattr(cli_cad_layer, "load_cad_layer",
                         lambda: (None, ImportError("No module named 'FreeCAD'")))
 
 
@@ -573,7 +575,7 @@ def test_internal_error_exit_1(tmp_path, monkeypatch, capsys, no_cad):
     def boom(job, progress):
         raise RuntimeError("boom")
 
-    monkeypatch.setattr(cli, "compute_pattern", boom)
+    monkeypatch.setattr(cli_compute, "compute_pattern", boom)
     argv = ["pattern", PLANE_STL, "--pitch", "1", "--out", str(tmp_path / "x.csv")]
     assert cli.main(argv) == 1
     err = capsys.readouterr().err
@@ -616,7 +618,7 @@ def test_cad_results_are_reported(tmp_path, monkeypatch, capsys):
             settings=settings, info={"engine": {"levels": 2}})
 
     fake = types.SimpleNamespace(pattern_file=pattern_file, describe_file=lambda p: {"faces": []})
-    monkeypatch.setattr(cli, "_load_cad_layer", lambda: (fake, None))
+    monkeypatch.setattr(cli_cad_layer, "load_cad_layer", lambda: (fake, None))
     step = tmp_path / "part.step"
     step.write_text("ISO-10303-21;\n")
     assert cli.main(["pattern", str(step), "--pitch", "0.5", "--faces", "Face1,Face3",

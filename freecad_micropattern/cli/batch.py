@@ -1,0 +1,153 @@
+"""The ``batch`` subcommand: every job of a job file, one combined report per job file.
+
+A failing job is reported (on stdout and in the combined report) and the
+others still run; the exit code is then 2 (1 if a job hit an internal error).
+"""
+
+import os
+import time
+import traceback
+
+from freecad_micropattern._version import __version__
+from freecad_micropattern.engine.errors import MicroPatternError
+
+from .errors import EXIT_INTERNAL, EXIT_OK, EXIT_USAGE, internal_message, user_message
+from .job_file import job_from_entry, load_job_file
+from .progress import Progress
+from .run import run_job, summary_line
+
+
+def add_batch_parser(sub, common):
+    """The ``batch`` subcommand's parser, added to the subparsers ``sub``."""
+    b = sub.add_parser(
+        "batch", parents=[common], help="run a JSON job file (many parts, faces, settings)",
+        description='Run JOB.json: {"defaults": {settings...}, "jobs": [{"input": "...", '
+                    '"faces": "...", "out": "...", settings...}, ...], "report": '
+                    '"combined.json"}. Relative paths resolve against the job file\'s folder. '
+                    'A failing job is reported and the others still run (exit 2).')
+    b.add_argument("job", nargs="+", metavar="JOB.json", help="job file(s)")
+    b.set_defaults(func=cmd_batch)
+    return b
+
+
+def _combined_report_path(name, spec):
+    """The combined report's path: the job file's "report", or ``<job file>_report.json``."""
+    from freecad_micropattern.engine import writers
+
+    report_path = spec.get("report")
+    if report_path is None:
+        report_path = os.path.splitext(name)[0] + "_report.json"
+    elif not os.path.isabs(report_path):
+        report_path = os.path.join(os.path.dirname(name), report_path)
+    return writers.check_writable(report_path)
+
+
+def _prepare_jobs(spec, base, report_path):
+    """(records, jobs): one record dict per entry and its Job, None where it failed."""
+    defaults = spec.get("defaults", {})
+    records, prepared, claimed = [], [], {}
+    for i, entry in enumerate(spec["jobs"], 1):
+        record = {"index": i, "input": entry.get("input") if isinstance(entry, dict) else entry}
+        try:
+            job = job_from_entry(entry, defaults, base, i)
+            record.update({"input": job.input, "faces": job.faces, "csv": job.out,
+                           "report": job.report})
+            for path in (job.out, job.report):
+                if path in claimed or path == report_path:
+                    raise MicroPatternError(
+                        "job %d writes %s, which %s also writes; give the job its own "
+                        "\"out\" (and \"report\")"
+                        % (i, path, "the combined report" if path == report_path
+                           else "job %d" % claimed[path]))
+            claimed[job.out] = claimed[job.report] = i
+        except MicroPatternError as exc:
+            job = None
+            record.update({"status": "failed", "error": user_message(exc)})
+        records.append(record)
+        prepared.append(job)
+    return records, prepared
+
+
+def _run_one(record, job, progress, debug):
+    """Run one prepared job, its outcome into ``record``; True when it hit an internal error."""
+    start = time.perf_counter()
+    internal = False
+    try:
+        rep = run_job(job, progress, command="batch")
+    except MicroPatternError as exc:
+        record.update({"status": "failed", "error": user_message(exc)})
+    except Exception as exc:  # noqa: BLE001 - one job's bug must not stop the others
+        internal = True
+        record.update({"status": "failed", "error": internal_message(exc)})
+        if debug:
+            record["traceback"] = traceback.format_exc()
+            traceback.print_exc()
+    else:
+        record.update({"status": "ok", "points": rep["counts"]["written"],
+                       "excluded": rep["counts"]["excluded"],
+                       "coverage": rep.get("coverage"), "detail": rep})
+    record["seconds"] = time.perf_counter() - start
+    return internal
+
+
+def _run_jobs(records, prepared, progress, quiet, debug):
+    """Run the prepared jobs in turn, a line each; True when one hit an internal error."""
+    total = len(records)
+    internal = False
+    for i, (record, job) in enumerate(zip(records, prepared), 1):
+        if job is None:
+            if not quiet:
+                print("job %d/%d failed: %s" % (i, total, record["error"]))
+            continue
+        if progress.elapsed() > progress.threshold:
+            progress.say("job %d/%d (%d%%) %s" % (i, total, 100 * (i - 1) // total,
+                                                   os.path.basename(job.input)))
+        job_progress = Progress("job %d/%d" % (i, total), quiet=quiet)
+        internal = _run_one(record, job, job_progress, debug) or internal
+        if not quiet:
+            if record["status"] == "ok":
+                print("job %d/%d %s" % (i, total, summary_line(record["detail"])))
+            else:
+                print("job %d/%d failed: %s" % (i, total, record["error"]))
+    return internal
+
+
+def _combined_report(name, records, seconds):
+    """The combined report of a job file: every job's record and the totals."""
+    ok = [r for r in records if r.get("status") == "ok"]
+    return {
+        "tool": {"name": "MicroPattern", "version": __version__, "command": "batch"},
+        "job_file": name,
+        "jobs": records,
+        "totals": {"jobs": len(records), "ok": len(ok), "failed": len(records) - len(ok),
+                   "points": sum(r["points"] for r in ok),
+                   "excluded": sum(r["excluded"] for r in ok),
+                   "seconds": seconds},
+    }
+
+
+def run_batch(job_file, quiet=False, debug=False):
+    """Run every job of a job file; write the combined report.  Returns the exit code."""
+    from freecad_micropattern.engine import writers
+
+    name, spec = load_job_file(job_file)
+    report_path = _combined_report_path(name, spec)
+    progress = Progress("batch", quiet=quiet)
+    records, prepared = _prepare_jobs(spec, os.path.dirname(name), report_path)
+    t0 = time.perf_counter()
+    internal = _run_jobs(records, prepared, progress, quiet, debug)
+    combined = _combined_report(name, records, time.perf_counter() - t0)
+    writers.write_json(report_path, combined)
+    totals = combined["totals"]
+    if not quiet:
+        print("batch: %d of %d jobs ok, %d points -> %s"
+              % (totals["ok"], totals["jobs"], totals["points"], report_path))
+    if internal:
+        return EXIT_INTERNAL
+    return EXIT_USAGE if totals["failed"] else EXIT_OK
+
+
+def cmd_batch(args):
+    """Run ``batch`` on each job file; returns the highest exit code."""
+    codes = [run_batch(path, quiet=args.quiet, debug=args.debug) for path in args.job]
+    return max(codes)

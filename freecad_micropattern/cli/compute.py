@@ -1,0 +1,165 @@
+"""Pattern a job's input: CAD files through the CAD layer, meshes read by the engine first.
+
+The result of either layer becomes one :class:`Outcome`, which the rest of
+the run (machine angles, CSV, report) reads.
+"""
+
+import os
+import time
+
+from freecad_micropattern.engine.errors import MeshReadError, MicroPatternError
+
+from . import cad_layer
+
+
+class Outcome:
+    """What a pattern run produced, whichever layer made it.
+
+    ``points`` and ``normals`` are (n, 3) float64 (mm, unit vectors);
+    ``face_ids`` (n,) ints or None; ``bounds`` [[xmin, ymin, zmin],
+    [xmax, ymax, zmax]] in mm or None; ``pipeline`` "cad" or "engine".
+    """
+
+    def __init__(self, points, normals, face_ids=None, face_labels=None, row=None, chain=None,
+                 quality=None, timings=None, tessellation=None, info=None, settings=None,
+                 direction=None, area=None, bounds=None, pipeline="engine"):
+        self.points = points
+        self.normals = normals
+        self.face_ids = face_ids
+        self.face_labels = face_labels
+        self.row = row
+        self.chain = chain
+        self.quality = quality or {}
+        self.timings = timings or {}
+        self.tessellation = tessellation or {}
+        self.info = info or {}
+        self.settings = settings
+        self.direction = direction
+        self.area = area
+        self.bounds = bounds
+        self.pipeline = pipeline
+
+
+def _bounds_of(obj):
+    """[[xmin, ymin, zmin], [xmax, ymax, zmax]] of the surface a result lies on, or None."""
+    for attr in ("topology", "mesh", "engine"):
+        inner = getattr(obj, attr, None)
+        if inner is None:
+            continue
+        inner = getattr(inner, "topology", None) or inner      # engine PatternResult
+        mesh = getattr(inner, "mesh", inner)
+        if hasattr(mesh, "bounds"):
+            try:
+                return [list(map(float, row)) for row in mesh.bounds()]
+            except Exception:  # noqa: BLE001 - only a message depends on it
+                pass
+    return None
+
+
+def _outcome(result, job, pipeline, extra_timings=None, tessellation=None, bounds=None):
+    """An :class:`Outcome` from an engine PatternResult or a CAD layer result."""
+    import numpy as np
+
+    quality = dict(getattr(result, "quality", None) or {})
+    tess = dict(tessellation or getattr(result, "tessellation", None) or {})
+    area = quality.get("area_mm2")
+    if area is None:
+        area = tess.get("area_mm2", tess.get("area"))
+    timings = dict(extra_timings or {})
+    timings.update(getattr(result, "timings", None) or {})
+    direction = getattr(result, "direction", None)
+    if direction is None:
+        direction = getattr(getattr(result, "engine", None), "direction", None)
+    info = dict(getattr(result, "info", None) or {})
+    return Outcome(np.asarray(result.points, float).reshape(-1, 3),
+                   np.asarray(result.normals, float).reshape(-1, 3),
+                   getattr(result, "face_ids", None), getattr(result, "face_labels", None),
+                   getattr(result, "row", None), getattr(result, "chain", None),
+                   quality, timings, tess, info,
+                   getattr(result, "settings", None) or job.settings,
+                   None if direction is None else np.asarray(direction, float).tolist(),
+                   area, bounds or _bounds_of(result) or tess.get("bounds"), pipeline)
+
+
+def across(bounds):
+    """The diagonal of a bounding box [[xmin, ymin, zmin], [xmax, ymax, zmax]] (mm)."""
+    import numpy as np
+
+    lo, hi = np.asarray(bounds, float)
+    return float(np.linalg.norm(hi - lo))
+
+
+def pitch_too_large(pitch, size):
+    """The error for a pitch (mm) not smaller than the surface's diagonal ``size`` (mm)."""
+    return MicroPatternError("pitch %g mm is larger than the surface (%.4g mm across): no points "
+                             "were placed" % (pitch, size))
+
+
+def _read_mesh_file(job, progress):
+    """The engine mesh of a mesh job (any file the CAD layer does not read)."""
+    from freecad_micropattern.engine import read_mesh
+
+    if job.faces.lower() not in ("all", "*"):
+        raise MicroPatternError("%s: a mesh file has no faces to select; it is patterned as a "
+                                "whole (leave --faces at all, got %r)" % (job.input, job.faces))
+    with progress.stage("reading %s" % os.path.basename(job.input)):
+        try:
+            return read_mesh(job.input)
+        except MeshReadError as exc:
+            if cad_layer.is_mesh(job.input):
+                raise
+            raise MicroPatternError("%s; CAD files are read by their extension: .step/.stp, "
+                                    ".iges/.igs, .brep/.brp, .FCStd" % exc) from exc
+
+
+def _pattern_mesh_file(job, progress, cad):
+    from freecad_micropattern.engine import pattern
+
+    t = time.perf_counter()
+    mesh = _read_mesh_file(job, progress)
+    timings = {"read": time.perf_counter() - t}
+    bounds = [list(map(float, r)) for r in mesh.bounds()]
+    size = across(bounds)
+    if job.settings.pitch >= size:      # fail fast, before the heavy work
+        raise pitch_too_large(job.settings.pitch, size)
+    with progress.stage("patterning %d triangles" % mesh.n_triangles):
+        if cad is not None and hasattr(cad, "pattern_mesh"):
+            result = cad.pattern_mesh(mesh, job.settings, source=job.input,
+                                      progress=progress.percent)
+            pipeline = "cad"
+        else:
+            result = pattern(mesh, job.settings)
+            pipeline = "engine"
+    tess = None
+    if pipeline == "engine":
+        tess = {"source": "mesh file", "triangles": int(result.topology.mesh.n_triangles),
+                "vertices": int(result.topology.mesh.n_vertices)}
+    outcome = _outcome(result, job, pipeline, timings, tess, bounds)
+    if pipeline == "engine" and outcome.area is None:
+        outcome.area = float(result.topology.mesh.area())
+    return outcome
+
+
+def compute_pattern(job, progress):
+    """Pattern ``job``: CAD files through the CAD layer, meshes read here first.
+
+    Meshes are read by the engine (a fast size check before the heavy work)
+    and patterned by the CAD layer's ``pattern_mesh`` when it is available,
+    else by ``engine.pattern``.  Returns an :class:`Outcome`.
+    """
+    cad, reason = cad_layer.load_cad_layer()
+    if not cad_layer.is_cad(job.input):
+        outcome = _pattern_mesh_file(job, progress, cad)
+        if cad is None:
+            outcome.info.setdefault("cad_layer", "not available: %s" % reason)
+        return outcome
+    if cad is None:
+        raise cad_layer.cad_unavailable(job.input, reason)
+    t = time.perf_counter()
+    with progress.stage("patterning %s" % os.path.basename(job.input)):
+        result = cad.pattern_file(job.input, job.settings, faces=job.faces,
+                                  progress=progress.percent)
+    outcome = _outcome(result, job, "cad")
+    outcome.timings.setdefault("read", outcome.timings.get("load", 0.0))
+    outcome.timings["cad_total"] = time.perf_counter() - t
+    return outcome

@@ -1,0 +1,101 @@
+"""One pattern run checked before the heavy work: its input, outputs, settings and machine."""
+
+import os
+
+from freecad_micropattern.engine.errors import MicroPatternError
+from freecad_micropattern.engine.settings import Settings
+
+
+class Job:
+    """One validated pattern run: input, faces, outputs, settings, machine.
+
+    ``signs`` and ``offset`` are 3-tuples (axis signs +-1, offset in mm);
+    ``plot`` is the uniformity picture to write (a path) or None.
+    """
+
+    def __init__(self, input, settings, faces="all", out=None, report=None, header=True,
+                 signs=(1.0, 1.0, 1.0), offset=(0.0, 0.0, 0.0), machine=None, plot=None):
+        self.input = input
+        self.settings = settings
+        self.faces = faces
+        self.out = out
+        self.report = report
+        self.header = header
+        self.signs = signs
+        self.offset = offset
+        #: engine.machining.MachineJob (profile, order, G-code...) or None: thesis CSV only
+        self.machine = machine
+        self.plot = plot
+
+
+def default_outputs(input_path, out=None, report=None):
+    """The thesis' names: ``<stem>_Results.csv`` beside the input, the report
+    beside the CSV with the same stem and ``.json``."""
+    if out is None:
+        stem = os.path.splitext(os.path.basename(input_path))[0]
+        out = os.path.join(os.path.dirname(input_path), stem + "_Results.csv")
+    if report is None:
+        base = out[:-4] if out.lower().endswith(".csv") else out
+        report = base + ".json"
+    return os.path.abspath(out), os.path.abspath(report)
+
+
+def check_input(path):
+    """Absolute path of an existing regular input file, or MicroPatternError."""
+    name = os.path.abspath(path)
+    if not os.path.exists(name):
+        raise MicroPatternError("input file not found: %s" % name)
+    if os.path.isdir(name):
+        raise MicroPatternError("input %s is a folder, not a file" % name)
+    if not os.access(name, os.R_OK):
+        raise MicroPatternError("input file %s is not readable" % name)
+    return name
+
+
+def make_settings(values):
+    """Settings from a dict of field values (``max-a`` and ``max_a`` both accepted)."""
+    return Settings.from_mapping(values)
+
+
+def check_outputs(input_path, out, report, what):
+    """Refuse outputs that overwrite the input or each other, or cannot be written."""
+    from freecad_micropattern.engine.writers import check_writable
+
+    for target in (out, report):
+        if os.path.exists(target) and os.path.samefile(target, input_path):
+            raise MicroPatternError("the output %s would overwrite the input file" % target)
+    if out == report:
+        raise MicroPatternError("%s and the report cannot both be %s" % (what, out))
+    check_writable(out)
+    check_writable(report)
+
+
+def prepare_job(input, settings_values, faces="all", out=None, report=None, header=True,
+                signs=(1, 1, 1), offset=(0, 0, 0), machine_options=None):
+    """Validate everything that can be checked before the heavy work.
+
+    machine_options: dict of :func:`engine.machining.machine_job` arguments (machine,
+    order, tolerance, extended, gcode, gcode_options) or None.
+    Raises MicroPatternError (or SettingsError) with the first problem.
+    """
+    from freecad_micropattern.engine import machine
+
+    settings = make_settings(settings_values)
+    input_path = check_input(input)
+    out_path, report_path = default_outputs(input_path, out, report)
+    if not isinstance(faces, str) or not faces.strip():
+        raise MicroPatternError("faces must be a text such as 'all' or 'Face1,Face3', got %r"
+                                % (faces,))
+    check_outputs(input_path, out_path, report_path, "the CSV")
+    signs = tuple(machine.check_signs(signs).tolist())
+    offset = tuple(machine.check_offset(offset).tolist())
+    mjob = None
+    if machine_options:
+        from freecad_micropattern.engine import machining
+
+        mjob = machining.machine_job(signs=signs, offset=offset, **machine_options)
+        if mjob is not None and mjob.gcode in (out_path, report_path, input_path):
+            raise MicroPatternError("the G-code file %s would overwrite another file of this run"
+                                    % mjob.gcode)
+    return Job(input_path, settings, faces.strip(), out_path, report_path, bool(header),
+               signs, offset, mjob)

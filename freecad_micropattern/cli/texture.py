@@ -1,0 +1,123 @@
+"""The ``texture`` subcommand: a dimple, hole, cone, bump or tool at every point; STEP out."""
+
+import os
+import sys
+
+from freecad_micropattern._version import __version__
+from freecad_micropattern.engine.errors import MicroPatternError
+
+from . import cad_layer
+from .arguments import add_input_arguments, quantity, settings_values_of
+from .errors import EXIT_OK
+from .jobs import check_input, check_outputs, make_settings
+from .progress import Progress
+
+
+def _add_feature_arguments(t):
+    feat = t.add_argument_group("feature")
+    feat.add_argument("--feature", required=True, metavar="sphere|hole|cone|tool:FILE",
+                      help="spherical dimple, drilled hole, cone, or a tool solid from FILE "
+                           "(placed with its z axis along the normal, origin at the point)")
+    feat.add_argument("--diameter", type=quantity("mm"), metavar="MM",
+                      help="feature diameter D at the surface [mm] (a tool: its own size)")
+    feat.add_argument("--depth", type=quantity("mm"), metavar="MM",
+                      help="feature depth, or height with --fuse [mm] (hemisphere at most for "
+                           "sphere; holes: depth of the full diameter, the drill point below)")
+    feat.add_argument("--fuse", action="store_true", help="add material (bumps, pins)")
+    feat.add_argument("--skip-boundary", action="store_true",
+                      help="leave out features that would cross the face boundary")
+    feat.add_argument("--flat-bottom", action="store_true",
+                      help="holes with a flat bottom instead of a 118° drill point")
+    feat.add_argument("--point-angle", type=quantity("deg"), default=118.0, metavar="DEG",
+                      help="included angle of a hole's drill point [deg] (default: 118)")
+    feat.add_argument("--strategy", default="auto", choices=["auto", "boolean", "single",
+                                                             "onebyone"],
+                      help="auto: build the textured faces directly where possible (default); "
+                           "boolean: tiled multi-tool Booleans; single: one Boolean with every "
+                           "tool; onebyone: one Boolean per feature (the slow baseline of make "
+                           "bench: on B-spline faces OpenCASCADE can stall on one of them)")
+    feat.add_argument("--tile-size", type=int, default=64, metavar="N",
+                      help="features per tile (default: 64)")
+
+
+def add_texture_parser(sub, common):
+    """The ``texture`` subcommand (pattern options as for ``pattern``)."""
+    t = sub.add_parser(
+        "texture", parents=[common],
+        help="put a dimple, hole, cone, bump or tool at every pattern point; write STEP",
+        description="Pattern the faces of INPUT (a STEP/IGES/BREP/FCStd solid) as `pattern` does, "
+                    "then cut (or --fuse) a feature at every point along its normal and write "
+                    "the textured solid as STEP and a JSON report. The result is checked: valid, "
+                    "one solid, volume change equal to the features' volumes, and the STEP "
+                    "file read back. Give --pitch, or --density (with --diameter as the "
+                    "dimple diameter) for the pitch to follow.")
+    add_input_arguments(t, "the part: .step/.iges/.brep/.FCStd",
+                        "faces to texture: all, or e.g. Face1,Face3 (default: all)")
+    _add_feature_arguments(t)
+    out = t.add_argument_group("output")
+    out.add_argument("--out", required=True, metavar="TEXTURED.step", help="the textured solid")
+    out.add_argument("--report", metavar="FILE.json",
+                     help="JSON report (default: the STEP file's name with .json)")
+    t.set_defaults(func=cmd_texture)
+    return t
+
+
+def _texture_job(args):
+    """(settings, input path, STEP path, report path) of ``texture``, checked."""
+    values = settings_values_of(args)
+    if "pitch" not in values and "density" in values and "dimple_diameter" not in values:
+        values["dimple_diameter"] = args.diameter       # D and density give the pitch
+    settings = make_settings(values)
+    input_path = check_input(args.input)
+    if not cad_layer.is_cad(input_path):
+        raise MicroPatternError("%s: texture needs a CAD solid (.step/.stp, .iges/.igs, "
+                                ".brep/.brp, .FCStd), not a mesh" % input_path)
+    out = os.path.abspath(args.out)
+    if not out.lower().endswith((".step", ".stp")):
+        raise MicroPatternError("--out must name a .step or .stp file, got %s" % out)
+    report = os.path.abspath(args.report) if args.report else os.path.splitext(out)[0] + ".json"
+    check_outputs(input_path, out, report, "the STEP file")
+    return settings, input_path, out, report
+
+
+def _print_summary(args, input_path, out, report, rep):
+    """Warnings on stderr, the one-line result on stdout."""
+    res = rep["result"]
+    feats, vol = res["features"], res["volume"]
+    for text in res.get("warnings", []):
+        sys.stderr.write("warning: %s\n" % text)
+    print("%s: %d features (%d direct, %d by Booleans, %d skipped), valid %s, %.6g mm³ %s "
+          "(expected %.6g, error %.1e), %.1f s -> %s, %s"
+          % (os.path.basename(input_path), feats["total"] - feats["skipped_boundary"],
+             feats["direct"], feats["boolean"], feats["skipped_boundary"], res["valid"],
+             vol["change"], "added" if args.fuse else "removed", vol["expected"],
+             vol["measured_relative_error"],
+             rep["timings"]["total"], out, report))
+
+
+def cmd_texture(args):
+    """``texture``: pattern the faces, put a feature at every point, write STEP and a report."""
+    settings, input_path, out, report = _texture_job(args)
+    cad, reason = cad_layer.load_cad_layer()
+    if cad is None:
+        raise cad_layer.cad_unavailable(input_path, reason)
+    from freecad_micropattern.cad import texture
+
+    progress = Progress("texture", quiet=args.quiet)
+    shown = [-1]
+
+    def tell(fraction, text):
+        step = int(fraction * 10)
+        if step != shown[0] and progress.elapsed() > progress.threshold:
+            shown[0] = step
+            progress.say("%3d%% %s" % (int(100 * fraction), text))
+
+    with progress.stage("texturing %s" % os.path.basename(input_path)):
+        rep = texture.texture_command(
+            input_path, settings, args.feature, args.diameter, args.depth, out, report,
+            faces=args.faces, fuse=args.fuse, skip_boundary=args.skip_boundary,
+            drill_point=not args.flat_bottom, point_angle=args.point_angle,
+            strategy=args.strategy, tile_size=args.tile_size, progress=tell, version=__version__)
+    if not args.quiet:
+        _print_summary(args, input_path, out, report, rep)
+    return EXIT_OK
