@@ -1,4 +1,4 @@
-"""``python3 -m freecad_micropattern ...``: the headless command line (see :mod:`.cli`).
+"""``python3 -m freecad_micropattern ...``: the headless command line (the :mod:`.cli` package).
 
 Also works as ``python3 /path/to/freecad_micropattern ...`` (for example from
 FreeCAD's Mod folder), where the package is not on ``sys.path`` yet.

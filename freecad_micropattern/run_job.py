@@ -2,7 +2,7 @@
 
 FreeCADCmd takes every argument starting with '-' for itself, so the run is
 described by a job file (the format of ``python3 -m freecad_micropattern
-batch``; see :func:`freecad_micropattern.cli.run_batch`).  Several job files
+batch``; see :func:`freecad_micropattern.cli.batch.run_batch`).  Several job files
 may be given.  Plain ``/usr/bin/python3 run_job.py job.json`` works as well.
 
 FreeCADCmd 0.20.2 quirks handled here:
