@@ -20,6 +20,7 @@ import FreeCAD
 
 import freecad_micropattern
 from freecad_micropattern.cad import feature
+from tools.feature_cli import command_line
 from freecad_micropattern.engine.errors import MicroPatternError, SettingsError
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(freecad_micropattern.__file__)))
@@ -266,7 +267,7 @@ class MicroPatternFeatureTest(unittest.TestCase):
         feature.write_csv(obj, ours, report=ours_report)
         theirs = os.path.join(self.tmp, "cli.csv")
         report = os.path.join(self.tmp, "cli.json")
-        args = feature.command_line(obj, path, theirs) + ["--report", report, "--quiet"]
+        args = command_line(obj, path, theirs) + ["--report", report, "--quiet"]
         self.assertIn("--max-a=60.0", args)
         proc = run_cli(args)
         self.assertEqual(proc.returncode, 0, proc.stderr.decode("utf-8", "replace"))
@@ -301,7 +302,7 @@ class MicroPatternFeatureTest(unittest.TestCase):
         ours = os.path.join(self.tmp, "feature.csv")
         feature.write_csv(obj, ours)
         theirs = os.path.join(self.tmp, "cli.csv")
-        args = feature.command_line(obj, path, theirs) + ["--quiet"]
+        args = command_line(obj, path, theirs) + ["--quiet"]
         self.assertIn("--machine=%s" % names[0], args)
         proc = run_cli(args)
         self.assertEqual(proc.returncode, 0, proc.stderr.decode("utf-8", "replace"))

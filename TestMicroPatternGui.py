@@ -29,6 +29,7 @@ import FreeCADGui as Gui
 
 import freecad_micropattern
 from freecad_micropattern.cad import feature
+from tools.feature_cli import command_line
 from freecad_micropattern.gui import preferences, task_panel, testing
 # Functions only: importing the test class would make FreeCAD's runner run it here too.
 from TestMicroPattern import make_parts, run_cli
@@ -402,7 +403,7 @@ class MicroPatternGuiTest(unittest.TestCase):
         self.assertEqual([k for k, _ in State.watchdog.seen][-1:], ["file"])
         self.assertTrue(os.path.isfile(ours))
         theirs = os.path.join(State.tmp, "cli.csv")
-        args = feature.command_line(obj, path, theirs) + ["--quiet"]
+        args = command_line(obj, path, theirs) + ["--quiet"]
         proc = run_cli(args, timeout=180)
         self.assertEqual(proc.returncode, 0, proc.stderr.decode("utf-8", "replace"))
         with open(ours, "rb") as a, open(theirs, "rb") as b:
@@ -461,7 +462,7 @@ class MicroPatternGuiTest(unittest.TestCase):
         testing.process(0.05)
         self.assertTrue(os.path.isfile(ours), "no G-code written")
         theirs = os.path.join(State.tmp, "cli.ngc")
-        args = feature.command_line(small, doc.FileName, os.path.join(State.tmp, "small.csv"))
+        args = command_line(small, doc.FileName, os.path.join(State.tmp, "small.csv"))
         args += ["--gcode", theirs, "--quiet"]
         proc = run_cli(args, timeout=180)
         self.assertEqual(proc.returncode, 0, proc.stderr.decode("utf-8", "replace"))

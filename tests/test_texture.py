@@ -15,7 +15,7 @@ import pytest
 from cad_support import FreeCAD, MAKE, Part  # noqa: F401  (FreeCAD first)
 from freecad_micropattern.cad.texture import (TextureCancelled, TextureError, TextureSpec,
                                               export_step, texture_solid)
-from freecad_micropattern.cad.texture_tools import planar_volume
+from freecad_micropattern.cad.texture.tools import planar_volume
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PY = "/usr/bin/python3"

@@ -491,7 +491,7 @@ def bench_gui(quick=False):
 def bench_texture(quick=False):
     """Issue 7: spherical dimples built directly against Booleans; the 10 k and 100 k targets.
 
-    Each case runs in its own process (``freecad_micropattern.cad.texture_bench``)
+    Each case runs in its own process (``tools/texture_bench.py``)
     with a time limit, so a strategy that does not finish is reported as
     stopped instead of holding the machine.
     """
@@ -499,7 +499,7 @@ def bench_texture(quick=False):
     import subprocess
 
     def case(timeout, **kw):
-        cmd = [sys.executable, "-m", "freecad_micropattern.cad.texture_bench", json.dumps(kw)]
+        cmd = [sys.executable, os.path.join(ROOT, "tools", "texture_bench.py"), json.dumps(kw)]
         t = time.perf_counter()
         try:
             done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=timeout)

@@ -24,407 +24,32 @@ Report view and into ``Status``, and the results are emptied, so a
 recompute never leaves stale points beside a changed part.
 """
 
-import dataclasses
 import hashlib
 import json
-import re
 import time
-import typing
 
 import numpy as np
 
-from ..engine.errors import MicroPatternError, SettingsError
-from ..engine.settings import FIELDS, Settings
+from ..engine.errors import MicroPatternError
+from ..engine.settings import Settings
 from . import export
+from .face_links import face_spec, global_shape, normalise_links, resolve_faces  # noqa: F401
+from .feature_properties import (BY_FIELD, MACHINE_PROPERTIES, RENAMES,  # noqa: F401
+                                 RESULT_PROPERTIES, SETTING_PROPERTIES, SettingProperty,
+                                 add_properties, apply_machine, apply_settings, machine_values,
+                                 settings_from_object, settings_values)
 from .freecad_env import import_freecad
 from .proxy_state import ProxyState
 
 FreeCAD, Part, Mesh, MeshPart = import_freecad()
 
+#: The old private name of :func:`face_links.global_shape` (the GUI's task panel uses it).
+_global_shape = global_shape
+
 #: The proxy's type string (scripts test ``obj.Proxy.Type == "MicroPattern"``).
 TYPE = "MicroPattern"
 #: Version of the property set; :meth:`MicroPatternFeature.onDocumentRestored` upgrades older ones.
 VERSION = 1
-
-SETTINGS_GROUP = "Pattern"
-MACHINE_GROUP = "Machine"
-RESULTS_GROUP = "Results"
-
-#: Property status bits of addProperty: read-only in the editor, and an output
-#: (setting it does not touch the object, so results do not trigger recomputes).
-_READ_ONLY, _OUTPUT = 1, 8
-
-#: Setting names whose CamelCase would clash with a property FreeCAD or the
-#: results already use (``Placement`` of every Part feature, ``Normals``).
-RENAMES = {"placement": "PointPlacement", "normals": "NormalMode"}
-
-_RESERVED = {"Placement", "Shape", "Label", "Label2", "Faces", "Points", "Normals", "Count",
-             "Status", "Proxy", "Visibility", "ExpressionEngine"}
-
-
-def _translate(text):
-    try:
-        return FreeCAD.Qt.QT_TRANSLATE_NOOP("App::Property", text)
-    except AttributeError:  # pragma: no cover - very old FreeCAD
-        return text
-
-
-# ---------------------------------------------------------------- settings <-> properties
-
-def _camel(name):
-    return "".join(part[:1].upper() + part[1:] for part in name.split("_"))
-
-
-def _value_type(f):
-    """(python type, optional) of a settings field: float, int, bool or str."""
-    t = f.type
-    args = typing.get_args(t)
-    optional = type(None) in args or f.default is None
-    if t is bool:
-        return bool, optional
-    if t is int:
-        return int, optional
-    if t is float or (float in args and str not in args):
-        return float, optional
-    if t is str or str in args:
-        return str, optional
-    return object, optional
-
-
-@dataclasses.dataclass(frozen=True)
-class SettingProperty:
-    """How one :class:`Settings` field is stored on the feature.
-
-    field: the settings name (``max_a``); name: the property (``MaxA``);
-    type_id: the FreeCAD property type; use_name: the Bool property that
-    says whether an optional field is set (``UseMaxA``), or None.
-    """
-
-    field: str
-    name: str
-    type_id: str
-    kind: type
-    unit: str
-    choices: tuple
-    help: str
-    use_name: str = None
-
-    def default_value(self):
-        f = FIELDS[self.field]
-        if f.default is dataclasses.MISSING or f.default is None:
-            return None
-        return f.default
-
-
-def _property_for(name, f):
-    meta = f.metadata or {}
-    kind, optional = _value_type(f)
-    unit = meta.get("unit")
-    choices = tuple(meta.get("choices") or ())
-    prop = RENAMES.get(name, _camel(name))
-    if prop in _RESERVED:
-        prop += "Setting"
-    if choices:
-        type_id = "App::PropertyEnumeration"
-    elif kind is bool:
-        type_id = "App::PropertyBool"
-    elif kind is int:
-        type_id = "App::PropertyInteger"
-    elif kind is float and unit == "mm":
-        type_id = "App::PropertyLength"
-    elif kind is float and unit == "deg":
-        type_id = "App::PropertyAngle"
-    elif kind is float:
-        type_id = "App::PropertyFloat"
-    else:
-        type_id = "App::PropertyString"
-    use = "Use" + prop if optional and f.default is None else None
-    text = meta.get("help") or name
-    if unit:
-        text += " [%s]" % unit
-    return SettingProperty(name, prop, type_id, kind, unit, choices, text, use)
-
-
-#: One entry per settings field, in the order of :data:`FIELDS`.
-SETTING_PROPERTIES = [_property_for(name, f) for name, f in FIELDS.items()]
-BY_FIELD = {p.field: p for p in SETTING_PROPERTIES}
-
-#: Result properties: name -> (type, doc).  All read-only outputs.
-RESULT_PROPERTIES = (
-    ("Points", "App::PropertyVectorList", "pattern points on the exact faces [mm]"),
-    ("Normals", "App::PropertyVectorList", "unit normal at each point"),
-    ("Count", "App::PropertyInteger", "number of points"),
-    ("Coverage", "App::PropertyFloat", "N·d²/A: points obtained against an ideal lattice (0-1)"),
-    ("Within5", "App::PropertyFloat", "share of points whose nearest neighbour is within ±5 % of d"),
-    ("Crowded", "App::PropertyFloat", "share of points whose nearest neighbour is closer than 0.9 d"),
-    ("Holes", "App::PropertyFloat", "share of the interior farther than 0.8 d from every point"),
-    ("Unreachable", "App::PropertyInteger", "points whose A angle exceeds the maximum A"),
-    ("UnreachableIndices", "App::PropertyIntegerList", "indices of the unreachable points"),
-    ("Rows", "App::PropertyIntegerList", "slicing row of each point (machining order by rows)"),
-    ("DeviationMax", "App::PropertyFloat", "largest distance of a point to the exact surface [mm]"),
-    ("NormalErrorMax", "App::PropertyFloat", "largest angle between a normal and the exact one [deg]"),
-    ("Area", "App::PropertyFloat", "total area of the faces [mm²]"),
-    ("PitchUsed", "App::PropertyFloat", "pitch of the last run [mm]"),
-    ("DirectionUsed", "App::PropertyVector", "slicing direction of the last run"),
-    ("DeflectionUsed", "App::PropertyFloat", "tessellation deflection of the last run [mm]"),
-    ("ComputeTime", "App::PropertyFloat", "seconds the last run took"),
-    ("FaceSpec", "App::PropertyString", "the faces as the command line's --faces"),
-    ("Status", "App::PropertyString", "ok, or the error of the last recompute"),
-)
-
-#: Machine properties (not pattern settings: they only change the CSV).
-MACHINE_PROPERTIES = (
-    ("MachineProfile", "App::PropertyEnumeration", "machine kinematics profile"),
-    ("MachineSigns", "App::PropertyVector", "machine axis directions against CAD, ±1 each"),
-    ("MachineOffset", "App::PropertyVectorDistance", "added to the machine translations [mm]"),
-    ("CsvHeader", "App::PropertyBool", "write the column-name row in the machine CSV"),
-)
-
-
-def _quantity_value(value):
-    return float(value.Value) if hasattr(value, "Value") else float(value)
-
-
-def settings_values(obj):
-    """Dict of settings field values read from the feature's properties."""
-    values = {}
-    for p in SETTING_PROPERTIES:
-        if not hasattr(obj, p.name):
-            continue
-        if p.use_name and not getattr(obj, p.use_name, False):
-            values[p.field] = None
-            continue
-        raw = getattr(obj, p.name)
-        if p.kind is float:
-            value = _quantity_value(raw)
-        elif p.kind is int:
-            value = int(raw)
-        elif p.kind is bool:
-            value = bool(raw)
-        elif p.kind is str:
-            value = str(raw)
-        else:
-            value = json.loads(raw) if raw else None
-        values[p.field] = value
-    return values
-
-
-def settings_from_object(obj):
-    """:class:`Settings` of the feature (raises :class:`SettingsError` for bad values)."""
-    return Settings(**settings_values(obj))
-
-
-def _property_value(p, value):
-    if value is None:
-        return None
-    if isinstance(value, tuple) and p.kind is str:
-        return ",".join(repr(float(c)) for c in value)
-    if p.kind is object:
-        return json.dumps(value)
-    return value
-
-
-def _derivable(settings, field):
-    """True when ``field`` may be left unset: the settings come out the same without it
-    (a pitch that dimple_diameter and density give)."""
-    try:
-        return settings.replace(**{field: None}) == settings
-    except (SettingsError, TypeError):
-        return False
-
-
-def apply_settings(obj, settings):
-    """Write a :class:`Settings` into the feature's properties.
-
-    Only properties whose value differs are assigned, so an unchanged
-    setting does not touch the object.  An optional field whose value the
-    others imply (the pitch from dimple_diameter and density) is left unset.
-    """
-    values = settings.as_dict()
-    for p in SETTING_PROPERTIES:
-        if p.field not in values:
-            continue
-        value = values[p.field]
-        if isinstance(value, list):
-            value = tuple(value)
-        if p.use_name:
-            used = value is not None and not _derivable(settings, p.field)
-            if bool(getattr(obj, p.use_name)) != used:
-                setattr(obj, p.use_name, used)
-            if not used:
-                continue
-        value = _property_value(p, value)
-        if value is None:
-            continue
-        current = getattr(obj, p.name)
-        if p.kind is float:
-            if _quantity_value(current) == float(value):
-                continue
-        elif current == value:
-            continue
-        setattr(obj, p.name, value)
-
-
-def _add(obj, type_id, name, group, doc, attr=0):
-    if name in obj.PropertiesList:
-        return False
-    obj.addProperty(type_id, name, group, _translate(doc), attr)
-    return True
-
-
-def add_properties(obj):
-    """Add every property the feature needs that ``obj`` does not have yet.
-
-    Returns the names added (an older file restored by a newer version gets
-    the new settings with their defaults).
-    """
-    added = []
-    if _add(obj, "App::PropertyLinkSubList", "Faces", SETTINGS_GROUP,
-            "the faces to pattern (patterned together as one surface)"):
-        added.append("Faces")
-    for p in SETTING_PROPERTIES:
-        if p.use_name and _add(obj, "App::PropertyBool", p.use_name, SETTINGS_GROUP,
-                               "use %s (off: %s)" % (p.name, _default_text(p))):
-            added.append(p.use_name)
-            setattr(obj, p.use_name, False)
-        if _add(obj, p.type_id, p.name, SETTINGS_GROUP, p.help):
-            added.append(p.name)
-            if p.choices:
-                setattr(obj, p.name, list(p.choices))
-            default = _property_value(p, p.default_value())
-            if default is not None:
-                setattr(obj, p.name, default)
-    for name, type_id, doc in MACHINE_PROPERTIES:
-        if _add(obj, type_id, name, MACHINE_GROUP, doc):
-            added.append(name)
-            if name == "MachineProfile":
-                obj.MachineProfile = export.profile_names()
-                obj.MachineProfile = export.DEFAULT_PROFILE
-            elif name == "MachineSigns":
-                obj.MachineSigns = FreeCAD.Vector(1, 1, 1)
-            elif name == "CsvHeader":
-                obj.CsvHeader = True
-    for name, type_id, doc in RESULT_PROPERTIES:
-        if _add(obj, type_id, name, RESULTS_GROUP, doc, _READ_ONLY | _OUTPUT):
-            added.append(name)
-    return added
-
-
-def _default_text(p):
-    return {"pitch": "from dimple_diameter and density", "margin": "pitch / 2",
-            "deflection": "tied to the pitch", "max_a": "no limit"}.get(p.field, "the default")
-
-
-# ---------------------------------------------------------------- faces
-
-def _object_and_subs(item):
-    """``(obj, [sub, ...])`` from ``(obj, ("Face1",))``, ``(obj, "Face1")``, ``obj`` or a SelectionObject."""
-    if hasattr(item, "Object") and hasattr(item, "SubElementNames"):
-        return item.Object, list(item.SubElementNames)
-    if isinstance(item, (tuple, list)) and len(item) == 2:
-        obj, subs = item
-        if isinstance(subs, str):
-            subs = [subs]
-        return obj, list(subs or [])
-    return item, []
-
-
-def normalise_links(faces):
-    """``[(obj, ("Face1", ...)), ...]`` for ``PropertyLinkSubList``.
-
-    faces: ``[(obj, ("Face1", "Face6"))]``, ``[(obj, "Face1")]``, ``[obj]``
-    (all its faces) or selection objects.  Several entries of one object are
-    merged; the order is the document's object order, then face number (as
-    the command line orders them).  Raises :class:`MicroPatternError` for
-    anything that is not a face of a shape object.
-    """
-    if faces is None:
-        faces = []
-    if not isinstance(faces, (list, tuple)) or (len(faces) == 2 and isinstance(faces[1], (str, tuple))
-                                                and hasattr(faces[0], "Shape")):
-        faces = [faces]
-    merged = {}
-    order = []
-    for item in faces:
-        obj, subs = _object_and_subs(item)
-        if obj is None or not hasattr(obj, "Shape") or not hasattr(obj, "Document"):
-            raise MicroPatternError("%r is not a FreeCAD shape object; pass faces as "
-                                    "[(obj, (\"Face1\", ...))]" % (obj,))
-        if not subs:
-            subs = ["Face%d" % (k + 1) for k in range(len(obj.Shape.Faces))]
-        key = (obj.Document.Name, obj.Name)
-        if key not in merged:
-            merged[key] = (obj, {})
-            order.append(key)
-        for sub in subs:
-            number = _face_number(sub)
-            if number is None:
-                raise MicroPatternError("%s.%s is not a face: a pattern needs faces (Face1, "
-                                        "Face2, ...), not edges or vertices" % (obj.Label, sub))
-            merged[key][1][number] = None
-    if not merged:
-        raise MicroPatternError("no faces selected: select at least one face to pattern")
-
-    def doc_index(key):
-        obj = merged[key][0]
-        try:
-            return obj.Document.Objects.index(obj)
-        except ValueError:
-            return len(obj.Document.Objects)
-
-    out = []
-    for key in sorted(order, key=doc_index):
-        obj, numbers = merged[key]
-        out.append((obj, tuple("Face%d" % k for k in sorted(numbers))))
-    return out
-
-
-_FACE = re.compile(r"^(?:.*\.)?Face(\d+)$")
-
-
-def _face_number(sub):
-    m = _FACE.match(str(sub))
-    return int(m.group(1)) if m else None
-
-
-def _global_shape(obj):
-    # The command line's own rule (loading.py), so both give the same faces.
-    from .loading import _global_shape as rule
-
-    return rule(obj)
-
-
-def resolve_faces(links):
-    """The faces of a ``Faces`` link list as ``[(label, Part.Face)]`` in global coordinates.
-
-    Labels are ``Name.FaceN`` (as the CLI labels FCStd faces).  Raises
-    :class:`MicroPatternError` naming the object and face when a link is
-    broken (object deleted, face number beyond the shape's faces).
-    """
-    out = []
-    if not links:
-        raise MicroPatternError("no faces selected: select at least one face to pattern")
-    for obj, subs in normalise_links(list(links)):
-        try:
-            shape = _global_shape(obj)
-        except Exception as exc:  # noqa: BLE001 - a broken base feature
-            raise MicroPatternError("%s has no valid shape (%s)" % (obj.Label, exc)) from None
-        faces = shape.Faces if not shape.isNull() else []
-        for sub in subs:
-            k = _face_number(sub)
-            if k < 1 or k > len(faces):
-                raise MicroPatternError("%s has %d face%s: %s does not exist any more; edit the "
-                                        "pattern and pick the faces again"
-                                        % (obj.Label, len(faces), "" if len(faces) == 1 else "s",
-                                           sub))
-            out.append(("%s.Face%d" % (obj.Name, k), faces[k - 1]))
-    return out
-
-
-def face_spec(links):
-    """The faces as the command line's ``--faces`` text (``Box.Face6,Cylinder.Face1``)."""
-    return ",".join("%s.%s" % (obj.Name, sub) for obj, subs in normalise_links(list(links))
-                    for sub in subs)
 
 
 def run_key(faces, settings):
@@ -481,56 +106,10 @@ def untessellatable(faces, settings):
     return bad
 
 
-def command_line(obj, input_path="part.FCStd", out=None):
-    """The command line that patterns the same faces with the same settings.
-
-    Returns a list of arguments for ``python3 -m freecad_micropattern``
-    (``pattern INPUT --faces ... --pitch=0.35 ...``): the same CSV as the
-    feature's export when INPUT is the saved document.
-    """
-    args = ["pattern", str(input_path), "--faces", face_spec(obj.Faces)]
-    values = settings_values(obj)
-    for p in SETTING_PROPERTIES:
-        value = values.get(p.field)
-        f = FIELDS[p.field]
-        default = None if f.default is dataclasses.MISSING else f.default
-        if value is None or value == default:
-            continue
-        flag = (f.metadata or {}).get("cli") or "--" + p.field.replace("_", "-")
-        if p.kind is bool:
-            if value:
-                args.append(flag)
-            continue
-        args.append("%s=%s" % (flag, repr(value) if p.kind is float else value))
-    m = machine_values(obj)
-    if m["profile"] != export.DEFAULT_PROFILE:
-        args.append("--machine=%s" % m["profile"])
-    if tuple(m["signs"]) != (1.0, 1.0, 1.0):
-        args.append("--signs=%s" % ",".join(repr(float(c)) for c in m["signs"]))
-    if tuple(m["offset"]) != (0.0, 0.0, 0.0):
-        args.append("--offset=%s" % ",".join(repr(float(c)) for c in m["offset"]))
-    if not m["header"]:
-        args.append("--no-header")
-    if out:
-        args += ["--out", str(out)]
-    return args
-
-
 def no_points_message(settings, area):
     return ("no points were placed on %.4g mm² with pitch %g mm, method %s, direction %s; try "
             "another direction or method, or a smaller pitch"
             % (area, settings.pitch, settings.method, settings.direction))
-
-
-def machine_values(obj):
-    """``dict(max_a, signs, offset, profile, header)`` of the feature's machine properties."""
-    values = settings_values(obj)
-    return {"max_a": values.get("max_a"),
-            "signs": tuple(getattr(obj, "MachineSigns", FreeCAD.Vector(1, 1, 1))),
-            "offset": tuple(getattr(obj, "MachineOffset", FreeCAD.Vector())),
-            "profile": str(getattr(obj, "MachineProfile", export.DEFAULT_PROFILE)
-                           or export.DEFAULT_PROFILE),
-            "header": bool(getattr(obj, "CsvHeader", True))}
 
 
 def _vectors(array):
@@ -745,27 +324,6 @@ def create(faces, settings, doc=None, name="MicroPattern", view_provider=None, m
     apply_settings(obj, settings)
     apply_machine(obj, machine or {})
     return obj
-
-
-def apply_machine(obj, machine):
-    """Set MachineProfile / MachineSigns / MachineOffset / CsvHeader from a dict."""
-    if "profile" in machine and machine["profile"]:
-        names = list(obj.getEnumerationsOfProperty("MachineProfile"))
-        if machine["profile"] not in names:
-            raise MicroPatternError("unknown machine profile %r; known: %s"
-                                    % (machine["profile"], ", ".join(names)))
-        if obj.MachineProfile != machine["profile"]:
-            obj.MachineProfile = machine["profile"]
-    if "signs" in machine:
-        signs = FreeCAD.Vector(*export.machine.check_signs(machine["signs"]).tolist())
-        if obj.MachineSigns != signs:
-            obj.MachineSigns = signs
-    if "offset" in machine:
-        offset = FreeCAD.Vector(*export.machine.check_offset(machine["offset"]).tolist())
-        if obj.MachineOffset != offset:
-            obj.MachineOffset = offset
-    if "header" in machine and bool(obj.CsvHeader) != bool(machine["header"]):
-        obj.CsvHeader = bool(machine["header"])
 
 
 def make_pattern(faces, doc=None, name="MicroPattern", view_provider=None, recompute=True,

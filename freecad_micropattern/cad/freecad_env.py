@@ -4,7 +4,7 @@ Inside ``freecadcmd`` or the GUI, ``FreeCAD`` is already in ``sys.modules``
 and is used as it is.  From a plain interpreter the folder holding
 ``FreeCAD.so`` must be put on ``sys.path`` first, and ``FreeCAD`` must be
 imported before ``Part``/``Mesh``/``MeshPart``: importing ``Part`` first
-kills the interpreter with a segmentation fault (FREECAD_NOTES.md).
+kills the interpreter with a segmentation fault (docs/freecad-notes.md).
 """
 
 import glob
@@ -59,3 +59,13 @@ def import_freecad():
             raise MicroPatternError("FreeCAD was found but its %s module cannot be imported (%s); "
                                     "reinstall Debian's freecad package" % (name, exc)) from None
     return tuple(mods)
+
+
+def QT_TRANSLATE_NOOP(context, text):  # noqa: N802 - the name Qt's lupdate looks for
+    """Mark ``text`` for translation in ``context`` and return it unchanged.
+
+    FreeCAD's ``FreeCAD.Qt.QT_TRANSLATE_NOOP`` does the same; this one needs
+    no FreeCAD, so property tables can be built before it is imported.  Pass
+    string literals only, so lupdate can extract them.
+    """
+    return text

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 from typing import List
 
 from ..engine.errors import MicroPatternError
+from .face_links import global_shape
 from .freecad_env import import_freecad
 
 FreeCAD, Part, Mesh, MeshPart = import_freecad()
@@ -189,18 +190,6 @@ def _consumed(obj):
     return False
 
 
-def _global_shape(obj):
-    """``obj``'s shape in global coordinates (placements of App::Part containers applied)."""
-    if obj.isDerivedFrom("App::Link"):
-        return Part.getShape(obj)
-    shape = obj.Shape.copy()
-    if hasattr(obj, "getGlobalPlacement") and hasattr(obj, "Placement"):
-        parents = obj.getGlobalPlacement().multiply(obj.Placement.inverse())
-        if not parents.isIdentity():
-            shape.Placement = parents.multiply(shape.Placement)
-    return shape
-
-
 def read_fcstd(path):
     """The shapes of an FCStd document as a list of :class:`ShapeObject`.
 
@@ -220,7 +209,7 @@ def read_fcstd(path):
             if not (obj.isDerivedFrom("Part::Feature") or obj.isDerivedFrom("App::Link")):
                 continue
             try:
-                shape = _global_shape(obj)
+                shape = global_shape(obj)
             except Exception:  # noqa: BLE001 - a broken feature: skip it, as the GUI would
                 continue
             if shape.isNull() or not shape.Faces:

@@ -12,7 +12,7 @@ import FreeCADGui as Gui
 from PySide import QtCore, QtGui
 
 from ..cad import texture_feature
-from ..cad.texture_tools import KINDS
+from ..cad.texture.spec import KINDS
 from ..engine.errors import MicroPatternError
 from .texture_viewprovider import ViewProviderTexture
 

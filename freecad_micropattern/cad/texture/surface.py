@@ -5,7 +5,7 @@ Everything here is evaluated through one Python surface object per face
 copy of the geometry on every access, and an edge made with
 ``curve2d.toShape(surface)`` carries its pcurve on that very copy, so a face
 only finds the pcurve when it is built on the same object (see
-:mod:`.texture_build`).
+:mod:`.build`).
 
 The rim of a feature (where the tool's side wall meets the surface) is
 found in the surface's own parameters: for M directions θ in the tangent
@@ -19,9 +19,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .freecad_env import import_freecad
-from .surface_eval import occ_dn, occ_normals, occ_values
-from .texture_tools import TextureError, rim_function
+from ..freecad_env import import_freecad
+from ..surface_eval import occ_dn, occ_normals, occ_values
+from .errors import TextureError
+from .tools import rim_function
 
 FreeCAD, Part, Mesh, MeshPart = import_freecad()
 
@@ -152,7 +153,7 @@ class Located:
 
 def _project_on(info, points, grid=48, tolerance=1e-3):
     """(uv (n, 2), foot (n, 3), distance (n,), inside (n,)) of points on one face."""
-    from .refine import project
+    from ..refine import project
 
     u0, u1, v0, v1 = info.bounds
     us = np.linspace(u0, u1, grid)

@@ -1,6 +1,6 @@
 """One texture benchmark case, run in its own process by ``tools/bench.py`` (``make bench``).
 
-    /usr/bin/python3 -m freecad_micropattern.cad.texture_bench '{"surface": "cylinder", ...}'
+    /usr/bin/python3 tools/texture_bench.py '{"surface": "cylinder", ...}'
 
 prints one JSON line: counts, timings, validity, volume error, peak memory.
 A case is run in a child process so a slow strategy can be stopped by a
@@ -24,13 +24,16 @@ import resource
 import sys
 import time
 
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+if ROOT not in sys.path:
+    sys.path.insert(0, ROOT)          # run as a script from any folder
+
 
 def _wavy_face():
     import importlib.util
 
-    here = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     spec = importlib.util.spec_from_file_location(
-        "make_cad_data", os.path.join(here, "tests", "data", "cad", "make_cad_data.py"))
+        "make_cad_data", os.path.join(ROOT, "tests", "data", "cad", "make_cad_data.py"))
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod.wavy_face()
@@ -38,7 +41,7 @@ def _wavy_face():
 
 def case_solid(surface):
     """(solid, textured face) of a benchmark surface."""
-    from .freecad_env import import_freecad
+    from freecad_micropattern.cad.freecad_env import import_freecad
 
     FreeCAD, Part, _, _ = import_freecad()
     if surface == "plane":
@@ -61,9 +64,10 @@ def run_case(case):
     """Run one case (see the module docstring); returns a JSON-serialisable dict."""
     import numpy as np
 
-    from ..engine import Settings
-    from .run import pattern_faces
-    from .texture import TextureCancelled, TextureCheckError, TextureSpec, texture_solid
+    from freecad_micropattern.cad.run import pattern_faces
+    from freecad_micropattern.cad.texture import (TextureCancelled, TextureCheckError,
+                                                  TextureSpec, texture_solid)
+    from freecad_micropattern.engine import Settings
 
     solid, face = case_solid(case["surface"])
     count = int(case["features"])

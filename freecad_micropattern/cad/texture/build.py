@@ -8,7 +8,7 @@ with the square of the holes.  So the fast path computes the intersections
 itself and never runs a Boolean:
 
 1. The rim of every feature (tool ∩ surface) is solved in the face's own
-   (u, v) (:func:`texture_surface.solve_rims`) and fitted with a periodic
+   (u, v) (:func:`.surface.solve_rims`) and fitted with a periodic
    B-spline of degree 7 on 16 poles (10⁻⁸ mm from the tool on the test
    faces, and cheap for ``isValid`` to check).
 2. The textured faces are cut into tiles of about ``tile_size`` features
@@ -35,8 +35,9 @@ import time
 import numpy as np
 from scipy.spatial import Voronoi, cKDTree
 
-from .freecad_env import import_freecad
-from .texture_tools import TextureCancelled, TextureError, cap_face_index, local_tool, placed
+from ..freecad_env import import_freecad
+from .errors import TextureCancelled, TextureError
+from .tools import cap_face_index, local_tool, placed
 
 FreeCAD, Part, Mesh, MeshPart = import_freecad()
 

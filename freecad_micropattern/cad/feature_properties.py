@@ -1,0 +1,341 @@
+"""The MicroPattern feature's properties: settings <-> properties, machine and results.
+
+Every :class:`engine.settings.Settings` field is one property made from
+:data:`engine.settings.FIELDS` (:data:`SETTING_PROPERTIES`: name, FreeCAD
+type, unit, help); an optional field has a ``Use...`` Bool beside it.  The
+machine properties only change the CSV; the result properties are read-only
+outputs written by a recompute.  Property names are stored in ``.FCStd``
+files: never rename them.
+"""
+
+import dataclasses
+import json
+import typing
+
+from ..engine.settings import FIELDS, Settings
+from ..engine.errors import MicroPatternError, SettingsError
+from . import export
+from .freecad_env import QT_TRANSLATE_NOOP, import_freecad
+
+FreeCAD, Part, Mesh, MeshPart = import_freecad()
+
+SETTINGS_GROUP = "Pattern"
+MACHINE_GROUP = "Machine"
+RESULTS_GROUP = "Results"
+
+#: Property status bits of addProperty: read-only in the editor, and an output
+#: (setting it does not touch the object, so results do not trigger recomputes).
+_READ_ONLY, _OUTPUT = 1, 8
+
+#: Setting names whose CamelCase would clash with a property FreeCAD or the
+#: results already use (``Placement`` of every Part feature, ``Normals``).
+RENAMES = {"placement": "PointPlacement", "normals": "NormalMode"}
+
+_RESERVED = {"Placement", "Shape", "Label", "Label2", "Faces", "Points", "Normals", "Count",
+             "Status", "Proxy", "Visibility", "ExpressionEngine"}
+
+
+def _camel(name):
+    return "".join(part[:1].upper() + part[1:] for part in name.split("_"))
+
+
+def _value_type(f):
+    """(python type, optional) of a settings field: float, int, bool or str."""
+    t = f.type
+    args = typing.get_args(t)
+    optional = type(None) in args or f.default is None
+    if t is bool:
+        return bool, optional
+    if t is int:
+        return int, optional
+    if t is float or (float in args and str not in args):
+        return float, optional
+    if t is str or str in args:
+        return str, optional
+    return object, optional
+
+
+@dataclasses.dataclass(frozen=True)
+class SettingProperty:
+    """How one :class:`Settings` field is stored on the feature.
+
+    field: the settings name (``max_a``); name: the property (``MaxA``);
+    type_id: the FreeCAD property type; use_name: the Bool property that
+    says whether an optional field is set (``UseMaxA``), or None.
+    """
+
+    field: str
+    name: str
+    type_id: str
+    kind: type
+    unit: str
+    choices: tuple
+    help: str
+    use_name: str = None
+
+    def default_value(self):
+        f = FIELDS[self.field]
+        if f.default is dataclasses.MISSING or f.default is None:
+            return None
+        return f.default
+
+
+def _property_for(name, f):
+    meta = f.metadata or {}
+    kind, optional = _value_type(f)
+    unit = meta.get("unit")
+    choices = tuple(meta.get("choices") or ())
+    prop = RENAMES.get(name, _camel(name))
+    if prop in _RESERVED:
+        prop += "Setting"
+    if choices:
+        type_id = "App::PropertyEnumeration"
+    elif kind is bool:
+        type_id = "App::PropertyBool"
+    elif kind is int:
+        type_id = "App::PropertyInteger"
+    elif kind is float and unit == "mm":
+        type_id = "App::PropertyLength"
+    elif kind is float and unit == "deg":
+        type_id = "App::PropertyAngle"
+    elif kind is float:
+        type_id = "App::PropertyFloat"
+    else:
+        type_id = "App::PropertyString"
+    use = "Use" + prop if optional and f.default is None else None
+    text = meta.get("help") or name
+    if unit:
+        text += " [%s]" % unit
+    return SettingProperty(name, prop, type_id, kind, unit, choices, text, use)
+
+
+#: One entry per settings field, in the order of :data:`FIELDS`.
+SETTING_PROPERTIES = [_property_for(name, f) for name, f in FIELDS.items()]
+BY_FIELD = {p.field: p for p in SETTING_PROPERTIES}
+
+#: Result properties: name -> (type, doc).  All read-only outputs.
+RESULT_PROPERTIES = (
+    ("Points", "App::PropertyVectorList", QT_TRANSLATE_NOOP(
+        "App::Property", "pattern points on the exact faces [mm]")),
+    ("Normals", "App::PropertyVectorList", QT_TRANSLATE_NOOP(
+        "App::Property", "unit normal at each point")),
+    ("Count", "App::PropertyInteger", QT_TRANSLATE_NOOP(
+        "App::Property", "number of points")),
+    ("Coverage", "App::PropertyFloat", QT_TRANSLATE_NOOP(
+        "App::Property", "N·d²/A: points obtained against an ideal lattice (0-1)")),
+    ("Within5", "App::PropertyFloat", QT_TRANSLATE_NOOP(
+        "App::Property", "share of points whose nearest neighbour is within ±5 % of d")),
+    ("Crowded", "App::PropertyFloat", QT_TRANSLATE_NOOP(
+        "App::Property", "share of points whose nearest neighbour is closer than 0.9 d")),
+    ("Holes", "App::PropertyFloat", QT_TRANSLATE_NOOP(
+        "App::Property", "share of the interior farther than 0.8 d from every point")),
+    ("Unreachable", "App::PropertyInteger", QT_TRANSLATE_NOOP(
+        "App::Property", "points whose A angle exceeds the maximum A")),
+    ("UnreachableIndices", "App::PropertyIntegerList", QT_TRANSLATE_NOOP(
+        "App::Property", "indices of the unreachable points")),
+    ("Rows", "App::PropertyIntegerList", QT_TRANSLATE_NOOP(
+        "App::Property", "slicing row of each point (machining order by rows)")),
+    ("DeviationMax", "App::PropertyFloat", QT_TRANSLATE_NOOP(
+        "App::Property", "largest distance of a point to the exact surface [mm]")),
+    ("NormalErrorMax", "App::PropertyFloat", QT_TRANSLATE_NOOP(
+        "App::Property", "largest angle between a normal and the exact one [deg]")),
+    ("Area", "App::PropertyFloat", QT_TRANSLATE_NOOP(
+        "App::Property", "total area of the faces [mm²]")),
+    ("PitchUsed", "App::PropertyFloat", QT_TRANSLATE_NOOP(
+        "App::Property", "pitch of the last run [mm]")),
+    ("DirectionUsed", "App::PropertyVector", QT_TRANSLATE_NOOP(
+        "App::Property", "slicing direction of the last run")),
+    ("DeflectionUsed", "App::PropertyFloat", QT_TRANSLATE_NOOP(
+        "App::Property", "tessellation deflection of the last run [mm]")),
+    ("ComputeTime", "App::PropertyFloat", QT_TRANSLATE_NOOP(
+        "App::Property", "seconds the last run took")),
+    ("FaceSpec", "App::PropertyString", QT_TRANSLATE_NOOP(
+        "App::Property", "the faces as the command line's --faces")),
+    ("Status", "App::PropertyString", QT_TRANSLATE_NOOP(
+        "App::Property", "ok, or the error of the last recompute")),
+)
+
+#: Machine properties (not pattern settings: they only change the CSV).
+MACHINE_PROPERTIES = (
+    ("MachineProfile", "App::PropertyEnumeration", QT_TRANSLATE_NOOP(
+        "App::Property", "machine kinematics profile")),
+    ("MachineSigns", "App::PropertyVector", QT_TRANSLATE_NOOP(
+        "App::Property", "machine axis directions against CAD, ±1 each")),
+    ("MachineOffset", "App::PropertyVectorDistance", QT_TRANSLATE_NOOP(
+        "App::Property", "added to the machine translations [mm]")),
+    ("CsvHeader", "App::PropertyBool", QT_TRANSLATE_NOOP(
+        "App::Property", "write the column-name row in the machine CSV")),
+)
+
+
+def _quantity_value(value):
+    return float(value.Value) if hasattr(value, "Value") else float(value)
+
+
+def settings_values(obj):
+    """Dict of settings field values read from the feature's properties."""
+    values = {}
+    for p in SETTING_PROPERTIES:
+        if not hasattr(obj, p.name):
+            continue
+        if p.use_name and not getattr(obj, p.use_name, False):
+            values[p.field] = None
+            continue
+        raw = getattr(obj, p.name)
+        if p.kind is float:
+            value = _quantity_value(raw)
+        elif p.kind is int:
+            value = int(raw)
+        elif p.kind is bool:
+            value = bool(raw)
+        elif p.kind is str:
+            value = str(raw)
+        else:
+            value = json.loads(raw) if raw else None
+        values[p.field] = value
+    return values
+
+
+def settings_from_object(obj):
+    """:class:`Settings` of the feature (raises :class:`SettingsError` for bad values)."""
+    return Settings(**settings_values(obj))
+
+
+def _property_value(p, value):
+    if value is None:
+        return None
+    if isinstance(value, tuple) and p.kind is str:
+        return ",".join(repr(float(c)) for c in value)
+    if p.kind is object:
+        return json.dumps(value)
+    return value
+
+
+def _derivable(settings, field):
+    """True when ``field`` may be left unset: the settings come out the same without it
+    (a pitch that dimple_diameter and density give)."""
+    try:
+        return settings.replace(**{field: None}) == settings
+    except (SettingsError, TypeError):
+        return False
+
+
+def apply_settings(obj, settings):
+    """Write a :class:`Settings` into the feature's properties.
+
+    Only properties whose value differs are assigned, so an unchanged
+    setting does not touch the object.  An optional field whose value the
+    others imply (the pitch from dimple_diameter and density) is left unset.
+    """
+    values = settings.as_dict()
+    for p in SETTING_PROPERTIES:
+        if p.field not in values:
+            continue
+        value = values[p.field]
+        if isinstance(value, list):
+            value = tuple(value)
+        if p.use_name:
+            used = value is not None and not _derivable(settings, p.field)
+            if bool(getattr(obj, p.use_name)) != used:
+                setattr(obj, p.use_name, used)
+            if not used:
+                continue
+        value = _property_value(p, value)
+        if value is None:
+            continue
+        current = getattr(obj, p.name)
+        if p.kind is float:
+            if _quantity_value(current) == float(value):
+                continue
+        elif current == value:
+            continue
+        setattr(obj, p.name, value)
+
+
+def _add(obj, type_id, name, group, doc, attr=0):
+    """Add one property unless ``obj`` has it; True when added.  ``doc``: its tooltip, marked
+    for translation where it is written (the settings' help comes from the engine)."""
+    if name in obj.PropertiesList:
+        return False
+    obj.addProperty(type_id, name, group, doc, attr)
+    return True
+
+
+def add_properties(obj):
+    """Add every property the feature needs that ``obj`` does not have yet.
+
+    Returns the names added (an older file restored by a newer version gets
+    the new settings with their defaults).
+    """
+    added = []
+    if _add(obj, "App::PropertyLinkSubList", "Faces", SETTINGS_GROUP,
+            QT_TRANSLATE_NOOP("App::Property",
+                              "the faces to pattern (patterned together as one surface)")):
+        added.append("Faces")
+    for p in SETTING_PROPERTIES:
+        if p.use_name and _add(obj, "App::PropertyBool", p.use_name, SETTINGS_GROUP,
+                               "use %s (off: %s)" % (p.name, _default_text(p))):
+            added.append(p.use_name)
+            setattr(obj, p.use_name, False)
+        if _add(obj, p.type_id, p.name, SETTINGS_GROUP, p.help):
+            added.append(p.name)
+            if p.choices:
+                setattr(obj, p.name, list(p.choices))
+            default = _property_value(p, p.default_value())
+            if default is not None:
+                setattr(obj, p.name, default)
+    for name, type_id, doc in MACHINE_PROPERTIES:
+        if _add(obj, type_id, name, MACHINE_GROUP, doc):
+            added.append(name)
+            if name == "MachineProfile":
+                obj.MachineProfile = export.profile_names()
+                obj.MachineProfile = export.DEFAULT_PROFILE
+            elif name == "MachineSigns":
+                obj.MachineSigns = FreeCAD.Vector(1, 1, 1)
+            elif name == "CsvHeader":
+                obj.CsvHeader = True
+    for name, type_id, doc in RESULT_PROPERTIES:
+        if _add(obj, type_id, name, RESULTS_GROUP, doc, _READ_ONLY | _OUTPUT):
+            added.append(name)
+    return added
+
+
+def _default_text(p):
+    return {"pitch": "from dimple_diameter and density", "margin": "pitch / 2",
+            "deflection": "tied to the pitch", "max_a": "no limit"}.get(p.field, "the default")
+
+
+# ---------------------------------------------------------------- machine
+
+def machine_values(obj):
+    """``dict(max_a, signs, offset, profile, header)`` of the feature's machine properties."""
+    values = settings_values(obj)
+    return {"max_a": values.get("max_a"),
+            "signs": tuple(getattr(obj, "MachineSigns", FreeCAD.Vector(1, 1, 1))),
+            "offset": tuple(getattr(obj, "MachineOffset", FreeCAD.Vector())),
+            "profile": str(getattr(obj, "MachineProfile", export.DEFAULT_PROFILE)
+                           or export.DEFAULT_PROFILE),
+            "header": bool(getattr(obj, "CsvHeader", True))}
+
+
+def apply_machine(obj, machine):
+    """Set MachineProfile / MachineSigns / MachineOffset / CsvHeader from a dict."""
+    if "profile" in machine and machine["profile"]:
+        names = list(obj.getEnumerationsOfProperty("MachineProfile"))
+        if machine["profile"] not in names:
+            raise MicroPatternError("unknown machine profile %r; known: %s"
+                                    % (machine["profile"], ", ".join(names)))
+        if obj.MachineProfile != machine["profile"]:
+            obj.MachineProfile = machine["profile"]
+    if "signs" in machine:
+        signs = FreeCAD.Vector(*export.machine.check_signs(machine["signs"]).tolist())
+        if obj.MachineSigns != signs:
+            obj.MachineSigns = signs
+    if "offset" in machine:
+        offset = FreeCAD.Vector(*export.machine.check_offset(machine["offset"]).tolist())
+        if obj.MachineOffset != offset:
+            obj.MachineOffset = offset
+    if "header" in machine and bool(obj.CsvHeader) != bool(machine["header"]):
+        obj.CsvHeader = bool(machine["header"])
+
+

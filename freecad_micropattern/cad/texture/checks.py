@@ -1,0 +1,265 @@
+"""Checking a textured solid: the report, validity, one solid, and the volume change.
+
+The volume removed (or added) must equal the sum of the features' own
+volumes (:mod:`.tools`): to :data:`VOLUME_TOLERANCE_PLANAR` relative on
+planes, :data:`VOLUME_TOLERANCE_CURVED` on curved faces.  Boundary features
+and user tools are measured one by one with Booleans, overlapping ones by
+the volume of their union.  A failed check raises
+:class:`~.errors.TextureCheckError` with the report.
+"""
+
+import numpy as np
+
+from ..freecad_env import import_freecad
+from .classify import groups
+from .errors import TextureCheckError
+from .tools import feature_volumes, local_tool, placed, planar_volume
+
+FreeCAD, Part, Mesh, MeshPart = import_freecad()
+
+#: Relative tolerance of the volume check on planar and on curved faces.
+VOLUME_TOLERANCE_PLANAR = 1e-6
+VOLUME_TOLERANCE_CURVED = 1e-3
+#: Features listed one by one in a report (counts are always complete).
+LISTED = 200
+#: Overlapping features whose union volume is computed exactly for the check.
+EXACT_OVERLAP_LIMIT = 2000
+#: Features made by Booleans that are measured by one Boolean difference when the solid's
+#: own volume is not precise enough (about 25 ms a feature on a curved face).
+EXACT_BOOLEAN_LIMIT = 500
+#: OpenCASCADE's Volume of a solid is a Gauss integration over its faces; on curved faces
+#: with many holes its error was measured up to 1.6e-6 of the body's volume (a cylinder
+#: r 10 × 20 with 314 bumps: 1.2e-3 of their total), so this much is taken as its accuracy.
+OCC_VOLUME_ACCURACY = 1e-5
+
+
+def _listed(indices):
+    return [int(i) for i in np.asarray(indices).reshape(-1)[:LISTED]]
+
+
+def make_report(spec, infos, loc, cls, plan, warnings):
+    """The report's counts, overlaps, boundary and point figures (JSON-serialisable dict).
+
+    ``warnings`` (list of str) becomes the report's list, and gets one more when
+    the pattern's normals differ from the exact ones by more than 1°.
+    """
+    n_total = len(loc.points)
+    direct, boolean = plan.direct, plan.boolean(cls)
+    count = np.count_nonzero
+    report = {
+        "spec": spec.as_dict(),
+        "faces": [{"index": info.index + 1, "surface": info.kind,
+                   "features": int(count(loc.face == k))} for k, info in enumerate(infos)],
+        "features": {
+            "total": int(n_total),
+            "direct": int(count(direct)),
+            "boolean": int(count(boolean)),
+            "skipped_boundary": int(count(cls.skipped)),
+            "boundary": int(count(cls.boundary)),
+            "seam": int(count(cls.seam)),
+            "overlapping": int(count(cls.overlapping)),
+            "too_close": int(count(cls.too_close)),
+            "crossing_tiles": int(count(plan.crossing)),
+        },
+        "overlaps": {"pairs": int(cls.pairs.shape[0]), "listed": cls.pairs[:LISTED].tolist()},
+        "boundary": {"count": int(count(cls.boundary)), "skipped": bool(spec.skip_boundary),
+                     "listed": _listed(np.flatnonzero(cls.boundary))},
+        "point_offset_max_mm": float(loc.offset.max()) if n_total else 0.0,
+        "normal_deviation_max_deg": float(np.degrees(np.arccos(np.clip(loc.normal_dot.min(),
+                                                                       -1, 1)))),
+        "warnings": warnings,
+    }
+    if report["normal_deviation_max_deg"] > 1.0:
+        warnings.append("pattern normals differ from the exact face normals by up to %.2f°; the "
+                        "features follow the exact normals" % report["normal_deviation_max_deg"])
+    return report
+
+
+def check_shape(shape, solid, spec, report):
+    """The one solid of ``shape`` (the textured result); adds ``feature_faces``, ``solids`` and
+    ``valid`` to ``report``."""
+    solid_out = shape
+    if solid_out.ShapeType != "Solid" and len(solid_out.Solids) == 1:
+        solid_out = solid_out.Solids[0]
+    kinds = {"sphere": ("Sphere",), "cone": ("Cone",), "hole": ("Cylinder",)}.get(spec.feature)
+    if kinds:
+        own = sum(1 for f in solid_out.Faces if type(f.Surface).__name__ in kinds)
+        before_own = sum(1 for f in solid.Faces if type(f.Surface).__name__ in kinds)
+        report["feature_faces"] = own - before_own
+    report["solids"] = len(shape.Solids)
+    report["valid"] = bool(solid_out.isValid()) if spec.check else None
+    return solid_out
+
+
+def raise_problems(spec, report, built_count):
+    """Raise :class:`TextureCheckError` when the result failed a check (``report`` complete)."""
+    problems = []
+    if report["solids"] != 1:
+        problems.append("the result holds %d solids instead of 1" % report["solids"])
+    if spec.check and not report["valid"]:
+        problems.append("the result is not a valid solid (isValid() is False)")
+    if "feature_faces" in report and report["feature_faces"] < built_count:
+        problems.append("the result has %d feature faces for %d features"
+                        % (report["feature_faces"], built_count))
+    vol = report["volume"]
+    if vol.get("ok") is False:
+        problems.append("the volume changed by %.9g mm³ but the features account for %.9g mm³ "
+                        "(relative error %.2e, tolerance %.0e)"
+                        % (vol["change"], vol["expected"], vol["relative_error"], vol["tolerance"]))
+    if problems:
+        raise TextureCheckError("texture check failed: " + "; ".join(problems), report)
+
+
+def lens_volumes(spec, infos, loc, direct, edges, faces):
+    """(indices, volumes) of the directly built features, each measured on its own.
+
+    The volume between a feature's faces and the part of the original face
+    inside its rim (the same rim edge): the material the feature removes or
+    adds, integrated by OpenCASCADE on a small closed surface.
+    """
+    idx = np.flatnonzero(direct)
+    out = np.zeros(len(idx))
+    for j, i in enumerate(idx):
+        info = infos[loc.face[i]]
+        disc = Part.Face(info.surface, Part.Wire([edges[i]]))
+        u, v = loc.uv[i]
+        try:
+            up = np.dot(np.array(tuple(disc.normalAt(u, v))), loc.normals[i])
+        except Part.OCCError:
+            up = 1.0
+        if (up > 0) != (spec.sign > 0):
+            disc = disc.reversed()
+        own = [f.reversed() for f in faces[i]] if spec.sign > 0 else list(faces[i])
+        out[j] = Part.makeCompound([disc] + own).Volume
+    return idx, out
+
+
+def _measured_one_by_one(solid, spec, loc, vol, which, proto):
+    """Set ``vol[i]`` of the features ``which`` by their own Boolean with the solid; count."""
+    for i in np.flatnonzero(which):
+        tool = placed(proto, loc.points[i], loc.normals[i])
+        part = tool.cut(solid) if spec.fuse else tool.common(solid)
+        vol[i] = float(part.Volume)
+    return int(np.count_nonzero(which))
+
+
+def _union_volumes(solid, spec, loc, vol, built, feature_groups, proto):
+    """Put the exact volume of each overlapping group's union on its first built feature."""
+    for g in feature_groups:
+        g = [i for i in g if built[i]]
+        if not g:
+            continue
+        tools = [placed(proto, loc.points[i], loc.normals[i]) for i in g]
+        union = tools[0].fuse(tools[1:]) if len(tools) > 1 else tools[0]
+        part = union.cut(solid) if spec.fuse else union.common(solid)
+        vol[g] = 0.0
+        vol[g[0]] = float(part.Volume)
+
+
+def expected_volumes(solid, spec, infos, loc, kappa, built, boundary, pairs, above):
+    """``(vol (N,) mm³, planar (N,) bool, checked, notes)``: what each feature should change.
+
+    From the closed forms (:func:`tools.feature_volumes`); boundary features and
+    user tools on curved faces by their own Boolean, overlapping groups by the
+    volume of their union (unless there are more than :data:`EXACT_OVERLAP_LIMIT`:
+    then ``checked`` is False).
+    """
+    n = len(loc.points)
+    vol = np.zeros(n)
+    planar = np.array([infos[k].planar for k in loc.face], dtype=bool)
+    vol[planar] = planar_volume(spec)
+    curved = ~planar
+    if curved.any():
+        vol[curved] = feature_volumes(spec, kappa[curved])
+    exact_needed = built & (boundary | ~np.isfinite(vol))
+    notes = []
+    proto = None
+    if exact_needed.any():
+        proto = local_tool(spec, above)
+        count_exact = _measured_one_by_one(solid, spec, loc, vol, exact_needed, proto)
+        notes.append("%d boundary or user-tool features measured one by one with Booleans"
+                     % count_exact)
+    feature_groups = groups(n, pairs) if pairs.shape[0] else []
+    checked = True
+    in_groups = sum(len(g) for g in feature_groups)
+    if feature_groups and in_groups <= EXACT_OVERLAP_LIMIT:
+        _union_volumes(solid, spec, loc, vol, built, feature_groups,
+                       proto or local_tool(spec, above))
+        notes.append("%d overlapping features counted by the exact volume of their union"
+                     % in_groups)
+    elif feature_groups:
+        checked = False
+        notes.append("%d features overlap: too many for an exact union, the volume is not "
+                     "checked" % in_groups)
+    return vol, planar, checked, notes
+
+
+def _relative(measured, expected):
+    return (measured - expected) / expected if expected > 0 else float("nan")
+
+
+def _remeasure(out, vol, built, tol, before, local, difference):
+    """The measured volume again, by the features themselves or one Boolean difference.
+
+    Called when the solid's volume misses the tolerance by no more than
+    OpenCASCADE's own accuracy (about 1 ms a feature, so only then); updates
+    ``out`` (``ok``, ``checked_by``, ``notes`` ...).
+    """
+    notes, expected = out["notes"], out["expected"]
+    notes.append("the solid's volume misses the tolerance by less than OpenCASCADE's "
+                 "integration accuracy (%.0e of %.6g mm³)" % (OCC_VOLUME_ACCURACY, before))
+    idx, lens = local() if local is not None else (np.zeros(0, dtype=np.int64), None)
+    others = built.copy()
+    others[idx] = False
+    if not len(idx) and 0 < np.count_nonzero(others) <= EXACT_BOOLEAN_LIMIT and \
+            difference is not None:
+        measured = float(difference())
+        rel_diff = _relative(measured, expected)
+        out.update({"difference": measured, "difference_relative_error": rel_diff,
+                    "ok": bool(abs(rel_diff) <= tol), "measured_relative_error": rel_diff,
+                    "checked_by": "Boolean difference of the solid before and after"})
+        notes.append("the material between the solid before and after (one Boolean) was "
+                     "measured: %.9g mm³" % measured)
+    elif len(idx) and not np.any(others):
+        per = (lens - vol[idx]) / np.where(vol[idx] > 0, vol[idx], 1.0)
+        measured = float(lens.sum())
+        rel_local = _relative(measured, expected)
+        out.update({"feature_sum": measured, "feature_relative_error": rel_local,
+                    "feature_relative_error_max": float(np.max(np.abs(per))),
+                    "ok": bool(abs(rel_local) <= tol), "measured_relative_error": rel_local,
+                    "checked_by": "features one by one"})
+        notes.append("the %d features were measured one by one (each feature's faces with the "
+                     "part of the face inside its rim)" % len(idx))
+    else:
+        out.update({"ok": None, "checked_by": "not decidable"})
+        notes.append("%d features made by Booleans cannot be measured one by one: the volume "
+                     "is within OpenCASCADE's accuracy but not checked to the tolerance"
+                     % int(np.count_nonzero(others)))
+
+
+def volume_check(solid, spec, infos, loc, kappa, built, boundary, pairs, above,
+                 before, after, local=None, difference=None):
+    """The expected volume change against the measured one (the report's ``volume`` dict).
+
+    The measured change is the solid's volume before minus after (after minus
+    before for a fuse), as FreeCAD shows it (mm³).  built, boundary: (N,) bool;
+    pairs: (m, 2) overlapping features.  When the change misses the tolerance
+    on a curved face but by less than OpenCASCADE's own integration accuracy
+    (:data:`OCC_VOLUME_ACCURACY` × the body's volume), the directly built
+    features are measured one by one (``local()``) or the material between
+    the solids by one Boolean (``difference()``), and must then match.
+    """
+    vol, planar, checked, notes = expected_volumes(solid, spec, infos, loc, kappa, built,
+                                                   boundary, pairs, above)
+    expected = float(np.sum(vol[built]))
+    change = (after - before) if spec.fuse else (before - after)
+    rel = _relative(change, expected)
+    tol = VOLUME_TOLERANCE_PLANAR if bool(np.all(planar[built])) else VOLUME_TOLERANCE_CURVED
+    ok = bool(abs(rel) <= tol) if (checked and np.isfinite(rel)) else None
+    out = {"before_mm3": before, "after_mm3": after, "change": change, "expected": expected,
+           "relative_error": rel, "measured_relative_error": rel,
+           "tolerance": tol, "ok": ok, "checked_by": "solid volume",
+           "notes": notes, "per_feature_planar_mm3": planar_volume(spec)}
+    if ok is False and abs(change - expected) <= OCC_VOLUME_ACCURACY * abs(before):
+        _remeasure(out, vol, built, tol, before, local, difference)
+    return out

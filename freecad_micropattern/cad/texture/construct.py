@@ -1,0 +1,160 @@
+"""Making the textured solid from a :class:`classify.Plan`: tiles, direct features, Booleans.
+
+The phases :func:`texture_solid <.solid.texture_solid>` runs in order (each
+timed in the report): split the textured faces into tiles
+(:func:`tiled_faces`, :func:`split_tiles`), build the directly made features' faces
+(:func:`build_direct`), sew them into the tiles (:func:`assemble`), and cut
+the rest with multi-tool Booleans (:func:`cut_booleans`).  The geometry
+itself is in :mod:`.build`; why it is fast is in docs/benchmarks.md.
+"""
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..freecad_env import import_freecad
+from . import build
+from .errors import TextureError
+from .surface import RIM_SAMPLES
+from .tools import local_tool, placed
+
+FreeCAD, Part, Mesh, MeshPart = import_freecad()
+
+
+@dataclass
+class Tiles:
+    """The solid with its textured faces split along tile borders.
+
+    split: that solid; pieces: list of its ``Part.Face`` tile pieces;
+    piece_face: (P,) index into ``infos`` of each piece; assignment: (N,)
+    int64 piece of each directly built feature, −1 for the others.
+    """
+
+    split: object
+    pieces: list
+    piece_face: np.ndarray
+    assignment: np.ndarray
+
+
+def tiled_faces(infos, loc, cls, plan):
+    """Indices into ``infos`` of the faces to rebuild in tiles (more than one tile, or direct
+    features)."""
+    used = [k for k in range(len(infos))
+            if plan.tiled and len(np.unique(plan.tiles[(loc.face == k) & ~cls.skipped])) > 1]
+    if not (plan.tiled and (used or plan.direct.any())):
+        return []
+    return sorted(set(used) | {k for k in range(len(infos))
+                               if np.any(plan.direct & (loc.face == k))})
+
+
+def _borders(infos, loc, rims, cls, plan, rebuild):
+    """Tile border edges of every rebuilt face; features too near a border are no longer direct."""
+    borders = []
+    for k in rebuild:
+        sel = np.flatnonzero((loc.face == k) & ~cls.skipped)
+        scale = rims.scales[k]
+        xy = loc.uv[sel] * scale
+        grown = (rims.uv[sel] - loc.uv[sel][:, None, :]) * scale
+        radius = np.max(np.linalg.norm(grown, axis=2), axis=1)
+        curves = build.border_curves(infos[k], xy, plan.tiles[sel], scale, radius)
+        near = build.border_clearance(curves, xy, radius, scale)
+        plan.crossing[sel[near & plan.direct[sel]]] = True
+        plan.direct[sel[near]] = False
+        borders.append([c.toShape(infos[k].surface) for c in curves])
+    return borders
+
+
+def split_tiles(solid, infos, loc, rims, cls, plan, rebuild):
+    """:class:`Tiles` of the solid with the faces ``rebuild`` (:func:`tiled_faces`) tiled.
+
+    Updates ``plan``: features too near a tile border, or in no piece, are
+    no longer built directly.
+    """
+    rebuilt, _ = build.rebuild_on_surfaces(solid, [infos[k] for k in rebuild])
+    borders = _borders(infos, loc, rims, cls, plan, rebuild)
+    split, pieces = build.split_faces(list(rebuilt.Faces), [infos[k].index for k in rebuild],
+                                      borders)
+    piece_list, piece_face = [], []
+    assignment = np.full(len(loc.points), -1, dtype=np.int64)
+    for k, face_pieces in zip(rebuild, pieces):
+        sel = np.flatnonzero(plan.direct & (loc.face == k))
+        got = build.assign_pieces(face_pieces, loc.uv[sel], plan.tiles[sel])
+        good = got >= 0
+        assignment[sel[good]] = got[good] + len(piece_list)
+        piece_list.extend(face_pieces)
+        piece_face.extend([k] * len(face_pieces))
+    lost = plan.direct & (assignment < 0)
+    if lost.any():
+        plan.direct &= ~lost
+    return Tiles(split, piece_list, np.array(piece_face), assignment)
+
+
+def build_direct(spec, infos, loc, rims, plan, tiles, steps):
+    """``(edges, faces)``: dicts feature index -> rim edge and -> its ``Part.Face`` list.
+
+    A feature OpenCASCADE fails to build is left to the Booleans (``plan``
+    and ``tiles.assignment`` are updated).
+    """
+    edges, faces, failed = {}, {}, []
+    fit = build.rim_fit_matrix(2.0 * np.pi * np.arange(RIM_SAMPLES) / RIM_SAMPLES)
+    alpha = build.rim_alpha(spec) if spec.feature == "sphere" else None
+    planar_tool = None
+    order = np.flatnonzero(plan.direct)
+    p, nrm = loc.points, loc.normals
+    for count, i in enumerate(order):
+        info = infos[loc.face[i]]
+        try:
+            if info.planar:
+                if planar_tool is None:
+                    planar_tool = build.PlanarTool(spec)
+                e, fs = planar_tool.feature(p[i], nrm[i])
+            else:
+                e, fs = build.curved_sphere_feature(info, spec, rims.uv[i], fit, p[i], nrm[i],
+                                                    alpha)
+        except (Part.OCCError, TextureError, RuntimeError, ValueError):
+            failed.append(i)
+            continue
+        edges[i], faces[i] = e, fs
+        if count % 200 == 0:
+            steps.tick(count / max(1, len(order)), "features %d of %d" % (count, len(order)))
+    for i in failed:
+        plan.direct[i] = False
+        tiles.assignment[i] = -1
+    return edges, faces
+
+
+def assemble(tiles, plan, edges, faces, steps):
+    """The split solid with the direct features' faces sewn into their tile pieces."""
+    sel = np.flatnonzero(plan.direct)
+    return build.assemble(tiles.split, tiles.pieces, tiles.assignment[sel],
+                          [edges[i] for i in sel], [faces[i] for i in sel], steps,
+                          tiles.piece_face)
+
+
+def tool_reach(spec, p, nrm, rim_pts, which):
+    """How far (mm) Boolean tools reach past the surface, so they cross it cleanly.
+
+    p, nrm: (N, 3) points and outward normals; rim_pts: (N, M, 3) rims;
+    which: (N,) bool, the features made by Booleans.
+    """
+    if not np.any(which):
+        return max(0.25 * spec.reach, 0.02 * spec.radius)
+    rise = spec.sign * np.einsum("kmj,kj->km", rim_pts[which] - p[which][:, None, :], nrm[which])
+    top = float(np.nanmax(rise)) if rise.size else 0.0
+    return max(0.25 * spec.reach, 2.0 * max(top, 0.0) + 0.05 * spec.radius)
+
+
+def cut_booleans(shape, spec, loc, boolean, above, steps):
+    """``shape`` with the features ``boolean`` ((N,) bool) cut (or fused) by Booleans.
+
+    The tools are placed in a spatial order (chunks of neighbours) and reach
+    ``above`` mm past the surface.
+    """
+    p, nrm = loc.points, loc.normals
+    idx = np.flatnonzero(boolean)
+    idx = idx[build.spatial_order(p[idx], math.sqrt(spec.chunk_size) * 2.0 * spec.diameter)]
+    proto = local_tool(spec, above)
+    tools = [placed(proto, p[i], nrm[i]) for i in idx]
+    mode = {"single": "single", "onebyone": "onebyone"}.get(spec.strategy, "tiled")
+    return build.boolean_features(shape, tools, spec.fuse, spec.chunk_size, steps, mode)

@@ -1,0 +1,352 @@
+"""The parametric MicroPattern Texture feature: the App side (works headless).
+
+A ``Part::FeaturePython`` whose proxy is :class:`MicroPatternTextureFeature`
+(proxy ``Type`` ``"MicroPatternTexture"``).  It links to a MicroPattern
+feature (``Pattern``) — or holds plain ``Points`` and ``Normals`` — and to
+the solid its faces belong to (``Base``), and its ``Shape`` is the base solid
+with a feature at every point (:func:`.solid.texture_solid`).  Because
+``Pattern`` and ``Base`` are links, changing the pattern's pitch or the part
+recomputes the texture.
+
+``Preview`` true skips the Booleans: the shape is the base solid and the
+view provider (GUI) draws the features as instanced Coin shapes.
+
+The module path ``freecad_micropattern.cad.texture_feature`` and the class
+name ``MicroPatternTextureFeature`` are stored in ``.FCStd`` files: the class
+lives here, and that module re-exports it (never rename it, never remove
+that module).
+"""
+
+import json
+import time
+
+import numpy as np
+
+from ...engine.errors import MicroPatternError
+from ..face_links import global_shape
+from ..freecad_env import QT_TRANSLATE_NOOP, import_freecad
+from ..proxy_state import ProxyState
+from .spec import KINDS, STRATEGIES, TextureSpec
+
+FreeCAD, Part, Mesh, MeshPart = import_freecad()
+
+#: The proxy's type string (``obj.Proxy.Type == "MicroPatternTexture"``).
+TYPE = "MicroPatternTexture"
+VERSION = 1
+
+GROUP = "Texture"
+INPUT_GROUP = "Input"
+RESULTS_GROUP = "Results"
+_READ_ONLY, _OUTPUT = 1, 8
+
+
+#: (type, name, group, doc, default, attributes) of every property.
+PROPERTIES = (
+    ("App::PropertyLink", "Pattern", GROUP, QT_TRANSLATE_NOOP(
+        "App::Property", "the MicroPattern feature whose points are textured"), None, 0),
+    ("App::PropertyLink", "Base", GROUP, QT_TRANSLATE_NOOP(
+        "App::Property", "the solid to texture (default: the pattern's first object)"), None, 0),
+    ("App::PropertyEnumeration", "Feature", GROUP, QT_TRANSLATE_NOOP(
+        "App::Property", "sphere (dimple/bump), hole, cone or tool"), list(KINDS), 0),
+    ("App::PropertyLength", "Diameter", GROUP, QT_TRANSLATE_NOOP(
+        "App::Property", "feature diameter D at the surface"), 0.1, 0),
+    ("App::PropertyLength", "Depth", GROUP, QT_TRANSLATE_NOOP(
+        "App::Property", "feature depth (height for Fuse)"), 0.01, 0),
+    ("App::PropertyBool", "Fuse", GROUP, QT_TRANSLATE_NOOP(
+        "App::Property", "add material (bumps, pins) instead of cutting"), False, 0),
+    ("App::PropertyBool", "DrillPoint", GROUP, QT_TRANSLATE_NOOP(
+        "App::Property", "holes end in a drill point (else flat)"), True, 0),
+    ("App::PropertyAngle", "PointAngle", GROUP, QT_TRANSLATE_NOOP(
+        "App::Property", "included angle of the drill point"), 118.0, 0),
+    ("App::PropertyLink", "Tool", GROUP, QT_TRANSLATE_NOOP(
+        "App::Property", "solid used as the tool for Feature = tool (its z along the normal)"),
+     None, 0),
+    ("App::PropertyBool", "SkipBoundary", GROUP, QT_TRANSLATE_NOOP(
+        "App::Property", "leave out features that cross the face boundary"), False, 0),
+    ("App::PropertyEnumeration", "Strategy", GROUP, QT_TRANSLATE_NOOP(
+        "App::Property", "auto: direct build where possible; boolean, single, onebyone"),
+     list(STRATEGIES), 0),
+    ("App::PropertyInteger", "TileSize", GROUP, QT_TRANSLATE_NOOP(
+        "App::Property", "features per tile of the direct build"), 64, 0),
+    ("App::PropertyBool", "Preview", GROUP, QT_TRANSLATE_NOOP(
+        "App::Property", "draw the features without building them (GUI)"), False, 0),
+    ("App::PropertyVectorList", "Points", INPUT_GROUP, QT_TRANSLATE_NOOP(
+        "App::Property", "points to texture when no Pattern is linked [mm]"), None, 0),
+    ("App::PropertyVectorList", "Normals", INPUT_GROUP, QT_TRANSLATE_NOOP(
+        "App::Property", "outward unit normals of Points"), None, 0),
+    ("App::PropertyInteger", "FeatureCount", RESULTS_GROUP, QT_TRANSLATE_NOOP(
+        "App::Property", "features made"), 0, _READ_ONLY | _OUTPUT),
+    ("App::PropertyInteger", "DirectCount", RESULTS_GROUP, QT_TRANSLATE_NOOP(
+        "App::Property", "features built directly (no Boolean)"), 0, _READ_ONLY | _OUTPUT),
+    ("App::PropertyInteger", "BooleanCount", RESULTS_GROUP, QT_TRANSLATE_NOOP(
+        "App::Property", "features made by Booleans"), 0, _READ_ONLY | _OUTPUT),
+    ("App::PropertyInteger", "BoundaryCount", RESULTS_GROUP, QT_TRANSLATE_NOOP(
+        "App::Property", "features crossing the face boundary"), 0, _READ_ONLY | _OUTPUT),
+    ("App::PropertyInteger", "SkippedCount", RESULTS_GROUP, QT_TRANSLATE_NOOP(
+        "App::Property", "boundary features left out"), 0, _READ_ONLY | _OUTPUT),
+    ("App::PropertyInteger", "OverlapPairs", RESULTS_GROUP, QT_TRANSLATE_NOOP(
+        "App::Property", "pairs of overlapping features"), 0, _READ_ONLY | _OUTPUT),
+    ("App::PropertyFloat", "VolumeChange", RESULTS_GROUP, QT_TRANSLATE_NOOP(
+        "App::Property", "volume removed (cut) or added (fuse) [mm³]"), 0.0, _READ_ONLY | _OUTPUT),
+    ("App::PropertyFloat", "ExpectedVolume", RESULTS_GROUP, QT_TRANSLATE_NOOP(
+        "App::Property", "sum of the features' volumes [mm³]"), 0.0, _READ_ONLY | _OUTPUT),
+    ("App::PropertyFloat", "VolumeError", RESULTS_GROUP, QT_TRANSLATE_NOOP(
+        "App::Property", "relative difference of the two"), 0.0, _READ_ONLY | _OUTPUT),
+    ("App::PropertyBool", "Valid", RESULTS_GROUP, QT_TRANSLATE_NOOP(
+        "App::Property", "the result passed isValid()"), False, _READ_ONLY | _OUTPUT),
+    ("App::PropertyFloat", "ComputeTime", RESULTS_GROUP, QT_TRANSLATE_NOOP(
+        "App::Property", "seconds the last recompute took"), 0.0, _READ_ONLY | _OUTPUT),
+    ("App::PropertyString", "Report", RESULTS_GROUP, QT_TRANSLATE_NOOP(
+        "App::Property", "the last run's report (JSON)"), "", _READ_ONLY | _OUTPUT),
+    ("App::PropertyString", "Status", RESULTS_GROUP, QT_TRANSLATE_NOOP(
+        "App::Property", "ok, preview, or the error of the last recompute"),
+     "", _READ_ONLY | _OUTPUT),
+)
+
+
+def add_properties(obj):
+    """Add the missing properties with their defaults; returns the names added."""
+    added = []
+    have = set(obj.PropertiesList)
+    for type_id, name, group, doc, default, attr in PROPERTIES:
+        if name in have:
+            continue
+        obj.addProperty(type_id, name, group, doc, attr)
+        if default is not None:
+            setattr(obj, name, default)
+        added.append(name)
+    return added
+
+
+def base_object(obj):
+    """The object to texture: ``Base``, else the object of the pattern's first face link."""
+    if obj.Base is not None:
+        return obj.Base
+    pattern = obj.Pattern
+    if pattern is not None and getattr(pattern, "Faces", None):
+        link = pattern.Faces[0]
+        return link[0] if isinstance(link, tuple) else link
+    return None
+
+
+def spec_from_object(obj):
+    """The :class:`TextureSpec` of the feature's properties."""
+    tool_shape, tool_name = None, None
+    if obj.Feature == "tool":
+        if obj.Tool is None:
+            raise MicroPatternError("Feature is tool but no Tool solid is linked")
+        tool_shape, tool_name = global_shape(obj.Tool), obj.Tool.Label
+        solids = tool_shape.Solids
+        if len(solids) != 1:
+            raise MicroPatternError("the tool %s must be one solid, it holds %d"
+                                    % (tool_name, len(solids)))
+        tool_shape = solids[0]
+    return TextureSpec(feature=obj.Feature, diameter=float(obj.Diameter.Value),
+                       depth=float(obj.Depth.Value), fuse=bool(obj.Fuse),
+                       drill_point=bool(obj.DrillPoint), point_angle=float(obj.PointAngle.Value),
+                       tool_shape=tool_shape, tool_name=tool_name,
+                       skip_boundary=bool(obj.SkipBoundary), strategy=obj.Strategy,
+                       tile_size=max(1, int(obj.TileSize)))
+
+
+def _arrays(vectors):
+    if not vectors:
+        return np.zeros((0, 3))
+    return np.array([(v.x, v.y, v.z) for v in vectors], dtype=np.float64)
+
+
+def pattern_input(obj):
+    """``(points (N, 3), normals (N, 3), faces or None, face_ids or None)`` to texture."""
+    pattern = obj.Pattern
+    if pattern is None:
+        points, normals = _arrays(obj.Points), _arrays(obj.Normals)
+        if len(points) != len(normals):
+            raise MicroPatternError("Points and Normals differ in length (%d, %d)"
+                                    % (len(points), len(normals)))
+        return points, normals, None, None
+    proxy = getattr(pattern, "Proxy", None)
+    if getattr(proxy, "Type", None) != "MicroPattern":
+        raise MicroPatternError("%s is not a MicroPattern feature" % pattern.Label)
+    if int(pattern.Count) == 0:
+        raise MicroPatternError("the pattern %s has no points (%s)" % (pattern.Label, pattern.Status))
+    points, normals, _ = proxy.arrays(pattern)
+    from ..face_links import resolve_faces
+
+    faces = resolve_faces(pattern.Faces)
+    last = getattr(proxy, "last_result", None)
+    face_ids = None
+    if last is not None and len(getattr(last, "face_ids", ())) == len(points):
+        face_ids = np.asarray(last.face_ids)
+    return points, normals, faces, face_ids
+
+
+class MicroPatternTextureFeature(ProxyState):
+    """App proxy of a MicroPattern Texture feature (``Part::FeaturePython``).
+
+    Transient: ``last_result`` (:class:`.solid.TextureResult`) of the last
+    recompute, for the GUI and scripts.
+    """
+
+    # FreeCAD writes the proxy's module and class name into the .FCStd file: keep writing the
+    # path every saved document uses (cad/texture_feature.py re-exports this class).
+    __module__ = "freecad_micropattern.cad.texture_feature"
+
+    TYPE = TYPE
+    VERSION = VERSION
+    add_properties = staticmethod(add_properties)
+
+    def onDocumentRestored(self, obj):
+        self.Type = TYPE
+        add_properties(obj)
+
+    def execute(self, obj):
+        from .errors import TextureCheckError
+        from .solid import one_solid, texture_solid
+
+        t0 = time.perf_counter()
+        self.last_result = None
+        try:
+            base = base_object(obj)
+            if base is None:
+                raise MicroPatternError("no solid to texture: link a Pattern or set Base")
+            solid = one_solid(global_shape(base), base.Label)
+            if obj.Preview:
+                self._store_preview(obj, solid, t0)
+                return
+            points, normals, faces, face_ids = pattern_input(obj)
+            spec = spec_from_object(obj)
+            result = texture_solid(solid, points, normals, spec, faces=faces, face_ids=face_ids,
+                                   progress=getattr(self, "progress", None),
+                                   cancel=getattr(self, "cancel", None))
+        except TextureCheckError as exc:
+            self._fail(obj, str(exc), exc.report)
+            return
+        except MicroPatternError as exc:
+            self._fail(obj, str(exc))
+            return
+        self._store(obj, result, time.perf_counter() - t0)
+
+    # -- results
+    def _store_preview(self, obj, solid, t0):
+        obj.Shape = solid.copy()
+        obj.Status = "preview"
+        obj.ComputeTime = time.perf_counter() - t0
+
+    def _store(self, obj, result, seconds):
+        rep = result.report
+        feats = rep["features"]
+        vol = rep["volume"]
+        self.last_result = result
+        obj.Shape = result.shape
+        obj.FeatureCount = int(feats["total"] - feats["skipped_boundary"])
+        obj.DirectCount = int(feats["direct"])
+        obj.BooleanCount = int(feats["boolean"])
+        obj.BoundaryCount = int(feats["boundary"])
+        obj.SkippedCount = int(feats["skipped_boundary"])
+        obj.OverlapPairs = int(rep["overlaps"]["pairs"])
+        obj.VolumeChange = float(vol["change"])
+        obj.ExpectedVolume = float(vol["expected"])
+        err = vol.get("measured_relative_error")
+        obj.VolumeError = float(err) if err is not None and np.isfinite(err) else 0.0
+        obj.Valid = bool(rep.get("valid"))
+        obj.ComputeTime = float(seconds)
+        obj.Report = json.dumps(_summary(rep), default=str)
+        for text in rep.get("warnings", []):
+            FreeCAD.Console.PrintWarning("MicroPattern %s: %s\n" % (obj.Label, text))
+        obj.Status = "ok"
+
+    def _fail(self, obj, message, report=None):
+        FreeCAD.Console.PrintError("MicroPattern %s: %s\n" % (obj.Label, message))
+        self.last_result = None
+        obj.Shape = Part.makeCompound([])
+        for name in ("FeatureCount", "DirectCount", "BooleanCount", "BoundaryCount",
+                     "SkippedCount", "OverlapPairs"):
+            setattr(obj, name, 0)
+        for name in ("VolumeChange", "ExpectedVolume", "VolumeError", "ComputeTime"):
+            setattr(obj, name, 0.0)
+        obj.Valid = False
+        obj.Report = json.dumps(_summary(report), default=str) if report else ""
+        obj.Status = "error: " + message
+
+
+def _summary(rep):
+    keep = ("features", "overlaps", "volume", "valid", "solids", "timings", "warnings")
+    return {k: rep[k] for k in keep if k in rep}
+
+
+# ---------------------------------------------------------------- helpers
+
+def is_texture(obj):
+    """True for a MicroPattern Texture feature."""
+    return getattr(getattr(obj, "Proxy", None), "Type", None) == TYPE
+
+
+def create(pattern=None, base=None, points=None, normals=None, doc=None, name="Texture",
+           view_provider=None, **spec):
+    """Add a Texture feature (not recomputed).
+
+    pattern: a MicroPattern feature, or None with ``points`` and ``normals``
+    ((N, 3) arrays) and ``base`` (the solid object); spec: property values
+    (``feature="sphere", diameter=0.1, depth=0.01, fuse=False, ...``).
+    """
+    if pattern is None and (points is None or normals is None or base is None):
+        raise MicroPatternError("give a MicroPattern feature, or points, normals and a base solid")
+    doc = doc or (pattern or base).Document
+    TextureSpec(**_spec_args(spec))            # bad values fail here, before anything is made
+    obj = doc.addObject("Part::FeaturePython", name)
+    MicroPatternTextureFeature(obj)
+    if view_provider is not None and FreeCAD.GuiUp and getattr(obj, "ViewObject", None) is not None:
+        view_provider(obj.ViewObject)
+    obj.Pattern = pattern
+    obj.Base = base
+    if pattern is None:
+        obj.Points = [FreeCAD.Vector(*p) for p in np.asarray(points, float).tolist()]
+        obj.Normals = [FreeCAD.Vector(*n) for n in np.asarray(normals, float).tolist()]
+    apply_spec(obj, spec)
+    return obj
+
+
+_NAMES = {"feature": "Feature", "diameter": "Diameter", "depth": "Depth", "fuse": "Fuse",
+          "drill_point": "DrillPoint", "point_angle": "PointAngle", "tool": "Tool",
+          "skip_boundary": "SkipBoundary", "strategy": "Strategy", "tile_size": "TileSize",
+          "preview": "Preview"}
+
+
+def _spec_args(spec):
+    args = {k: v for k, v in spec.items() if k in _NAMES and k not in ("tool", "preview")}
+    unknown = set(spec) - set(_NAMES)
+    if unknown:
+        raise MicroPatternError("unknown texture setting(s) %s; known: %s"
+                                % (", ".join(sorted(unknown)), ", ".join(sorted(_NAMES))))
+    if spec.get("feature") == "tool":
+        tool = spec.get("tool")
+        if tool is None:
+            raise MicroPatternError("feature tool needs tool=<a solid object>")
+        args["tool_shape"] = global_shape(tool)
+    return args
+
+
+def apply_spec(obj, spec):
+    """Set the feature's properties from ``create``'s keyword arguments."""
+    for key, value in spec.items():
+        setattr(obj, _NAMES[key], value)
+
+
+def make_texture(pattern=None, base=None, points=None, normals=None, doc=None, name="Texture",
+                 view_provider=None, recompute=True, **spec):
+    """Create a Texture feature and compute it.
+
+    Nothing stays in the document when the inputs are bad or the texture
+    fails its checks: the object is removed and :class:`MicroPatternError`
+    says why.
+    """
+    obj = create(pattern, base, points, normals, doc, name, view_provider, **spec)
+    if recompute:
+        document = obj.Document
+        document.recompute()
+        status = obj.Status
+        if status not in ("ok", "preview"):
+            document.removeObject(obj.Name)
+            raise MicroPatternError(status[len("error: "):] if status.startswith("error: ")
+                                    else status)
+    return obj

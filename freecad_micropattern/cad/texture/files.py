@@ -1,0 +1,193 @@
+"""Texturing CAD files: the command line's ``texture`` (load, pattern, texture, write STEP).
+
+``texture_file`` patterns the faces of a CAD file and textures its solid;
+``texture_command`` also writes the STEP file atomically, reads it back,
+compares the volume and writes the JSON report.  Tool solids come from
+files too (:func:`load_tool`).
+"""
+
+import os
+import tempfile
+import time
+
+from ..freecad_env import import_freecad
+from .errors import TextureCheckError, TextureError
+from .solid import face_index, face_list_of, texture_solid
+from .spec import TextureSpec
+
+FreeCAD, Part, Mesh, MeshPart = import_freecad()
+
+
+def load_tool(path):
+    """A tool solid from a STEP/IGES/BREP/FCStd file (its own frame: z along the normal)."""
+    from ..loading import final_objects, load_cad
+
+    model = load_cad(path)
+    shapes = [o.shape for o in final_objects(model)]
+    solids = [s for shape in shapes for s in shape.Solids]
+    if len(solids) != 1:
+        raise TextureError("%s: a tool file must hold exactly one solid, it holds %d"
+                           % (path, len(solids)))
+    return solids[0]
+
+
+def export_step(shape, path):
+    """Write ``shape`` to a STEP file atomically (temporary file in the same folder, renamed)."""
+    from ...engine.writers import check_writable
+
+    name = check_writable(path)
+    folder = os.path.dirname(name)
+    handle, tmp = tempfile.mkstemp(prefix=".texture-", suffix=".step", dir=folder)
+    os.close(handle)
+    try:
+        shape.exportStep(tmp)
+        if not os.path.exists(tmp) or os.path.getsize(tmp) == 0:
+            raise TextureError("%s: FreeCAD wrote no STEP data" % name)
+        mask = os.umask(0)
+        os.umask(mask)
+        os.chmod(tmp, 0o666 & ~mask)          # mkstemp makes 0600; a STEP file is shared
+        os.replace(tmp, name)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+        raise
+    return name
+
+
+def step_roundtrip(path, volume):
+    """Read a written STEP back: {"solids", "volume_mm3", "relative_difference"}."""
+    shape = Part.read(path)
+    v = float(sum(s.Volume for s in shape.Solids))
+    return {"solids": len(shape.Solids), "volume_mm3": v,
+            "relative_difference": (v - volume) / volume if volume else float("nan")}
+
+
+def find_solid(model, faces):
+    """The solid of a loaded CAD model that holds the chosen faces (``(label, face)`` list)."""
+    from ..loading import final_objects
+
+    candidates = []
+    for obj in final_objects(model):
+        for s in obj.shape.Solids:
+            candidates.append(s)
+    for obj in model.objects:
+        for s in obj.shape.Solids:
+            if not any(s.isSame(c) for c in candidates):
+                candidates.append(s)
+    face_list = face_list_of(faces)
+    for s in candidates:
+        if all(face_index(s, f) is not None for f in face_list):
+            return s
+    if not candidates:
+        raise TextureError("%s holds no solid: texturing needs a closed solid" % model.path)
+    raise TextureError("the selected faces do not all belong to one solid of %s; select faces "
+                       "of one solid" % model.path)
+
+
+def parse_feature(text):
+    """``sphere``, ``hole``, ``cone`` or ``tool:FILE`` -> (kind, path or None)."""
+    raw = str(text).strip()
+    if raw.lower().startswith("tool:"):
+        path = raw[5:].strip()
+        if not path:
+            raise TextureError("write the tool as tool:FILE (a STEP/IGES/BREP/FCStd solid)")
+        return "tool", path
+    if raw.lower() not in ("sphere", "hole", "cone"):
+        raise TextureError("feature must be sphere, hole, cone or tool:FILE, got %r" % text,
+                           setting="feature")
+    return raw.lower(), None
+
+
+def texture_command(input_path, settings, feature, diameter, depth, out, report_path,
+                    faces="all", fuse=False, skip_boundary=False, drill_point=True,
+                    point_angle=118.0, strategy="auto", tile_size=64, progress=None,
+                    version=""):
+    """The command line's ``texture``: pattern, texture, write STEP and the JSON report.
+
+    Everything is checked before geometry is made; the STEP file is written
+    atomically and read back (volume compared).  Returns the report dict.
+    A :class:`TextureCheckError` still writes the report (with
+    ``"status": "failed checks"``) but no STEP file.
+    """
+    from ...engine import writers
+
+    kind, tool_path = parse_feature(feature)
+    tool_shape = load_tool(tool_path) if tool_path else None
+    spec = TextureSpec(feature=kind, diameter=diameter, depth=depth, fuse=bool(fuse),
+                       drill_point=bool(drill_point), point_angle=float(point_angle),
+                       tool_shape=tool_shape, tool_name=os.path.basename(tool_path) if tool_path
+                       else None, skip_boundary=bool(skip_boundary), strategy=strategy,
+                       tile_size=int(tile_size))
+    if spec.diameter > settings.pitch:
+        message = ("the feature diameter %g mm is larger than the pitch %g mm: neighbouring "
+                   "features overlap" % (spec.diameter, settings.pitch))
+    else:
+        message = None
+    report = {"tool": {"name": "MicroPattern", "version": version, "command": "texture"},
+              "input": input_path, "faces": faces,
+              "outputs": {"step": out, "report": report_path},
+              "settings": settings.as_dict(), "texture": spec.as_dict()}
+    t0 = time.perf_counter()
+    try:
+        result, pattern, timings = texture_file(input_path, settings, spec, faces=faces,
+                                                progress=progress)
+    except TextureCheckError as exc:
+        report.update({"status": "failed checks", "error": str(exc), "result": exc.report})
+        writers.write_json(report_path, report)
+        raise
+    t = time.perf_counter()
+    export_step(result.shape, out)
+    timings["write_step"] = time.perf_counter() - t
+    t = time.perf_counter()
+    back = step_roundtrip(out, float(result.shape.Volume))
+    timings["read_back"] = time.perf_counter() - t
+    timings["total"] = time.perf_counter() - t0
+    rep = result.report
+    if message:
+        rep["warnings"].insert(0, message)
+    report.update({
+        "status": "ok",
+        "pattern": {"points": int(pattern.count), "pitch_mm": float(settings.pitch),
+                    "coverage": pattern.quality.get("coverage"),
+                    "timings": pattern.timings},
+        "result": rep,
+        "step_roundtrip": back,
+        "timings": timings,
+    })
+    if back["solids"] != 1 or abs(back["relative_difference"]) > 1e-6:
+        report["status"] = "failed checks"
+        writers.write_json(report_path, report)
+        os.remove(out)
+        raise TextureCheckError("the STEP file read back as %d solids with volume %.9g mm³ "
+                                "(written: %.9g mm³)" % (back["solids"], back["volume_mm3"],
+                                                          float(result.shape.Volume)), rep)
+    writers.write_json(report_path, report)
+    return report
+
+
+def texture_file(path, settings, spec, faces="all", progress=None, cancel=None):
+    """Pattern the faces of a CAD file and texture its solid.
+
+    Returns ``(TextureResult, CadPatternResult, timings)``.
+    """
+    from ..faces import select_faces
+    from ..loading import load_cad
+    from ..run import pattern_faces
+
+    timings = {}
+    t = time.perf_counter()
+    model = load_cad(path)
+    chosen = select_faces(model, faces)
+    solid = find_solid(model, chosen)
+    timings["load"] = time.perf_counter() - t
+    t = time.perf_counter()
+    pattern = pattern_faces(chosen, settings, check=0)
+    timings["pattern"] = time.perf_counter() - t
+    if pattern.count == 0:
+        raise TextureError("the pattern placed no points on %s with pitch %g mm; use a smaller "
+                           "pitch" % (faces, settings.pitch))
+    t = time.perf_counter()
+    result = texture_solid(solid, pattern.points, pattern.normals, spec, faces=chosen,
+                           face_ids=pattern.face_ids, progress=progress, cancel=cancel)
+    timings["texture"] = time.perf_counter() - t
+    return result, pattern, timings
