@@ -14,7 +14,7 @@ Public API::
     result.points, result.normals, result.face_labels, result.quality["deviation_max"]
 """
 
-import importlib
+from .._lazy import lazy_exports
 
 _EXPORTS = {
     "import_freecad": "freecad_env",
@@ -39,14 +39,4 @@ _EXPORTS = {
 __all__ = sorted(_EXPORTS)
 
 
-def __getattr__(name):
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError("module %r has no attribute %r" % (__name__, name))
-    value = getattr(importlib.import_module("." + module, __name__), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__():
-    return sorted(list(globals()) + list(_EXPORTS))
+__getattr__, __dir__ = lazy_exports(__name__, globals(), _EXPORTS)

@@ -190,6 +190,45 @@ def _angle_deg(a, b):
     return np.degrees(np.arctan2(cross, dot))
 
 
+def _refine_face(tess, k, p, start, far_limit, fallback, counts):
+    """Project the points ``p`` ((m, 3) mm) of face ``k`` from their start (u, v) ((m, 2)).
+
+    A start farther than ``far_limit`` mm from its point is replaced by OCC's
+    projection; a projection that ends farther than its start is undone; where
+    the exact normal is undefined (a pole or apex) ``fallback`` ((m, 3), the
+    mesh's normals in the face's sense) is kept.  ``counts`` (restarts,
+    reverted, singular) is added to.  Returns ``(kind, uv (m, 2), points (m, 3),
+    normals (m, 3), iterations (m,), converged (m,))``.
+    """
+    surface = tess.surfaces[k]
+    bounds = _bounds(tess.faces[k], surface)
+    ev = evaluator(surface, bounds)
+    start = start.copy()
+    s0 = ev.value(start)
+    d0 = np.linalg.norm(p - s0, axis=1)
+    far = np.nonzero(d0 > far_limit)[0]
+    if len(far):
+        counts["restarts"] += len(far)
+        start[far] = [surface.parameter(FreeCAD.Vector(*q)) for q in p[far].tolist()]
+        s0[far] = ev.value(start[far])
+        d0[far] = np.linalg.norm(p[far] - s0[far], axis=1)
+    fuv, s, nrm, it, ok = project(surface, p, start, bounds, ev=ev)
+    d = np.linalg.norm(p - s, axis=1)
+    worse = d > d0 * (1 + 1e-9) + STEP_TOLERANCE
+    if np.any(worse):                   # never end farther than the start
+        counts["reverted"] += int(np.count_nonzero(worse))
+        fuv[worse], s[worse] = start[worse], s0[worse]
+        nrm[worse] = ev.normal(start[worse])
+    nrm = nrm * tess.normal_sign[k]
+    bad = ~np.all(np.isfinite(nrm), axis=1)
+    if np.any(bad):
+        # Exactly on a pole or apex the normal is undefined (and
+        # face.normalAt can point either way there): keep the mesh's.
+        counts["singular"] += int(np.count_nonzero(bad))
+        nrm[bad] = fallback[bad]
+    return ev.kind, fuv, s, nrm, it, ok
+
+
 def refine_points(tess, topology, tri, bary, points, normals, mode="exact", invert=False,
            start_tolerance=None):
     """Project engine points onto the exact faces.
@@ -204,7 +243,8 @@ def refine_points(tess, topology, tri, bary, points, normals, mode="exact", inve
     Returns :class:`Refinement`.
     """
     if mode not in ("exact", "smooth", "facet"):
-        raise SettingsError("normals must be exact, smooth or facet, got %r" % (mode,))
+        raise SettingsError("normals must be exact, smooth or facet, got %r" % (mode,),
+                            setting="normals")
     t0 = time.perf_counter()
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     normals = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
@@ -224,39 +264,15 @@ def refine_points(tess, topology, tri, bary, points, normals, mode="exact", inve
     exact_n = np.empty((n, 3))
     iters = np.zeros(n, dtype=np.int64)
     conv = np.zeros(n, dtype=bool)
-    restarts = reverted = singular = 0
+    counts = {"restarts": 0, "reverted": 0, "singular": 0}
     kinds = {}
     for k in np.unique(face):
         idx = np.nonzero(face == k)[0]
-        surface = tess.surfaces[k]
-        bounds = _bounds(tess.faces[k], surface)
-        ev = evaluator(surface, bounds)
-        kinds[ev.kind] = kinds.get(ev.kind, 0) + len(idx)
-        p = points[idx]
-        start = uv0[idx]
-        s0 = ev.value(start)
-        d0 = np.linalg.norm(p - s0, axis=1)
-        far = np.nonzero(d0 > far_limit)[0]
-        if len(far):
-            restarts += len(far)
-            start[far] = [surface.parameter(FreeCAD.Vector(*q)) for q in p[far].tolist()]
-            s0[far] = ev.value(start[far])
-            d0[far] = np.linalg.norm(p[far] - s0[far], axis=1)
-        fuv, s, nrm, it, ok = project(surface, p, start, bounds, ev=ev)
-        d = np.linalg.norm(p - s, axis=1)
-        worse = d > d0 * (1 + 1e-9) + STEP_TOLERANCE
-        if np.any(worse):                   # never end farther than the start
-            reverted += int(np.count_nonzero(worse))
-            fuv[worse], s[worse] = start[worse], s0[worse]
-            nrm[worse] = ev.normal(start[worse])
-        nrm = nrm * tess.normal_sign[k]
-        bad = ~np.all(np.isfinite(nrm), axis=1)
-        if np.any(bad):
-            # Exactly on a pole or apex the normal is undefined (and
-            # face.normalAt can point either way there): keep the mesh's.
-            singular += int(np.count_nonzero(bad))
-            nrm[bad] = normals[idx[bad]] * orientation[idx[bad], None]
+        kind, fuv, s, nrm, it, ok = _refine_face(tess, k, points[idx], uv0[idx], far_limit,
+                                                 normals[idx] * orientation[idx, None], counts)
+        kinds[kind] = kinds.get(kind, 0) + len(idx)
         uv[idx], proj[idx], exact_n[idx], iters[idx], conv[idx] = fuv, s, nrm, it, ok
+    restarts, reverted, singular = counts["restarts"], counts["reverted"], counts["singular"]
 
     exact_n = exact_n * orientation[:, None]
     exact_n /= np.maximum(np.linalg.norm(exact_n, axis=1), 1e-300)[:, None]

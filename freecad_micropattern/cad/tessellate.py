@@ -289,6 +289,60 @@ def _orient(face_tris, corner, sign, surface, pts, uv):
     return votes < 0
 
 
+def _face_mesh(face, label, deflection):
+    """The triangles of one meshed face with the (u, v) of their corners.
+
+    Returns a dict: points (m, 3) mm, triangles (t, 3) int64 (outward
+    winding), corner_uv (t, 3, 2), surface, sign (+1/−1, :func:`normal_sign`),
+    uv_nodes (count), reused (the mesh just made was re-used), match (mm,
+    largest distance of a node to its (u, v) point), by_projection and
+    flipped (0 or 1).  Raises :class:`MicroPatternError` when the face gave
+    no triangles.
+    """
+    try:
+        uv_before = face.getUVNodes()
+    except RuntimeError:            # BRepMesh left this face without a triangulation
+        uv_before = None
+    # A hair coarser than the mesh just made, so tessellate re-uses it
+    # (its tolerance argument passes through a C float).
+    pts, tri = face.tessellate(deflection * (1.0 + 1e-6))
+    uv_list = face.getUVNodes()
+    reused = uv_before is not None and uv_list == uv_before
+    pts = _vectors(pts)
+    tri = np.asarray(tri, dtype=np.int64).reshape(-1, 3)
+    if len(tri) == 0:
+        raise MicroPatternError("%s: the face gave no triangles at deflection %g mm; "
+                                "it may be degenerate (zero area)" % (label, deflection))
+    surface = face.Surface
+    uv = np.asarray(uv_list, dtype=np.float64).reshape(-1, 2)
+    match, by_projection, flipped = 0.0, 0, 0
+    if len(uv):
+        _check_surface(face, surface, uv)
+        node_pt, dist, ok = match_nodes(pts, occ_values(surface, uv))
+    else:
+        ok = False
+    if ok:
+        free = singular_axes(face, surface, pts, node_pt, uv)
+        corner = corner_nodes(tri, node_pt, uv, free)
+        match = float(dist.max())
+    else:
+        # No usable (u, v) list: project the merged points (slow, rare).
+        by_projection = 1
+        uv = _parameters_by_projection(surface, pts)
+        corner = tri.copy()
+        free = np.full(len(uv), -1, dtype=np.int8)
+    sign = normal_sign(face, surface, uv, free)
+    if _orient(tri, corner, sign, surface, pts, uv):
+        tri = tri[:, ::-1].copy()
+        corner = corner[:, ::-1].copy()
+        flipped = 1
+    return {"points": pts, "triangles": tri, "corner_uv": fix_singular_corners(uv[corner],
+                                                                               free[corner]),
+            "surface": surface, "sign": sign, "uv_nodes": int(len(uv_list)),
+            "reused": bool(reused), "match": match, "by_projection": by_projection,
+            "flipped": flipped}
+
+
 def tessellate_faces(faces, deflection, angular_deflection=DEFAULT_ANGULAR_DEFLECTION,
                      labels=None, user_set=False, sew=True):
     """Mesh faces as one surface.
@@ -324,50 +378,19 @@ def tessellate_faces(faces, deflection, angular_deflection=DEFAULT_ANGULAR_DEFLE
     flipped_faces = 0
     max_match = 0.0
     for i, face in enumerate(copies):
-        try:
-            uv_before = face.getUVNodes()
-        except RuntimeError:            # BRepMesh left this face without a triangulation
-            uv_before = None
-        # A hair coarser than the mesh just made, so tessellate re-uses it
-        # (its tolerance argument passes through a C float).
-        pts, tri = face.tessellate(deflection * (1.0 + 1e-6))
-        uv_list = face.getUVNodes()
-        reused = uv_before is not None and uv_list == uv_before
-        pts = _vectors(pts)
-        tri = np.asarray(tri, dtype=np.int64).reshape(-1, 3)
-        if len(tri) == 0:
-            raise MicroPatternError("%s: the face gave no triangles at deflection %g mm; "
-                                    "it may be degenerate (zero area)" % (labels[i], deflection))
-        surface = face.Surface
-        uv = np.asarray(uv_list, dtype=np.float64).reshape(-1, 2)
-        if len(uv):
-            _check_surface(face, surface, uv)
-            node_pt, dist, ok = match_nodes(pts, occ_values(surface, uv))
-        else:
-            ok = False
-        if ok:
-            free = singular_axes(face, surface, pts, node_pt, uv)
-            corner = corner_nodes(tri, node_pt, uv, free)
-            max_match = max(max_match, float(dist.max()))
-        else:
-            # No usable (u, v) list: project the merged points (slow, rare).
-            fallback += 1
-            uv = _parameters_by_projection(surface, pts)
-            corner = tri.copy()
-            free = np.full(len(uv), -1, dtype=np.int8)
-        sign = normal_sign(face, surface, uv, free)
-        if _orient(tri, corner, sign, surface, pts, uv):
-            tri = tri[:, ::-1].copy()
-            corner = corner[:, ::-1].copy()
-            flipped_faces += 1
+        one = _face_mesh(face, labels[i], deflection)
+        max_match = max(max_match, one["match"])
+        fallback += one["by_projection"]
+        flipped_faces += one["flipped"]
+        pts, tri = one["points"], one["triangles"]
         verts.append(pts)
         tris.append(tri + offset)
         fids.append(np.full(len(tri), i, dtype=np.int64))
-        cuv.append(fix_singular_corners(uv[corner], free[corner]))
-        surfaces.append(surface)
-        signs.append(sign)
+        cuv.append(one["corner_uv"])
+        surfaces.append(one["surface"])
+        signs.append(one["sign"])
         per_face.append({"label": labels[i], "triangles": int(len(tri)), "points": int(len(pts)),
-                         "uv_nodes": int(len(uv_list)), "reused_triangulation": bool(reused)})
+                         "uv_nodes": one["uv_nodes"], "reused_triangulation": one["reused"]})
         offset += len(pts)
 
     mesh = TriMesh(np.concatenate(verts), np.concatenate(tris), face_ids=np.concatenate(fids),

@@ -20,7 +20,7 @@ use of a name below does (the names are looked up lazily, as in
 :mod:`freecad_micropattern.cad`).
 """
 
-import importlib
+from ..._lazy import lazy_exports
 
 _EXPORTS = {
     "TextureError": "errors",
@@ -46,14 +46,4 @@ _EXPORTS = {
 __all__ = sorted(_EXPORTS)
 
 
-def __getattr__(name):
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError("module %r has no attribute %r" % (__name__, name))
-    value = getattr(importlib.import_module("." + module, __name__), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__():
-    return sorted(list(globals()) + list(_EXPORTS))
+__getattr__, __dir__ = lazy_exports(__name__, globals(), _EXPORTS)

@@ -60,10 +60,11 @@ class TextureSpec:
 
     def __post_init__(self):
         if self.feature not in KINDS:
-            raise TextureError("feature must be one of %s, got %r" % (", ".join(KINDS), self.feature))
+            raise TextureError("feature must be one of %s, got %r" % (", ".join(KINDS), self.feature),
+                               setting="feature")
         if self.strategy not in STRATEGIES:
             raise TextureError("strategy must be one of %s, got %r"
-                               % (", ".join(STRATEGIES), self.strategy))
+                               % (", ".join(STRATEGIES), self.strategy), setting="strategy")
         if self.feature == "tool":
             shape = self.tool_shape
             if shape is None or not isinstance(shape, Part.Shape) or shape.isNull():
@@ -86,11 +87,12 @@ class TextureSpec:
         if self.feature == "sphere" and self.depth > self.diameter / 2.0 * (1 + 1e-12):
             raise TextureError(
                 "a spherical dimple can be at most a hemisphere: depth %g mm is more than D/2 = %g mm; "
-                "use a smaller depth or a larger diameter" % (self.depth, self.diameter / 2.0))
+                "use a smaller depth or a larger diameter" % (self.depth, self.diameter / 2.0),
+                setting="depth")
         if self.feature == "hole" and self.drill_point:
             if not 10.0 <= self.point_angle < 180.0:
                 raise TextureError("point_angle must be between 10 and 180 degrees, got %g"
-                                   % self.point_angle)
+                                   % self.point_angle, setting="point_angle")
         for name in ("tile_size", "chunk_size"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:

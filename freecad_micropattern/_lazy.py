@@ -1,0 +1,32 @@
+"""Lazy export tables for package ``__init__`` modules (PEP 562).
+
+A package lists ``{name: submodule}`` and gets a module ``__getattr__`` that
+imports the submodule on the first use of a name, so importing the package
+stays cheap (no FreeCAD, no scipy) and the package never imports the
+submodules that import it back::
+
+    __getattr__, __dir__ = lazy_exports(__name__, globals(), _EXPORTS)
+"""
+
+import importlib
+
+
+def lazy_exports(package, namespace, exports):
+    """``(__getattr__, __dir__)`` for the package named ``package`` with globals ``namespace``.
+
+    exports: ``{name: submodule}`` (relative to the package).  A name, once
+    looked up, is stored in ``namespace`` so the next use is a plain lookup.
+    """
+
+    def __getattr__(name):
+        module = exports.get(name)
+        if module is None:
+            raise AttributeError("module %r has no attribute %r" % (package, name))
+        value = getattr(importlib.import_module("." + module, package), name)
+        namespace[name] = value
+        return value
+
+    def __dir__():
+        return sorted(list(namespace) + list(exports))
+
+    return __getattr__, __dir__
