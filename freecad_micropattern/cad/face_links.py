@@ -56,8 +56,9 @@ def _as_list(faces):
     """The entries of ``faces``: one ``(obj, subs)`` pair or a shape object alone is one entry."""
     if faces is None:
         return []
-    if not isinstance(faces, (list, tuple)) or (len(faces) == 2 and isinstance(faces[1], (str, tuple))
-                                                and hasattr(faces[0], "Shape")):
+    if not isinstance(faces, (list, tuple)):
+        return [faces]
+    if len(faces) == 2 and isinstance(faces[1], (str, tuple)) and hasattr(faces[0], "Shape"):
         return [faces]
     return faces
 

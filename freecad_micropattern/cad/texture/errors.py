@@ -12,7 +12,11 @@ class TextureCancelled(TextureError):
 
 
 class TextureCheckError(RuntimeError):
-    """The textured solid failed its own checks (a bug: please report); ``report`` has the figures."""
+    """The textured solid failed its own checks (a bug: please report).
+
+    ``report`` holds the figures.  A ``RuntimeError``, not a
+    :class:`TextureError`: the input was fine, the result is not.
+    """
 
     def __init__(self, message, report):
         super().__init__(message)
