@@ -17,12 +17,18 @@ PYTEST_ARGS ?= -q
 FREECAD_USER_MODS ?= $(if $(FREECAD_USER_HOME),$(FREECAD_USER_HOME)/Mod,$(or $(XDG_DATA_HOME),$(HOME)/.local/share)/FreeCAD/Mod)
 FREECAD_MOD ?= $(FREECAD_USER_MODS)/MicroPattern
 
-.PHONY: all deps run test bench samples install uninstall clean
+.PHONY: all deps lint run test bench samples install uninstall clean
 
 all: test
 
 deps:
 	@bash "$(ROOT)/tools/ensure_deps.sh"
+
+RUFF ?= $(or $(MICROPATTERN_RUFF_DIR),/var/cache/micropattern/ruff-0.17.7)/bin/ruff
+
+# ruff, configured in pyproject.toml (line length 100, as FreeCAD's own sources).
+lint: deps
+	cd "$(ROOT)" && $(RUFF) check --no-cache .
 
 run: deps
 	cd "$(ROOT)" && $(PYTHON) tools/run_samples.py
@@ -31,7 +37,7 @@ run: deps
 # FreeCAD's own suites run from tests/test_freecad_suites.py (each with a timeout):
 #   FREECAD_USER_HOME=<tmp with Mod/MicroPattern -> repo> freecadcmd -t TestMicroPattern
 #   ... QTWEBENGINE_DISABLE_SANDBOX=1 xvfb-run -a freecad -t TestMicroPatternGui
-test: deps
+test: deps lint
 	cd "$(ROOT)" && PYTHONDONTWRITEBYTECODE=1 \
 	$(PYTHON) -m pytest $(PYTEST_ARGS) -p no:cacheprovider tests
 

@@ -59,6 +59,28 @@ if ! /usr/bin/python3 -c "import numpy, scipy" 2>/dev/null; then
     /usr/bin/python3 -c "import numpy, scipy" >&2 || true
     exit 1
 fi
+# The linter (make lint, run by make test): ruff from PyPI, pinned, installed into
+# its own folder with Debian's pip so FreeCAD's Python packages are never touched.
+RUFF_VERSION=0.17.7
+RUFF_DIR=${MICROPATTERN_RUFF_DIR:-/var/cache/micropattern/ruff-$RUFF_VERSION}
+if [ "$check_only" -eq 0 ] && [ ! -x "$RUFF_DIR/bin/ruff" ]; then
+    if ! /usr/bin/python3 -m pip --version >/dev/null 2>&1; then
+        if [ "$(id -u)" -ne 0 ]; then
+            echo "ensure_deps.sh: the linter needs Debian's pip: apt-get install python3-pip" >&2
+            exit 1
+        fi
+        apt-get update
+        DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends python3-pip
+    fi
+    echo "ensure_deps.sh: installing ruff $RUFF_VERSION into $RUFF_DIR" >&2
+    mkdir -p "$(dirname "$RUFF_DIR")"
+    tmp_dir=$(mktemp -d "$(dirname "$RUFF_DIR")/.ruff.XXXXXX")
+    /usr/bin/python3 -m pip install --quiet --disable-pip-version-check --no-deps \
+        --target "$tmp_dir" "ruff==$RUFF_VERSION"
+    rm -rf "$RUFF_DIR"
+    mv "$tmp_dir" "$RUFF_DIR"
+fi
+
 if ! command -v freecadcmd >/dev/null 2>&1; then
     echo "ensure_deps.sh: freecadcmd is not on PATH although freecad is installed" >&2
     exit 1

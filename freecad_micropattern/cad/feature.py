@@ -43,9 +43,6 @@ from .proxy_state import ProxyState
 
 FreeCAD, Part, Mesh, MeshPart = import_freecad()
 
-#: The old private name of :func:`face_links.global_shape` (the GUI's task panel uses it).
-_global_shape = global_shape
-
 #: The proxy's type string (scripts test ``obj.Proxy.Type == "MicroPattern"``).
 TYPE = "MicroPattern"
 #: Version of the property set; :meth:`MicroPatternFeature.onDocumentRestored` upgrades older ones.

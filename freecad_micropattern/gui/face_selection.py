@@ -214,7 +214,7 @@ class FaceSelection:
 
     def direction_of(self, obj, sub):
         """Unit slicing direction from a straight edge (along it) or a planar face (its normal)."""
-        shape = feature._global_shape(obj)
+        shape = feature.global_shape(obj)
         element = shape.getElement(sub)
         if sub.startswith("Edge"):
             curve = element.Curve
