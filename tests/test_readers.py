@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from freecad_micropattern.engine import readers, stl, vrml
+from freecad_micropattern.engine import filebytes, stl, vrml
 from freecad_micropattern.engine.errors import MeshReadError
 from freecad_micropattern.engine.readers import read_mesh
 from freecad_micropattern.engine.stl import read_stl
@@ -535,13 +535,13 @@ def test_missing_file_directory_and_unreadable(tmp_path, monkeypatch):
     def refuse(*args, **kwargs):
         raise PermissionError(13, "Permission denied")
 
-    monkeypatch.setattr(readers, "open", refuse, raising=False)
+    monkeypatch.setattr(filebytes, "open", refuse, raising=False)
     expect_error(path, "cannot read the file", "Permission denied")
 
 
 def test_file_too_large_is_refused_before_reading(tmp_path, monkeypatch):
     path = write(tmp_path, "large.stl", open(APPENDIX_A, "rb").read())
-    monkeypatch.setattr(readers, "MAX_FILE_BYTES", 100)
+    monkeypatch.setattr(filebytes, "MAX_FILE_BYTES", 100)
     expect_error(path, "too large", "limit is 100 bytes")
     big = tmp_path / "sparse.stl"
     with open(big, "wb") as handle:

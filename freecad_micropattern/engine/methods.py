@@ -114,7 +114,6 @@ def slicing_chain(topology, direction, pitch, margin, mode="centred", layout="ro
     ``hex`` align the rows' phases (``layouts``), hex with planes d·√3/2 apart.
     """
     from . import layouts
-    from .surface_rows import anchor_plane
 
     f = levelset.plane_field(topology.mesh.vertices, direction)
     if layout == "rows":
@@ -160,6 +159,37 @@ def perpendicular_axes(direction):
             e = e - (e @ v) * v
         out.append(e / np.linalg.norm(e))
     return out
+
+
+def anchor_plane(topology, direction, segs=None, chains=None):
+    """``(normal, offset, side_axis)`` of the plane whose cut sets every row's phase.
+
+    The plane contains the slicing direction and crosses the rows: its normal
+    is the main direction of the longest row (made perpendicular to the
+    slicing direction) and it passes through that row's middle; without rows,
+    the world axis along which the surface extends most.  ``side_axis`` picks
+    one of a loop's two crossings.
+    """
+    u = np.asarray(direction, float)
+    u = u / np.linalg.norm(u)
+    a = None
+    centre = topology.mesh.bounds().mean(axis=0)
+    if segs is not None and chains is not None and chains.n_chains:
+        c = int(np.argmax(chains.chain_length))
+        pts = segs.node_points[segs.seg_start[chains.seg_chain == c]]
+        if len(pts) >= 2:
+            centre = pts.mean(axis=0)
+            _, _, vt = np.linalg.svd(pts - centre, full_matrices=False)
+            t = vt[0] - (vt[0] @ u) * u
+            if np.linalg.norm(t) > 1e-6:
+                a = t / np.linalg.norm(t)
+    if a is None:
+        a, b = perpendicular_axes(u)
+        verts = topology.mesh.vertices
+        if np.ptp(verts @ b) > np.ptp(verts @ a):
+            a = b
+    side = np.cross(u, a)
+    return a, float(centre @ a), side
 
 
 def direction_curve(topology, direction, cut_normal=None):

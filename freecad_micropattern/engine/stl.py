@@ -23,7 +23,7 @@ from itertools import islice
 
 import numpy as np
 
-from . import readers
+from . import filebytes
 from .errors import MeshReadError
 from .mesh import TriMesh
 
@@ -63,12 +63,12 @@ def read_stl(path):
     ``file_normals`` (m, 3) float64 (non-finite ones zeroed) and
     ``solid_names`` or ``header``.  Raises :class:`MeshReadError`.
     """
-    return parse_stl(readers.load_bytes(path), str(path))
+    return parse_stl(filebytes.load_bytes(path), str(path))
 
 
 def parse_stl(data, source="<bytes>"):
     """Parse STL ``data`` (bytes); ``source`` names it in errors. See :func:`read_stl`."""
-    return readers.guarded(source, "STL", _parse, data)
+    return filebytes.guarded(source, "STL", _parse, data)
 
 
 def binary_count(data):

@@ -27,7 +27,7 @@ import numpy as np
 from . import chains as chains_mod
 from . import layouts, levelset
 from .geodesic import distance_from_seeds
-from .methods import Samples, perpendicular_axes, samples_from_placed
+from .methods import Samples, anchor_plane, samples_from_placed
 from .placement import place_along_chains
 
 SEEDS = ("plane", "boundary")
@@ -84,37 +84,6 @@ def boundary_seeds(topology, field):
     pick = present[np.argmin(mean[present])]
     sel = verts[lab == pick]
     return sel, np.zeros(len(sel))
-
-
-def anchor_plane(topology, direction, segs=None, chains=None):
-    """``(normal, offset, side_axis)`` of the plane whose cut sets every row's phase.
-
-    The plane contains the slicing direction and crosses the rows: its normal
-    is the main direction of the longest row (made perpendicular to the
-    slicing direction) and it passes through that row's middle; without rows,
-    the world axis along which the surface extends most.  ``side_axis`` picks
-    one of a loop's two crossings.
-    """
-    u = np.asarray(direction, float)
-    u = u / np.linalg.norm(u)
-    a = None
-    centre = topology.mesh.bounds().mean(axis=0)
-    if segs is not None and chains is not None and chains.n_chains:
-        c = int(np.argmax(chains.chain_length))
-        pts = segs.node_points[segs.seg_start[chains.seg_chain == c]]
-        if len(pts) >= 2:
-            centre = pts.mean(axis=0)
-            _, _, vt = np.linalg.svd(pts - centre, full_matrices=False)
-            t = vt[0] - (vt[0] @ u) * u
-            if np.linalg.norm(t) > 1e-6:
-                a = t / np.linalg.norm(t)
-    if a is None:
-        a, b = perpendicular_axes(u)
-        verts = topology.mesh.vertices
-        if np.ptp(verts @ b) > np.ptp(verts @ a):
-            a = b
-    side = np.cross(u, a)
-    return a, float(centre @ a), side
 
 
 def _subset(samples, keep):

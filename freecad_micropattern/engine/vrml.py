@@ -28,7 +28,7 @@ import zlib
 
 import numpy as np
 
-from . import readers
+from . import filebytes
 from .errors import MeshReadError
 from .mesh import TriMesh
 
@@ -84,12 +84,12 @@ def read_vrml(path):
     line of each IndexedFaceSet) and ``skipped_nodes`` ({type: count}).
     Raises :class:`MeshReadError`.
     """
-    return parse_vrml(readers.load_bytes(path), str(path))
+    return parse_vrml(filebytes.load_bytes(path), str(path))
 
 
 def parse_vrml(data, source="<bytes>"):
     """Parse VRML ``data`` (bytes); ``source`` names it in errors. See :func:`read_vrml`."""
-    return readers.guarded(source, "VRML", _parse, data)
+    return filebytes.guarded(source, "VRML", _parse, data)
 
 
 def _parse(data, source):
@@ -116,7 +116,7 @@ def _parse(data, source):
 
 
 def _gunzip(data, source):
-    limit = readers.MAX_FILE_BYTES
+    limit = filebytes.MAX_FILE_BYTES
     try:
         inflater = zlib.decompressobj(16 + zlib.MAX_WBITS)
         out = inflater.decompress(data, limit + 1)
