@@ -22,7 +22,8 @@ from scipy.spatial import cKDTree
 
 import freecad_micropattern
 from freecad_micropattern import cli
-from freecad_micropattern.engine.machine import CSV_COLUMNS, solve_thesis
+from freecad_micropattern.engine.machine import CSV_COLUMNS
+from thesis_reference import solve_thesis
 from freecad_micropattern.engine.settings import FIELDS, METHODS
 from freecad_micropattern.engine.writers import read_machine_csv
 

@@ -16,6 +16,7 @@ import pytest
 from freecad_micropattern.engine import machine
 from freecad_micropattern.engine.errors import MicroPatternError
 from freecad_micropattern.engine.profiles import load_profile
+from thesis_reference import solve_thesis
 
 Z = np.array([0.0, 0.0, 1.0])
 PROFILES = ("thesis", "linuxcnc-xyzac-trt", "linuxcnc-xyzbc-trt", "head-bc")
@@ -178,14 +179,14 @@ def test_thesis_profile_is_the_thesis_csv_to_the_bit():
     n[:5] = [[0, 0, 1], [0, 0, -1], [1e-17, 0, 1], [0, -1, 0], [-0.0, -1.0, 0.0]]
     p = np.random.default_rng(2).uniform(-50, 50, size=(20000, 3))
     for signs, offset in (((1, 1, 1), (0, 0, 0)), ((-1, 1, -1), (1.5, 2, -3))):
-        ref = machine.solve_thesis(p, n, signs=signs, offset=offset)
+        ref = solve_thesis(p, n, signs=signs, offset=offset)
         prof = load_profile("thesis").replace(signs=list(signs), offset=list(offset))
         sol = machine.solve(p, n, prof)
         assert np.array_equal(sol.machine_xyz, ref.machine_xyz)
         assert np.array_equal(sol.rot, ref.b_deg) and np.array_equal(sol.tilt, ref.a_deg)
         assert sol.reachable.all()
     # max A is a limit like the others, with the thesis' wording
-    ref = machine.solve_thesis(p, n, max_a=55)
+    ref = solve_thesis(p, n, max_a=55)
     sol = machine.solve(p, n, "thesis", max_tilt=55)
     assert np.array_equal(sol.reachable, ref.reachable)
     assert sol.excluded_points(3) == [dict(e, a_deg=e["a_deg"], b_deg=e["b_deg"])
@@ -271,7 +272,7 @@ def test_limited_rot_range_picks_a_turn_inside():
 def test_profile_solve_and_the_workbench_lookup():
     prof = machine.load_profile("linuxcnc-xyzbc-trt")
     n = unit_normals(50, seed=4)
-    sol = prof.solve(np.zeros((50, 3)), n)
+    sol = machine.solve(np.zeros((50, 3)), n, prof)
     assert np.array_equal(sol.b_deg, sol.rot) and np.array_equal(sol.a_deg, sol.tilt)
     conv = prof.convention()
     assert conv["profile"] == "linuxcnc-xyzbc-trt" and conv["units"]["angle"] == "deg"

@@ -8,8 +8,7 @@ import pytest
 
 from freecad_micropattern.engine import machine
 from freecad_micropattern.engine.errors import MicroPatternError
-from freecad_micropattern.engine.machine import (THESIS, Profile, rotation_matrices,
-                                                 solve_thesis, thesis_angles)
+from thesis_reference import THESIS, Profile, rotation_matrices, solve_thesis, thesis_angles
 
 Z = np.array([0.0, 0.0, 1.0])
 

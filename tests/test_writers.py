@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from freecad_micropattern.engine.errors import MicroPatternError
-from freecad_micropattern.engine.machine import CSV_COLUMNS, solve_thesis
+from freecad_micropattern.engine.machine import CSV_COLUMNS
+from thesis_reference import solve_thesis
 from freecad_micropattern.engine.writers import (atomic_write, check_writable, encode_rows,
                                                  read_machine_csv, write_json,
                                                  write_machine_csv)

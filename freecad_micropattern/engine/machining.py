@@ -23,20 +23,8 @@ import numpy as np
 from . import gcode as gcode_mod
 from . import ordering, writers
 from .errors import MicroPatternError
-from .machine import CSV_COLUMNS
-from .profiles import load_profile
-
-
-def resolve_profile(spec, signs=None, offset=None):
-    """The profile ``spec`` (name, file, dict or profile) with optional axis signs and
-    offset overriding its own."""
-    prof = load_profile(spec or "thesis")
-    changes = {}
-    if signs is not None and tuple(float(v) for v in signs) != tuple(prof.signs):
-        changes["signs"] = [float(v) for v in signs]
-    if offset is not None and tuple(float(v) for v in offset) != tuple(prof.offset):
-        changes["offset"] = [float(v) for v in offset]
-    return prof.replace(**changes) if changes else prof
+from .machine_report import CSV_COLUMNS
+from .profiles import load_profile, resolve_profile  # noqa: F401 - machining.resolve_profile
 
 
 def make_plan(points, normals, profile="thesis", order="none", tolerance=0.0, rows=None,

@@ -43,6 +43,7 @@ from scipy.spatial import cKDTree
 
 from . import machine
 from .errors import MicroPatternError
+from .profiles import load_profile
 
 ORDERS = ("none", "zigzag", "optimise")
 
@@ -589,7 +590,7 @@ def plan_machining(points, normals, profile="thesis", mode="optimise", tolerance
     if mode not in ORDERS:
         raise MicroPatternError("order must be one of %s, got %r" % (", ".join(ORDERS), mode))
     t0 = time.perf_counter()
-    prof = machine._profile(profile)
+    prof = load_profile(profile)
     p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     n = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
     N = len(p)

@@ -52,6 +52,7 @@ from dataclasses import dataclass, field
 from typing import Optional, Tuple
 
 from .errors import MicroPatternError
+from .machine_report import convention_entry
 
 TOPOLOGIES = ("table-AC", "table-BC", "head-BC")
 SENSES = ("table", "iso")
@@ -148,16 +149,8 @@ class MachineProfile:
                                     "[%g, %g]" % (self.tilt_letter, m, self.tilt_letter, lo, hi))
         return profile_from_dict(data, where=self.source)
 
-    def solve(self, points, normals, max_tilt=None, **kwargs):
-        """:func:`~.machine.solve` with this profile: a MachineSolution."""
-        from . import machine
-
-        return machine.solve(points, normals, self, max_tilt=max_tilt, **kwargs)
-
     def convention(self):
         """JSON-ready description for reports (the thesis profile's keys and more)."""
-        from .machine import convention_entry
-
         out = convention_entry(self.name, self.description, self.signs, self.offset, None)
         out.update(self.summary())
         return out
@@ -468,3 +461,15 @@ def load_profile(spec="thesis"):
         return profile_from_dict(read_profile_file(text), where=text)
     raise MicroPatternError("unknown machine profile %r: not a built-in (%s) and no such file"
                             % (text, ", ".join(builtin_names())))
+
+
+def resolve_profile(spec, signs=None, offset=None):
+    """The profile ``spec`` (name, file, dict or profile) with optional axis signs and
+    offset overriding its own."""
+    prof = load_profile(spec or "thesis")
+    changes = {}
+    if signs is not None and tuple(float(v) for v in signs) != tuple(prof.signs):
+        changes["signs"] = [float(v) for v in signs]
+    if offset is not None and tuple(float(v) for v in offset) != tuple(prof.offset):
+        changes["offset"] = [float(v) for v in offset]
+    return prof.replace(**changes) if changes else prof

@@ -22,7 +22,7 @@ import tempfile
 import numpy as np
 
 from .errors import MicroPatternError
-from .machine import CSV_COLUMNS
+from .machine_report import CSV_COLUMNS
 
 #: Rows encoded per block: small blocks keep the temporaries in cache.
 _BLOCK_ROWS = 4096
