@@ -188,8 +188,9 @@ def machine_job(machine=None, order=None, tolerance=None, extended=False, gcode=
     if gcode is not None:
         if not opt.is_tcp and prof.is_head:
             raise MicroPatternError(
-                "--machine %s is a %s machine: the linuxcnc 3+2 dialect cannot drill with it; "
-                "use --dialect linuxcnc-tcp or tcp" % (prof.name, prof.topology))
+                "machine %s is a %s machine: the linuxcnc 3+2 dialect cannot drill with it; "
+                "use --dialect linuxcnc-tcp or tcp" % (prof.name, prof.topology),
+                setting="dialect")
         gcode = writers.check_writable(gcode)
     return MachineJob(prof, order, tol, bool(extended), gcode, opt)
 
