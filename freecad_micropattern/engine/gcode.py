@@ -32,10 +32,15 @@ from typing import Optional
 import numpy as np
 
 from .errors import MicroPatternError
-from .gcode_moves import plan_moves, round_words  # noqa: F401 - gcode.round_words
-from .gcode_post import TCP_SWITCH, Post  # noqa: F401 - gcode.TCP_SWITCH
-from .gcode_post import NumberFormat as _Fmt  # noqa: F401 - tests format numbers alike
-from .gcode_post import comment as _comment  # noqa: F401
+from .gcode_moves import plan_moves, round_words
+from .gcode_post import TCP_SWITCH, Post
+from .gcode_post import NumberFormat as _Fmt
+from .gcode_post import comment as _comment
+
+#: Public names; ``round_words``, ``TCP_SWITCH`` and the number format ``_Fmt`` (the tests
+#: format numbers as the program does) live in gcode_moves / gcode_post.
+__all__ = ["CYCLES", "DIALECTS", "LASER_MODES", "TCP_SWITCH", "GcodeOptions", "Program",
+           "make_program", "round_words", "write_program", "_Fmt", "_comment"]
 
 DIALECTS = ("linuxcnc", "linuxcnc-tcp", "tcp")
 CYCLES = ("G81", "G82", "G83", "laser")

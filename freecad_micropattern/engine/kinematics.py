@@ -20,10 +20,9 @@ vectorised over the points; nothing here imports FreeCAD.
 """
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
 
 from .errors import MicroPatternError
-from .profiles import MachineProfile, load_profile
+from .profiles import load_profile
 from .tolerances import PARALLEL_TOLERANCE
 
 __all__ = ["PARALLEL_TOLERANCE", "as_vectors", "atan2_deg", "check_offset", "check_signs",
@@ -101,7 +100,7 @@ def table_terms(normals, topology):
     parallel to Z (then c = 0 and free).  ``R_tilt(t) · Rz(c) · n = +Z``.
     """
     n, length = unit_vectors(np.asarray(normals, dtype=np.float64))
-    nx, ny, nz = n[:, 0], n[:, 1], n[:, 2]
+    nz = n[:, 2]
     # hypot of the *raw* components keeps the thesis formula's exact values.
     raw = np.asarray(normals, dtype=np.float64)
     rho_raw = np.hypot(raw[:, 0], raw[:, 1])

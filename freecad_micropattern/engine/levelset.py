@@ -57,10 +57,6 @@ class LevelSegments:
     def n_segments(self):
         return len(self.seg_tri)
 
-    def segment_points(self):
-        """(s, 2, 3) float64: start and end point of every segment, mm."""
-        return np.stack([self.node_points[self.seg_start], self.node_points[self.seg_end]], axis=1)
-
     def segment_lengths(self):
         """(s,) float64 segment lengths, mm."""
         d = self.node_points[self.seg_end] - self.node_points[self.seg_start]

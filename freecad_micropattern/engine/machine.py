@@ -12,20 +12,26 @@ FreeCAD.
 
 import math
 from dataclasses import dataclass
-from typing import Optional, Sequence, Tuple, Union
+from typing import Optional, Tuple, Union
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from .errors import MicroPatternError
-from .kinematics import (PARALLEL_TOLERANCE, as_vectors, atan2_deg, check_offset,  # noqa: F401
+from .kinematics import (PARALLEL_TOLERANCE, as_vectors, atan2_deg, check_offset,
                          check_signs, forward, inverse, inverse_terms, iso_angles,
                          orientation_matrices, table_terms, tool_axes, unit_vectors, wrap180,
                          wrap_into)
-from .machine_report import CSV_COLUMNS  # noqa: F401 - the CSV's columns, machine.CSV_COLUMNS
+from .machine_report import CSV_COLUMNS
 from .profiles import MachineProfile, builtin_names
 from .profiles import load_profile as _load_profile
 from .tolerances import LIMIT_EPS, ROUNDING_EPS
+
+#: Names callers use as ``machine.X``: the solver's and, re-exported, the kinematics'.
+__all__ = ["CSV_COLUMNS", "LIMIT_EPS", "PARALLEL_TOLERANCE", "Candidates", "MachineSolution",
+           "atan2_deg", "candidates", "check_offset", "check_signs", "forward", "get_profile",
+           "inverse", "iso_angles", "load_profile", "orientation_matrices", "profile_names",
+           "solve", "solve_candidates", "table_terms", "tool_axes", "wrap_into"]
 
 #: A profile as the solver takes it: a MachineProfile, a built-in name or a file path.
 ProfileSpec = Union[MachineProfile, str, dict]
@@ -237,23 +243,43 @@ def candidates(points, normals, profile="thesis", orientation=None, max_tilt=Non
                       lin_ok, parallel, (tlo, thi), max_tilt)
 
 
-def solve(points, normals, profile="thesis", sequence=None, orientation=None, max_tilt=None,
-          start=(0.0, 0.0), prefer_branch=None):
+def solve(points: ArrayLike, normals: ArrayLike, profile: ProfileSpec = "thesis",
+          sequence: Optional[ArrayLike] = None, orientation: Optional[ArrayLike] = None,
+          max_tilt: Optional[float] = None, start: Tuple[float, float] = (0.0, 0.0),
+          prefer_branch: Optional[int] = None) -> "MachineSolution":
     """Program words and machine XYZ of every point (docs/kinematics.md), limits applied.
 
-    points, normals: (N, 3) float64 mm / directions in CAD coordinates.
-    profile:  a :class:`~.profiles.MachineProfile` or a profile name / file.
-    sequence: (N,) visiting order for continuity (default: index order); rot words are
-              unwound from the previous point (nearest turn inside the limits), the branch
-              whose rotary move from the previous point is shortest is kept (ties: the
-              previous branch), and the rot is held where the normal is parallel to Z
-              (profile.parallel_rot == "hold"; "zero" puts 0 there, as the thesis).
-    orientation: (N, 3) normals to set the rotaries for (a group's shared normal);
-              default ``normals``.
-    max_tilt: degrees, |tilt| <= max_tilt as well (the thesis' "maximum A").
-    start:    (tilt, rot) words before the first point.
-    prefer_branch: 0 or 1, the branch to start from (default: the one more points can use).
-    Returns :class:`MachineSolution`; every unreachable point has a reason.
+    Parameters
+    ----------
+    points, normals : (N, 3) float64
+        mm / directions in CAD coordinates.
+    profile : MachineProfile, str or dict
+        A profile or a profile name / file / data (``thesis``: the thesis kinematics).
+    sequence : (N,) int64 or None
+        Visiting order for continuity (default: index order); rot words are unwound
+        from the previous point (nearest turn inside the limits), the branch whose rotary
+        move from the previous point is shortest is kept (ties: the previous branch),
+        and the rot is held where the normal is parallel to Z (profile.parallel_rot ==
+        "hold"; "zero" puts 0 there, as the thesis).
+    orientation : (N, 3) float64 or None
+        Normals to set the rotaries for (a group's shared normal); default ``normals``.
+    max_tilt : float or None
+        Degrees, |tilt| <= max_tilt as well (the thesis' "maximum A").
+    start : (tilt, rot)
+        Words (deg) before the first point.
+    prefer_branch : 0, 1 or None
+        The branch to start from (default: the one more points can use).
+
+    Returns
+    -------
+    MachineSolution
+        Every unreachable point has a reason.
+
+    Raises
+    ------
+    MicroPatternError
+        Bad shapes, non-finite values, zero-length normals, a bad profile, max_tilt
+        outside [0, 180] or a sequence that is not a permutation.
     """
     cand = candidates(points, normals, profile, orientation, max_tilt)
     return solve_candidates(cand, sequence, start, prefer_branch)

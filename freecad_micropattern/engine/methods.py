@@ -310,7 +310,7 @@ def direct(topology, pitch, margin):
     o_idx = np.where(second == nb_prev, longest, (longest + 1) % 3)
     a_idx = np.where(second == nb_prev, (longest + 1) % 3, longest)
     b_idx = 3 - o_idx - a_idx
-    O, A, B = c[rows, o_idx], c[rows, a_idx], c[rows, b_idx]
+    A, B = c[rows, a_idx], c[rows, b_idx]
     len_oa = side[rows, longest]
     len_ab = np.linalg.norm(B - A, axis=1)
     d = float(pitch)

@@ -14,13 +14,6 @@ from .writers import atomic_write
 MAX_SCATTER = 150_000
 
 
-def _projection(points):
-    """(N, 2) coordinates of the points in their best-fit plane (principal axes), mm."""
-    c = points.mean(axis=0)
-    _, _, vt = np.linalg.svd(points[:: max(1, len(points) // 20000)] - c, full_matrices=False)
-    return (points - c) @ vt[:2].T
-
-
 def uniformity_figure(points, pitch, title="", quality=None):
     """A matplotlib Figure: spacing map (3D) and spacing histogram.
 

@@ -242,12 +242,10 @@ def check_program(calls, plan, options, program=None, position_tol=5e-4, angle_t
         holes.append([a0, a1, axis, k])
     if opt.cycle == "laser":
         found = [(p, ax, k) for p, ax, k in shots]
-        expect_offset = 0.0
         if strokes and opt.laser_mode != "M62":
             problems.append("%d drilling feeds in a laser program" % len(strokes))
     else:
         found = [(a1 + opt.depth * ax, ax, k) for a0, a1, ax, k in holes]
-        expect_offset = opt.depth
         if shots:
             problems.append("%d dwells with the laser output on in a drilling program"
                             % len(shots))

@@ -147,9 +147,7 @@ def _edge_triangles(tri_edges, n_edges):
 
 def _side_direction(triangles, tri_edges, edge_verts):
     """(m, 3) bool: True where side k runs from the edge's lower to higher vertex."""
-    a = triangles
-    b = np.roll(triangles, -1, axis=1)
-    return a == edge_verts[tri_edges, 0]
+    return triangles == edge_verts[tri_edges, 0]
 
 
 def orient_consistently(triangles, tri_edges, edge_verts, edge_tris, edge_count):
