@@ -53,6 +53,7 @@ from typing import Optional, Tuple
 
 from .errors import MicroPatternError
 from .machine_report import convention_entry
+from .tolerances import GEOMETRIC_EPS
 
 TOPOLOGIES = ("table-AC", "table-BC", "head-BC")
 SENSES = ("table", "iso")
@@ -279,8 +280,25 @@ def _letter(check, field_name, value):
     return value.upper()
 
 
-def profile_from_dict(data, where=None):
-    """A validated :class:`MachineProfile` from profile data (see the module docstring)."""
+def profile_from_dict(data: dict, where: Optional[str] = None) -> "MachineProfile":
+    """A validated :class:`MachineProfile` from profile data (see the module docstring).
+
+    Parameters
+    ----------
+    data : dict
+        Profile fields (JSON keys; mm, degrees, mm/min, deg/min).
+    where : str or None
+        The file or name the data came from, for messages and ``source``.
+
+    Returns
+    -------
+    MachineProfile
+
+    Raises
+    ------
+    MicroPatternError
+        Naming the field at fault.
+    """
     check = _Checker(where or (data.get("name") if isinstance(data, dict) else None))
     if not isinstance(data, dict):
         check.fail("profile", "must be an object with topology, letters, limits, pivot...; got %r"
@@ -292,6 +310,33 @@ def profile_from_dict(data, where=None):
     if not isinstance(name, str) or not name.strip():
         check.fail("name", "is missing")
     topology = check.choice("topology", data.get("topology"), TOPOLOGIES)
+    tilt_l, rot_l = _read_letters(check, data, topology)
+    sense = check.choice("sense", data.get("sense"), SENSES,
+                         default="iso" if topology.startswith("head") else "table")
+
+    tilt_limits, rot_limits, rot_mode = _read_rotaries(check, data, tilt_l, rot_l)
+    parallel = check.choice("parallel_rot", data.get("parallel_rot"), PARALLEL_ROT,
+                            default="hold")
+
+    geometry = _read_geometry(check, data)
+    lin = data.get("linear_limits") or {}
+    if not isinstance(lin, dict) or set(lin) - set("XYZ"):
+        check.fail("linear_limits", "must be {\"X\": [min, max], \"Y\": ..., \"Z\": ...}, got %r"
+                   % (lin,))
+    linear = tuple(check.pair("linear_limits.%s" % a, lin.get(a)) for a in "XYZ")
+
+    speeds = _read_speeds(check, data, tilt_l, rot_l)
+    desc = data.get("description") or ""
+    if not isinstance(desc, str):
+        check.fail("description", "must be text")
+    return MachineProfile(
+        name=name.strip(), topology=topology, tilt_letter=tilt_l, rot_letter=rot_l, sense=sense,
+        tilt_limits=tilt_limits, rot_limits=rot_limits, rot_mode=rot_mode, parallel_rot=parallel,
+        linear_limits=linear, description=desc, source=data.get("source") or where)
+
+
+def _read_letters(check, data, topology):
+    """(tilt letter, rot letter) of the profile data."""
     letters = data.get("letters")
     default_letters = {"table-AC": ("A", "C"), "table-BC": ("B", "C"), "head-BC": ("B", "C")}
     if letters is None:
@@ -303,9 +348,11 @@ def profile_from_dict(data, where=None):
         rot_l = _letter(check, "letters.rot", letters.get("rot", default_letters[topology][1]))
     if tilt_l == rot_l:
         check.fail("letters", "tilt and rot must be different letters, both are %r" % tilt_l)
-    sense = check.choice("sense", data.get("sense"), SENSES,
-                         default="iso" if topology.startswith("head") else "table")
+    return tilt_l, rot_l
 
+
+def _read_rotaries(check, data, tilt_l, rot_l):
+    """(tilt_limits, rot_limits, rot_mode): the rotary limits (deg) and the rot's mode."""
     limits = data.get("limits") or {}
     if not isinstance(limits, dict):
         check.fail("limits", "must be {letter: [min, max]}, got %r" % (limits,))
@@ -317,7 +364,7 @@ def profile_from_dict(data, where=None):
     if not all(math.isfinite(v) for v in tilt_limits):      # no end stops: the full turn
         tilt_limits = (max(tilt_limits[0], -180.0), min(tilt_limits[1], 180.0))
     rot_limits = check.pair("limits.%s" % rot_l, limits.get(rot_l))
-    if tilt_limits[0] < -180.0 - 1e-9 or tilt_limits[1] > 180.0 + 1e-9:
+    if tilt_limits[0] < -180.0 - GEOMETRIC_EPS or tilt_limits[1] > 180.0 + GEOMETRIC_EPS:
         check.fail("limits.%s" % tilt_l, "a tilt axis turns within [-180, 180] deg here, got "
                    "[%g, %g]" % tilt_limits)
     modes = data.get("rotary_mode") or {}
@@ -331,12 +378,14 @@ def profile_from_dict(data, where=None):
     rot_mode = check.choice("rotary_mode.%s" % rot_l, modes.get(rot_l), ROTARY_MODES,
                             default="unwound")
     if rot_mode == "wrapped" and all(math.isfinite(v) for v in rot_limits) \
-            and abs(rot_limits[1] - rot_limits[0] - 360.0) > 1e-9:
+            and abs(rot_limits[1] - rot_limits[0] - 360.0) > GEOMETRIC_EPS:
         check.fail("limits.%s" % rot_l, "a wrapped rotary covers one turn: give [lo, lo + 360] "
                    "or null, got [%g, %g]" % rot_limits)
-    parallel = check.choice("parallel_rot", data.get("parallel_rot"), PARALLEL_ROT,
-                            default="hold")
+    return tilt_limits, rot_limits, rot_mode
 
+
+def _read_geometry(check, data):
+    """Pivot, tilt offset, signs, offset, tool length, safe Z and swing margin (mm)."""
     pivot = check.vector("pivot", data.get("pivot"), required=True)
     tilt_offset = check.vector("tilt_offset", data.get("tilt_offset"), default=(0.0, 0.0, 0.0))
     signs = check.vector("signs", data.get("signs"), default=(1.0, 1.0, 1.0))
@@ -353,12 +402,12 @@ def profile_from_dict(data, where=None):
     if margin < 0:
         check.fail("swing_margin", "must be >= 0 mm, got %g" % margin)
 
-    lin = data.get("linear_limits") or {}
-    if not isinstance(lin, dict) or set(lin) - set("XYZ"):
-        check.fail("linear_limits", "must be {\"X\": [min, max], \"Y\": ..., \"Z\": ...}, got %r"
-                   % (lin,))
-    linear = tuple(check.pair("linear_limits.%s" % a, lin.get(a)) for a in "XYZ")
+    return {"pivot": pivot, "tilt_offset": tilt_offset, "signs": signs, "offset": offset,
+            "tool_length": tool, "safe_z": safe_z, "swing_margin": margin}
 
+
+def _read_speeds(check, data, tilt_l, rot_l):
+    """Rapid (mm/min per axis), rotary (deg/min) and feed speeds of the time model."""
     speeds = data.get("speeds") or {}
     if not isinstance(speeds, dict) or set(speeds) - {"rapid_mm_min", "rotary_deg_min",
                                                       "feed_mm_min"}:
@@ -382,16 +431,8 @@ def profile_from_dict(data, where=None):
     rot_speed = check.positive("speeds.rotary_deg_min.%s" % rot_l, rotary.get(rot_l),
                                DEFAULT_ROTARY)
     feed = check.positive("speeds.feed_mm_min", speeds.get("feed_mm_min"), DEFAULT_FEED)
-    desc = data.get("description") or ""
-    if not isinstance(desc, str):
-        check.fail("description", "must be text")
-    return MachineProfile(
-        name=name.strip(), topology=topology, tilt_letter=tilt_l, rot_letter=rot_l, sense=sense,
-        tilt_limits=tilt_limits, rot_limits=rot_limits, rot_mode=rot_mode, pivot=pivot,
-        tilt_offset=tilt_offset, signs=signs, offset=offset, tool_length=tool, safe_z=safe_z,
-        swing_margin=margin, parallel_rot=parallel, linear_limits=linear, rapid_mm_min=rapid_t,
-        tilt_speed=tilt_speed, rot_speed=rot_speed, feed_mm_min=feed, description=desc,
-        source=data.get("source") or where)
+    return {"rapid_mm_min": rapid_t, "tilt_speed": tilt_speed, "rot_speed": rot_speed,
+            "feed_mm_min": feed}
 
 
 # ---------------------------------------------------------------- loading
