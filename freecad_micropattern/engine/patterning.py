@@ -2,6 +2,7 @@
 
 import time
 from dataclasses import dataclass, field
+from typing import Callable, Optional, Union
 
 import numpy as np
 
@@ -148,19 +149,33 @@ def evaluation_pitch(area, pitch, budget=40000):
     return max(pitch, float(np.sqrt(area / budget)))
 
 
-def pattern(mesh, settings, quality=True, progress=None):
+def pattern(mesh: Union[TriMesh, Topology], settings: Settings, quality: bool = True,
+            progress: Optional[Callable[[float], None]] = None) -> "PatternResult":
     """Place a uniform pattern of points on a mesh.
 
-    mesh:     :class:`TriMesh` (raw, as read) or a prepared :class:`Topology`.
-    settings: :class:`Settings`.
-    quality:  compute the quality report (``False`` skips it, for speed).
-    progress: optional callable ``progress(fraction)`` (0-1), called as
-              candidates are tried and stages end.
-    Returns :class:`PatternResult`.  Raises :class:`SettingsError` before any
-    work when the run would exceed ``settings.max_points``.
-    """
-    from . import quality as quality_mod
+    Parameters
+    ----------
+    mesh : TriMesh or Topology
+        The mesh (vertices in mm) raw, as read, or a prepared :class:`Topology`.
+    settings : Settings
+        Pitch (mm), method, direction...
+    quality : bool
+        Compute the quality report (``False`` skips it, for speed).
+    progress : callable or None
+        ``progress(fraction)`` (0-1), called as candidates are tried and stages end.
 
+    Returns
+    -------
+    PatternResult
+        points (N, 3) float64 mm, normals (N, 3) unit, quality, timings (s), info.
+
+    Raises
+    ------
+    SettingsError
+        Before any work, when the run would exceed ``settings.max_points``.
+    TopologyError
+        When the mesh cannot be patterned as it is.
+    """
     timings = {}
     t0 = time.perf_counter()
     topology = mesh if isinstance(mesh, Topology) else build_topology(mesh)
@@ -170,52 +185,13 @@ def pattern(mesh, settings, quality=True, progress=None):
     if est > settings.max_points:
         raise SettingsError(
             "pitch %g mm on %.6g mm² would make about %.3g points, more than the limit of %d; "
-            "use a larger pitch or raise max_points" % (settings.pitch, area, est, settings.max_points))
-
-    fixed = settings.direction_vector()
-    method_list = AUTO_METHODS if settings.method == "auto" else (settings.method,)
-    if fixed is not None:
-        dirs = [np.asarray(fixed, float)]
-    else:
-        dirs = list(candidate_directions(topology))
-    tried = [(meth, None if meth == "direct" else u) for meth in method_list
-             for u in (dirs if meth != "direct" else [None])]
-    if method_list == ("direct",):
-        tried = [("direct", None)]
-    seen = set()
-    tried = [t for t in tried if not (t[0], None if t[1] is None else tuple(t[1])) in seen
-             and not seen.add((t[0], None if t[1] is None else tuple(t[1])))]
-
-    best = None
-    candidates = []
-    cache = {}
+            "use a larger pitch or raise max_points" % (settings.pitch, area, est,
+                                                         settings.max_points))
+    tell = _teller(progress)
     t1 = time.perf_counter()
     layout_q = layouts.coverage_layout(settings.layout_used)
-    def tell(fraction):
-        if progress is not None:
-            try:
-                progress(fraction)
-            except Exception:           # a broken display must not stop the work
-                pass
-
-    if len(tried) > 1:
-        d_eval = evaluation_pitch(area, settings.pitch)
-        for i, (meth, u) in enumerate(tried):
-            tell(0.7 * i / len(tried))
-            samples = _run_method(topology, settings, u, meth, d_eval, cache)
-            q = quality_mod.measure(samples.points, d_eval, topology, layout=layout_q,
-                                    hole_samples=100_000)
-            score = direction_score(q)
-            candidates.append({"method": meth,
-                               "direction": None if u is None else [float(c) for c in u],
-                               "pitch_mm": d_eval, "points": int(len(samples.points)),
-                               "coverage": q["coverage"], "within5": q["within5"],
-                               "holes": q["holes"], "crowded": q["crowded"], "score": score})
-            if best is None or score > best[0]:
-                best = (score, meth, u, samples if d_eval == settings.pitch else None,
-                        q if d_eval == settings.pitch else None)
-    else:
-        best = (0.0, tried[0][0], tried[0][1], None, None)
+    cache = {}
+    best, candidates = _choose(topology, settings, area, layout_q, cache, tell)
     _, method_used, direction, samples, q = best
     tell(0.7)
     if samples is None:
@@ -225,17 +201,13 @@ def pattern(mesh, settings, quality=True, progress=None):
 
     t2 = time.perf_counter()
     mode = "facet" if settings.normals == "facet" else "smooth"
-    if mode == "smooth" and samples.segs is not None:
-        normals = normals_on_segments(topology, samples.segs, samples.seg, samples.frac,
-                                      topology_vertex_normals(topology), settings.invert_normals)
-    else:
-        vn = topology_vertex_normals(topology) if mode == "smooth" else None
-        normals = normals_at(topology.mesh, samples.tri, samples.bary, mode,
-                             settings.invert_normals, vn)
+    normals = _normals(topology, samples, settings, mode)
     timings["normals"] = time.perf_counter() - t2
 
     t3 = time.perf_counter()
     if quality and q is None:
+        from . import quality as quality_mod
+
         q = quality_mod.measure(samples.points, settings.pitch, topology, layout=layout_q)
     timings["quality"] = time.perf_counter() - t3 if quality else 0.0
     face_ids = topology.mesh.face_ids[samples.tri] if topology.mesh.face_ids is not None else None
@@ -251,3 +223,69 @@ def pattern(mesh, settings, quality=True, progress=None):
                          samples.row, samples.chain,
                          None if direction is None else np.asarray(direction, float),
                          q if quality else {}, timings, info, settings, topology)
+
+
+def _teller(progress):
+    """``tell(fraction)``: progress(fraction) that never lets a broken display stop the work."""
+    def tell(fraction):
+        if progress is not None:
+            try:
+                progress(fraction)
+            except Exception:           # a broken display must not stop the work
+                pass
+    return tell
+
+
+def _tried(topology, settings):
+    """The (method, direction or None) pairs to try, without repeats."""
+    fixed = settings.direction_vector()
+    method_list = AUTO_METHODS if settings.method == "auto" else (settings.method,)
+    if fixed is not None:
+        dirs = [np.asarray(fixed, float)]
+    else:
+        dirs = list(candidate_directions(topology))
+    tried = [(meth, None if meth == "direct" else u) for meth in method_list
+             for u in (dirs if meth != "direct" else [None])]
+    if method_list == ("direct",):
+        tried = [("direct", None)]
+    seen = set()
+    return [t for t in tried if not (t[0], None if t[1] is None else tuple(t[1])) in seen
+            and not seen.add((t[0], None if t[1] is None else tuple(t[1])))]
+
+
+def _choose(topology, settings, area, layout_q, cache, tell):
+    """(best, candidates): the best (score, method, direction, samples, quality) and the
+    report of every candidate tried (samples/quality None unless made at the real pitch)."""
+    from . import quality as quality_mod
+
+    tried = _tried(topology, settings)
+    if len(tried) <= 1:
+        return (0.0, tried[0][0], tried[0][1], None, None), []
+    best = None
+    candidates = []
+    d_eval = evaluation_pitch(area, settings.pitch)
+    for i, (meth, u) in enumerate(tried):
+        tell(0.7 * i / len(tried))
+        samples = _run_method(topology, settings, u, meth, d_eval, cache)
+        q = quality_mod.measure(samples.points, d_eval, topology, layout=layout_q,
+                                hole_samples=100_000)
+        score = direction_score(q)
+        candidates.append({"method": meth,
+                           "direction": None if u is None else [float(c) for c in u],
+                           "pitch_mm": d_eval, "points": int(len(samples.points)),
+                           "coverage": q["coverage"], "within5": q["within5"],
+                           "holes": q["holes"], "crowded": q["crowded"], "score": score})
+        if best is None or score > best[0]:
+            best = (score, meth, u, samples if d_eval == settings.pitch else None,
+                    q if d_eval == settings.pitch else None)
+    return best, candidates
+
+
+def _normals(topology, samples, settings, mode):
+    """(N, 3) unit normals at the samples: smooth (vertex normals) or facet."""
+    if mode == "smooth" and samples.segs is not None:
+        return normals_on_segments(topology, samples.segs, samples.seg, samples.frac,
+                                   topology_vertex_normals(topology), settings.invert_normals)
+    vn = topology_vertex_normals(topology) if mode == "smooth" else None
+    return normals_at(topology.mesh, samples.tri, samples.bary, mode,
+                      settings.invert_normals, vn)
