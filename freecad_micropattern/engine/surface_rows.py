@@ -109,46 +109,14 @@ def geodesic_rows(topology, direction, pitch, margin, layout="square", seed="pla
     u = u / np.linalg.norm(u)
     f = mesh.vertices @ u
     level0 = 0.5 * (f.min() + f.max())
-    key = (tuple(np.round(u, 12)), seed, None if seed_vertices is None else len(seed_vertices))
-    if cache is not None and key in cache:
-        phi, dinfo, seed_used = cache[key]
-    else:
-        if seed_vertices is not None:
-            sv = np.asarray(seed_vertices, np.int64)
-            vals = np.zeros(len(sv))
-            seed_used = "vertices"
-        elif seed == "boundary":
-            sv, vals = boundary_seeds(topology, f)
-            seed_used = "boundary"
-        else:
-            sv, vals = plane_cut_seeds(topology, f, level0)
-            seed_used = "plane"
-        if len(sv) == 0:               # the middle plane misses the mesh, or no boundary
-            sv, vals = (boundary_seeds(topology, f) if seed_used == "plane"
-                        else plane_cut_seeds(topology, f, level0))
-            seed_used = "boundary" if seed_used == "plane" else "plane"
-        phi, dinfo = distance_from_seeds(mesh, sv, vals)
-        if cache is not None:
-            cache[key] = (phi, dinfo, seed_used)
+    phi, dinfo, seed_used = _distance_field(topology, u, f, level0, seed, seed_vertices, cache)
     spacing = layouts.row_spacing(pitch, layout)
     finite = np.isfinite(phi)
     reach = float(np.max(phi[finite])) if finite.any() else 0.0
     closed_surface = len(topology.boundary_edges) == 0
     if closed_surface and reach > 0:
         spacing = reach / max(1, int(np.rint(reach / spacing)))
-    if seed_used == "plane":
-        # Signed distance: smooth across the seed (no V-kink to interpolate),
-        # and exact on a plane however coarse its triangles.  The seed is the
-        # whole cut f = level0, so the sign of f - level0 only changes there.
-        field = np.where(f >= level0, phi, -phi)
-        k = np.arange(max(0, int(np.floor(reach / spacing - 0.5)) + 1))
-        levels = np.concatenate([-(k[::-1] + 0.5) * spacing, (k + 0.5) * spacing])
-    else:
-        field = phi
-        k = np.arange(max(0, int(np.floor((reach - margin) / spacing)) + 1))
-        levels = margin + spacing * k
-    field = np.where(finite, field, np.nan_to_num(field, nan=0.0, posinf=reach + spacing,
-                                                   neginf=-reach - spacing))
+    field, levels = _row_levels(phi, f, level0, seed_used, reach, spacing, margin)
     segs = levelset.level_segments(topology, field, levels)
     ch = chains_mod.chain_segments(segs, topology)
     # signed row number: its parity sets the hexagonal shift
@@ -161,18 +129,7 @@ def geodesic_rows(topology, direction, pitch, margin, layout="square", seed="pla
                                     anchor_plane(topology, u, segs, ch))
     placed = place_along_chains(segs, ch, pitch, margin, layout=lay)
     samples = samples_from_placed(topology, segs, placed)
-    # A row may run along the boundary (where the boundary is nearly at one
-    # distance from the seed): the arc-length margin only guards row ends, so
-    # points nearer the boundary than the margin are dropped here.
-    n_edge = 0
-    if len(topology.boundary_edges) and len(samples.points) and margin > 0:
-        from .quality import distance_to_boundary
-
-        gap = distance_to_boundary(samples.points, topology, margin / 2.0, max_distance=margin)
-        keep = gap >= margin * (1.0 - 1e-3)
-        n_edge = int((~keep).sum())
-        if n_edge:
-            samples = _subset(samples, keep)
+    samples, n_edge = _drop_near_boundary(samples, topology, margin)
     samples.info.update(ch.report)
     samples.info["dropped_near_boundary"] = n_edge
     dropped = (ch.chain_length < pitch) & (ch.chain_length > 0)
@@ -192,3 +149,66 @@ def geodesic_rows(topology, direction, pitch, margin, layout="square", seed="pla
                           "at": [[float(c) for c in p] for p in centres[dropped][:20]]},
     })
     return samples
+
+
+def _distance_field(topology, u, f, level0, seed, seed_vertices, cache):
+    """(phi (n,) mm, distance info, seed used): surface distance of every vertex from the
+    seed; cached per direction and seed (it does not depend on the pitch)."""
+    key = (tuple(np.round(u, 12)), seed, None if seed_vertices is None else len(seed_vertices))
+    if cache is not None and key in cache:
+        return cache[key]
+    if seed_vertices is not None:
+        sv = np.asarray(seed_vertices, np.int64)
+        vals = np.zeros(len(sv))
+        seed_used = "vertices"
+    elif seed == "boundary":
+        sv, vals = boundary_seeds(topology, f)
+        seed_used = "boundary"
+    else:
+        sv, vals = plane_cut_seeds(topology, f, level0)
+        seed_used = "plane"
+    if len(sv) == 0:               # the middle plane misses the mesh, or no boundary
+        sv, vals = (boundary_seeds(topology, f) if seed_used == "plane"
+                    else plane_cut_seeds(topology, f, level0))
+        seed_used = "boundary" if seed_used == "plane" else "plane"
+    phi, dinfo = distance_from_seeds(topology.mesh, sv, vals)
+    if cache is not None:
+        cache[key] = (phi, dinfo, seed_used)
+    return phi, dinfo, seed_used
+
+
+def _row_levels(phi, f, level0, seed_used, reach, spacing, margin):
+    """(field (n,), levels (L,)): the field the rows are level sets of, and their values."""
+    finite = np.isfinite(phi)
+    if seed_used == "plane":
+        # Signed distance: smooth across the seed (no V-kink to interpolate),
+        # and exact on a plane however coarse its triangles.  The seed is the
+        # whole cut f = level0, so the sign of f - level0 only changes there.
+        field = np.where(f >= level0, phi, -phi)
+        k = np.arange(max(0, int(np.floor(reach / spacing - 0.5)) + 1))
+        levels = np.concatenate([-(k[::-1] + 0.5) * spacing, (k + 0.5) * spacing])
+    else:
+        field = phi
+        k = np.arange(max(0, int(np.floor((reach - margin) / spacing)) + 1))
+        levels = margin + spacing * k
+    field = np.where(finite, field, np.nan_to_num(field, nan=0.0, posinf=reach + spacing,
+                                                   neginf=-reach - spacing))
+    return field, levels
+
+
+def _drop_near_boundary(samples, topology, margin):
+    """(samples, dropped count): points nearer the boundary than the margin left out.
+
+    A row may run along the boundary (where the boundary is nearly at one distance
+    from the seed): the arc-length margin only guards row ends.
+    """
+    if not (len(topology.boundary_edges) and len(samples.points) and margin > 0):
+        return samples, 0
+    from .quality import distance_to_boundary
+
+    gap = distance_to_boundary(samples.points, topology, margin / 2.0, max_distance=margin)
+    keep = gap >= margin * (1.0 - 1e-3)
+    n_edge = int((~keep).sum())
+    if n_edge:
+        samples = _subset(samples, keep)
+    return samples, n_edge
