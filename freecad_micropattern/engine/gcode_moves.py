@@ -143,7 +143,7 @@ def _end_block(opt, w, home_z):
 
 def _safe_z_3p2(plan, w):
     """Machine Z of the rotations, with the header text (and a warning at the Z limit)."""
-    from .ordering import swing_height
+    from .time_model import swing_height
 
     prof, info, fmt = w.prof, w.info, w.fmt
     safe_z = plan.model.safe_z
@@ -228,7 +228,7 @@ class _Tcp:
 
 
 def _swing_radius(w):
-    from .ordering import swing_radius
+    from .time_model import swing_radius
 
     prof = w.prof
     radius = (swing_radius(prof, w.P) if len(w.order) else 0.0) + prof.swing_margin

@@ -332,7 +332,8 @@ def profile_from_dict(data: dict, where: Optional[str] = None) -> "MachineProfil
     return MachineProfile(
         name=name.strip(), topology=topology, tilt_letter=tilt_l, rot_letter=rot_l, sense=sense,
         tilt_limits=tilt_limits, rot_limits=rot_limits, rot_mode=rot_mode, parallel_rot=parallel,
-        linear_limits=linear, description=desc, source=data.get("source") or where)
+        linear_limits=linear, description=desc, source=data.get("source") or where,
+        **geometry, **speeds)
 
 
 def _read_letters(check, data, topology):
