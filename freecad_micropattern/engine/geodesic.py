@@ -29,6 +29,8 @@ the exact distance to a cutting plane for vertices next to a plane cut).
 import numpy as np
 from scipy import sparse
 
+from .tolerances import CONVERGENCE_EPS, DIVISION_GUARD, RELATIVE_EPS
+
 
 
 def edge_graph_distance(mesh, seeds, seed_values):
@@ -53,7 +55,7 @@ def edge_graph_distance(mesh, seeds, seed_values):
     src = np.full(len(seeds), n)
     rows = np.concatenate([a, b, src])
     cols = np.concatenate([b, a, seeds])
-    vals = np.concatenate([w, w, np.asarray(seed_values, float) + 1e-300])
+    vals = np.concatenate([w, w, np.asarray(seed_values, float) + DIVISION_GUARD])
     g = sparse.coo_matrix((vals, (rows, cols)), shape=(n + 1, n + 1)).tocsr()
     d = csgraph.dijkstra(g, directed=True, indices=n)
     return d[:n]
@@ -169,7 +171,7 @@ def eikonal_refine(mesh, phi0, seeds, seed_values, tol=None, max_passes=6, max_s
     fixed = np.zeros(mesh.n_vertices, dtype=bool)
     fixed[seeds] = True
     h = float(np.mean(np.sqrt(upd.E)))
-    tol = 1e-9 * h if tol is None else tol
+    tol = RELATIVE_EPS * h if tol is None else tol
     order_by = phi0
     used = 0
     for used in range(1, max_passes + 1):
@@ -178,7 +180,7 @@ def eikonal_refine(mesh, phi0, seeds, seed_values, tol=None, max_passes=6, max_s
         with np.errstate(invalid="ignore"):
             change = np.nanmax(np.where(np.isfinite(before), before - phi, np.inf))
         order_by = phi
-        if change <= max(tol, 1e-6 * h):
+        if change <= max(tol, CONVERGENCE_EPS * h):
             break
     for sweeps in range(1, max_sweeps + 1):
         phi, change = upd.sweep(phi, fixed)

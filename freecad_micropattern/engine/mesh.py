@@ -4,23 +4,36 @@ from dataclasses import dataclass, field
 from typing import Optional
 
 import numpy as np
+from numpy.typing import NDArray
 
 
 @dataclass
 class TriMesh:
     """A triangle mesh in millimetres.
 
-    vertices:  (n, 3) float64, mm.
-    triangles: (m, 3) int64 indices into ``vertices``; the winding gives the
-               facet normal by the right-hand rule.
-    face_ids:  optional (m,) int64, the CAD face each triangle came from
-               (0-based index into the list of faces that were tessellated).
-    source:    a short text naming where the mesh came from (file path).
+    Parameters
+    ----------
+    vertices : (n, 3) float64, mm
+    triangles : (m, 3) int64
+        Indices into ``vertices``; the winding gives the facet normal by the
+        right-hand rule.
+    face_ids : (m,) int64 or None
+        The CAD face each triangle came from (0-based index into the list of
+        faces that were tessellated).
+    source : str
+        A short text naming where the mesh came from (file path).
+    meta : dict
+        Reader facts (format, skipped nodes...).
+
+    Raises
+    ------
+    ValueError
+        When ``face_ids`` does not have one entry per triangle.
     """
 
-    vertices: np.ndarray
-    triangles: np.ndarray
-    face_ids: Optional[np.ndarray] = None
+    vertices: NDArray[np.float64]
+    triangles: NDArray[np.int64]
+    face_ids: Optional[NDArray[np.int64]] = None
     source: str = ""
     meta: dict = field(default_factory=dict)
 

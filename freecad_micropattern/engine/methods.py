@@ -22,8 +22,9 @@ import numpy as np
 from . import chains as chains_mod
 from . import levelset
 from .placement import place_along_chains
+from .tolerances import DIRECTION_EPS, GEOMETRIC_EPS, RELATIVE_EPS
 
-_EPS = 1e-9
+_EPS = RELATIVE_EPS
 
 
 @dataclass
@@ -181,7 +182,7 @@ def anchor_plane(topology, direction, segs=None, chains=None):
             centre = pts.mean(axis=0)
             _, _, vt = np.linalg.svd(pts - centre, full_matrices=False)
             t = vt[0] - (vt[0] @ u) * u
-            if np.linalg.norm(t) > 1e-6:
+            if np.linalg.norm(t) > DIRECTION_EPS:
                 a = t / np.linalg.norm(t)
     if a is None:
         a, b = perpendicular_axes(u)
@@ -209,7 +210,7 @@ def direction_curve(topology, direction, cut_normal=None):
     best = (None, None, -1.0)
     for w in candidates:
         w = w - (w @ u) * u
-        if np.linalg.norm(w) < 1e-9:
+        if np.linalg.norm(w) < GEOMETRIC_EPS:
             continue
         w = w / np.linalg.norm(w)
         f = mesh.vertices @ w

@@ -9,6 +9,8 @@ winding (made consistent by ``topology``); ``invert`` flips them.
 
 import numpy as np
 
+from .tolerances import DIVISION_GUARD
+
 
 def vertex_normals(mesh):
     """(n, 3) float64 unit vertex normals, weighted by the corner angles.
@@ -25,7 +27,7 @@ def vertex_normals(mesh):
         e1 = c[:, (k + 1) % 3] - c[:, k]
         e2 = c[:, (k + 2) % 3] - c[:, k]
         cosang = np.einsum("ij,ij->i", e1, e2) / np.maximum(
-            np.linalg.norm(e1, axis=1) * np.linalg.norm(e2, axis=1), 1e-300)
+            np.linalg.norm(e1, axis=1) * np.linalg.norm(e2, axis=1), DIVISION_GUARD)
         w = np.arccos(np.clip(cosang, -1.0, 1.0))
         for j in range(3):
             acc[:, j] += np.bincount(mesh.triangles[:, k], weights=w * facet[:, j],

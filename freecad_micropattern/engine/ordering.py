@@ -48,6 +48,7 @@ from .time_model import (TimeModel, _rot_distance, modelled_time, safe_height, s
                          swing_radius, time_model)
 from .tours import (DEFAULT_WINDOW, _typical_step, nearest_neighbour, serpentine, two_opt,
                     zigzag_order)
+from .tolerances import ROUNDING_EPS
 
 #: Public names, with the time model's (:mod:`.time_model`) and the tours' (:mod:`.tours`).
 __all__ = ["BIG_GROUP", "DEFAULT_TIME_BUDGET", "DEFAULT_WINDOW", "ORDERS", "MachiningPlan",
@@ -100,7 +101,7 @@ def group_normals(normals, tolerance=0.0):
             continue
         g = len(leaders)
         leaders.append(i)
-        members = np.asarray(tree.query_ball_point(u[i], chord * (1 + 1e-12)), dtype=np.int64)
+        members = np.asarray(tree.query_ball_point(u[i], chord * (1 + ROUNDING_EPS)), dtype=np.int64)
         members = members[group[members] < 0]
         group[members] = g
     leaders = np.asarray(leaders, dtype=np.int64)
@@ -108,7 +109,7 @@ def group_normals(normals, tolerance=0.0):
     mean = np.zeros((G, 3))
     np.add.at(mean, group, u)
     mean /= np.linalg.norm(mean, axis=1)[:, None]
-    cos_tol = np.cos(np.radians(tol)) - 1e-12
+    cos_tol = np.cos(np.radians(tol)) - ROUNDING_EPS
     worst = np.full(G, 1.0)
     np.minimum.at(worst, group, np.einsum("ij,ij->i", u, mean[group]))
     rep = np.where((worst >= cos_tol)[:, None], mean, u[leaders])

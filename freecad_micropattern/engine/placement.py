@@ -21,7 +21,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-_EPS = 1e-9
+from .tolerances import RELATIVE_EPS
+
+_EPS = RELATIVE_EPS
 
 
 @dataclass
@@ -194,7 +196,7 @@ def _not_coincident(segs, seg, points, pitch):
         return None
     from scipy.spatial import cKDTree
 
-    pairs = cKDTree(points[cand]).query_pairs(1e-9 * max(1.0, pitch), output_type="ndarray")
+    pairs = cKDTree(points[cand]).query_pairs(RELATIVE_EPS * max(1.0, pitch), output_type="ndarray")
     if len(pairs) == 0:
         return None
     keep = np.ones(len(points), dtype=bool)

@@ -1,4 +1,4 @@
-"""How uniform a pattern is: the figures of DESIGN.md, "What 'uniform' is measured by".
+"""How uniform a pattern is: the figures of docs/architecture.md, "What 'uniform' is measured by".
 
 coverage   N · d² / A (square) or N · (√3/2) · d² / A (hex): points obtained
            against the points an ideal lattice would put on the area.
@@ -19,6 +19,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .errors import SettingsError
+from .tolerances import ROUNDING_EPS
 
 #: Hole sample counts: the figure is a share of samples, so this many keep it
 #: to about ±0.1 % whatever the mesh size; the cap keeps it fast.
@@ -188,7 +189,7 @@ def distance_to_boundary(samples, topology, resolution, max_distance=None):
     tree = cKDTree(pts)
     n_pts = len(pts)
     scale = float(np.abs(pts).max()) + 1.0
-    eps = 1e-12 * scale
+    eps = ROUNDING_EPS * scale
     half = 0.5 * h + eps
     bound = np.inf if max_distance is None else float(max_distance) + half
 

@@ -8,8 +8,10 @@ the file, the problem and, where it makes sense, the line or byte offset.
 """
 
 import os
+from typing import Union
 
 from .errors import MeshReadError
+from .mesh import TriMesh
 from .filebytes import load_bytes
 from .stl import looks_like_stl, parse_stl
 from .vrml import parse_vrml
@@ -22,11 +24,26 @@ _VRML_EXTENSIONS = (".wrl", ".vrml", ".wrz")
 _BOM = b"\xef\xbb\xbf"
 
 
-def read_mesh(path):
+def read_mesh(path: Union[str, "os.PathLike[str]"]) -> TriMesh:
     """Read an STL or VRML file into a :class:`TriMesh` (vertices in mm).
 
-    The format is chosen by content, then by extension; an unknown format
-    raises :class:`MeshReadError` naming the file and the supported formats.
+    The format is chosen by content, then by extension.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The mesh file: STL (ASCII or binary), VRML 1.0 or 2.0/97, gzip-compressed VRML.
+
+    Returns
+    -------
+    TriMesh
+        vertices (n, 3) float64 mm, triangles (m, 3) int64.
+
+    Raises
+    ------
+    MeshReadError
+        Naming the file and the problem (the line or byte where it makes sense); an
+        unknown format names the supported formats.
     """
     data = load_bytes(path)
     name = os.fspath(path)

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from typing import Optional, Tuple, Union
 
 from .errors import SettingsError
+from .tolerances import RELATIVE_EPS, UNIT_NORM_EPS
 
 METHODS = ("geodesic", "slicing-chain", "slicing-chain-modified", "slicing", "direct", "auto")
 LAYOUTS = ("auto", "rows", "square", "hex")
@@ -31,7 +32,15 @@ def _meta(unit, help, choices=None, cli=None):
 
 @dataclass(frozen=True)
 class Settings:
-    """Parameters of one pattern run (millimetres and degrees)."""
+    """Parameters of one pattern run (millimetres and degrees).
+
+    The one schema of the product: the CLI's options, the feature's properties
+    and the panel's fields are generated from these fields; each field's unit,
+    help text and choices are in its ``metadata`` (see :data:`FIELDS`).
+    ``max_a`` is the thesis' "max A" (degrees), the machine API's ``max_tilt``.
+    Build from a mapping with :meth:`from_mapping`; values are checked when a Settings
+    is made (:func:`validate`), which raises :class:`SettingsError` naming the setting.
+    """
 
     pitch: Optional[float] = field(default=None, metadata=_meta(
         "mm", "distance d between neighbouring points (or give dimple_diameter and density)"))
@@ -168,7 +177,7 @@ def parse_direction(value, name="direction"):
     if not all(math.isfinite(c) for c in vec):
         raise SettingsError("%s must be finite, got %r" % (name, value))
     norm = math.sqrt(sum(c * c for c in vec))
-    if norm < 1e-12:
+    if norm < UNIT_NORM_EPS:
         raise SettingsError("%s must not be the zero vector" % name)
     return tuple(c / norm for c in vec)
 
@@ -202,7 +211,7 @@ def validate(s):
         pitch = _number("pitch", s.pitch, "mm")
         if s.dimple_diameter is not None and s.density is not None:
             derived = pitch_from_density(s.dimple_diameter, s.density, s.layout_used)
-            if abs(derived - pitch) > 1e-9 * derived:
+            if abs(derived - pitch) > RELATIVE_EPS * derived:
                 raise SettingsError("give either the pitch or dimple_diameter with density, not both "
                                     "(they give %g mm, the pitch says %g mm)" % (derived, pitch))
         if pitch <= 0:

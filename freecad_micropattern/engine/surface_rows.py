@@ -29,6 +29,7 @@ from . import layouts, levelset
 from .geodesic import distance_from_seeds
 from .methods import Samples, anchor_plane, samples_from_placed
 from .placement import place_along_chains
+from .tolerances import MARGIN_SLACK
 
 SEEDS = ("plane", "boundary")
 
@@ -207,7 +208,7 @@ def _drop_near_boundary(samples, topology, margin):
     from .quality import distance_to_boundary
 
     gap = distance_to_boundary(samples.points, topology, margin / 2.0, max_distance=margin)
-    keep = gap >= margin * (1.0 - 1e-3)
+    keep = gap >= margin * (1.0 - MARGIN_SLACK)
     n_edge = int((~keep).sum())
     if n_edge:
         samples = _subset(samples, keep)

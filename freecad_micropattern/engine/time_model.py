@@ -14,6 +14,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .tolerances import GEOMETRIC_EPS
+
+
 @dataclass(frozen=True)
 class TimeModel:
     """Speeds and heights of the modelled machining time.
@@ -106,7 +109,7 @@ def modelled_time(xyz, tilt, rot, sequence, model, start=(0.0, 0.0, 0.0, 0.0)):
     T = np.asarray(tilt, dtype=np.float64)[seq]
     R = np.asarray(rot, dtype=np.float64)[seq]
     change = np.ones(len(seq), dtype=bool)
-    change[1:] = (np.abs(np.diff(T)) > 1e-9) | (np.abs(np.diff(R)) > 1e-9)
+    change[1:] = (np.abs(np.diff(T)) > GEOMETRIC_EPS) | (np.abs(np.diff(R)) > GEOMETRIC_EPS)
     run_start = np.flatnonzero(change)
     run_id = np.cumsum(change) - 1
     top = X[:, 2] + model.clearance

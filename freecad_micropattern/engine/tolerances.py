@@ -5,7 +5,8 @@ the slack is for.  Lengths are in mm, angles in degrees; "relative" values
 multiply a scale (a pitch, a length, a bounding-box diagonal).
 """
 
-#: Absolute slack (mm or deg) under which two coordinates, angles or lengths count as equal.
+#: Absolute slack (mm, deg or s) under which two coordinates, angles, lengths or times
+#: count as equal.
 GEOMETRIC_EPS = 1e-9
 
 #: Relative slack (times a pitch or length) so that a length of exactly k pitches fits k.
@@ -31,3 +32,9 @@ DIVISION_GUARD = 1e-300
 
 #: Slack (mm) of the G-code read-back on clearance heights and retract radii.
 CLEARANCE_EPS = 1e-3
+
+#: Relative change (times the mean edge length) under which an iteration has converged.
+CONVERGENCE_EPS = 1e-6
+
+#: Relative slack on a margin: a point 0.1 % nearer the boundary than the margin is kept.
+MARGIN_SLACK = 1e-3

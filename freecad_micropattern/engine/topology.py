@@ -7,6 +7,7 @@ source of truth for adjacency.
 """
 
 from dataclasses import dataclass, field
+from typing import Optional
 
 import numpy as np
 from scipy import sparse
@@ -14,6 +15,7 @@ from scipy.sparse import csgraph
 
 from .errors import TopologyError
 from .mesh import TriMesh
+from .tolerances import RELATIVE_EPS
 
 
 @dataclass
@@ -231,12 +233,24 @@ def orient_consistently(triangles, tri_edges, edge_verts, edge_tris, edge_count)
     return out, flip, bad
 
 
-def build_topology(mesh, weld_tolerance=None):
+def build_topology(mesh: TriMesh, weld_tolerance: Optional[float] = None) -> "Topology":
     """Clean a raw mesh and build its edge table.
 
-    mesh: :class:`TriMesh` as read (STL repeats every vertex).
-    weld_tolerance: mm; ``None`` means 1e-9 of the bounding-box diagonal.
-    Raises :class:`TopologyError` when no triangle is left.
+    Parameters
+    ----------
+    mesh : TriMesh, as read (STL repeats every vertex); vertices in mm
+    weld_tolerance : float or None, mm
+        ``None`` means 1e-9 of the bounding-box diagonal.
+
+    Returns
+    -------
+    Topology
+        The welded mesh with its edges, boundary edges and a cleaning report.
+
+    Raises
+    ------
+    TopologyError
+        No triangles, indices out of range, or no triangle left after cleaning.
     """
     verts = mesh.vertices
     tris = mesh.triangles
@@ -249,7 +263,7 @@ def build_topology(mesh, weld_tolerance=None):
     # Weld only the vertices that triangles use.
     used = np.unique(tris)
     diag = float(np.linalg.norm(np.ptp(verts[used], axis=0))) if len(used) else 0.0
-    tol = diag * 1e-9 if weld_tolerance is None else float(weld_tolerance)
+    tol = diag * RELATIVE_EPS if weld_tolerance is None else float(weld_tolerance)
     unique, index = weld_vertices(verts[used], tol)
     vertex_map = np.full(len(verts), -1, dtype=np.int64)
     vertex_map[used] = index

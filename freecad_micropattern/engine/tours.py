@@ -11,6 +11,8 @@ import time
 import numpy as np
 from scipy.spatial import cKDTree
 
+from .tolerances import GEOMETRIC_EPS
+
 DEFAULT_WINDOW = 40
 
 
@@ -93,7 +95,7 @@ def two_opt(tour, cost, window=DEFAULT_WINDOW, deadline=None, max_passes=100, mi
                 break
             i = np.arange(m)
             gain = edge[i] + edge[i + k] - c(ext[i], ext[i + k]) - c(ext[i + 1], ext[i + k + 1])
-            cand = np.flatnonzero(gain > 1e-9)
+            cand = np.flatnonzero(gain > GEOMETRIC_EPS)
             if cand.size == 0:
                 continue
             chosen = []

@@ -18,11 +18,16 @@ import math
 import os
 import stat
 import tempfile
+from typing import Optional, Union
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .errors import MicroPatternError
 from .machine_report import CSV_COLUMNS
+
+#: A file path as the writers take it.
+PathLike = Union[str, "os.PathLike[str]"]
 
 #: Rows encoded per block: small blocks keep the temporaries in cache.
 _BLOCK_ROWS = 4096
@@ -232,14 +237,32 @@ def machine_table(machine_xyz, b_deg, a_deg, points, normals, extra_columns=None
     return names, np.hstack(cols)
 
 
-def write_machine_csv(path, machine_xyz, b_deg, a_deg, points, normals, header=True,
-                      extra_columns=None):
+def write_machine_csv(path: PathLike, machine_xyz: ArrayLike, b_deg: ArrayLike,
+                      a_deg: ArrayLike, points: ArrayLike, normals: ArrayLike,
+                      header: bool = True, extra_columns: Optional[dict] = None) -> str:
     """Write the machine CSV of thesis appendix D (atomically).
 
-    machine_xyz: (N, 3) mm; b_deg, a_deg: (N,) deg; points: (N, 3) mm;
-    normals: (N, 3).  header: write the column-name row (False gives the
-    thesis' bare layout).  extra_columns: optional {name: (N,) numbers}
-    appended after the 11 columns, in order.  Returns the absolute path.
+    Parameters
+    ----------
+    path : str or os.PathLike
+    machine_xyz : (N, 3) float64, mm
+    b_deg, a_deg : (N,) float64, degrees
+    points : (N, 3) float64, mm
+    normals : (N, 3) float64, unit vectors
+    header : bool
+        Write the column-name row (False gives the thesis' bare layout).
+    extra_columns : dict or None
+        {name: (N,) numbers} appended after the 11 columns, in order.
+
+    Returns
+    -------
+    str
+        The absolute path written.
+
+    Raises
+    ------
+    MicroPatternError
+        Mismatched shapes, or a path that cannot be written.
     """
     names, table = machine_table(machine_xyz, b_deg, a_deg, points, normals, extra_columns)
 
@@ -302,8 +325,27 @@ def to_jsonable(obj):
     return str(obj)
 
 
-def write_json(path, obj, indent=2):
-    """Write ``obj`` as JSON (atomically, UTF-8, numpy types converted)."""
+def write_json(path: PathLike, obj, indent: int = 2) -> str:
+    """Write ``obj`` as JSON (atomically, UTF-8, numpy types converted).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+    obj : JSON-like data (dicts, lists, numbers, numpy arrays and scalars)
+    indent : int
+
+    Returns
+    -------
+    str
+        The absolute path written.
+
+    Raises
+    ------
+    MicroPatternError
+        A path that cannot be written.
+    ValueError
+        NaN or infinite numbers (not JSON).
+    """
     text = json.dumps(to_jsonable(obj), indent=indent, ensure_ascii=False, allow_nan=False)
 
     def write(handle):
