@@ -87,7 +87,6 @@ class _Reachability:
         return int(np.count_nonzero(~self.reachable))
 
 
-
 @dataclass
 class MachineResult(_Reachability):
     """Machine coordinates of a pattern.

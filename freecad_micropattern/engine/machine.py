@@ -101,6 +101,7 @@ class MachineSolution(_Reachability):
 
     @property
     def max_a(self):
+        """``max_tilt`` under the thesis' name (its CSV and report say "maximum A")."""
         return self.max_tilt
 
     @property
