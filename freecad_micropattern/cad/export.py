@@ -8,12 +8,19 @@ the engine directly; ``machine_profile`` and ``solve_machine`` keep their old
 shapes (an object with ``convention()``, and a ``(profile, solution)`` pair).
 """
 
-from ..engine import machine  # noqa: F401 - export.machine.check_signs (cad/feature.py)
+from ..engine import machine
 from ..engine import machine_export
-from ..engine.machine_export import (DEFAULT_PROFILE, EXCLUDED_LISTED,  # noqa: F401
+from ..engine.machine_export import (DEFAULT_PROFILE, EXCLUDED_LISTED,
                                      MachineOutput, excluded_report, gcode_module,
                                      machine_output, profile_names, thesis_convention,
                                      thesis_profile, write_gcode, write_machine_csv)
+
+
+#: Re-exported for the callers of this module (``export.machine`` is cad/feature.py's).
+__all__ = ["DEFAULT_PROFILE", "EXCLUDED_LISTED", "MachineOutput", "excluded_report",
+           "gcode_module", "machine", "machine_output", "machine_profile", "profile_names",
+           "solve_machine", "thesis_convention", "thesis_profile", "write_gcode",
+           "write_machine_csv"]
 
 
 class _ThesisEntry:
