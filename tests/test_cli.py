@@ -24,7 +24,8 @@ import freecad_micropattern
 from freecad_micropattern import cli
 from freecad_micropattern.cli import cad_layer as cli_cad_layer
 from freecad_micropattern.cli import compute as cli_compute
-from freecad_micropattern.engine.machine import CSV_COLUMNS, solve_thesis
+from freecad_micropattern.engine.machine import CSV_COLUMNS
+from thesis_reference import solve_thesis
 from freecad_micropattern.engine.settings import FIELDS, METHODS
 from freecad_micropattern.engine.writers import read_machine_csv
 

@@ -22,8 +22,9 @@ import numpy as np
 from . import chains as chains_mod
 from . import levelset
 from .placement import place_along_chains
+from .tolerances import DIRECTION_EPS, GEOMETRIC_EPS, RELATIVE_EPS
 
-_EPS = 1e-9
+_EPS = RELATIVE_EPS
 
 
 @dataclass
@@ -114,7 +115,6 @@ def slicing_chain(topology, direction, pitch, margin, mode="centred", layout="ro
     ``hex`` align the rows' phases (``layouts``), hex with planes d·√3/2 apart.
     """
     from . import layouts
-    from .surface_rows import anchor_plane
 
     f = levelset.plane_field(topology.mesh.vertices, direction)
     if layout == "rows":
@@ -162,6 +162,37 @@ def perpendicular_axes(direction):
     return out
 
 
+def anchor_plane(topology, direction, segs=None, chains=None):
+    """``(normal, offset, side_axis)`` of the plane whose cut sets every row's phase.
+
+    The plane contains the slicing direction and crosses the rows: its normal
+    is the main direction of the longest row (made perpendicular to the
+    slicing direction) and it passes through that row's middle; without rows,
+    the world axis along which the surface extends most.  ``side_axis`` picks
+    one of a loop's two crossings.
+    """
+    u = np.asarray(direction, float)
+    u = u / np.linalg.norm(u)
+    a = None
+    centre = topology.mesh.bounds().mean(axis=0)
+    if segs is not None and chains is not None and chains.n_chains:
+        c = int(np.argmax(chains.chain_length))
+        pts = segs.node_points[segs.seg_start[chains.seg_chain == c]]
+        if len(pts) >= 2:
+            centre = pts.mean(axis=0)
+            _, _, vt = np.linalg.svd(pts - centre, full_matrices=False)
+            t = vt[0] - (vt[0] @ u) * u
+            if np.linalg.norm(t) > DIRECTION_EPS:
+                a = t / np.linalg.norm(t)
+    if a is None:
+        a, b = perpendicular_axes(u)
+        verts = topology.mesh.vertices
+        if np.ptp(verts @ b) > np.ptp(verts @ a):
+            a = b
+    side = np.cross(u, a)
+    return a, float(centre @ a), side
+
+
 def direction_curve(topology, direction, cut_normal=None):
     """The thesis' direction curve (2.5.5) as an ordered polyline.
 
@@ -179,7 +210,7 @@ def direction_curve(topology, direction, cut_normal=None):
     best = (None, None, -1.0)
     for w in candidates:
         w = w - (w @ u) * u
-        if np.linalg.norm(w) < 1e-9:
+        if np.linalg.norm(w) < GEOMETRIC_EPS:
             continue
         w = w / np.linalg.norm(w)
         f = mesh.vertices @ w
@@ -280,7 +311,7 @@ def direct(topology, pitch, margin):
     o_idx = np.where(second == nb_prev, longest, (longest + 1) % 3)
     a_idx = np.where(second == nb_prev, (longest + 1) % 3, longest)
     b_idx = 3 - o_idx - a_idx
-    O, A, B = c[rows, o_idx], c[rows, a_idx], c[rows, b_idx]
+    A, B = c[rows, a_idx], c[rows, b_idx]
     len_oa = side[rows, longest]
     len_ab = np.linalg.norm(B - A, axis=1)
     d = float(pitch)
