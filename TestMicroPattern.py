@@ -290,7 +290,7 @@ class MicroPatternFeatureTest(unittest.TestCase):
 
 
     def test_named_machine_profile_csv_is_the_cli_csv(self):
-        from freecad_micropattern.cad import export
+        from freecad_micropattern.engine import machine_export as export
         names = [n for n in export.profile_names() if n != export.DEFAULT_PROFILE]
         if not names:
             self.skipTest("no machine profiles besides the thesis kinematics yet")

@@ -447,15 +447,6 @@ class MicroPatternGuiTest(unittest.TestCase):
         doc.save()
         Gui.Selection.clearSelection()
         Gui.Selection.addSelection(doc.Name, small.Name)
-        from freecad_micropattern.gui import exporting
-        if not exporting.gcode_available():
-            State.watchdog.expect("message", testing.QtGui.QMessageBox.Ok)
-            Gui.runCommand("MicroPattern_ExportGCode", 0)
-            testing.process(0.05)
-            kind, text = State.watchdog.seen[-1]
-            self.assertEqual(kind, "message")
-            self.assertIn("not available yet", text)
-            return
         ours = os.path.join(State.tmp, "gui.ngc")
         State.watchdog.expect("file", ours)
         Gui.runCommand("MicroPattern_ExportGCode", 0)

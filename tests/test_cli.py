@@ -616,7 +616,9 @@ def test_cad_results_are_reported(tmp_path, monkeypatch, capsys):
             row=np.zeros(3, int), chain=np.zeros(3, int),
             quality={"coverage": 0.9, "area_mm2": 3.0, "deviation_max": 1e-9},
             timings={"load": 0.1, "total": 0.2}, tessellation={"triangles": 8, "area_mm2": 3.0},
-            settings=settings, info={"engine": {"levels": 2}})
+            settings=settings, info={"engine": {"levels": 2}},
+            # the attribute names every pattern result has (engine and CAD layer alike)
+            direction=None, area=3.0, bounds=[[0.0, 0.0, 0.0], [1.0, 0.0, 1.0]])
 
     fake = types.SimpleNamespace(pattern_file=pattern_file, describe_file=lambda p: {"faces": []})
     monkeypatch.setattr(cli_cad_layer, "load_cad_layer", lambda: (fake, None))

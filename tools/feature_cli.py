@@ -10,7 +10,7 @@ shipped package; import it as ``tools.feature_cli`` with the repository on
 
 import dataclasses
 
-from freecad_micropattern.cad import export
+from freecad_micropattern.engine import machine_export
 from freecad_micropattern.cad.face_links import face_spec
 from freecad_micropattern.cad.feature_properties import (SETTING_PROPERTIES, machine_values,
                                                          settings_values)
@@ -39,7 +39,7 @@ def command_line(obj, input_path="part.FCStd", out=None):
             continue
         args.append("%s=%s" % (flag, repr(value) if p.kind is float else value))
     m = machine_values(obj)
-    if m["profile"] != export.DEFAULT_PROFILE:
+    if m["profile"] != machine_export.DEFAULT_PROFILE:
         args.append("--machine=%s" % m["profile"])
     if tuple(m["signs"]) != (1.0, 1.0, 1.0):
         args.append("--signs=%s" % ",".join(repr(float(c)) for c in m["signs"]))

@@ -30,21 +30,21 @@ import time
 
 import numpy as np
 
+from ..engine import machine_export
 from ..engine.errors import MicroPatternError
 from ..engine.settings import Settings
-from . import export
 from .face_links import face_spec, global_shape, normalise_links, resolve_faces  # noqa: F401
-from .feature_properties import (BY_FIELD, MACHINE_PROPERTIES, RENAMES,  # noqa: F401
+from .feature_properties import (TYPE, BY_FIELD, MACHINE_PROPERTIES, RENAMES,  # noqa: F401
                                  RESULT_PROPERTIES, SETTING_PROPERTIES, SettingProperty,
                                  add_properties, apply_machine, apply_settings, machine_values,
                                  settings_from_object, settings_values)
+from .feature_export import report_of, write_csv, write_gcode  # noqa: F401
 from .freecad_env import import_freecad
 from .proxy_state import ProxyState
+from .solve import compute, no_points_message, pattern_and_solve  # noqa: F401
 
 FreeCAD, Part, Mesh, MeshPart = import_freecad()
 
-#: The proxy's type string (scripts test ``obj.Proxy.Type == "MicroPattern"``).
-TYPE = "MicroPattern"
 #: Version of the property set; :meth:`MicroPatternFeature.onDocumentRestored` upgrades older ones.
 VERSION = 1
 
@@ -57,56 +57,6 @@ def run_key(faces, settings):
         h.update(label.encode())
         h.update(face.exportBrepToString().encode())
     return h.hexdigest()
-
-
-def compute(faces, settings):
-    """Pattern resolved faces: :func:`run.pattern_faces` (what the CLI runs).
-
-    A face OpenCASCADE cannot mesh makes the CAD layer fail with a bare
-    RuntimeError ("Face has no triangulation"); that is turned into a
-    :class:`MicroPatternError` naming the face.  Any other failure is a bug
-    and propagates unchanged.
-    """
-    from .run import pattern_faces
-
-    try:
-        return pattern_faces(faces, settings)
-    except MicroPatternError:
-        raise
-    except Exception as exc:  # noqa: BLE001 - diagnosed below, re-raised if not a face problem
-        bad = untessellatable(faces, settings)
-        if not bad:
-            raise
-        raise MicroPatternError(
-            "%s cannot be tessellated (%s): the face is degenerate or broken; check it with "
-            "Part > Check geometry, or leave it out of the pattern"
-            % (", ".join(bad), str(exc).strip() or type(exc).__name__)) from None
-
-
-def untessellatable(faces, settings):
-    """Labels of the faces that OpenCASCADE cannot mesh on their own."""
-    from .tessellate import default_deflection
-
-    area = sum(float(f.Area) for _, f in faces)
-    pitch = settings.pitch or 1.0
-    deflection = settings.deflection or default_deflection(pitch, area)
-    bad = []
-    for label, face in faces:
-        try:
-            mesh = MeshPart.meshFromShape(Shape=face.copy(), LinearDeflection=deflection,
-                                          AngularDeflection=0.5, Relative=False)
-            ok = mesh.CountFacets > 0 and float(face.Area) > 0.0
-        except Exception:  # noqa: BLE001 - OCC refuses the face: that is the answer
-            ok = False
-        if not ok:
-            bad.append(label)
-    return bad
-
-
-def no_points_message(settings, area):
-    return ("no points were placed on %.4g mm² with pitch %g mm, method %s, direction %s; try "
-            "another direction or method, or a smaller pitch"
-            % (area, settings.pitch, settings.method, settings.direction))
 
 
 def _vectors(array):
@@ -150,7 +100,7 @@ class MicroPatternFeature(ProxyState):
         added = add_properties(obj)
         if "MachineProfile" not in added and hasattr(obj, "MachineProfile"):
             current = obj.MachineProfile
-            names = export.profile_names()
+            names = machine_export.profile_names()
             if current not in names:
                 names.append(current)
             if list(obj.getEnumerationsOfProperty("MachineProfile")) != names:
@@ -175,15 +125,7 @@ class MicroPatternFeature(ProxyState):
                 key, cached = pending
                 if key == run_key(faces, settings):
                     result = cached
-            if result is None:
-                result = compute(faces, settings)
-            if result.count == 0:
-                raise MicroPatternError(no_points_message(settings, result.tessellation.get(
-                    "area_mm2", 0.0)))
-            mach = machine_values(obj)
-            solved = export.machine_output(result.points, result.normals, mach["max_a"],
-                                           mach["signs"], mach["offset"], mach["profile"],
-                                           result.row)
+            result, solved = pattern_and_solve(faces, settings, machine_values(obj), result)
         except MicroPatternError as exc:
             self._fail(obj, str(exc))
             return
@@ -343,80 +285,3 @@ def make_pattern(faces, doc=None, name="MicroPattern", view_provider=None, recom
             raise MicroPatternError(status[len("error: "):] if status.startswith("error: ")
                                     else status)
     return obj
-
-
-def _export_input(obj):
-    """(points (N, 3), normals (N, 3), machine_values) of a pattern with points to export."""
-    if not is_pattern(obj):
-        raise MicroPatternError("%s is not a MicroPattern feature" % getattr(obj, "Label", obj))
-    if obj.Count == 0:
-        raise MicroPatternError("%s has no points to export (%s)" % (obj.Label, obj.Status))
-    points, normals, _ = obj.Proxy.arrays(obj)
-    return points, normals, machine_values(obj)
-
-
-def write_csv(obj, path, report=None):
-    """Write the feature's machine CSV to ``path`` (the CLI's writer and machine rule).
-
-    report: optional path of a JSON report beside it (:func:`report_of`).
-    Returns the CSV path.
-    """
-    points, normals, m = _export_input(obj)
-    out = export.machine_output(points, normals, m["max_a"], m["signs"], m["offset"],
-                                m["profile"], obj.Proxy.rows(obj))
-    written = out.write_csv(path, header=m["header"])
-    if report is not None:
-        from ..engine.writers import write_json
-
-        write_json(report, report_of(obj, out, written, report))
-    return written
-
-
-def report_of(obj, output, csv_path=None, report_path=None):
-    """The JSON report of a feature's export: the command line's keys that a saved feature
-    holds (settings, counts, quality, excluded points, machine), without its timings."""
-    from .._version import __version__
-
-    m = machine_values(obj)
-    n = int(obj.Count)
-    n_excl = int(output.n_excluded)
-    if output.plan is None:
-        machine = export.machine_profile(m["max_a"], m["signs"], m["offset"]).convention()
-    else:
-        from ..engine import machining
-
-        machine = machining.convention(output.plan)
-    direction = getattr(obj, "DirectionUsed", None)
-    doc = obj.Document
-    return {
-        "tool": {"name": "MicroPattern", "version": __version__, "command": "workbench export"},
-        "input": doc.FileName or doc.Name,
-        "object": obj.Label,
-        "faces": obj.FaceSpec,
-        "outputs": {"csv": csv_path, "report": report_path, "header": m["header"],
-                    "rows": n - n_excl},
-        "settings": settings_values(obj),
-        "counts": {"points": n, "written": n - n_excl, "excluded": n_excl},
-        "area_mm2": float(obj.Area),
-        "coverage": float(obj.Coverage),
-        "quality": {"coverage": float(obj.Coverage), "within5": float(obj.Within5),
-                    "crowded": float(obj.Crowded), "holes": float(obj.Holes),
-                    "deviation_max": float(obj.DeviationMax),
-                    "normal_error_max_deg": float(obj.NormalErrorMax)},
-        "pitch_used_mm": float(obj.PitchUsed),
-        "direction": None if direction is None else [float(c) for c in direction],
-        "deflection_used_mm": float(obj.DeflectionUsed),
-        "excluded": export.excluded_report(output.solution),
-        "machine": machine,
-        "status": obj.Status,
-    }
-
-
-def write_gcode(obj, path, title=None):
-    """Write a G-code program of the feature (the command line's ``--machine P --gcode``)."""
-    points, normals, m = _export_input(obj)
-    if title is None:
-        import os
-        title = os.path.basename(obj.Document.FileName) if obj.Document.FileName else obj.Label
-    return export.write_gcode(path, points, normals, m["max_a"], m["signs"], m["offset"],
-                              m["profile"], obj.Proxy.rows(obj), title)

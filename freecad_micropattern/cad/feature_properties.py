@@ -14,10 +14,13 @@ import typing
 
 from ..engine.settings import FIELDS, Settings
 from ..engine.errors import MicroPatternError, SettingsError
-from . import export
+from ..engine import kinematics, machine_export
 from .freecad_env import QT_TRANSLATE_NOOP, import_freecad
 
 FreeCAD, Part, Mesh, MeshPart = import_freecad()
+
+#: The pattern proxy's type string (scripts test ``obj.Proxy.Type == "MicroPattern"``).
+TYPE = "MicroPattern"
 
 SETTINGS_GROUP = "Pattern"
 MACHINE_GROUP = "Machine"
@@ -288,8 +291,8 @@ def add_properties(obj):
         if _add(obj, type_id, name, MACHINE_GROUP, doc):
             added.append(name)
             if name == "MachineProfile":
-                obj.MachineProfile = export.profile_names()
-                obj.MachineProfile = export.DEFAULT_PROFILE
+                obj.MachineProfile = machine_export.profile_names()
+                obj.MachineProfile = machine_export.DEFAULT_PROFILE
             elif name == "MachineSigns":
                 obj.MachineSigns = FreeCAD.Vector(1, 1, 1)
             elif name == "CsvHeader":
@@ -313,8 +316,8 @@ def machine_values(obj):
     return {"max_a": values.get("max_a"),
             "signs": tuple(getattr(obj, "MachineSigns", FreeCAD.Vector(1, 1, 1))),
             "offset": tuple(getattr(obj, "MachineOffset", FreeCAD.Vector())),
-            "profile": str(getattr(obj, "MachineProfile", export.DEFAULT_PROFILE)
-                           or export.DEFAULT_PROFILE),
+            "profile": str(getattr(obj, "MachineProfile", machine_export.DEFAULT_PROFILE)
+                           or machine_export.DEFAULT_PROFILE),
             "header": bool(getattr(obj, "CsvHeader", True))}
 
 
@@ -328,11 +331,11 @@ def apply_machine(obj, machine):
         if obj.MachineProfile != machine["profile"]:
             obj.MachineProfile = machine["profile"]
     if "signs" in machine:
-        signs = FreeCAD.Vector(*export.machine.check_signs(machine["signs"]).tolist())
+        signs = FreeCAD.Vector(*kinematics.check_signs(machine["signs"]).tolist())
         if obj.MachineSigns != signs:
             obj.MachineSigns = signs
     if "offset" in machine:
-        offset = FreeCAD.Vector(*export.machine.check_offset(machine["offset"]).tolist())
+        offset = FreeCAD.Vector(*kinematics.check_offset(machine["offset"]).tolist())
         if obj.MachineOffset != offset:
             obj.MachineOffset = offset
     if "header" in machine and bool(obj.CsvHeader) != bool(machine["header"]):

@@ -61,7 +61,28 @@ class CadPatternResult:
 
     @property
     def count(self):
+        """Number of points N."""
         return len(self.points)
+
+    # The names below are shared with the engine's ``PatternResult``, so a
+    # caller reads either result the same way.
+    @property
+    def direction(self):
+        """(3,) float64 slicing direction the engine used, or None (``direct``)."""
+        return None if self.engine is None else self.engine.direction
+
+    @property
+    def bounds(self):
+        """[[xmin, ymin, zmin], [xmax, ymax, zmax]] (mm) of the tessellated faces, or None."""
+        return None if self.engine is None else self.engine.bounds
+
+    @property
+    def area(self):
+        """Area (mm²) of the patterned faces (exact where the quality report measured it)."""
+        area = self.quality.get("area_mm2", self.tessellation.get("area_mm2"))
+        if area is None and self.engine is not None:
+            return self.engine.area
+        return None if area is None else float(area)
 
 
 def _as_faces(faces):

@@ -8,7 +8,6 @@ import os
 import time
 import traceback
 
-from freecad_micropattern._version import __version__
 from freecad_micropattern.engine.errors import MicroPatternError
 
 from .errors import EXIT_INTERNAL, EXIT_OK, EXIT_USAGE, internal_message, user_message
@@ -114,9 +113,11 @@ def _run_jobs(records, prepared, progress, quiet, debug):
 
 def _combined_report(name, records, seconds):
     """The combined report of a job file: every job's record and the totals."""
+    from freecad_micropattern.engine.report import tool_entry
+
     ok = [r for r in records if r.get("status") == "ok"]
     return {
-        "tool": {"name": "MicroPattern", "version": __version__, "command": "batch"},
+        "tool": tool_entry("batch"),
         "job_file": name,
         "jobs": records,
         "totals": {"jobs": len(records), "ok": len(ok), "failed": len(records) - len(ok),

@@ -40,45 +40,25 @@ class Outcome:
         self.pipeline = pipeline
 
 
-def _bounds_of(obj):
-    """[[xmin, ymin, zmin], [xmax, ymax, zmax]] of the surface a result lies on, or None."""
-    for attr in ("topology", "mesh", "engine"):
-        inner = getattr(obj, attr, None)
-        if inner is None:
-            continue
-        inner = getattr(inner, "topology", None) or inner      # engine PatternResult
-        mesh = getattr(inner, "mesh", inner)
-        if hasattr(mesh, "bounds"):
-            try:
-                return [list(map(float, row)) for row in mesh.bounds()]
-            except Exception:  # noqa: BLE001 - only a message depends on it
-                pass
-    return None
+def _outcome(result, job, pipeline, extra_timings=None):
+    """An :class:`Outcome` from an engine ``PatternResult`` or a ``CadPatternResult``.
 
-
-def _outcome(result, job, pipeline, extra_timings=None, tessellation=None, bounds=None):
-    """An :class:`Outcome` from an engine PatternResult or a CAD layer result."""
+    Both results have the same attribute names (points, normals, face_ids,
+    face_labels, row, chain, direction, quality, timings, info, settings,
+    tessellation, bounds, area).
+    """
     import numpy as np
 
-    quality = dict(getattr(result, "quality", None) or {})
-    tess = dict(tessellation or getattr(result, "tessellation", None) or {})
-    area = quality.get("area_mm2")
-    if area is None:
-        area = tess.get("area_mm2", tess.get("area"))
     timings = dict(extra_timings or {})
-    timings.update(getattr(result, "timings", None) or {})
-    direction = getattr(result, "direction", None)
-    if direction is None:
-        direction = getattr(getattr(result, "engine", None), "direction", None)
-    info = dict(getattr(result, "info", None) or {})
+    timings.update(result.timings)
+    direction = result.direction
     return Outcome(np.asarray(result.points, float).reshape(-1, 3),
                    np.asarray(result.normals, float).reshape(-1, 3),
-                   getattr(result, "face_ids", None), getattr(result, "face_labels", None),
-                   getattr(result, "row", None), getattr(result, "chain", None),
-                   quality, timings, tess, info,
-                   getattr(result, "settings", None) or job.settings,
+                   result.face_ids, result.face_labels, result.row, result.chain,
+                   dict(result.quality), timings, dict(result.tessellation), dict(result.info),
+                   result.settings or job.settings,
                    None if direction is None else np.asarray(direction, float).tolist(),
-                   area, bounds or _bounds_of(result) or tess.get("bounds"), pipeline)
+                   result.area, result.bounds, pipeline)
 
 
 def across(bounds):
@@ -130,13 +110,9 @@ def _pattern_mesh_file(job, progress, cad):
         else:
             result = pattern(mesh, job.settings)
             pipeline = "engine"
-    tess = None
+    outcome = _outcome(result, job, pipeline, timings)
     if pipeline == "engine":
-        tess = {"source": "mesh file", "triangles": int(result.topology.mesh.n_triangles),
-                "vertices": int(result.topology.mesh.n_vertices)}
-    outcome = _outcome(result, job, pipeline, timings, tess, bounds)
-    if pipeline == "engine" and outcome.area is None:
-        outcome.area = float(result.topology.mesh.area())
+        outcome.tessellation = dict(source="mesh file", **outcome.tessellation)
     return outcome
 
 

@@ -4,7 +4,6 @@ import os
 import sys
 import time
 
-from freecad_micropattern._version import __version__
 from freecad_micropattern.engine.errors import MicroPatternError
 
 from . import compute
@@ -48,74 +47,62 @@ def face_summary(outcome):
 def _machine(job, outcome, progress):
     """Solve the machine and write the CSV.
 
-    Returns (profile or None, solution, machine report or None, timings):
-    without a machine job the thesis kinematics (shared with the workbench,
-    cad/export.py, so both write the same CSV); with one, the profile, order
-    and G-code of engine/machining.py, which writes the CSV itself.
+    Returns (solution, the report's machine entry, machine job report or None,
+    timings): without a machine job the thesis kinematics through
+    :func:`engine.machine_export.solve_pattern` (what the workbench runs, so
+    both write the same CSV); with one, the profile, order and G-code of
+    engine/machining.py, which writes the CSV itself.
     """
-    from freecad_micropattern.cad import export
+    from freecad_micropattern.engine import machine_export
 
     n = len(outcome.points)
     mjob = job.machine
-    profile = machine_report = None
+    machine_report = None
     t = time.perf_counter()
     if mjob is None:
         with progress.stage("machine angles for %d points" % n):
-            profile, solved = export.solve_machine(outcome.points, outcome.normals,
-                                                   job.settings.max_a, job.signs, job.offset)
+            output = machine_export.solve_pattern(
+                outcome.points, outcome.normals, outcome.row, job.settings.max_a,
+                {"profile": machine_export.DEFAULT_PROFILE, "signs": job.signs,
+                 "offset": job.offset}, lambda: no_points_error(job, outcome))
+        solved, machine = output.solution, output.machine
     else:
         from freecad_micropattern.engine import machining
 
+        if n == 0:
+            raise no_points_error(job, outcome)
         with progress.stage("machine %s, order %s, %d points"
                             % (mjob.profile.name, mjob.order, n)):
             plan, machine_report = machining.run(
                 mjob, outcome.points, outcome.normals, outcome.row, job.settings.max_a,
                 job.out, job.header, title=os.path.basename(job.input))
-        solved = plan.solution
+        solved, machine = plan.solution, machine_report["machine"]
     timings = {"machine": time.perf_counter() - t}
     t = time.perf_counter()
     if mjob is None:
         with progress.stage("writing %s" % os.path.basename(job.out)):
-            export.write_machine_csv(job.out, solved, header=job.header)
+            output.write_csv(job.out, header=job.header)
     timings["write_csv"] = time.perf_counter() - t
-    return profile, solved, machine_report, timings
+    return solved, machine, machine_report, timings
 
 
-def _report(job, outcome, solved, timings, command):
-    """The JSON report of a run, without its machine entries."""
-    from freecad_micropattern.cad import export
+def _report(job, outcome, solved, machine, timings, command):
+    """The JSON report of a run (:func:`engine.report.pattern_report`), without the entries
+    of a machine job."""
+    from freecad_micropattern.engine.report import pattern_report
 
-    n = len(outcome.points)
-    n_excl = solved.n_excluded
-    settings = outcome.settings or job.settings
-    quality = outcome.quality
-    return {
-        "tool": {"name": "MicroPattern", "version": __version__, "command": command},
-        "input": job.input,
-        "faces": job.faces,
-        "outputs": {"csv": job.out, "report": job.report, "header": job.header,
-                    "rows": int(n - n_excl)},
-        "settings": settings.as_dict() if hasattr(settings, "as_dict") else settings,
-        "counts": {"points": int(n), "written": int(n - n_excl), "excluded": int(n_excl)},
-        "area_mm2": outcome.area if outcome.area is not None else quality.get("area_mm2"),
-        "coverage": quality.get("coverage"),
-        "quality": quality,
-        "timings": timings,
-        "tessellation": outcome.tessellation,
-        "direction": outcome.direction,
-        "faces_patterned": face_summary(outcome),
-        "excluded": export.excluded_report(solved),
-        "info": outcome.info,
-        "pipeline": outcome.pipeline,
-    }
+    outputs = {"csv": job.out, "report": job.report, "header": job.header}
+    return pattern_report(command, job.input, job.faces, outputs, outcome.settings or job.settings,
+                          len(outcome.points), solved, machine, outcome.area, outcome.quality,
+                          outcome.direction, timings=timings, tessellation=outcome.tessellation,
+                          faces_patterned=face_summary(outcome), info=outcome.info,
+                          pipeline=outcome.pipeline)
 
 
-def _add_machine_report(report, profile, machine_report):
-    """The machine convention, and the order, G-code and sidecar of a machine job."""
+def _add_machine_report(report, machine_report):
+    """The order, G-code and sidecar of a machine job."""
     if machine_report is None:
-        report["machine"] = profile.convention()
         return
-    report["machine"] = machine_report["machine"]
     report["order"] = machine_report["order"]
     report["outputs"]["sidecar"] = machine_report["sidecar"]
     if machine_report["gcode"]:
@@ -143,14 +130,12 @@ def run_job(job, progress, command="pattern"):
     # Through the module, so that a test can replace compute_pattern.
     outcome = compute.compute_pattern(job, progress)
     n = len(outcome.points)
-    if n == 0:
-        raise no_points_error(job, outcome)
-    profile, solved, machine_report, machine_timings = _machine(job, outcome, progress)
+    solved, machine, machine_report, machine_timings = _machine(job, outcome, progress)
     timings = dict(outcome.timings)
     timings.update(machine_timings)
     timings["run_total"] = time.perf_counter() - t0
-    report = _report(job, outcome, solved, timings, command)
-    _add_machine_report(report, profile, machine_report)
+    report = _report(job, outcome, solved, machine, timings, command)
+    _add_machine_report(report, machine_report)
     if job.plot:
         _plot(job, outcome, report, progress)
     with progress.stage("writing %s" % os.path.basename(job.report)):

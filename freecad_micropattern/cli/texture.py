@@ -3,7 +3,6 @@
 import os
 import sys
 
-from freecad_micropattern._version import __version__
 from freecad_micropattern.engine.errors import MicroPatternError
 
 from . import cad_layer
@@ -117,7 +116,7 @@ def cmd_texture(args):
             input_path, settings, args.feature, args.diameter, args.depth, out, report,
             faces=args.faces, fuse=args.fuse, skip_boundary=args.skip_boundary,
             drill_point=not args.flat_bottom, point_angle=args.point_angle,
-            strategy=args.strategy, tile_size=args.tile_size, progress=tell, version=__version__)
+            strategy=args.strategy, tile_size=args.tile_size, progress=tell)
     if not args.quiet:
         _print_summary(args, input_path, out, report, rep)
     return EXIT_OK

@@ -14,7 +14,7 @@ No submodule may share a name with an export here: importing a submodule binds
 it on the package and would hide the function of the same name.
 """
 
-import importlib
+from .._lazy import lazy_exports
 
 _EXPORTS = {
     "MicroPatternError": "errors",
@@ -34,14 +34,4 @@ _EXPORTS = {
 __all__ = sorted(_EXPORTS)
 
 
-def __getattr__(name):
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError("module %r has no attribute %r" % (__name__, name))
-    value = getattr(importlib.import_module("." + module, __name__), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__():
-    return sorted(list(globals()) + list(_EXPORTS))
+__getattr__, __dir__ = lazy_exports(__name__, globals(), _EXPORTS)

@@ -176,10 +176,12 @@ class MachineOutput:
     machining plan of a named profile (None for the thesis kinematics).
     """
 
-    def __init__(self, solution, plan=None, profile=DEFAULT_PROFILE):
+    def __init__(self, solution, plan=None, profile=DEFAULT_PROFILE, machine=None):
         self.solution = solution
         self.plan = plan
         self.profile = profile
+        #: the report's "machine" entry (profile, kinematics, signs, offset, limits)
+        self.machine = machine
 
     @property
     def reachable(self):
@@ -223,14 +225,15 @@ def machine_output(points: ArrayLike, normals: ArrayLike, max_tilt: Optional[flo
     """
     name = profile or DEFAULT_PROFILE
     if name == DEFAULT_PROFILE:
-        return MachineOutput(solve_machine(points, normals, max_tilt, signs, offset))
+        return MachineOutput(solve_machine(points, normals, max_tilt, signs, offset),
+                             machine=thesis_convention(max_tilt, signs, offset))
     from . import machining
 
     prof = resolve_profile(name, signs, offset)
     plan = machining.make_plan(np.asarray(points, dtype=np.float64).reshape(-1, 3),
                                np.asarray(normals, dtype=np.float64).reshape(-1, 3),
                                prof, "none", 0.0, rows, max_tilt, None, compare=False)
-    return MachineOutput(plan.solution, plan, name)
+    return MachineOutput(plan.solution, plan, name, machine=machining.convention(plan))
 
 
 def write_gcode(path, points: ArrayLike, normals: ArrayLike, max_tilt: Optional[float] = None,
@@ -263,8 +266,31 @@ def write_gcode(path, points: ArrayLike, normals: ArrayLike, max_tilt: Optional[
     return written
 
 
-def gcode_module():
-    """The engine's G-code front end (:mod:`.machining` with :mod:`.gcode`)."""
-    from . import machining
+def solve_pattern(points: ArrayLike, normals: ArrayLike, rows, max_tilt: Optional[float],
+                  machine: dict, no_points) -> MachineOutput:
+    """Refuse an empty pattern, else solve its machine: the one step every front end runs.
 
-    return machining
+    The feature's recompute, the task panel's preview and the command line
+    (without ``--machine``) all call this after patterning.
+
+    Parameters
+    ----------
+    points, normals : (N, 3) float64, mm and unit vectors
+    rows : (N,) int64 or None
+        The pattern's row of every point.
+    max_tilt : float or None
+        Degrees (the settings' ``max_a``).
+    machine : dict
+        ``{"profile": name or file, "signs": (3,), "offset": (3,) mm}``.
+    no_points : callable
+        Returns the :class:`MicroPatternError` to raise when N == 0 (its text
+        says, in the caller's words, what to try).
+
+    Returns
+    -------
+    MachineOutput
+    """
+    if len(points) == 0:
+        raise no_points()
+    return machine_output(points, normals, max_tilt, machine.get("signs", _ONES),
+                          machine.get("offset", _ZEROS), machine.get("profile"), rows)

@@ -55,7 +55,29 @@ class PatternResult:
 
     @property
     def count(self):
+        """Number of points N."""
         return len(self.points)
+
+    # The names below are shared with ``cad.run.CadPatternResult``, so a caller
+    # reads either result the same way.
+    face_labels = None      #: a mesh has no named faces
+
+    @property
+    def tessellation(self):
+        """The mesh the points lie on: ``{"triangles": int, "vertices": int}``."""
+        mesh = self.topology.mesh
+        return {"triangles": int(mesh.n_triangles), "vertices": int(mesh.n_vertices)}
+
+    @property
+    def bounds(self):
+        """[[xmin, ymin, zmin], [xmax, ymax, zmax]] (mm) of the mesh the points lie on."""
+        return [[float(c) for c in row] for row in self.topology.mesh.bounds()]
+
+    @property
+    def area(self):
+        """Area (mm²) of the patterned surface."""
+        area = self.quality.get("area_mm2")
+        return float(self.topology.mesh.area()) if area is None else float(area)
 
 
 def topology_vertex_normals(topology):
@@ -249,7 +271,7 @@ def _tried(topology, settings):
     if method_list == ("direct",):
         tried = [("direct", None)]
     seen = set()
-    return [t for t in tried if not (t[0], None if t[1] is None else tuple(t[1])) in seen
+    return [t for t in tried if (t[0], None if t[1] is None else tuple(t[1])) not in seen
             and not seen.add((t[0], None if t[1] is None else tuple(t[1])))]
 
 

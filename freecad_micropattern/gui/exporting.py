@@ -1,6 +1,6 @@
 """File dialogs and messages of the export commands (CSV, G-code).
 
-The files themselves are written by the shared writers (``cad.export``,
+The files themselves are written by the shared writers (``engine.machine_export``,
 ``cad.feature.write_csv``), so they are identical to the command line's.
 Dialogs are Qt's own (not the desktop's native one) unless the user turned
 FreeCAD's "use native file dialog" preference on: Qt's dialog behaves the
@@ -13,13 +13,9 @@ import FreeCAD
 import FreeCADGui as Gui
 from PySide import QtGui
 
-from ..cad import export, feature
+from ..cad import feature
+from ..engine import machine_export
 from ..engine.errors import MicroPatternError
-
-GCODE_NOT_AVAILABLE = (
-    "G-code export is not available yet: it comes with the machine-output work "
-    "(machine profiles, hole ordering, post-processors). Export the machine CSV meanwhile.")
-
 
 def _native_dialogs():
     group = FreeCAD.ParamGet("User parameter:BaseApp/Preferences/Dialog")
@@ -62,11 +58,6 @@ def show_error(title, message):
     QtGui.QMessageBox.warning(Gui.getMainWindow(), title, message)
 
 
-def show_info(title, message):
-    FreeCAD.Console.PrintMessage("MicroPattern: %s\n" % message)
-    QtGui.QMessageBox.information(Gui.getMainWindow(), title, message)
-
-
 def safe_name(label):
     return "".join(c if c.isalnum() or c in "-_." else "_" for c in label) or "pattern"
 
@@ -104,7 +95,7 @@ def export_csv(obj, path=None):
 
 
 def export_output_csv(output, header, path=None, label="pattern"):
-    """The task panel's export: a preview's :class:`cad.export.MachineOutput`."""
+    """The task panel's export: a preview's :class:`engine.machine_export.MachineOutput`."""
     path = _csv_path(path, label)
     if path is None:
         return None
@@ -116,18 +107,8 @@ def export_output_csv(output, header, path=None, label="pattern"):
     return written
 
 
-def gcode_available():
-    return export.gcode_module() is not None
-
-
 def export_gcode(obj=None, path=None, job=None, label="pattern"):
-    """Ask for a file (unless ``path``) and write G-code for a feature or a preview job.
-
-    Without the engine's G-code module: a "not available yet" message.
-    """
-    if not gcode_available():
-        show_info("Export G-code", GCODE_NOT_AVAILABLE)
-        return None
+    """Ask for a file (unless ``path``) and write G-code for a feature or a preview job."""
     if obj is not None:
         label = obj.Label
     if path is None:
@@ -141,7 +122,7 @@ def export_gcode(obj=None, path=None, job=None, label="pattern"):
             return feature.write_gcode(obj, path)
         m = job.machine
         result = job.result
-        return export.write_gcode(path, result.points, result.normals, m["max_a"], m["signs"],
+        return machine_export.write_gcode(path, result.points, result.normals, m["max_a"], m["signs"],
                                   m["offset"], m["profile"], result.row, title=label)
 
     written = _write("Export G-code", write)

@@ -24,7 +24,7 @@ import FreeCAD
 import FreeCADGui as Gui
 from PySide import QtGui
 
-from ..cad import export
+from ..engine import machine_export
 
 PARAM_PATH = "User parameter:BaseApp/Preferences/Mod/MicroPattern"
 
@@ -38,7 +38,7 @@ DEFAULTS = {
     "UnreachableColor": ("color", (1.0, 0.55, 0.0)),
     "ShowNormals": (bool, True),
     "DatumLimit": (int, 500),
-    "MachineProfile": (str, export.DEFAULT_PROFILE),
+    "MachineProfile": (str, machine_export.DEFAULT_PROFILE),
     "PreviewDelay": (int, 400),
 }
 
@@ -140,7 +140,7 @@ class PreferencesPage:
                 widget = QtGui.QCheckBox()
             elif key == "MachineProfile":
                 widget = QtGui.QComboBox()
-                widget.addItems(export.profile_names())
+                widget.addItems(machine_export.profile_names())
             elif kind is str:
                 widget = QtGui.QLineEdit()
             else:

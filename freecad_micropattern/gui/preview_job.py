@@ -16,7 +16,7 @@ import warnings
 
 import numpy as np
 
-from ..cad import export, feature
+from ..cad import solve
 from ..engine.errors import MicroPatternError
 
 #: No live preview above this many (estimated) points; OK still computes them.
@@ -42,7 +42,7 @@ class PreviewJob(threading.Thread):
 
     Once ``finished`` is set: ``result`` (the pattern: ``points`` (n, 3)
     float64 mm, ``normals`` (n, 3) unit vectors) and ``solved`` (its
-    ``cad.export.MachineOutput``), or ``error`` (the message; ``trace`` too
+    ``engine.machine_export.MachineOutput``), or ``error`` (the message; ``trace`` too
     for a bug); ``caught`` (warnings' texts) and ``seconds`` (wall time).
     """
 
@@ -66,13 +66,8 @@ class PreviewJob(threading.Thread):
             # Nothing may reach FreeCAD's Report view (a Qt widget) from this thread.
             with warnings.catch_warnings(record=True) as caught, np.errstate(all="ignore"):
                 warnings.simplefilter("always")
-                result = feature.compute(self.faces, self.settings)
-                if result.count == 0:
-                    raise MicroPatternError(feature.no_points_message(
-                        self.settings, result.tessellation.get("area_mm2", 0.0)))
-                m = self.machine
-                solved = export.machine_output(result.points, result.normals, m["max_a"],
-                                               m["signs"], m["offset"], m["profile"], result.row)
+                result, solved = solve.pattern_and_solve(self.faces, self.settings,
+                                                         self.machine)
                 self.caught = [str(w.message) for w in caught]
             self.result, self.solved = result, solved
         except MicroPatternError as exc:

@@ -22,7 +22,8 @@ import FreeCAD
 import FreeCADGui as Gui
 from PySide import QtCore, QtGui
 
-from ..cad import export, feature
+from ..cad import feature
+from ..engine import machine_export
 from ..engine.errors import MicroPatternError
 from ..engine.patterning import estimate_points
 from ..engine.settings import FIELDS
@@ -100,7 +101,7 @@ class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
                 continue
             self._add_field(p, self.settings_layout)
         self.profile_box = QtGui.QComboBox()
-        self.profile_box.addItems(export.profile_names())
+        self.profile_box.addItems(machine_export.profile_names())
         self.profile_box.setToolTip("machine kinematics profile of the CSV (B/A angles, "
                                     "reachable points)")
         self.profile_box.currentIndexChanged.connect(lambda *_: self.schedule())
@@ -201,7 +202,7 @@ class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
         return feature.check_settings(self.read_values())
 
     def machine_values(self):
-        values = {"profile": str(self.profile_box.currentText()) or export.DEFAULT_PROFILE}
+        values = {"profile": str(self.profile_box.currentText()) or machine_export.DEFAULT_PROFILE}
         if self.obj is not None:
             m = feature.machine_values(self.obj)
             values.update({"signs": m["signs"], "offset": m["offset"], "header": m["header"]})
@@ -350,8 +351,6 @@ class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
                                            self.obj.Label if self.obj else "pattern")
 
     def export_gcode(self, path=None):
-        if not exporting.gcode_available():
-            return exporting.export_gcode(None, path)
         job = self.current_preview()
         if job is None:
             exporting.show_error("Export G-code", self.last_error or

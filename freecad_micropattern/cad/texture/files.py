@@ -100,8 +100,7 @@ def parse_feature(text):
 
 def texture_command(input_path, settings, feature, diameter, depth, out, report_path,
                     faces="all", fuse=False, skip_boundary=False, drill_point=True,
-                    point_angle=118.0, strategy="auto", tile_size=64, progress=None,
-                    version=""):
+                    point_angle=118.0, strategy="auto", tile_size=64, progress=None):
     """The command line's ``texture``: pattern, texture, write STEP and the JSON report.
 
     Everything is checked before geometry is made; the STEP file is written
@@ -110,6 +109,7 @@ def texture_command(input_path, settings, feature, diameter, depth, out, report_
     ``"status": "failed checks"``) but no STEP file.
     """
     from ...engine import writers
+    from ...engine.report import report_header
 
     kind, tool_path = parse_feature(feature)
     tool_shape = load_tool(tool_path) if tool_path else None
@@ -123,10 +123,9 @@ def texture_command(input_path, settings, feature, diameter, depth, out, report_
                    "features overlap" % (spec.diameter, settings.pitch))
     else:
         message = None
-    report = {"tool": {"name": "MicroPattern", "version": version, "command": "texture"},
-              "input": input_path, "faces": faces,
-              "outputs": {"step": out, "report": report_path},
-              "settings": settings.as_dict(), "texture": spec.as_dict()}
+    report = report_header("texture", input_path, faces, {"step": out, "report": report_path},
+                           settings)
+    report["texture"] = spec.as_dict()
     t0 = time.perf_counter()
     try:
         result, pattern, timings = texture_file(input_path, settings, spec, faces=faces,
