@@ -1,6 +1,6 @@
 """Kinematics of every machine profile: round trips, both solutions, both senses, limits.
 
-KINEMATICS.md: for random normals and both solutions ``‖M·n − ẑ‖ < 1e-12``,
+docs/kinematics.md: for random normals and both solutions ``‖M·n − ẑ‖ < 1e-12``,
 ``MᵀM = I`` and ``forward(inverse(p)) = p``; reference values from FreeCAD's
 rotation generator; LinuxCNC's own trt formulas (trtfuncs.c) for the offsets.
 """

@@ -1,4 +1,4 @@
-"""Thesis kinematics (DESIGN.md, "Conventions"): angles, rotations, machine coordinates."""
+"""Thesis kinematics (docs/kinematics.md): angles, rotations, machine coordinates."""
 
 import json
 import math

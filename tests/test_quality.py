@@ -1,4 +1,4 @@
-"""Tests of engine.quality: the uniformity figures of DESIGN.md."""
+"""Tests of engine.quality: the uniformity figures of docs/architecture.md."""
 
 import json
 import math
