@@ -66,7 +66,8 @@ def cylinder(radius=10.0, length=20.0, n_around=200, n_len=40):
 
 
 def sphere_cap(radius=20.0, max_polar=1.0, n_polar=80, n_around=240):
-    """Sphere cap about +Y from its pole (one vertex, as CAD tessellations have) to ``max_polar`` rad."""
+    """Sphere cap about +Y from its pole (one vertex, as CAD tessellations have) to ``max_polar``
+    rad."""
     p = np.linspace(max_polar / n_polar, max_polar, n_polar)
     ring = revolution(radius * np.sin(p), radius * np.cos(p), n_around)
     pole = len(ring.vertices)

@@ -148,7 +148,8 @@ def test_manifest_accepts_freecad_0_20_2():
 
 def test_manifest_version_and_license():
     root = _manifest()
-    with open(os.path.join(REPO, "freecad_micropattern", "_version.py"), encoding="utf-8") as handle:
+    version_py = os.path.join(REPO, "freecad_micropattern", "_version.py")
+    with open(version_py, encoding="utf-8") as handle:
         match = re.search(r'__version__\s*=\s*["\']([^"\']+)', handle.read())
     assert match and root.findtext("pkg:version", namespaces=NS) == match.group(1)
     license_node = root.find("pkg:license", NS)

@@ -11,7 +11,8 @@ from freecad_micropattern.engine import chains as chains_mod
 from freecad_micropattern.engine import levelset
 
 sys.path.append("/usr/lib/freecad-python3/lib")
-FreeCAD = pytest.importorskip("FreeCAD", reason="Debian's freecad package is required (make test installs it)")
+FreeCAD = pytest.importorskip(
+    "FreeCAD", reason="Debian's freecad package is required (make test installs it)")
 import Mesh  # noqa: E402  (FreeCAD must be imported first)
 
 

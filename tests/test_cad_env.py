@@ -1,4 +1,5 @@
-"""freecad_env: FreeCAD is found from a plain /usr/bin/python3, from FREECAD_LIB and inside freecadcmd."""
+"""freecad_env: FreeCAD is found from a plain /usr/bin/python3, from FREECAD_LIB and inside
+freecadcmd."""
 
 import os
 import shutil
@@ -86,7 +87,8 @@ def test_runs_inside_freecadcmd(tmp_path):
         "import Part\n"
         "from freecad_micropattern.cad import pattern_faces\n"
         "from freecad_micropattern.engine import Settings\n"
-        "r = pattern_faces([Part.makeCylinder(3, 4).Faces[0]], Settings(pitch=0.5, direction='z'), check=20)\n"
+        "r = pattern_faces([Part.makeCylinder(3, 4).Faces[0]], "
+        "Settings(pitch=0.5, direction='z'), check=20)\n"
         "print('MP_PROBE', r.count, r.quality['exact_check']['deviation_max_mm'] < 1e-6)\n" % REPO)
     env = dict(os.environ, FREECAD_USER_HOME=str(tmp_path))
     r = subprocess.run(["freecadcmd", str(script)], capture_output=True, text=True, env=env,

@@ -79,7 +79,8 @@ def test_specs_in_a_document(doc, spec, expected):
 
 def test_all_in_a_document_skips_consumed_objects(doc):
     got = labels(doc, "all")
-    assert got == ["Fillet.Face%d" % i for i in range(1, 11)] + ["Cylinder.Face%d" % i for i in (1, 2, 3)]
+    assert got == (["Fillet.Face%d" % i for i in range(1, 11)]
+                   + ["Cylinder.Face%d" % i for i in (1, 2, 3)])
 
 
 @pytest.mark.parametrize("spec, words", [

@@ -39,7 +39,8 @@ def test_face_orientation_survives_the_file(data, name):
 def test_stp_and_igs_extensions_and_case(data, tmp_path):
     import shutil
 
-    for src, dst in (("tray.step", "PART.STP"), ("tray.iges", "part.IGS"), ("tray.brep", "part.brp")):
+    for src, dst in (("tray.step", "PART.STP"), ("tray.iges", "part.IGS"),
+                     ("tray.brep", "part.brp")):
         shutil.copy(os.path.join(data, src), tmp_path / dst)
         assert len(load_cad(str(tmp_path / dst)).objects[0].faces) == 10
 
@@ -48,7 +49,8 @@ def test_fcstd_objects_labels_and_global_placement(data):
     model = load_cad(os.path.join(data, "parts.FCStd"))
     assert model.kind == "FCStd"
     by_name = {o.name: o for o in model.objects}
-    assert set(by_name) == {"Box", "Fillet", "Cylinder"}     # the App::Part container is not repeated
+    # the App::Part container is not repeated
+    assert set(by_name) == {"Box", "Fillet", "Cylinder"}
     assert by_name["Fillet"].label == "Tray" and by_name["Cylinder"].label == "Pin"
     assert by_name["Box"].final is False                     # used by the Fillet
     assert by_name["Fillet"].final and by_name["Cylinder"].final
@@ -116,7 +118,8 @@ def test_describe_cad_file(data):
     assert faces[top]["surface"] == "Plane" and faces[top]["name"] == "Face%d" % top
     assert all(faces[k]["surface"] == "Cylinder" for k in fillets)
     assert abs(faces[top]["area_mm2"] - (41.3 - 6.6) * (29.7 - 6.6)) < 1e-6
-    assert faces[top]["bbox"][2] == pytest.approx(10.0) and faces[top]["bbox"][5] == pytest.approx(10.0)
+    assert (faces[top]["bbox"][2] == pytest.approx(10.0)
+            and faces[top]["bbox"][5] == pytest.approx(10.0))
     assert info["bbox"] == pytest.approx([0, 0, 0, 41.3, 29.7, 10], abs=1e-6)
     import json
 

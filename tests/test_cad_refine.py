@@ -1,6 +1,5 @@
 """Exact refinement: points on the B-rep faces, exact normals, orientation, speed."""
 
-import os
 import time
 
 import numpy as np
@@ -73,8 +72,10 @@ def test_normals_point_out_of_the_solid(name, solid):
     for invert in (False, True):
         r = pattern_faces([("F%d" % i, f) for i, f in enumerate(body.Faces)],
                           Settings(pitch=pitch, direction="z", invert_normals=invert), check=100)
-        out = [body.isInside(FreeCAD.Vector(*(p + 0.01 * n)), 1e-9, True) for p, n in zip(r.points, r.normals)]
-        ins = [body.isInside(FreeCAD.Vector(*(p - 0.01 * n)), 1e-9, True) for p, n in zip(r.points, r.normals)]
+        out = [body.isInside(FreeCAD.Vector(*(p + 0.01 * n)), 1e-9, True)
+               for p, n in zip(r.points, r.normals)]
+        ins = [body.isInside(FreeCAD.Vector(*(p - 0.01 * n)), 1e-9, True)
+               for p, n in zip(r.points, r.normals)]
         if invert:
             out, ins = ins, out
         assert not any(out), (name, invert, np.mean(out))
@@ -116,7 +117,8 @@ def test_check_points_catches_a_point_off_the_face():
     face = Part.makeCylinder(3, 5).Faces[0]
     pts = np.array([[3.0, 0.0, 1.0], [0.0, 3.001, 2.0]])
     nrm = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
-    summary, (idx, dev, err) = check_points(pts, nrm, np.zeros(2, int), np.ones(2), [face], count=None)
+    summary, (idx, dev, err) = check_points(pts, nrm, np.zeros(2, int), np.ones(2), [face],
+                                            count=None)
     assert dev[0] < 1e-12 and abs(dev[1] - 0.001) < 1e-9
     assert err[0] < 1e-9 and abs(err[1] - 90.0) < 1e-6
     assert summary["deviation_max_mm"] == pytest.approx(0.001)

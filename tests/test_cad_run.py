@@ -129,7 +129,8 @@ def test_pattern_file_fcstd(data):
     path = os.path.join(data, "parts.FCStd")
     r = pattern_file(path, Settings(pitch=0.5, direction="z"), faces="Pin.Face1")
     assert r.face_labels == ["Cylinder.Face1"]
-    assert r.points[:, 1].min() >= 45 - 1e-9 and r.points[:, 1].max() <= 55 + 1e-9   # Holder placement
+    # Holder placement
+    assert r.points[:, 1].min() >= 45 - 1e-9 and r.points[:, 1].max() <= 55 + 1e-9
     radial = np.c_[r.points[:, 0], r.points[:, 1] - 50.0]
     assert np.allclose(np.linalg.norm(radial, axis=1), 5.0, atol=1e-9)
     out = np.einsum("ij,ij->i", r.normals[:, :2], radial / 5.0)

@@ -126,7 +126,7 @@ def test_callers_shapes_keep_no_mesh_of_ours():
 def test_default_deflection_rule():
     assert default_deflection(0.35, 1e6) == pytest.approx(0.35 / 20)
     assert default_deflection(1.0, 4.0) == pytest.approx(0.02)      # small face: 0.01·sqrt(area)
-    assert default_deflection(0.1, 12075.0) == pytest.approx(0.01)     # floor: finer changes nothing
+    assert default_deflection(0.1, 12075.0) == pytest.approx(0.01)  # floor: finer changes nothing
     tess = tessellate_faces([MAKE.wavy_face()], default_deflection(0.5, 3000.0))
     s = tess.summary()
     assert s["deflection_mm"] == pytest.approx(0.025) and s["deflection_source"] == "default"

@@ -266,7 +266,8 @@ def test_max_a_excludes_and_reports(tmp_path, bump_stl):
     report = load_report(tmp_path / "limited.json")
     counts = report["counts"]
     assert counts["points"] == len(all_rows)
-    assert counts["written"] == len(rows) and counts["written"] + counts["excluded"] == len(all_rows)
+    assert (counts["written"] == len(rows)
+            and counts["written"] + counts["excluded"] == len(all_rows))
     assert 0 < counts["excluded"] < len(all_rows)
     assert rows[:, 4].max() <= 30.0
     assert np.count_nonzero(all_rows[:, 4] > 30.0) == counts["excluded"]
@@ -742,8 +743,6 @@ def test_brep_iges_fcstd(tmp_path, cad_variants, name):
 # ---------------------------------------------------------------- machine output (issue 4)
 
 def test_machine_profile_order_gcode_and_sidecar(tmp_path):
-    from freecad_micropattern.engine import readback
-
     out, gc = tmp_path / "arc.csv", tmp_path / "arc.ngc"
     proc = ok(run_cli("pattern", ARC_STL, "--pitch", "1", "--direction", "z",
                       "--machine", "linuxcnc-xyzac-trt", "--gcode", gc, "--extended",

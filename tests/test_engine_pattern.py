@@ -100,12 +100,14 @@ def test_closed_loops_are_divided_evenly():
         # equal arc length; chords differ only where a point sits near a polygon corner
         assert gaps.max() - gaps.min() < 0.01 * d
     # thesis placement leaves a seam gap instead
-    t = pattern(m, Settings(pitch=d, direction="y", placement="thesis", method="slicing-chain"), quality=False)
+    t = pattern(m, Settings(pitch=d, direction="y", placement="thesis", method="slicing-chain"),
+                quality=False)
     assert len(t.points[t.row == t.row[0]]) == int(np.floor((perimeter - d) / d)) + 1
 
 
 def test_rows_and_chains_are_ordered_for_output():
-    r = pattern(thesis_plane(), Settings(pitch=1.0, direction="x", method="slicing-chain"), quality=False)
+    r = pattern(thesis_plane(), Settings(pitch=1.0, direction="x", method="slicing-chain"),
+                quality=False)
     assert np.all(np.diff(r.chain) >= 0)
     assert np.all(np.diff(r.row) >= 0)
 
@@ -176,7 +178,8 @@ def test_face_ids_follow_points():
     verts = np.vstack([a.vertices, b.vertices])
     tris = np.vstack([a.triangles, b.triangles + len(a.vertices)])
     ids = np.repeat([0, 1], [len(a.triangles), len(b.triangles)])
-    r = pattern(TriMesh(verts, tris, face_ids=ids), Settings(pitch=0.5, direction="z", method="slicing-chain"), quality=False)
+    r = pattern(TriMesh(verts, tris, face_ids=ids),
+                Settings(pitch=0.5, direction="z", method="slicing-chain"), quality=False)
     assert set(np.unique(r.face_ids)) == {0, 1}
     np.testing.assert_array_equal(r.face_ids == 1, r.points[:, 0] > 5.0)
     # the shared edge at x = 5 is welded: rows run across it without a seam

@@ -80,7 +80,8 @@ def row_spacing_along_surface(result):
         curves = []
         for c in np.unique(result.chain[sel]):
             pts = result.points[sel & (result.chain == c)]
-            if len(pts) > 2 and np.linalg.norm(pts[0] - pts[-1]) < 2 * np.linalg.norm(pts[1] - pts[0]):
+            if (len(pts) > 2
+                    and np.linalg.norm(pts[0] - pts[-1]) < 2 * np.linalg.norm(pts[1] - pts[0])):
                 pts = np.vstack([pts, pts[:1]])          # a loop: close it
             t = np.linspace(0, 1, 20, endpoint=False)
             seg = pts[:-1, None, :] + t[None, :, None] * (pts[1:] - pts[:-1])[:, None, :]

@@ -4,14 +4,15 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 import meshes
-from freecad_micropattern.engine import TriMesh, build_topology
+from freecad_micropattern.engine import build_topology
 from freecad_micropattern.engine import chains as chains_mod
 from freecad_micropattern.engine import levelset, methods
 from freecad_micropattern.engine.placement import place_along_chains
 
 
 def random_surface(seed, kind):
-    """A random mesh: a bumpy grid (open), a bumpy sphere-like closed surface, or a quantised grid."""
+    """A random mesh: a bumpy grid (open), a bumpy sphere-like closed surface, or a quantised
+    grid."""
     rng = np.random.default_rng(seed)
     if kind == 0:
         nx, ny = rng.integers(3, 25, size=2)
@@ -20,8 +21,8 @@ def random_surface(seed, kind):
         m.vertices[:, 2] += rng.normal(0, 0.2, size=len(m.vertices))
         return m
     if kind == 1:
-        m = meshes.torus(R=rng.uniform(6, 10), r=rng.uniform(1, 4), n_major=int(rng.integers(8, 40)),
-                         n_minor=int(rng.integers(5, 20)))
+        m = meshes.torus(R=rng.uniform(6, 10), r=rng.uniform(1, 4),
+                         n_major=int(rng.integers(8, 40)), n_minor=int(rng.integers(5, 20)))
         m.vertices += rng.normal(0, 0.05, size=m.vertices.shape)
         return m
     # vertices on an integer lattice so that many lie exactly on levels
@@ -39,7 +40,8 @@ cases = st.tuples(st.integers(0, 2**31 - 1), st.integers(0, 2),
 def prepare(seed, kind, direction, pitch, axis):
     mesh = random_surface(seed, kind)
     topo = build_topology(mesh)
-    u = np.array([1.0, 0.0, 0.0]) if axis or np.linalg.norm(direction) < 1e-3 else np.array(direction)
+    u = (np.array([1.0, 0.0, 0.0]) if axis or np.linalg.norm(direction) < 1e-3
+         else np.array(direction))
     u = u / np.linalg.norm(u)
     f = topo.mesh.vertices @ u
     if axis:
@@ -63,7 +65,8 @@ def test_segment_ends_lie_on_their_level(case):
     assert np.all((segs.node_t >= 0) & (segs.node_t <= 1))
     # every node is on a side of the triangle of the segments that use it
     for which in (segs.seg_start, segs.seg_end):
-        assert np.all(np.any(topo.tri_edges[segs.seg_tri] == segs.node_edge[which][:, None], axis=1))
+        assert np.all(np.any(topo.tri_edges[segs.seg_tri] == segs.node_edge[which][:, None],
+                             axis=1))
     # no segment is produced twice: (triangle, level) pairs are unique
     key = segs.seg_tri * (len(levels) + 1) + segs.seg_level
     assert len(np.unique(key)) == len(key)

@@ -7,9 +7,8 @@ import time
 import numpy as np
 import pytest
 
-from freecad_micropattern.engine import machine, ordering
+from freecad_micropattern.engine import ordering
 from freecad_micropattern.engine.errors import MicroPatternError
-from freecad_micropattern.engine.profiles import load_profile
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 ARC_STL = os.path.join(REPO, "resources", "samples", "arc.stl")

@@ -11,8 +11,11 @@ from freecad_micropattern.engine.settings import FIELDS, parse_direction
     (dict(pitch=0), "pitch must be > 0 mm, got 0"),
     (dict(pitch="abc"), "pitch must be a number in mm, got 'abc'"),
     (dict(pitch=float("nan")), "pitch must be a finite number"),
-    (dict(pitch=1, method="spiral"), "method must be one of geodesic, slicing-chain, slicing-chain-modified, slicing, direct, auto, got 'spiral'"),
-    (dict(pitch=1, direction="w"), "direction must be x, y, z, auto or three numbers ux,uy,uz, got 'w'"),
+    (dict(pitch=1, method="spiral"),
+     "method must be one of geodesic, slicing-chain, slicing-chain-modified, slicing, direct, "
+     "auto, got 'spiral'"),
+    (dict(pitch=1, direction="w"),
+     "direction must be x, y, z, auto or three numbers ux,uy,uz, got 'w'"),
     (dict(pitch=1, direction="0,0,0"), "direction must not be the zero vector"),
     (dict(pitch=1, direction=(1, 2)), "direction needs three components, got 2"),
     (dict(pitch=1, margin=-1), "margin must be >= 0 mm, got -1"),
@@ -83,7 +86,8 @@ def test_pitch_from_dimple_diameter_and_density():
     (dict(dimple_diameter=0.1), "give the pitch, or a dimple_diameter together with a density"),
     (dict(dimple_diameter=-1, density=0.1), "dimple_diameter must be > 0 mm, got -1"),
     (dict(dimple_diameter=0.1, density=1.5), "density must be between 0 and 0.9"),
-    (dict(pitch=1.0, dimple_diameter=0.1, density=0.1), "give either the pitch or dimple_diameter with density"),
+    (dict(pitch=1.0, dimple_diameter=0.1, density=0.1),
+     "give either the pitch or dimple_diameter with density"),
     (dict(pitch=1, layout="spiral"), "layout must be one of auto, rows, square, hex"),
     (dict(pitch=1, seed="edge"), "seed must be one of plane, boundary"),
 ])

@@ -45,7 +45,8 @@ SCRIPT = textwrap.dedent('''
         out["preview"] = [tex.Status, sw.whichChild.getValue(), sw.getNumChildren()]
         tex.Preview = False
         doc.recompute()
-        out["built"] = [tex.Status, tex.FeatureCount, pat.Count, tex.Valid, sw.whichChild.getValue()]
+        out["built"] = [tex.Status, tex.FeatureCount, pat.Count, tex.Valid,
+                        sw.whichChild.getValue()]
         pat.Pitch = 2.0
         doc.recompute()
         out["after_pitch"] = [pat.Count, tex.FeatureCount, tex.Status]

@@ -75,7 +75,8 @@ def test_mobius_band_is_reported_as_non_orientable():
     t = np.linspace(0, 2 * np.pi, n, endpoint=False)
     verts = []
     for w in (-1.0, 1.0):
-        verts.append(np.stack([(5 + w * np.cos(t / 2)) * np.cos(t), (5 + w * np.cos(t / 2)) * np.sin(t),
+        verts.append(np.stack([(5 + w * np.cos(t / 2)) * np.cos(t),
+                               (5 + w * np.cos(t / 2)) * np.sin(t),
                                w * np.sin(t / 2)], 1))
     v = np.vstack(verts)
     i = np.arange(n)

@@ -89,7 +89,8 @@ def best_of(fn, repeat):
 def bench_engine(quick=False):
     """Engine slice+chain+place+normals against Mesh.crossSections."""
     rows = []
-    cases = [(0.012, 0.5), (0.012, 0.1)] if quick else [(0.012, 0.5), (0.012, 0.1), (0.001, 0.5), (0.001, 0.1)]
+    cases = ([(0.012, 0.5), (0.012, 0.1)] if quick
+             else [(0.012, 0.5), (0.012, 0.1), (0.001, 0.5), (0.001, 0.1)])
     for deflection, pitch in cases:
         fc, path, tess_time = glass_mesh(deflection)
         mesh = to_trimesh(fc, path)
@@ -100,7 +101,8 @@ def bench_engine(quick=False):
         settings = Settings(pitch=pitch, direction="y", method="slicing-chain")
         levels = plane_levels(topo.mesh.vertices[:, 1], pitch, settings.margin_mm)
         planes = [(FreeCAD.Vector(0, float(y), 0), FreeCAD.Vector(0, 1, 0)) for y in levels]
-        t_cs, sections = best_of(lambda: fc.crossSections(planes, 1e-6), 1 if len(levels) > 400 else 3)
+        t_cs, sections = best_of(lambda: fc.crossSections(planes, 1e-6),
+                                 1 if len(levels) > 400 else 3)
         t_engine, result = best_of(lambda: pattern(topo, settings, quality=False), 3)
         tracemalloc.start()
         pattern(topo, settings, quality=False)
@@ -118,21 +120,22 @@ def bench_engine(quick=False):
               % (mesh.n_triangles, pitch, len(levels), result.count, t_cs, t_engine,
                  t_cs / t_engine, peak / 2**20, prep), flush=True)
     md = ["## Engine against FreeCAD's Mesh.crossSections", "",
-          "Glass sample (`resources/samples/glass.step`, 12 075 mm², surface of revolution about Y) "
-          "tessellated by MeshPart; planes normal to Y at the engine's own plane positions. "
+          "Glass sample (`resources/samples/glass.step`, 12 075 mm², surface of revolution about "
+          "Y) tessellated by MeshPart; planes normal to Y at the engine's own plane positions. "
           "*crossSections* slices and chains only; *engine* is `pattern(..., quality=False)`: "
           "levels, slicing, chaining, placement and smooth normals. *prep* (welding, edge table, "
-          "orientation, vertex normals) is done once per mesh and shown separately. Peak memory "
-          "is what numpy allocates during one engine run (tracemalloc).", "",
-          "| triangles | pitch mm | planes | points | crossSections s | engine s | ratio | prep s | engine peak MB |",
+          "orientation, vertex normals) is done once per mesh and shown separately. Peak memory is "
+          "what numpy allocates during one engine run (tracemalloc).", "",
+          "| triangles | pitch mm | planes | points | crossSections s | engine s | ratio | prep s "
+          "| engine peak MB |",
           "|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
         md.append("| %d | %.2f | %d | %d | %.3f | %.3f | **%.1f×** | %.2f | %.0f |" % (
             r["triangles"], r["pitch"], r["planes"], r["points"], r["crosssections_s"],
             r["engine_s"], r["ratio"], r["prep_s"], r["peak_mb"]))
-    md += ["", "Targets (issue 2): ratio ≥ 10× at ~500 k triangles and d = 0.1 mm; the thesis-sized "
-           "case (~47 k triangles, d = 0.5 mm; thesis: 122–221 s in MATLAB) under 0.15 s; "
-           "1 M points under 1.5 GB.", ""]
+    md += ["", "Targets (issue 2): ratio ≥ 10× at ~500 k triangles and d = 0.1 mm; the "
+           "thesis-sized case (~47 k triangles, d = 0.5 mm; thesis: 122–221 s in MATLAB) under "
+           "0.15 s; 1 M points under 1.5 GB.", ""]
     return "\n".join(md), rows
 
 
@@ -144,11 +147,13 @@ def uniformity_surfaces():
     from freecad_micropattern.engine import read_mesh
 
     out = []
-    for name, text in (("plane", "thesis plane 50 × 20 mm"), ("arc", "thesis extruded arc, 562 mm²"),
+    for name, text in (("plane", "thesis plane 50 × 20 mm"),
+                       ("arc", "thesis extruded arc, 562 mm²"),
                        ("glass", "glass-like surface of revolution, 12 075 mm²")):
         out.append((name, text, read_mesh(os.path.join(SAMPLES, name + ".stl"))))
     out += [("cylinder", "full cylinder r 10, length 20", meshes.cylinder(10, 20, 200, 60)),
-            ("sphere cap", "sphere cap R 20 to 57°, with its pole", meshes.sphere_cap(20, 1.0, 80, 240)),
+            ("sphere cap", "sphere cap R 20 to 57°, with its pole",
+             meshes.sphere_cap(20, 1.0, 80, 240)),
             ("saddle", "saddle z = 0.02 (x² − y²), 20 × 20", meshes.saddle(20, 0.02, 120)),
             ("torus", "torus R 20, r 6 (closed)", meshes.torus(20, 6, 240, 80))]
     return out
@@ -188,7 +193,8 @@ def bench_uniformity(quick=False):
                 rows.append(dict(surface=name, text=text, pitch=pitch, method=label, points=r.count,
                                  coverage=q["coverage"], within5=q["within5"], crowded=q["crowded"],
                                  holes=q["holes"], time=dt, ok=ok))
-                print("uniformity: %-10s d=%.1f %-24s %8d points cov %.3f w5 %s crowd %s holes %s %.2f s %s"
+                print("uniformity: %-10s d=%.1f %-24s %8d points cov %.3f w5 %s crowd %s holes %s "
+                      "%.2f s %s"
                       % (name, pitch, label, r.count, q["coverage"], q["within5"], q["crowded"],
                          q["holes"], dt, "OK" if ok else "-"), flush=True)
 
@@ -198,15 +204,17 @@ def bench_uniformity(quick=False):
     md = ["## Uniformity: every method on every surface", "",
           "Quality report figures (`engine/quality.py`): coverage N·d²/A (N·(√3/2)·d²/A for hex), "
           "share of points whose nearest neighbour is within ±5 % of d, share crowded below 0.9 d, "
-          "share of the surface in holes (farther than 0.8 d from every point, 0.75 d away from the "
-          "boundary). Targets (issue 6) for the default: coverage ≥ 97 %, within ±5 % ≥ 95 %, "
+          "share of the surface in holes (farther than 0.8 d from every point, 0.75 d away from "
+          "the boundary). Targets (issue 6) for the default: coverage ≥ 97 %, within ±5 % ≥ 95 %, "
           "crowded ≤ 0.5 %, holes ≤ 0.5 %. ✓ marks a run that meets all four. Direction `auto` "
-          "unless the method fixes it; time is the whole `pattern()` call with the quality report.", ""]
+          "unless the method fixes it; time is the whole `pattern()` call with the quality "
+          "report.", ""]
     for name, text, _ in uniformity_surfaces():
         md += ["### %s — %s" % (name, text), ""]
         if name in THESIS_COVERAGE:
             md += ["Thesis, on its own version of this surface: %s." % THESIS_COVERAGE[name], ""]
-        md += ["| d mm | method | points | coverage % | within ±5 % | crowded % | holes % | time s | targets |",
+        md += ["| d mm | method | points | coverage % | within ±5 % | crowded % | holes % "
+               "| time s | targets |",
                "|---:|---|---:|---:|---:|---:|---:|---:|:-:|"]
         for r in rows:
             if r["surface"] != name:
@@ -246,7 +254,8 @@ def bench_speed_revolution(quick=False):
           "(FreeCAD start-up, reading, tessellation for STEP, pattern with `auto` direction, exact "
           "refinement for STEP, quality report, machine angles, CSV and JSON). Target (issue 6): "
           "under 15 s.", "",
-          "| input | points | coverage % | seconds end to end | stages (s) |", "|---|---:|---:|---:|---|"]
+          "| input | points | coverage % | seconds end to end | stages (s) |",
+          "|---|---:|---:|---:|---|"]
     for r in rows:
         md.append("| %s | %d | %.1f | %.1f | %s |" % (
             r["input"], r["points"], 100 * r["coverage"], r["seconds"],
@@ -280,19 +289,22 @@ def bench_refine(quick=False):
                          nerr=r.quality["normal_error_max_deg"], tess=t["tessellate"],
                          triangles=r.tessellation["triangles"],
                          deflection=r.tessellation["deflection_mm"]))
-        print("refine: %s d=%g: %d points refined in %.2f s (%.1f us/point), deviation max %.2g mm, "
+        print("refine: %s d=%g: %d points refined in %.2f s (%.1f us/point), "
+              "deviation max %.2g mm, "
               "normal error max %.2g deg" % (name, pitch, r.count, t["refine"], rows[-1]["us"],
                                              rows[-1]["dev"], rows[-1]["nerr"]), flush=True)
     md = ["## Exact refinement onto the B-rep faces", "",
           "`cad.pattern_faces` with the default (exact) normals: each engine point is moved to the "
-          "closest point of its exact face (Gauss-Newton from the triangle's interpolated (u, v)) and "
-          "takes `face.normalAt` there. Deviation and normal error are measured independently by "
-          "OpenCASCADE on **every** point (`check=None`). Targets (issue 3): deviation ≤ 1e-6 mm, "
-          "normal error ≤ 0.01°, 50 k points refined in under 3 s.", "",
-          "| face | pitch mm | points | tessellation | refine s | µs / point | deviation max mm | normal error max ° |",
+          "closest point of its exact face (Gauss-Newton from the triangle's interpolated (u, v)) "
+          "and takes `face.normalAt` there. Deviation and normal error are measured independently "
+          "by OpenCASCADE on **every** point (`check=None`). Targets (issue 3): deviation ≤ 1e-6 "
+          "mm, normal error ≤ 0.01°, 50 k points refined in under 3 s.", "",
+          "| face | pitch mm | points | tessellation | refine s | µs / point | deviation max mm "
+          "| normal error max ° |",
           "|---|---:|---:|---|---:|---:|---:|---:|"]
     for r in rows:
-        md.append("| %s | %g | %d | %d triangles at %.3g mm, %.2f s | %.2f | %.1f | %.1e | %.1e |" % (
+        md.append("| %s | %g | %d | %d triangles at %.3g mm, %.2f s | %.2f | %.1f | %.1e | %.1e |"
+                  % (
             r["name"], r["pitch"], r["points"], r["triangles"], r["deflection"], r["tess"],
             r["refine"], r["us"], r["dev"], r["nerr"]))
     md.append("")
@@ -472,14 +484,15 @@ def bench_gui(quick=False):
     gap = re.search(r"preview_longest_event_gap_s=([\d.]+)", out)
     print("gui: %s (suite exit %d)" % (line.strip(), done.returncode), flush=True)
     md = ["## Workbench: 200 k points", "",
-          "From the GUI suite (`xvfb-run -a freecad -t TestMicroPatternGui`, test 14): a 100 × 100 mm "
-          "plate patterned at 0.2236 mm. *Feature recompute and draw* is the feature's own work "
+          "From the GUI suite (`xvfb-run -a freecad -t TestMicroPatternGui`, test 14): a 100 × 100 "
+          "mm plate patterned at 0.2236 mm. *Feature recompute and draw* is the feature's own work "
           "(machine angles, properties, vertex compound, view providers) plus the redraw, with the "
           "engine's result handed over (best of three); the engine's share is shown beside it. "
           "Target (issue 5): 200 k points draw and recompute in under 2 s. The live preview runs "
           "in a worker thread; the longest gap between 20 ms timer beats while it ran is the "
           "freeze a designer would feel.", "",
-          "| points | engine s | feature recompute + draw s (CPU s) | redraw only s | longest GUI event gap s |",
+          "| points | engine s | feature recompute + draw s (CPU s) | redraw only s "
+          "| longest GUI event gap s |",
           "|---:|---:|---:|---:|---:|",
           "| %s | %s | %s (%s) | %s | %s |" % (
               fig.get("points", "–"), fig.get("engine_s", "–"),
@@ -572,12 +585,14 @@ def bench_texture(quick=False):
           "`cut` in OpenCASCADE's parallel mode, `SetRunParallel(true)`). *single*: one multi-tool "
           "`Shape.cut` with every tool on the untiled face (what the issue measured: 2 492 "
           "dimples 46 s + 37 s `isValid`).", "",
-          "| face | strategy | dimples | texture s | ms / dimple | valid | volume error | checked by | status |",
+          "| face | strategy | dimples | texture s | ms / dimple | valid | volume error "
+          "| checked by | status |",
           "|---|---|---:|---:|---:|:-:|---:|---|---|"]
     for r in strategies:
         c = r["case"]
         md.append("| %s | %s | %s | %s | %s | %s | %s | %s | %s |" % (
-            c["surface"], c["strategy"], r.get("points", c["features"]), cell(r, "texture_s", "%.1f"),
+            c["surface"], c["strategy"], r.get("points", c["features"]),
+            cell(r, "texture_s", "%.1f"),
             "%.2f" % per_feature_ms(r) if per_feature_ms(r) else "–", r.get("valid", "–"),
             cell(r, "measured_error", "%.1e"), r.get("checked_by", "–"), r.get("status")))
     md += ["", "### Targets", "",
@@ -587,7 +602,8 @@ def bench_texture(quick=False):
            "the Booleans done; when one Boolean does not return at all, the run is ended by a "
            "time limit and the figures are those of the Booleans before it), as a ratio "
            "(one-by-one ms per feature over the direct build's)." % (first, cap), "",
-           "| face | dimples | pattern s | texture s | ms / dimple | valid | volume error | checked by | peak MB | stages s |",
+           "| face | dimples | pattern s | texture s | ms / dimple | valid | volume error "
+           "| checked by | peak MB | stages s |",
            "|---|---:|---:|---:|---:|:-:|---:|---|---:|---|"]
     for r in targets + ([hundred] if hundred else []):
         c = r["case"]
@@ -599,7 +615,8 @@ def bench_texture(quick=False):
             "%.2f" % per_feature_ms(r) if per_feature_ms(r) else "–", r.get("valid", "–"),
             cell(r, "measured_error", "%.1e"), r.get("checked_by", "–"),
             cell(r, "peak_rss_mb", "%.0f"), stages or r.get("status")))
-    md += ["", "| face | one-by-one, first %d | s | ms / feature | direct build ms / feature | ratio |" % first,
+    md += ["", "| face | one-by-one, first %d | s | ms / feature | direct build ms / feature "
+           "| ratio |" % first,
            "|---|---|---:|---:|---:|---:|"]
     for r, t in zip(baseline, targets[1:]):
         a, b = per_feature_ms(r), per_feature_ms(t)
@@ -653,8 +670,9 @@ def main(argv=None):
     for name in names:
         load = os.getloadavg()[0]
         md, _ = SECTIONS[name](quick=args.quick)
-        sections[name] = "%s\n\n_Measured %s; 1-minute load average %.1f when it started (2 cores: above ~1 other work was running)._\n" % (
-            md.strip("\n"), time.strftime("%Y-%m-%d %H:%M"), load)
+        sections[name] = ("%s\n\n_Measured %s; 1-minute load average %.1f when it started "
+                          "(2 cores: above ~1 other work was running)._\n" % (
+                              md.strip("\n"), time.strftime("%Y-%m-%d %H:%M"), load))
     parts = ["# Benchmarks", "",
              "Written by `make bench` (`tools/bench.py`; `--only NAME` re-measures one section "
              "and keeps the others).", "", "Machine: " + machine_description(), ""]

@@ -51,7 +51,8 @@ def main():
         rows.append((sample, pitch, rep["counts"]["points"], q["coverage"], q.get("within5"),
                      q.get("holes"), q.get("deviation_max"), rep["timings"]["run_total"], csv))
     print("%-11s %6s %8s %9s %9s %7s %12s %7s  %s" % (
-        "part", "d mm", "points", "coverage", "within5%", "holes", "deviation", "time s", "machine CSV"))
+        "part", "d mm", "points", "coverage", "within5%", "holes", "deviation", "time s",
+        "machine CSV"))
     for sample, pitch, n, cov, w5, holes, dev, t, csv in rows:
         print("%-11s %6g %8d %8.1f%% %8.1f%% %6.2f%% %9.1e mm %7.2f  %s" % (
             sample, pitch, n, 100 * cov, 100 * (w5 or 0), 100 * (holes or 0), dev or 0.0, t,

@@ -54,11 +54,13 @@ def run():
             dt = time.perf_counter() - t
             q = r.quality
             rows.append(dict(table=table, surface=surface, method=method, direction=direction,
-                             pitch=pitch, placement=placement, points=r.count, coverage=q["coverage"],
+                             pitch=pitch, placement=placement, points=r.count,
+                             coverage=q["coverage"],
                              within5=q["within5"], crowded=q["crowded"], holes=q["holes"],
                              time=dt, t_pts=t_pts, t_pct=t_pct, t_time=t_time,
                              area=q["area_mm2"]))
-            print("%s %-6s %-23s %s d=%-4g %-8s %6d points (thesis %5d) coverage %.3f holes %s %.2f s"
+            print("%s %-6s %-23s %s d=%-4g %-8s %6d points (thesis %5d) coverage %.3f holes %s "
+                  "%.2f s"
                   % (table, surface, method, direction, pitch, placement, r.count, t_pts,
                      q["coverage"], fmt(q["holes"]), dt), flush=True)
     return rows
@@ -67,21 +69,25 @@ def run():
 def markdown(rows):
     out = ["# The thesis' chapter 4 tables, reproduced", "",
            "Written by `tools/thesis_tables.py` (run it to regenerate). Surfaces are the bundled "
-           "samples, rebuilt in FreeCAD after the thesis' descriptions (`resources/samples/README.md`): "
-           "the plane is appendix A's 50 × 20 mm rectangle; the uniform curved surface is a circular "
-           "arc with the thesis' end points and length, extruded 10 mm along Z (562.12 mm²; the "
-           "thesis' own sketch is a spline, so Y differs most); the non-uniform curved surface is a "
-           "glass-like surface of revolution about Y of the thesis' area (12 075 mm²), not the "
-           "thesis' own glass. *Coverage* is the thesis' \"% points obtained\" (N·d²/A). *thesis* "
-           "placement is the thesis' rule (first point d/2 from a row start, d/2 kept at the end); "
-           "*centred* is the engine's default (equal margins, evenly divided loops). The thesis "
-           "timed MATLAB 2014a; our times are the whole `pattern()` call including the quality "
-           "report, on the machine in `docs/benchmarks.md`.", "",
-           "| table | surface | method | dir | d mm | placement | points | thesis points | coverage | thesis % | within ±5 % | crowded | holes | time s | thesis time s |",
+           "samples, rebuilt in FreeCAD after the thesis' descriptions "
+           "(`resources/samples/README.md`): the plane is appendix A's 50 × 20 mm rectangle; the "
+           "uniform curved surface is a circular arc with the thesis' end points and length, "
+           "extruded 10 mm along Z (562.12 mm²; the thesis' own sketch is a spline, so Y differs "
+           "most); the non-uniform curved surface is a glass-like surface of revolution about Y of "
+           "the thesis' area (12 075 mm²), not the thesis' own glass. *Coverage* is the thesis' "
+           "\"% points obtained\" (N·d²/A). *thesis* placement is the thesis' rule (first point "
+           "d/2 from a row start, d/2 kept at the end); *centred* is the engine's default (equal "
+           "margins, evenly divided loops). The thesis timed MATLAB 2014a; our times are the whole "
+           "`pattern()` call including the quality report, on the machine in "
+           "`docs/benchmarks.md`.", "",
+           "| table | surface | method | dir | d mm | placement | points | thesis points "
+           "| coverage | thesis % | within ±5 % | crowded | holes | time s | thesis time s |",
            "|---|---|---|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
-        out.append("| %s | %s | %s | %s | %g | %s | %d | %d | %.1f %% | %s | %s | %s | %s | %.3f | %.2f |" % (
-            r["table"], r["surface"], r["method"], r["direction"].upper(), r["pitch"], r["placement"],
+        out.append("| %s | %s | %s | %s | %g | %s | %d | %d | %.1f %% | %s | %s | %s | %s "
+                   "| %.3f | %.2f |" % (
+            r["table"], r["surface"], r["method"], r["direction"].upper(), r["pitch"],
+            r["placement"],
             r["points"], r["t_pts"], 100 * r["coverage"], fmt(r["t_pct"], "%d %%"),
             fmt(r["within5"], "%.3f"), fmt(r["crowded"], "%.4f"), fmt(r["holes"], "%.4f"),
             r["time"], r["t_time"]))
@@ -92,9 +98,11 @@ def markdown(rows):
             "most points; X and Z reproduce the thesis' counts exactly (3976, 4480).",
             "- Non-uniform curved surface (4.4, 4.6): slicing perpendicular to the axis of "
             "revolution (Y) gives the most points; plain slicing-chain leaves holes where the "
-            "profile is steep, because planes d apart in space are more than d apart on the surface.",
+            "profile is steep, because planes d apart in space are more than d apart on the "
+            "surface.",
             "- Modified method (4.7): planes through points d apart along the profile raise "
-            "coverage to ≈ 99 % with no holes (`test_modified_method_beats_plain_slicing_chain_on_the_glass`).",
+            "coverage to ≈ 99 % with no holes "
+            "(`test_modified_method_beats_plain_slicing_chain_on_the_glass`).",
             ""]
     return "\n".join(out)
 
