@@ -25,16 +25,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..engine.errors import SettingsError
+from ..engine.tolerances import (DIVISION_GUARD, RELATIVE_EPS, SINGULAR_DET_EPS,
+                                 STEP_TOLERANCE)
 from .freecad_env import import_freecad
 from .surface_eval import evaluator
 
 FreeCAD, Part, Mesh, MeshPart = import_freecad()
 
-#: Gauss-Newton stops when a step moves the point less than this (mm).  The
-#: point is ``S(u, v)`` whatever the step, so this only bounds how far it may
-#: sit from the exact closest point: the next step would be smaller still by
-#: about (distance × curvature), i.e. far below 1e-10 mm.
-STEP_TOLERANCE = 1e-8
 MAX_ITERATIONS = 10
 #: Iteration at which points still moving get fresh derivatives.
 REFRESH_AT = 4
@@ -104,7 +101,7 @@ def _bounds(face, surface):
             period = surface.UPeriod() if k == 0 else surface.VPeriod()
         except Exception:  # noqa: BLE001 - not periodic
             periodic, period = False, None
-        if periodic and period and hi - lo >= period * (1 - 1e-9):
+        if periodic and period and hi - lo >= period * (1 - RELATIVE_EPS):
             out[k], out[k + 1] = -np.inf, np.inf
     return out
 
@@ -162,7 +159,7 @@ def project(surface, points, uv, bounds, max_iterations=MAX_ITERATIONS, toleranc
         b1 = np.einsum("ij,ij->i", a_u, r_t)
         b2 = np.einsum("ij,ij->i", a_v, r_t)
         det = a11 * a22 - a12 * a12
-        ok = det > 1e-24 * np.maximum(a11 * a22, 1e-300)
+        ok = det > SINGULAR_DET_EPS * np.maximum(a11 * a22, DIVISION_GUARD)
         safe = np.where(ok, det, 1.0)
         d_u = np.where(ok, (a22 * b1 - a12 * b2) / safe, 0.0)
         d_v = np.where(ok, (a11 * b2 - a12 * b1) / safe, 0.0)
@@ -173,7 +170,7 @@ def project(surface, points, uv, bounds, max_iterations=MAX_ITERATIONS, toleranc
         # A step longer than the distance itself is not a projection step
         # (a singular point nearby): shorten it.
         limit = np.linalg.norm(r, axis=1) * 1.5 + tolerance
-        shrink = np.where(step > limit, limit / np.maximum(step, 1e-300), 1.0)
+        shrink = np.where(step > limit, limit / np.maximum(step, DIVISION_GUARD), 1.0)
         move = ~done
         q = q[move] + np.stack([d_u[move], d_v[move]], axis=1) * shrink[move, None]
         active = active[move]
@@ -214,7 +211,7 @@ def _refine_face(tess, k, p, start, far_limit, fallback, counts):
         d0[far] = np.linalg.norm(p[far] - s0[far], axis=1)
     fuv, s, nrm, it, ok = project(surface, p, start, bounds, ev=ev)
     d = np.linalg.norm(p - s, axis=1)
-    worse = d > d0 * (1 + 1e-9) + STEP_TOLERANCE
+    worse = d > d0 * (1 + RELATIVE_EPS) + STEP_TOLERANCE
     if np.any(worse):                   # never end farther than the start
         counts["reverted"] += int(np.count_nonzero(worse))
         fuv[worse], s[worse] = start[worse], s0[worse]
@@ -275,7 +272,7 @@ def refine_points(tess, topology, tri, bary, points, normals, mode="exact", inve
     restarts, reverted, singular = counts["restarts"], counts["reverted"], counts["singular"]
 
     exact_n = exact_n * orientation[:, None]
-    exact_n /= np.maximum(np.linalg.norm(exact_n, axis=1), 1e-300)[:, None]
+    exact_n /= np.maximum(np.linalg.norm(exact_n, axis=1), DIVISION_GUARD)[:, None]
     offset = np.linalg.norm(points - proj, axis=1)
     if mode == "exact":
         out_p, out_n = proj.copy(), exact_n.copy()

@@ -14,13 +14,10 @@ matched back to the selection by area and centre of mass.
 import numpy as np
 from scipy.spatial import cKDTree
 
+from ..engine.tolerances import SAME_FACE_EPS, SEAM_DISTANCE
 from .freecad_env import import_freecad
 
 FreeCAD, Part, Mesh, MeshPart = import_freecad()
-
-#: Free-edge midpoints closer than this (mm, or 10 × the faces' tolerance)
-#: are taken as one seam that is not shared.
-SEAM_DISTANCE = 1e-5
 
 
 def free_edges(faces):
@@ -64,7 +61,7 @@ def _match(originals, sewn):
         k = np.array([f.Area] + list(f.CenterOfMass))
         d = np.abs(key - k).max(axis=1)
         j = int(np.argmin(d))
-        if d[j] > 1e-6 * scale or j in out:
+        if d[j] > SAME_FACE_EPS * scale or j in out:
             return None
         out.append(j)
     return out

@@ -28,8 +28,8 @@ from itertools import chain, starmap
 
 import numpy as np
 
-#: A vectorised evaluator must match OCC to this, relative to the face's size.
-MATCH_TOLERANCE = 1e-9
+from ..engine.tolerances import DEGENERATE_NORMAL_EPS, MATCH_TOLERANCE, NORMAL_MATCH_TOLERANCE
+
 #: Grid (per direction) of the check against OCC.
 CHECK_GRID = 7
 #: Points evaluated at a time by the numpy evaluators.
@@ -120,7 +120,7 @@ class _Vectorised(OccEvaluator):
         # Degenerate where one derivative (nearly) vanishes against the other: at a pole
         # |S_u| is rounding noise, and so would be the direction of S_u × S_v.
         scale = np.maximum(np.einsum("ij,ij->i", su, su), np.einsum("ij,ij->i", sv, sv))
-        weak = ~(length > 1e-10 * scale)
+        weak = ~(length > DEGENERATE_NORMAL_EPS * scale)
         c /= np.where(weak, 1.0, length)[:, None]
         if np.any(weak):                      # poles and apexes: OCC decides, as before
             c[weak] = OccEvaluator.normal(self, uv[weak])
@@ -457,7 +457,7 @@ def matches_occ(ev, bounds):
             return False
     n_occ, n_ev = occ.normal(uv), ev.normal(uv)
     both = np.all(np.isfinite(n_occ), axis=1) & np.all(np.isfinite(n_ev), axis=1)
-    return bool(np.all(np.abs(n_occ[both] - n_ev[both]) <= 1e-8))
+    return bool(np.all(np.abs(n_occ[both] - n_ev[both]) <= NORMAL_MATCH_TOLERANCE))
 
 
 def evaluator(surface, bounds=None):

@@ -39,6 +39,7 @@ from scipy.spatial import cKDTree
 
 from ..engine import TriMesh
 from ..engine.errors import MicroPatternError
+from ..engine.tolerances import C_FLOAT_SLACK, OCC_CONFUSION, RELATIVE_EPS, SURFACE_CHECK_EPS
 from .freecad_env import import_freecad
 from .sewing import share_edges
 from .surface_eval import occ_values
@@ -153,7 +154,7 @@ def _check_surface(face, surface, uv):
     u, v = float(uv[0, 0]), float(uv[0, 1])
     a = np.array(tuple(face.valueAt(u, v)))
     b = np.array(tuple(surface.value(u, v)))
-    if np.linalg.norm(a - b) > 1e-6 * (1.0 + np.linalg.norm(a)):
+    if np.linalg.norm(a - b) > SURFACE_CHECK_EPS * (1.0 + np.linalg.norm(a)):
         raise MicroPatternError(
             "face with surface %s: its Surface does not evaluate like the face (%.3g mm apart); "
             "convert the part to B-spline faces (Part > Convert to NURBS) and try again"
@@ -191,9 +192,10 @@ def singular_axes(face, surface, points, node_of_point, uv):
     if not poles:
         return free
     node_xyz = points[node_of_point]
-    scale = 1e-9 * (1.0 + float(np.abs(points).max()))
+    scale = RELATIVE_EPS * (1.0 + float(np.abs(points).max()))
     for pole in poles:
-        at = np.nonzero(np.linalg.norm(node_xyz - np.array(pole), axis=1) <= max(scale, 1e-7))[0]
+        near = np.linalg.norm(node_xyz - np.array(pole), axis=1) <= max(scale, OCC_CONFUSION)
+        at = np.nonzero(near)[0]
         for i in at:
             u, v = float(uv[i, 0]), float(uv[i, 1])
             du = surface.getDN(u, v, 1, 0).Length
@@ -305,7 +307,7 @@ def _face_mesh(face, label, deflection):
         uv_before = None
     # A hair coarser than the mesh just made, so tessellate re-uses it
     # (its tolerance argument passes through a C float).
-    pts, tri = face.tessellate(deflection * (1.0 + 1e-6))
+    pts, tri = face.tessellate(deflection * (1.0 + C_FLOAT_SLACK))
     uv_list = face.getUVNodes()
     reused = uv_before is not None and uv_list == uv_before
     pts = _vectors(pts)

@@ -101,7 +101,8 @@ def group_normals(normals, tolerance=0.0):
             continue
         g = len(leaders)
         leaders.append(i)
-        members = np.asarray(tree.query_ball_point(u[i], chord * (1 + ROUNDING_EPS)), dtype=np.int64)
+        members = np.asarray(tree.query_ball_point(u[i], chord * (1 + ROUNDING_EPS)),
+                             dtype=np.int64)
         members = members[group[members] < 0]
         group[members] = g
     leaders = np.asarray(leaders, dtype=np.int64)

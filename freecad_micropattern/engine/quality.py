@@ -19,15 +19,12 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .errors import SettingsError
-from .tolerances import ROUNDING_EPS
+from .tolerances import DUPLICATE_DISTANCE, ROUNDING_EPS
 
 #: Hole sample counts: the figure is a share of samples, so this many keep it
 #: to about ±0.1 % whatever the mesh size; the cap keeps it fast.
 MIN_HOLE_SAMPLES = 200_000
 MAX_HOLE_SAMPLES = 2_000_000
-
-#: Points closer than this (mm) count as duplicates.
-DUPLICATE_DISTANCE = 1e-9
 
 #: Area of one lattice cell per d², by layout.
 CELL_AREA = {"square": 1.0, "hex": math.sqrt(3.0) / 2.0}

@@ -32,7 +32,8 @@ from scipy.spatial import cKDTree
 
 from . import machine
 from .errors import MicroPatternError
-from .tolerances import CLEARANCE_EPS, GEOMETRIC_EPS
+from .tolerances import (CLEARANCE_EPS, GEOMETRIC_EPS, READBACK_ANGLE_TOL,
+                         READBACK_POSITION_TOL)
 
 _CALL = re.compile(r"^\s*\d+\s+N\S*\s+([A-Z_0-9]+)\((.*)\)\s*$")
 _MOVES = ("STRAIGHT_TRAVERSE", "STRAIGHT_FEED")
@@ -119,7 +120,8 @@ class CheckResult:
                 "max_normal_error_deg": self.max_normal_error_deg}
 
 
-def check_program(calls, plan, options, program=None, position_tol=5e-4, angle_tol=2e-3):
+def check_program(calls, plan, options, program=None, position_tol=READBACK_POSITION_TOL,
+                  angle_tol=READBACK_ANGLE_TOL):
     """Check rs274's canonical calls of a program made by :func:`~.gcode.make_program`.
 
     calls: from :func:`run_rs274`; plan: the MachiningPlan; options: the GcodeOptions

@@ -11,7 +11,7 @@ import time
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .tolerances import GEOMETRIC_EPS
+from .tolerances import GEOMETRIC_EPS, TWO_OPT_MIN_GAIN
 
 DEFAULT_WINDOW = 40
 
@@ -64,7 +64,8 @@ def zigzag_order(points, rows=None):
 
 # ---------------------------------------------------------------- 2-opt
 
-def two_opt(tour, cost, window=DEFAULT_WINDOW, deadline=None, max_passes=100, min_gain=1e-5):
+def two_opt(tour, cost, window=DEFAULT_WINDOW, deadline=None, max_passes=100,
+            min_gain=TWO_OPT_MIN_GAIN):
     """Windowed 2-opt of an open path.
 
     tour: (n,) int64 node ids; cost(a, b): vectorised symmetric pair cost of node id

@@ -13,6 +13,7 @@ from PySide import QtCore, QtGui
 
 from ..cad import feature
 from ..engine.errors import MicroPatternError
+from ..engine.tolerances import UNIT_NORM_EPS
 from .fields import field_label
 from .panel_base import task_box
 
@@ -222,7 +223,7 @@ class FaceSelection:
                 v = curve.Direction
             else:
                 v = element.Vertexes[-1].Point.sub(element.Vertexes[0].Point)
-            if v.Length < 1e-12:
+            if v.Length < UNIT_NORM_EPS:
                 raise MicroPatternError("%s.%s is closed: pick a straight edge or a planar face"
                                         % (obj.Label, sub))
         elif sub.startswith("Face"):

@@ -42,6 +42,7 @@ class TexturePanel(TaskPanelBase):
         layout = QtGui.QFormLayout(self.form)
         self.kind = QtGui.QComboBox()
         self.kind.addItems(list(KINDS))
+        # (value, smallest, largest, decimals): the entry ranges, not tolerances
         self.diameter = _spin(0.1, 1e-4, 1e4, 4, " mm")
         self.depth = _spin(0.01, 1e-5, 1e4, 4, " mm")
         self.use_density = QtGui.QCheckBox("pitch from density")

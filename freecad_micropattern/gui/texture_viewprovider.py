@@ -16,6 +16,7 @@ import math
 
 import FreeCADGui as Gui
 
+from ..engine.tolerances import DISPLAY_LENGTH_FLOOR
 from .edit_view import EditableViewProxy
 from .icons import icon_path
 
@@ -48,7 +49,7 @@ def preview_node(points, normals, feature, diameter, depth, fuse, limit=PREVIEW_
     mat.diffuseColor.setValue(*PREVIEW_COLOR)
     mat.transparency.setValue(0.25)
     root.addChild(mat)
-    height = max(float(depth), 1e-6)
+    height = max(float(depth), DISPLAY_LENGTH_FLOOR)
     if feature == "cone":
         shape = coin.SoCone()
         shape.bottomRadius.setValue(diameter / 2.0)

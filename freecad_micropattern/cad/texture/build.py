@@ -35,6 +35,8 @@ import time
 import numpy as np
 from scipy.spatial import Voronoi, cKDTree
 
+from ...engine.tolerances import (DIVISION_GUARD, FIX_MAX_TOLERANCE, LENGTH_FLOOR, OCC_CONFUSION,
+                                  ROUNDING_EPS, SAME_FACE_EPS, UV_EPS)
 from ..freecad_env import import_freecad
 from .errors import TextureCancelled, TextureError
 from .tools import cap_face_index, local_tool, placed
@@ -135,14 +137,14 @@ def rebuild_on_surfaces(solid, infos):
     if not pairs:
         return solid, [info.face for info in infos]
     rebuilt = solid.replaceShape(pairs)
-    rebuilt.fix(1e-7, 1e-7, 1e-5)
+    rebuilt.fix(OCC_CONFUSION, OCC_CONFUSION, FIX_MAX_TOLERANCE)
     if rebuilt.ShapeType == "Compound" and len(rebuilt.Solids) == 1:
         rebuilt = rebuilt.Solids[0]
     faces = []
     for info in infos:
         faces.append(rebuilt.Faces[info.index])
     for info, face in zip(infos, faces):
-        if abs(face.Area - info.face.Area) > 1e-6 * max(1.0, info.face.Area):
+        if abs(face.Area - info.face.Area) > SAME_FACE_EPS * max(1.0, info.face.Area):
             raise TextureError("internal: face %d changed while rebuilding it" % (info.index + 1))
     return rebuilt, faces
 
@@ -161,7 +163,7 @@ def tile_ids(xy, tile_size):
     if len(xy) < 2:
         return np.zeros(len(xy), dtype=np.int64)
     spacing = np.median(cKDTree(xy).query(xy, 2)[0][:, 1])
-    cell = max(math.sqrt(tile_size) * spacing, 1e-9)
+    cell = max(math.sqrt(tile_size) * spacing, LENGTH_FLOOR)
     ij = np.floor((xy - xy.min(axis=0)) / cell).astype(np.int64)
     return ij[:, 0] * 1_000_003 + ij[:, 1]
 
@@ -179,7 +181,7 @@ def _clip(a, b, lo, hi):
     d = b - a
     t0, t1 = 0.0, 1.0
     for k in range(2):
-        if abs(d[k]) < 1e-300:
+        if abs(d[k]) < DIVISION_GUARD:
             if a[k] < lo[k] or a[k] > hi[k]:
                 return None
             continue
@@ -187,13 +189,16 @@ def _clip(a, b, lo, hi):
         if ta > tb:
             ta, tb = tb, ta
         t0, t1 = max(t0, ta), min(t1, tb)
-        if t0 >= t1 - 1e-12:
+        if t0 >= t1 - ROUNDING_EPS:
             return None
     return a + t0 * d, a + t1 * d
 
 
 def _chains(pairs):
-    """Split an edge list [(a, b), ...] of vertex ids into chains (lists of ids) between junctions."""
+    """Split an edge list [(a, b), ...] of vertex ids into chains between junctions.
+
+    Returns the chains, each a list of vertex ids.
+    """
     adj = {}
     for a, b in pairs:
         adj.setdefault(a, []).append(b)
@@ -238,13 +243,13 @@ def _clip_polyline(pts, lo, hi):
             cur = []
             continue
         pa, pb = part
-        if cur and np.allclose(cur[-1], pa, rtol=0, atol=1e-12):
+        if cur and np.allclose(cur[-1], pa, rtol=0, atol=UV_EPS):
             cur.append(pb)
         else:
             if len(cur) > 1:
                 runs.append(cur)
             cur = [pa, pb]
-        if not np.allclose(pb, b, rtol=0, atol=1e-12):      # left the box
+        if not np.allclose(pb, b, rtol=0, atol=UV_EPS):      # left the box
             runs.append(cur)
             cur = []
     if len(cur) > 1:
@@ -281,7 +286,7 @@ def _simplify(pts, tree, radius, scale, step):
         d = b - a
         mid = pts[i + 1:j] * scale
         off = np.abs(d[0] * (mid[:, 1] - a[1]) - d[1] * (mid[:, 0] - a[0])) / max(
-            float(np.linalg.norm(d)), 1e-300)
+            float(np.linalg.norm(d)), DIVISION_GUARD)
         m = i + 1 + int(np.argmax(off))
         keep.add(m)
         stack.extend([(i, m), (m, j)])
@@ -323,7 +328,7 @@ def border_curves(info, xy, tiles, scale, rim_radius):
     for chain in _chains(pairs):
         for run in _clip_polyline(uv_vertices[chain], box_lo, box_hi):
             run = np.array(run)
-            keep = np.concatenate([[True], np.linalg.norm(np.diff(run, axis=0), axis=1) > 1e-12])
+            keep = np.concatenate([[True], np.linalg.norm(np.diff(run, axis=0), axis=1) > UV_EPS])
             run = run[keep]
             if len(run) < 2:
                 continue
@@ -532,7 +537,7 @@ def spatial_order(points, cell):
     """Indices of points sorted by a 3D grid of ``cell`` mm (tools of one chunk stay together)."""
     if len(points) == 0:
         return np.zeros(0, dtype=np.int64)
-    ijk = np.floor((points - points.min(axis=0)) / max(cell, 1e-9)).astype(np.int64)
+    ijk = np.floor((points - points.min(axis=0)) / max(cell, LENGTH_FLOOR)).astype(np.int64)
     return np.lexsort((ijk[:, 2], ijk[:, 1], ijk[:, 0]))
 
 

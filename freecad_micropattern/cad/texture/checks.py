@@ -10,6 +10,8 @@ the volume of their union.  A failed check raises
 
 import numpy as np
 
+from ...engine.tolerances import (OCC_VOLUME_ACCURACY, VOLUME_TOLERANCE_CURVED,
+                                  VOLUME_TOLERANCE_PLANAR)
 from ..freecad_env import import_freecad
 from .classify import groups
 from .errors import TextureCheckError
@@ -17,9 +19,6 @@ from .tools import feature_volumes, local_tool, placed, planar_volume
 
 FreeCAD, Part, Mesh, MeshPart = import_freecad()
 
-#: Relative tolerance of the volume check on planar and on curved faces.
-VOLUME_TOLERANCE_PLANAR = 1e-6
-VOLUME_TOLERANCE_CURVED = 1e-3
 #: Features listed one by one in a report (counts are always complete).
 LISTED = 200
 #: Overlapping features whose union volume is computed exactly for the check.
@@ -27,10 +26,6 @@ EXACT_OVERLAP_LIMIT = 2000
 #: Features made by Booleans that are measured by one Boolean difference when the solid's
 #: own volume is not precise enough (about 25 ms a feature on a curved face).
 EXACT_BOOLEAN_LIMIT = 500
-#: OpenCASCADE's Volume of a solid is a Gauss integration over its faces; on curved faces
-#: with many holes its error was measured up to 1.6e-6 of the body's volume (a cylinder
-#: r 10 × 20 with 314 bumps: 1.2e-3 of their total), so this much is taken as its accuracy.
-OCC_VOLUME_ACCURACY = 1e-5
 
 
 def _listed(indices):

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
+from ...engine.tolerances import OCC_CONFUSION, RAY_START_OFFSET
 from ..freecad_env import import_freecad
 from . import build
 from .errors import TextureError
@@ -133,10 +134,10 @@ def through_wall(solid, spec, points, normals, own):
     if spec.fuse or len(points) == 0:
         return np.zeros(0, dtype=np.int64)
     reach = spec.reach + 0.02 * spec.radius
-    start = points - 1e-6 * normals
+    start = points - RAY_START_OFFSET * normals
     end = points - reach * normals
-    lo = np.minimum(start, end) - 1e-7
-    hi = np.maximum(start, end) + 1e-7
+    lo = np.minimum(start, end) - OCC_CONFUSION
+    hi = np.maximum(start, end) + OCC_CONFUSION
     bad = set()
     for j, face in enumerate(solid.Faces):
         bb = face.BoundBox
@@ -147,7 +148,7 @@ def through_wall(solid, spec, points, normals, own):
             if i in bad:
                 continue
             seg = Part.LineSegment(FreeCAD.Vector(*start[i]), FreeCAD.Vector(*end[i])).toShape()
-            if seg.distToShape(face)[0] <= 1e-7:
+            if seg.distToShape(face)[0] <= OCC_CONFUSION:
                 bad.add(i)
     return np.array(sorted(bad), dtype=np.int64)
 

@@ -10,6 +10,7 @@ import os
 import tempfile
 import time
 
+from ...engine.tolerances import STEP_ROUNDTRIP_TOLERANCE
 from ..freecad_env import import_freecad
 from .errors import TextureCheckError, TextureError
 from .solid import face_index, face_list_of, texture_solid
@@ -153,7 +154,7 @@ def texture_command(input_path, settings, feature, diameter, depth, out, report_
         "step_roundtrip": back,
         "timings": timings,
     })
-    if back["solids"] != 1 or abs(back["relative_difference"]) > 1e-6:
+    if back["solids"] != 1 or abs(back["relative_difference"]) > STEP_ROUNDTRIP_TOLERANCE:
         report["status"] = "failed checks"
         writers.write_json(report_path, report)
         os.remove(out)

@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ...engine.tolerances import FACE_LOOKUP_AREA_EPS, FACE_LOOKUP_CENTRE_EPS, ON_FACE_TOLERANCE
 from ..freecad_env import import_freecad
 from . import build
 from .checks import check_shape, lens_volumes, make_report, raise_problems, volume_check
@@ -78,7 +79,8 @@ def face_index(solid, face):
     for i, f in enumerate(faces):
         if type(f.Surface).__name__ != kind:
             continue
-        if abs(f.Area - area) <= 1e-7 * max(1.0, area) and (f.CenterOfMass - com).Length <= 1e-6:
+        if abs(f.Area - area) <= FACE_LOOKUP_AREA_EPS * max(1.0, area) and \
+                (f.CenterOfMass - com).Length <= FACE_LOOKUP_CENTRE_EPS:
             return i
     return None
 
@@ -135,7 +137,7 @@ def _locate(solid, points, normals, spec, faces, face_ids, tolerance):
     them (:class:`surface.Located`)."""
     indices, face_of = _solid_faces(solid, faces, face_ids)
     infos = [FaceInfo.of(i, solid.Faces[i]) for i in indices]
-    tol = tolerance if tolerance is not None else max(1e-3, spec.diameter / 10.0)
+    tol = tolerance if tolerance is not None else max(ON_FACE_TOLERANCE, spec.diameter / 10.0)
     return infos, locate(infos, points, normals, face_of, tol)
 
 

@@ -8,6 +8,7 @@ geometry is built.
 import math
 from dataclasses import dataclass, field
 
+from ...engine.tolerances import LENGTH_FLOOR, ROUNDING_EPS
 from ..freecad_env import import_freecad
 from .errors import TextureError
 
@@ -77,17 +78,18 @@ class TextureSpec:
             if self.depth is None:
                 bb = shape.BoundBox
                 object.__setattr__(self, "depth", max(-bb.ZMin, bb.ZMax) if not self.fuse
-                                   else max(bb.ZMax, 1e-9))
+                                   else max(bb.ZMax, LENGTH_FLOOR))
         if self.diameter is None:
             raise TextureError("give the feature diameter D, in mm", setting="diameter")
         if self.depth is None:
             raise TextureError("give the feature depth, in mm", setting="depth")
         _positive("diameter", self.diameter)
         _positive("depth", self.depth)
-        if self.feature == "sphere" and self.depth > self.diameter / 2.0 * (1 + 1e-12):
+        if self.feature == "sphere" and self.depth > self.diameter / 2.0 * (1 + ROUNDING_EPS):
             raise TextureError(
-                "a spherical dimple can be at most a hemisphere: depth %g mm is more than D/2 = %g mm; "
-                "use a smaller depth or a larger diameter" % (self.depth, self.diameter / 2.0),
+                "a spherical dimple can be at most a hemisphere: depth %g mm is more than "
+                "D/2 = %g mm; use a smaller depth or a larger diameter"
+                % (self.depth, self.diameter / 2.0),
                 setting="depth")
         if self.feature == "hole" and self.drill_point:
             if not 10.0 <= self.point_angle < 180.0:

@@ -19,6 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
+from ...engine.tolerances import (DIVISION_GUARD, LENGTH_FLOOR, ON_FACE_TOLERANCE, RELATIVE_EPS,
+                                  RIM_FLOOR, RIM_TOLERANCE, UNIT_NORM_EPS)
 from ..freecad_env import import_freecad
 from ..surface_eval import occ_dn, occ_normals, occ_values
 from .errors import TextureError
@@ -97,7 +99,7 @@ class FaceInfo:
         uv = np.array([[0.5 * (u0 + u1), 0.5 * (v0 + v1)]])
         su = np.linalg.norm(occ_dn(self.surface, uv, 1, 0))
         sv = np.linalg.norm(occ_dn(self.surface, uv, 0, 1))
-        return max(su, sv, 1e-12)
+        return max(su, sv, UNIT_NORM_EPS)
 
 
 def domain_polygons(face, per_edge=48):
@@ -151,7 +153,7 @@ class Located:
     normal_dot: np.ndarray
 
 
-def _project_on(info, points, grid=48, tolerance=1e-3):
+def _project_on(info, points, grid=48, tolerance=ON_FACE_TOLERANCE):
     """(uv (n, 2), foot (n, 3), distance (n,), inside (n,)) of points on one face."""
     from ..refine import project
 
@@ -169,7 +171,7 @@ def _project_on(info, points, grid=48, tolerance=1e-3):
     return uv, foot, dist, inside
 
 
-def locate(infos, points, normals, face_of=None, tolerance=1e-3):
+def locate(infos, points, normals, face_of=None, tolerance=ON_FACE_TOLERANCE):
     """Put every pattern point on one of ``infos``' faces.
 
     face_of: optional (N,) index into ``infos`` (the pattern knows its faces);
@@ -218,7 +220,7 @@ def locate(infos, points, normals, face_of=None, tolerance=1e-3):
         raise TextureError("%d pattern points sit on singular points of their face (a pole or "
                            "an apex, e.g. (%.4g, %.4g, %.4g)), where a feature has no direction"
                            % ((int(bad.sum()),) + tuple(points[np.flatnonzero(bad)[0]])))
-    given = normals / np.maximum(np.linalg.norm(normals, axis=1), 1e-300)[:, None]
+    given = normals / np.maximum(np.linalg.norm(normals, axis=1), DIVISION_GUARD)[:, None]
     dot = np.einsum("ij,ij->i", given, out_n)
     inward = dot < 0.0
     if np.any(inward):
@@ -258,12 +260,12 @@ def local_frames(info, uv, normals, samples=RIM_SAMPLES, curvature=True):
     n = normals
     e1 = su - np.einsum("ij,ij->i", su, n)[:, None] * n
     length = np.linalg.norm(e1, axis=1)
-    weak = length < 1e-12
+    weak = length < UNIT_NORM_EPS
     if np.any(weak):                      # degenerate u direction: use v
         alt = sv[weak] - np.einsum("ij,ij->i", sv[weak], n[weak])[:, None] * n[weak]
         e1[weak] = alt
         length[weak] = np.linalg.norm(alt, axis=1)
-    e1 = e1 / np.maximum(length, 1e-300)[:, None]
+    e1 = e1 / np.maximum(length, DIVISION_GUARD)[:, None]
     e2 = np.cross(n, e1)
     theta = 2.0 * np.pi * np.arange(samples) / samples
     c, s = np.cos(theta), np.sin(theta)
@@ -274,7 +276,7 @@ def local_frames(info, uv, normals, samples=RIM_SAMPLES, curvature=True):
     a = np.einsum("kmj,kj->km", t3, su)
     b = np.einsum("kmj,kj->km", t3, sv)
     det = E * G - F * F
-    det = np.where(np.abs(det) > 1e-300, det, 1e-300)
+    det = np.where(np.abs(det) > DIVISION_GUARD, det, DIVISION_GUARD)
     wu = (G[:, None] * a - F[:, None] * b) / det[:, None]
     wv = (E[:, None] * b - F[:, None] * a) / det[:, None]
     if curvature and not info.planar:
@@ -286,7 +288,7 @@ def local_frames(info, uv, normals, samples=RIM_SAMPLES, curvature=True):
         N = np.einsum("ij,ij->i", svv, n)
         num = L[:, None] * wu * wu + 2.0 * M[:, None] * wu * wv + N[:, None] * wv * wv
         den = E[:, None] * wu * wu + 2.0 * F[:, None] * wu * wv + G[:, None] * wv * wv
-        kappa = num / np.maximum(den, 1e-300)
+        kappa = num / np.maximum(den, DIVISION_GUARD)
     else:
         kappa = np.zeros((len(uv), samples))
     return LocalFrames(su, sv, e1, e2, wu, wv, kappa, theta)
@@ -307,10 +309,11 @@ def rim_guess(spec, kappa):
     if spec.feature == "cone":
         h = spec.depth
         return 2.0 * h / (h / a + np.sqrt(np.maximum((h / a) ** 2 - 2.0 * k * h, 0.0)))
-    return np.full(k.shape, a if spec.feature != "tool" else max(a, 1e-9))
+    return np.full(k.shape, a if spec.feature != "tool" else max(a, LENGTH_FLOOR))
 
 
-def solve_rims(info, spec, uv, points, normals, frames, iterations=40, tolerance=1e-11):
+def solve_rims(info, spec, uv, points, normals, frames, iterations=40,
+               tolerance=RIM_TOLERANCE):
     """(u, v) of every feature's rim: (k, M, 2), the rim points (k, M, 3) and ok (k,) bool.
 
     The rim in direction θ is the (u, v) ray from the feature's point on
@@ -332,10 +335,10 @@ def solve_rims(info, spec, uv, points, normals, frames, iterations=40, tolerance
     pu, pv = info.periods
     # (u, v) clamp: periodic directions may run over the seam; others stop at the bounds
     big = 1e300
-    lo = np.array([-big if pu else u0 - 1e-9 * max(1.0, abs(u0)),
-                   -big if pv else v0 - 1e-9 * max(1.0, abs(v0))])
-    hi = np.array([big if pu else u1 + 1e-9 * max(1.0, abs(u1)),
-                   big if pv else v1 + 1e-9 * max(1.0, abs(v1))])
+    lo = np.array([-big if pu else u0 - RELATIVE_EPS * max(1.0, abs(u0)),
+                   -big if pv else v0 - RELATIVE_EPS * max(1.0, abs(v0))])
+    hi = np.array([big if pu else u1 + RELATIVE_EPS * max(1.0, abs(u1)),
+                   big if pv else v1 + RELATIVE_EPS * max(1.0, abs(v1))])
     wu, wv = frames.wu, frames.wv
 
     def evaluate(rho):
@@ -352,15 +355,16 @@ def solve_rims(info, spec, uv, points, normals, frames, iterations=40, tolerance
     start = rim_guess(spec, frames.kappa)
     r_prev = start
     f_prev, _, _, _ = evaluate(r_prev)
+    # Not a tolerance: the secant's second start point, 0.01 % beyond the first.
     r_cur = start * (1.0 + 1e-4)
     f_cur, quv, q, out = evaluate(r_cur)
     done = np.zeros((k, M), dtype=bool)
     for _ in range(iterations):
         den = f_cur - f_prev
-        safe = np.abs(den) > 1e-300
+        safe = np.abs(den) > DIVISION_GUARD
         step = np.where(safe, f_cur * (r_cur - r_prev) / np.where(safe, den, 1.0), 0.0)
         step = np.clip(step, -0.5 * np.maximum(r_cur, a), 0.5 * np.maximum(r_cur, a))
-        r_new = np.maximum(r_cur - step, 1e-6 * a)
+        r_new = np.maximum(r_cur - step, RIM_FLOOR * a)
         r_prev, f_prev = r_cur, f_cur
         r_cur = r_new
         f_cur, quv, q, out = evaluate(r_cur)

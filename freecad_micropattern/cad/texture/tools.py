@@ -33,6 +33,7 @@ import math
 
 import numpy as np
 
+from ...engine.tolerances import GEOMETRIC_EPS, ROUNDING_EPS
 from ..freecad_env import import_freecad
 from .spec import tool_radius
 
@@ -156,12 +157,12 @@ def local_tool(spec, above=None):
         # the cap plane's latitude seen from the centre (z axis +z)
         if s > 0:                       # centre at +c, cap plane at z = +top
             ratio = (top - c) / R
-            if ratio >= 1.0 - 1e-12:
+            if ratio >= 1.0 - ROUNDING_EPS:
                 return Part.makeSphere(R, FreeCAD.Vector(0, 0, c))
             lat = math.degrees(math.asin(max(-1.0, ratio)))
             return Part.makeSphere(R, FreeCAD.Vector(0, 0, c), FreeCAD.Vector(0, 0, 1), -90, lat)
         ratio = (c - top) / R            # centre at -c, cap plane at z = -top
-        if ratio <= -1.0 + 1e-12:
+        if ratio <= -1.0 + ROUNDING_EPS:
             return Part.makeSphere(R, FreeCAD.Vector(0, 0, -c))
         lat = math.degrees(math.asin(min(1.0, ratio)))
         return Part.makeSphere(R, FreeCAD.Vector(0, 0, -c), FreeCAD.Vector(0, 0, 1), lat, 90)
@@ -184,7 +185,7 @@ def cap_face_index(tool_local):
     """Index of the face of a local tool that lies in the plane z = 0 (its cap), or None."""
     for i, f in enumerate(tool_local.Faces):
         bb = f.BoundBox
-        if abs(bb.ZMin) < 1e-9 and abs(bb.ZMax) < 1e-9:
+        if abs(bb.ZMin) < GEOMETRIC_EPS and abs(bb.ZMax) < GEOMETRIC_EPS:
             return i
     return None
 
