@@ -124,7 +124,8 @@ def select_faces(source, spec="all"):
             if len(objects) > 1:
                 raise MicroPatternError(
                     "%s is ambiguous: %s holds several objects with faces (%s); write "
-                    "Object.%s or Label.%s" % (token, where, _object_summary(objects), token, token))
+                    "Object.%s or Label.%s"
+                    % (token, where, _object_summary(objects), token, token))
             add(objects[0], numbers, token)
             continue
         if is_doc:
@@ -141,7 +142,8 @@ def select_faces(source, spec="all"):
                     continue
                 if obj is None:
                     raise MicroPatternError(
-                        "%s: no object named or labelled %r in %s; its objects with faces are %s; %s"
+                        "%s: no object named or labelled %r in %s; its objects with faces "
+                        "are %s; %s"
                         % (token, qual.strip(), where, _object_summary(objects), syntax))
         raise MicroPatternError("cannot read the face selection %r: %s; %s"
                                 % (token, _count_summary(objects, where, is_doc), syntax))

@@ -110,7 +110,8 @@ class MicroPatternFeature(ProxyState):
 
     def onChanged(self, obj, prop):
         # Undo, redo and restore set the results without execute: drop the copies.
-        if prop in ("Points", "Normals", "UnreachableIndices") and not getattr(self, "_storing", False):
+        if prop in ("Points", "Normals", "UnreachableIndices") and \
+                not getattr(self, "_storing", False):
             self._arrays = None
 
     def execute(self, obj):

@@ -183,7 +183,10 @@ def _open_document(path):
 
 
 def _consumed(obj):
-    """True when another shape feature uses ``obj`` (a Box under a Fillet); containers do not count."""
+    """True when another shape feature uses ``obj`` (a Box under a Fillet).
+
+    Containers do not count.
+    """
     for parent in obj.InList:
         if parent.isDerivedFrom("Part::Feature"):
             return True

@@ -288,7 +288,8 @@ def refine_points(tess, topology, tri, bary, points, normals, mode="exact", inve
         "restarted_by_projection": int(restarts),
         "reverted_to_start": int(reverted),
         "singular_normals": int(singular),
-        "flipped_by_mesh_orientation": int(np.count_nonzero(orientation * (-1 if invert else 1) < 0)),
+        "flipped_by_mesh_orientation":
+            int(np.count_nonzero(orientation * (-1 if invert else 1) < 0)),
         "offset_max_mm": float(offset.max()) if n else 0.0,
         "evaluation": kinds,
         "seconds": time.perf_counter() - t0,

@@ -96,7 +96,8 @@ def _as_faces(faces):
         else:
             label, shape = None, item
         if not isinstance(shape, Part.Shape) or shape.isNull():
-            raise MicroPatternError("item %d is not a FreeCAD face (got %s)" % (i + 1, type(shape).__name__))
+            raise MicroPatternError("item %d is not a FreeCAD face (got %s)"
+                                    % (i + 1, type(shape).__name__))
         if shape.ShapeType == "Face":
             labels.append(label or "Face%d" % (len(out) + 1))
             out.append(shape)
@@ -125,8 +126,8 @@ def _report(progress, stage, fraction=0.0):
         pass
 
 
-def pattern_faces(faces, settings, check=CHECK_POINTS, angular_deflection=DEFAULT_ANGULAR_DEFLECTION,
-                  _timings=None, progress=None):
+def pattern_faces(faces, settings, check=CHECK_POINTS,
+                  angular_deflection=DEFAULT_ANGULAR_DEFLECTION, _timings=None, progress=None):
     """Pattern faces as one surface.
 
     faces:    list of ``(label, Part.Face)`` or ``Part.Face`` (a solid or shell
@@ -148,9 +149,11 @@ def pattern_faces(faces, settings, check=CHECK_POINTS, angular_deflection=DEFAUL
     if est > settings.max_points:
         raise SettingsError(
             "pitch %g mm on %.6g mm² would make about %.3g points, more than the limit of %d; "
-            "use a larger pitch or raise max_points" % (settings.pitch, area, est, settings.max_points))
+            "use a larger pitch or raise max_points"
+            % (settings.pitch, area, est, settings.max_points))
     user_set = settings.deflection is not None
-    deflection = float(settings.deflection) if user_set else default_deflection(settings.pitch, area)
+    deflection = (float(settings.deflection) if user_set
+                  else default_deflection(settings.pitch, area))
     _report(progress, "tessellate")
     tess = tessellate_faces(face_list, deflection, angular_deflection, labels, user_set)
     timings["tessellate"] = time.perf_counter() - t0
@@ -186,7 +189,8 @@ def pattern_faces(faces, settings, check=CHECK_POINTS, angular_deflection=DEFAUL
     q["offset_max_mm"] = ref.info["offset_max_mm"]
     q["normal_mode"] = settings.normals
     timings["quality"] = time.perf_counter() - t3
-    timings["total"] = sum(timings[k] for k in ("load", "tessellate", "pattern", "refine", "quality"))
+    timings["total"] = sum(timings[k]
+                           for k in ("load", "tessellate", "pattern", "refine", "quality"))
 
     tess_info = tess.summary()
     tess_info["area_mm2"] = area
@@ -194,7 +198,8 @@ def pattern_faces(faces, settings, check=CHECK_POINTS, angular_deflection=DEFAUL
     return CadPatternResult(ref.points, ref.normals,
                             np.asarray(res.face_ids if res.face_ids is not None else ref.face),
                             list(labels), res.row, res.chain, q, timings, tess_info, res, settings,
-                            refinement=ref.info, info={"engine": res.info, "engine_timings": res.timings})
+                            refinement=ref.info,
+                            info={"engine": res.info, "engine_timings": res.timings})
 
 
 def pattern_mesh(mesh, settings, source=None, _timings=None, progress=None):
@@ -209,7 +214,8 @@ def pattern_mesh(mesh, settings, source=None, _timings=None, progress=None):
     timings["tessellate"] = 0.0
     timings["refine"] = 0.0
     timings["quality"] = res.timings.get("quality", 0.0)
-    timings["total"] = sum(timings[k] for k in ("load", "tessellate", "pattern", "refine", "quality"))
+    timings["total"] = sum(timings[k]
+                           for k in ("load", "tessellate", "pattern", "refine", "quality"))
     q = dict(res.quality)
     q["normal_mode"] = res.info.get("normal_mode")
     n = len(res.points)
@@ -236,8 +242,8 @@ def pattern_file(path, settings, faces="all", check=CHECK_POINTS, progress=None)
             raise MicroPatternError("%s: a mesh file has no faces to select; leave the face "
                                     "selection at all (got %r)" % (name, faces))
         mesh = engine.read_mesh(name)
-        return pattern_mesh(mesh, settings, source=name, _timings={"load": time.perf_counter() - t0},
-                            progress=progress)
+        return pattern_mesh(mesh, settings, source=name,
+                            _timings={"load": time.perf_counter() - t0}, progress=progress)
     model = load_cad(name)
     chosen = select_faces(model, faces)
     out = pattern_faces(chosen, settings, check=check, _timings={"load": time.perf_counter() - t0},
@@ -288,7 +294,8 @@ def describe_file(path):
                         "faces": len(obj.faces), "final": final})
         for k, f in enumerate(obj.faces):
             faces.append({"index": k + 1,
-                          "name": ("%s.Face%d" % (obj.name, k + 1)) if obj.name else "Face%d" % (k + 1),
+                          "name": (("%s.Face%d" % (obj.name, k + 1)) if obj.name
+                                   else "Face%d" % (k + 1)),
                           "object": obj.name, "surface": surface_type(f),
                           "orientation": f.Orientation, "area_mm2": float(f.Area),
                           "bbox": _bbox(f.BoundBox)})

@@ -260,7 +260,8 @@ def fix_singular_corners(corner_uv, corner_free):
         fixed = ~is_free[rows]
         vals = corner_uv[rows, :, axis]
         n_fixed = fixed.sum(axis=1)
-        mean = np.where(n_fixed > 0, (vals * fixed).sum(axis=1) / np.maximum(n_fixed, 1), vals[:, 0])
+        mean = np.where(n_fixed > 0, (vals * fixed).sum(axis=1) / np.maximum(n_fixed, 1),
+                        vals[:, 0])
         sub = corner_uv[rows]
         sub[..., axis] = np.where(is_free[rows], mean[:, None], vals)
         corner_uv[rows] = sub
@@ -368,7 +369,8 @@ def tessellate_faces(faces, deflection, angular_deflection=DEFAULT_ANGULAR_DEFLE
     work = Part.Compound(faces).copy()
     copies = work.childShapes()
     if len(copies) != len(faces):
-        raise MicroPatternError("internal error: copying %d faces gave %d" % (len(faces), len(copies)))
+        raise MicroPatternError("internal error: copying %d faces gave %d"
+                                % (len(faces), len(copies)))
     MeshPart.meshFromShape(Shape=work, LinearDeflection=deflection,
                            AngularDeflection=float(angular_deflection), Relative=False)
     t_mesh = time.perf_counter() - t0

@@ -202,4 +202,5 @@ def distance_from_seeds(mesh, seeds, seed_values=None):
     unreached = ~np.isfinite(phi)
     return phi, {"seeds": int(len(seeds)), "passes": int(sweeps),
                  "unreached_vertices": int(unreached.sum()),
-                 "edge_path_minus_surface_max_mm": float(np.nanmax(np.abs(np.where(unreached, 0, phi - phi0))))}
+                 "edge_path_minus_surface_max_mm":
+                     float(np.nanmax(np.abs(np.where(unreached, 0, phi - phi0))))}

@@ -43,7 +43,8 @@ def anchor_positions(segs, chains, normal, offset, side_axis):
         return out
     t = g0[idx] / (g0[idx] - g1[idx])
     s = chains.seg_s0[idx] + t * (chains.seg_s1[idx] - chains.seg_s0[idx])
-    p = segs.node_points[segs.seg_start[idx]] * (1 - t[:, None]) + segs.node_points[segs.seg_end[idx]] * t[:, None]
+    p = (segs.node_points[segs.seg_start[idx]] * (1 - t[:, None])
+         + segs.node_points[segs.seg_end[idx]] * t[:, None])
     side = p @ np.asarray(side_axis, float)
     c = chains.seg_chain[idx]
     order = np.lexsort((-side, c))

@@ -38,7 +38,10 @@ ProfileSpec = Union[MachineProfile, str, dict]
 
 
 class _Reachability:
-    """Shared by the solution types: which points the machine can reach (``reachable`` (N,) bool)."""
+    """Shared by the solution types: which points the machine can reach.
+
+    ``reachable``: (N,) bool.
+    """
 
     @property
     def excluded_index(self):

@@ -179,8 +179,8 @@ def machine_job(machine=None, order=None, tolerance=None, extended=False, gcode=
     fields = dict(gcode_options or {})
     unknown = sorted(set(fields) - set(gcode_mod.GcodeOptions.__dataclass_fields__))
     if unknown:
-        raise MicroPatternError("unknown G-code option %r; known: %s"
-                                % (unknown[0], ", ".join(gcode_mod.GcodeOptions.__dataclass_fields__)))
+        known = ", ".join(gcode_mod.GcodeOptions.__dataclass_fields__)
+        raise MicroPatternError("unknown G-code option %r; known: %s" % (unknown[0], known))
     try:
         opt = gcode_mod.GcodeOptions(**fields).validated()
     except TypeError as exc:

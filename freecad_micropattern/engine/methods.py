@@ -206,7 +206,8 @@ def direction_curve(topology, direction, cut_normal=None):
     centre = mesh.bounds().mean(axis=0)
     u = np.asarray(direction, dtype=float)
     u = u / np.linalg.norm(u)
-    candidates = [np.asarray(cut_normal, float)] if cut_normal is not None else perpendicular_axes(u)
+    candidates = ([np.asarray(cut_normal, float)] if cut_normal is not None
+                  else perpendicular_axes(u))
     best = (None, None, -1.0)
     for w in candidates:
         w = w - (w @ u) * u

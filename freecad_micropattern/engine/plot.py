@@ -45,8 +45,9 @@ def uniformity_figure(points, pitch, title="", quality=None):
         setter(m - span / 2, m + span / 2)
     cb = fig.colorbar(sc, ax=ax, shrink=0.7, pad=0.1)
     cb.set_label("nearest neighbour / pitch")
-    ax.set_title("%s%d points at d = %g mm%s" % (title + ": " if title else "", len(pts), pitch,
-                                                  "" if step == 1 else " (every %dth drawn)" % step))
+    drawn = "" if step == 1 else " (every %dth drawn)" % step
+    ax.set_title("%s%d points at d = %g mm%s"
+                 % (title + ": " if title else "", len(pts), pitch, drawn))
     hx = fig.add_subplot(1, 2, 2)
     if len(pts) > 1:
         hx.hist(np.clip(nn, 0, 2), bins=200, range=(0, 2), color="#4a7ab7")

@@ -14,9 +14,11 @@ Fields (JSON keys; units mm, degrees, mm/min, deg/min)::
 
     name          text
     description   text (optional)
-    topology      "table-AC"  rotary table C (about Z) on an A trunnion (about X)  - LinuxCNC xyzac-trt
-                  "table-BC"  rotary table C on a B trunnion (about Y)            - LinuxCNC xyzbc-trt
-                  "head-BC"   spindle head: C (about Z) carrying a B fork (about Y); the part stays still
+    topology      "table-AC"  rotary table C (about Z) on an A trunnion (about X)
+                              (LinuxCNC xyzac-trt)
+                  "table-BC"  rotary table C on a B trunnion (about Y) (LinuxCNC xyzbc-trt)
+                  "head-BC"   spindle head: C (about Z) carrying a B fork (about Y); the part
+                              stays still
     letters       {"tilt": "A", "rot": "C"}: the words the controller uses (the thesis calls
                   its about-Z axis "B")
     sense         "table" (the table turns by +angle: LinuxCNC trt default, thesis) or "iso"
@@ -40,8 +42,8 @@ Fields (JSON keys; units mm, degrees, mm/min, deg/min)::
                   the points (farthest point from the pivot + swing_margin)
     swing_margin  mm added to the computed safe_z (default 5)
     linear_limits {"X": [min, max], ...} mm (optional): machine XYZ outside is unreachable
-    speeds        {"rapid_mm_min": {"X": .., "Y": .., "Z": ..}, "rotary_deg_min": {"A": .., "C": ..},
-                   "feed_mm_min": ..}
+    speeds        {"rapid_mm_min": {"X": .., "Y": .., "Z": ..},
+                   "rotary_deg_min": {"A": .., "C": ..}, "feed_mm_min": ..}
 """
 
 import copy

@@ -297,9 +297,11 @@ def _holes(tree, d, topology, area, seed, hole_samples):
     else:
         target = max(1, int(hole_samples))
     spacing = math.sqrt(area / target) if area > 0 else d / 3.0
-    samples, _ = sample_surface(topology.mesh, spacing, max_samples=int(math.ceil(target)), seed=seed)
+    samples, _ = sample_surface(topology.mesh, spacing, max_samples=int(math.ceil(target)),
+                                seed=seed)
     margin = 0.75 * d
-    interior = distance_to_boundary(samples, topology, resolution=0.5 * d, max_distance=margin) > margin
+    interior = distance_to_boundary(samples, topology, resolution=0.5 * d,
+                                    max_distance=margin) > margin
     inner = samples[interior]
     if tree is None:
         hole = np.ones(len(inner), dtype=bool)

@@ -46,18 +46,21 @@ class Settings:
         "mm", "distance d between neighbouring points (or give dimple_diameter and density)"))
     method: str = field(default="geodesic", metadata=_meta(
         None, "geodesic: rows evenly spaced along the surface (default); the thesis' "
-              "slicing-chain, slicing-chain-modified, slicing, direct; auto: best per surface", METHODS))
+              "slicing-chain, slicing-chain-modified, slicing, direct; auto: best per surface",
+        METHODS))
     direction: Union[str, Tuple[float, float, float]] = field(default="auto", metadata=_meta(
         None, "slicing direction: x, y, z, auto (try candidates, keep the best) or ux,uy,uz"))
     layout: str = field(default="auto", metadata=_meta(
         None, "square grid, hex (rows d·√3/2 apart, every other row shifted d/2), rows "
-              "(independent rows); auto: square for geodesic, rows for the thesis methods", LAYOUTS))
+              "(independent rows); auto: square for geodesic, rows for the thesis methods",
+        LAYOUTS))
     seed: str = field(default="plane", metadata=_meta(
         None, "geodesic: rows start from the middle plane cut or the lowest boundary loop", SEEDS))
     dimple_diameter: Optional[float] = field(default=None, metadata=_meta(
         "mm", "dimple diameter D; with density gives the pitch"))
     density: Optional[float] = field(default=None, metadata=_meta(
-        None, "dimple area density ρ (0-1, e.g. 0.1 for 10 %); square d = D·√(π/4ρ), hex d = D·√(π/(2√3·ρ))"))
+        None, "dimple area density ρ (0-1, e.g. 0.1 for 10 %); square d = D·√(π/4ρ), "
+              "hex d = D·√(π/(2√3·ρ))"))
     margin: Optional[float] = field(default=None, metadata=_meta(
         "mm", "free length kept at open row ends (default: pitch/2)"))
     placement: str = field(default="centred", metadata=_meta(
@@ -202,7 +205,8 @@ def validate(s):
     if s.density is not None:
         rho = _number("density", s.density, None)
         if not 0 < rho <= 0.9:
-            raise SettingsError("density must be between 0 and 0.9 (an area share: 0.1 is 10 %%), got %g" % rho)
+            raise SettingsError("density must be between 0 and 0.9 (an area share: 0.1 is "
+                                "10 %%), got %g" % rho)
     if s.pitch is None:
         if s.dimple_diameter is None or s.density is None:
             raise SettingsError("give the pitch, or a dimple_diameter together with a density",
@@ -212,8 +216,9 @@ def validate(s):
         if s.dimple_diameter is not None and s.density is not None:
             derived = pitch_from_density(s.dimple_diameter, s.density, s.layout_used)
             if abs(derived - pitch) > RELATIVE_EPS * derived:
-                raise SettingsError("give either the pitch or dimple_diameter with density, not both "
-                                    "(they give %g mm, the pitch says %g mm)" % (derived, pitch))
+                raise SettingsError("give either the pitch or dimple_diameter with density, "
+                                    "not both (they give %g mm, the pitch says %g mm)"
+                                    % (derived, pitch))
         if pitch <= 0:
             raise SettingsError("pitch must be > 0 mm, got %g" % pitch)
     if s.layout not in LAYOUTS:

@@ -270,7 +270,7 @@ def build_topology(mesh: TriMesh, weld_tolerance: Optional[float] = None) -> "To
     tris = vertex_map[tris]
     # Degenerate: two corners welded together.  Zero-area triangles with three
     # distinct corners are kept: removing them would cut the edge adjacency.
-    degenerate = (tris[:, 0] == tris[:, 1]) | (tris[:, 1] == tris[:, 2]) | (tris[:, 2] == tris[:, 0])
+    degenerate = np.any(tris == np.roll(tris, 1, axis=1), axis=1)
     keep = np.nonzero(~degenerate)[0]
     tris = tris[keep]
     # Duplicate triangles (same three vertices) would make non-manifold edges.

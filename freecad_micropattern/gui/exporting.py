@@ -122,8 +122,9 @@ def export_gcode(obj=None, path=None, job=None, label="pattern"):
             return feature.write_gcode(obj, path)
         m = job.machine
         result = job.result
-        return machine_export.write_gcode(path, result.points, result.normals, m["max_a"], m["signs"],
-                                  m["offset"], m["profile"], result.row, title=label)
+        return machine_export.write_gcode(path, result.points, result.normals, m["max_a"],
+                                          m["signs"], m["offset"], m["profile"], result.row,
+                                          title=label)
 
     written = _write("Export G-code", write)
     if written is None:

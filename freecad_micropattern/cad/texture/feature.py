@@ -168,7 +168,8 @@ def pattern_input(obj):
     if getattr(proxy, "Type", None) != "MicroPattern":
         raise MicroPatternError("%s is not a MicroPattern feature" % pattern.Label)
     if int(pattern.Count) == 0:
-        raise MicroPatternError("the pattern %s has no points (%s)" % (pattern.Label, pattern.Status))
+        raise MicroPatternError("the pattern %s has no points (%s)"
+                                % (pattern.Label, pattern.Status))
     points, normals, _ = proxy.arrays(pattern)
     from ..face_links import resolve_faces
 

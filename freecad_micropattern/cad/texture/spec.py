@@ -61,15 +61,16 @@ class TextureSpec:
 
     def __post_init__(self):
         if self.feature not in KINDS:
-            raise TextureError("feature must be one of %s, got %r" % (", ".join(KINDS), self.feature),
-                               setting="feature")
+            raise TextureError("feature must be one of %s, got %r"
+                               % (", ".join(KINDS), self.feature), setting="feature")
         if self.strategy not in STRATEGIES:
             raise TextureError("strategy must be one of %s, got %r"
                                % (", ".join(STRATEGIES), self.strategy), setting="strategy")
         if self.feature == "tool":
             shape = self.tool_shape
             if shape is None or not isinstance(shape, Part.Shape) or shape.isNull():
-                raise TextureError("feature 'tool' needs a tool solid (tool:FILE on the command line)")
+                raise TextureError(
+                    "feature 'tool' needs a tool solid (tool:FILE on the command line)")
             if not shape.Solids:
                 raise TextureError("the tool %s holds no solid (only %d faces); give a closed solid"
                                    % (self.tool_name or "shape", len(shape.Faces)))
@@ -135,7 +136,8 @@ class TextureSpec:
     def describe(self):
         """One line for messages and reports."""
         what = {"sphere": "spherical %s" % ("bump" if self.fuse else "dimple"),
-                "hole": "pin" if self.fuse else ("drilled hole" if self.drill_point else "flat hole"),
+                "hole": "pin" if self.fuse else
+                        ("drilled hole" if self.drill_point else "flat hole"),
                 "cone": "conical %s" % ("pin" if self.fuse else "dimple"),
                 "tool": "tool %s" % (self.tool_name or "solid")}[self.feature]
         return "%s D %g mm, %s %g mm" % (what, self.diameter, "height" if self.fuse else "depth",
@@ -143,7 +145,8 @@ class TextureSpec:
 
     def as_dict(self):
         return {"feature": self.feature, "diameter_mm": self.diameter, "depth_mm": self.depth,
-                "fuse": self.fuse, "drill_point": self.drill_point if self.feature == "hole" else None,
+                "fuse": self.fuse,
+                "drill_point": self.drill_point if self.feature == "hole" else None,
                 "point_angle_deg": self.point_angle if self.feature == "hole" else None,
                 "tool": self.tool_name, "skip_boundary": self.skip_boundary,
                 "strategy": self.strategy, "tile_size": self.tile_size,
