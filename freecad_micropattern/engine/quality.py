@@ -19,15 +19,12 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .errors import SettingsError
-from .tolerances import ROUNDING_EPS
+from .tolerances import DUPLICATE_DISTANCE, ROUNDING_EPS
 
 #: Hole sample counts: the figure is a share of samples, so this many keep it
 #: to about ±0.1 % whatever the mesh size; the cap keeps it fast.
 MIN_HOLE_SAMPLES = 200_000
 MAX_HOLE_SAMPLES = 2_000_000
-
-#: Points closer than this (mm) count as duplicates.
-DUPLICATE_DISTANCE = 1e-9
 
 #: Area of one lattice cell per d², by layout.
 CELL_AREA = {"square": 1.0, "hex": math.sqrt(3.0) / 2.0}
@@ -300,9 +297,11 @@ def _holes(tree, d, topology, area, seed, hole_samples):
     else:
         target = max(1, int(hole_samples))
     spacing = math.sqrt(area / target) if area > 0 else d / 3.0
-    samples, _ = sample_surface(topology.mesh, spacing, max_samples=int(math.ceil(target)), seed=seed)
+    samples, _ = sample_surface(topology.mesh, spacing, max_samples=int(math.ceil(target)),
+                                seed=seed)
     margin = 0.75 * d
-    interior = distance_to_boundary(samples, topology, resolution=0.5 * d, max_distance=margin) > margin
+    interior = distance_to_boundary(samples, topology, resolution=0.5 * d,
+                                    max_distance=margin) > margin
     inner = samples[interior]
     if tree is None:
         hole = np.ones(len(inner), dtype=bool)
