@@ -75,7 +75,10 @@ def rotation_matrices(b_deg, a_deg):
 
 
 class _Reachability:
-    """Shared by the solution types: which points the machine can reach (``reachable`` (N,) bool)."""
+    """Shared by the solution types: which points the machine can reach.
+
+    ``reachable``: (N,) bool.
+    """
 
     @property
     def excluded_index(self):

@@ -12,6 +12,7 @@ neighbours are d away.
 import numpy as np
 
 from .placement import anchored_layout
+from .tolerances import DIRECTION_EPS
 
 LAYOUTS = ("rows", "square", "hex")
 
@@ -69,3 +70,54 @@ def layout_for_chains(segs, chains, pitch, margin, layout, row_index, anchor_pla
     shift = np.where((np.asarray(row_index) % 2 == 1) & (layout == "hex"), 0.5, 0.0)
     return anchored_layout(chains.chain_length, chains.chain_closed, pitch, margin, anchor, shift,
                            min_length)
+
+
+def perpendicular_axes(direction):
+    """Two unit vectors perpendicular to ``direction`` and to each other.
+
+    Built from the world axes least aligned with the direction, so for an
+    axis-aligned direction they are world axes (the thesis cuts its glass with
+    the YZ plane when slicing along Y).
+    """
+    u = np.asarray(direction, dtype=float)
+    u = u / np.linalg.norm(u)
+    order = np.argsort(np.abs(u))
+    out = []
+    for i in order[:2]:
+        e = np.zeros(3)
+        e[i] = 1.0
+        for v in [u] + out:
+            e = e - (e @ v) * v
+        out.append(e / np.linalg.norm(e))
+    return out
+
+
+def anchor_plane(topology, direction, segs=None, chains=None):
+    """``(normal, offset, side_axis)`` of the plane whose cut sets every row's phase.
+
+    The plane contains the slicing direction and crosses the rows: its normal
+    is the main direction of the longest row (made perpendicular to the
+    slicing direction) and it passes through that row's middle; without rows,
+    the world axis along which the surface extends most.  ``side_axis`` picks
+    one of a loop's two crossings.
+    """
+    u = np.asarray(direction, float)
+    u = u / np.linalg.norm(u)
+    a = None
+    centre = topology.mesh.bounds().mean(axis=0)
+    if segs is not None and chains is not None and chains.n_chains:
+        c = int(np.argmax(chains.chain_length))
+        pts = segs.node_points[segs.seg_start[chains.seg_chain == c]]
+        if len(pts) >= 2:
+            centre = pts.mean(axis=0)
+            _, _, vt = np.linalg.svd(pts - centre, full_matrices=False)
+            t = vt[0] - (vt[0] @ u) * u
+            if np.linalg.norm(t) > DIRECTION_EPS:
+                a = t / np.linalg.norm(t)
+    if a is None:
+        a, b = perpendicular_axes(u)
+        verts = topology.mesh.vertices
+        if np.ptp(verts @ b) > np.ptp(verts @ a):
+            a = b
+    side = np.cross(u, a)
+    return a, float(centre @ a), side

@@ -15,52 +15,16 @@ chain they belong to.  Normals and quality are added by ``pattern``.
   apart along that curve instead of d apart in space.
 """
 
-from dataclasses import dataclass, field
-
 import numpy as np
 
 from . import chains as chains_mod
 from . import levelset
+from .layouts import anchor_plane, perpendicular_axes
 from .placement import place_along_chains
-from .tolerances import DIRECTION_EPS, GEOMETRIC_EPS, RELATIVE_EPS
+from .samples import Samples, samples_from_placed
+from .tolerances import GEOMETRIC_EPS, RELATIVE_EPS
 
 _EPS = RELATIVE_EPS
-
-
-@dataclass
-class Samples:
-    """Pattern points located on a mesh.
-
-    tri:    (N,) int64 triangle index.
-    bary:   (N, 3) float64 barycentric coordinates in that triangle.
-    points: (N, 3) float64 mm.
-    row:    (N,) int64 row (level index; triangle index for ``direct``).
-    chain:  (N,) int64 chain index (triangle index for ``direct``).
-    info:   dict with counts (levels, chains, closed loops, ...).
-    seg, frac, segs: for slicing methods, the segment each point lies on, its
-            position along it and the :class:`~.levelset.LevelSegments`; then
-            ``bary`` is computed only when asked for.
-    """
-
-    tri: np.ndarray
-    bary_: object
-    points: np.ndarray
-    row: np.ndarray
-    chain: np.ndarray
-    info: dict = field(default_factory=dict)
-    seg: object = None
-    frac: object = None
-    segs: object = None
-    topology: object = None
-
-    @property
-    def bary(self):
-        if self.bary_ is None:
-            b0 = levelset.segment_end_weights(self.topology, self.segs, self.seg, at_end=False)
-            b1 = levelset.segment_end_weights(self.topology, self.segs, self.seg, at_end=True)
-            f = self.frac[:, None]
-            self.bary_ = (1.0 - f) * b0 + f * b1
-        return self.bary_
 
 
 def plane_levels(field_values, pitch, margin, mode="centred"):
@@ -83,14 +47,6 @@ def plane_levels(field_values, pitch, margin, mode="centred"):
     else:
         start = lo + (hi - lo - (n - 1) * d) / 2.0
     return start + d * np.arange(n)
-
-
-def samples_from_placed(topology, segs, placed):
-    """Turn :class:`~.placement.Placed` points into :class:`Samples`."""
-    tri = segs.seg_tri[placed.seg]
-    row = segs.seg_level[placed.seg]
-    return Samples(tri, None, placed.points, row, placed.chain, {}, placed.seg, placed.frac,
-                   segs, topology)
 
 
 def slice_and_place(topology, field_values, levels, pitch, margin, mode, alone=False, phase=None):
@@ -140,57 +96,6 @@ def slicing(topology, direction, pitch, margin, mode="thesis"):
     levels = plane_levels(f, pitch, margin, mode)
     samples, _, _ = slice_and_place(topology, f, levels, pitch, margin, "thesis", alone=True)
     return samples
-
-
-def perpendicular_axes(direction):
-    """Two unit vectors perpendicular to ``direction`` and to each other.
-
-    Built from the world axes least aligned with the direction, so for an
-    axis-aligned direction they are world axes (the thesis cuts its glass with
-    the YZ plane when slicing along Y).
-    """
-    u = np.asarray(direction, dtype=float)
-    u = u / np.linalg.norm(u)
-    order = np.argsort(np.abs(u))
-    out = []
-    for i in order[:2]:
-        e = np.zeros(3)
-        e[i] = 1.0
-        for v in [u] + out:
-            e = e - (e @ v) * v
-        out.append(e / np.linalg.norm(e))
-    return out
-
-
-def anchor_plane(topology, direction, segs=None, chains=None):
-    """``(normal, offset, side_axis)`` of the plane whose cut sets every row's phase.
-
-    The plane contains the slicing direction and crosses the rows: its normal
-    is the main direction of the longest row (made perpendicular to the
-    slicing direction) and it passes through that row's middle; without rows,
-    the world axis along which the surface extends most.  ``side_axis`` picks
-    one of a loop's two crossings.
-    """
-    u = np.asarray(direction, float)
-    u = u / np.linalg.norm(u)
-    a = None
-    centre = topology.mesh.bounds().mean(axis=0)
-    if segs is not None and chains is not None and chains.n_chains:
-        c = int(np.argmax(chains.chain_length))
-        pts = segs.node_points[segs.seg_start[chains.seg_chain == c]]
-        if len(pts) >= 2:
-            centre = pts.mean(axis=0)
-            _, _, vt = np.linalg.svd(pts - centre, full_matrices=False)
-            t = vt[0] - (vt[0] @ u) * u
-            if np.linalg.norm(t) > DIRECTION_EPS:
-                a = t / np.linalg.norm(t)
-    if a is None:
-        a, b = perpendicular_axes(u)
-        verts = topology.mesh.vertices
-        if np.ptp(verts @ b) > np.ptp(verts @ a):
-            a = b
-    side = np.cross(u, a)
-    return a, float(centre @ a), side
 
 
 def direction_curve(topology, direction, cut_normal=None):

@@ -27,7 +27,8 @@ import numpy as np
 from . import chains as chains_mod
 from . import layouts, levelset
 from .geodesic import distance_from_seeds
-from .methods import Samples, anchor_plane, samples_from_placed
+from .layouts import anchor_plane
+from .samples import Samples, samples_from_placed
 from .placement import place_along_chains
 from .tolerances import MARGIN_SLACK
 
@@ -103,7 +104,7 @@ def geodesic_rows(topology, direction, pitch, margin, layout="square", seed="pla
     seed_vertices: optional (k,) int64 vertices (distance 0) that override
     ``seed``; cache: optional dict reused across calls on one topology (the
     distance field does not depend on the pitch).
-    Returns :class:`~.methods.Samples`.
+    Returns :class:`~.samples.Samples`.
     """
     mesh = topology.mesh
     u = np.asarray(direction, dtype=float)

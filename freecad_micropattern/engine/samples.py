@@ -1,0 +1,57 @@
+"""Pattern points located on a mesh: what every placement method returns.
+
+:class:`Samples` says where each point is (triangle and barycentric
+coordinates), where it lies in space, and which row and chain it belongs to;
+the thesis methods (:mod:`.methods`) and the geodesic rows
+(:mod:`.surface_rows`) both make them.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import levelset
+
+
+@dataclass
+class Samples:
+    """Pattern points located on a mesh.
+
+    tri:    (N,) int64 triangle index.
+    bary:   (N, 3) float64 barycentric coordinates in that triangle.
+    points: (N, 3) float64 mm.
+    row:    (N,) int64 row (level index; triangle index for ``direct``).
+    chain:  (N,) int64 chain index (triangle index for ``direct``).
+    info:   dict with counts (levels, chains, closed loops, ...).
+    seg, frac, segs: for slicing methods, the segment each point lies on, its
+            position along it and the :class:`~.levelset.LevelSegments`; then
+            ``bary`` is computed only when asked for.
+    """
+
+    tri: np.ndarray
+    bary_: object
+    points: np.ndarray
+    row: np.ndarray
+    chain: np.ndarray
+    info: dict = field(default_factory=dict)
+    seg: object = None
+    frac: object = None
+    segs: object = None
+    topology: object = None
+
+    @property
+    def bary(self):
+        if self.bary_ is None:
+            b0 = levelset.segment_end_weights(self.topology, self.segs, self.seg, at_end=False)
+            b1 = levelset.segment_end_weights(self.topology, self.segs, self.seg, at_end=True)
+            f = self.frac[:, None]
+            self.bary_ = (1.0 - f) * b0 + f * b1
+        return self.bary_
+
+
+def samples_from_placed(topology, segs, placed):
+    """Turn :class:`~.placement.Placed` points into :class:`Samples`."""
+    tri = segs.seg_tri[placed.seg]
+    row = segs.seg_level[placed.seg]
+    return Samples(tri, None, placed.points, row, placed.chain, {}, placed.seg, placed.frac,
+                   segs, topology)
