@@ -17,7 +17,7 @@ PYTEST_ARGS ?= -q
 FREECAD_USER_MODS ?= $(if $(FREECAD_USER_HOME),$(FREECAD_USER_HOME)/Mod,$(or $(XDG_DATA_HOME),$(HOME)/.local/share)/FreeCAD/Mod)
 FREECAD_MOD ?= $(FREECAD_USER_MODS)/MicroPattern
 
-.PHONY: all deps lint run test bench samples install uninstall clean
+.PHONY: all deps lint run test bench samples screenshots install uninstall clean
 
 all: test
 
@@ -40,6 +40,11 @@ run: deps
 test: deps lint
 	cd "$(ROOT)" && PYTHONDONTWRITEBYTECODE=1 \
 	$(PYTHON) -m pytest $(PYTEST_ARGS) -p no:cacheprovider tests
+
+# The README's pictures, taken by the GUI suite (a plain make test leaves docs/ alone).
+screenshots: deps
+	cd "$(ROOT)" && PYTHONDONTWRITEBYTECODE=1 MICROPATTERN_SCREENSHOT="$(ROOT)/docs/images/workbench.png" \
+	$(PYTHON) -m pytest $(PYTEST_ARGS) -p no:cacheprovider tests/test_freecad_suites.py -k gui
 
 bench: deps
 	@cd "$(ROOT)" && test -f tools/bench.py || \

@@ -27,7 +27,9 @@ FREECAD = shutil.which("freecad")
 XVFB_RUN = shutil.which("xvfb-run")
 APP_TIMEOUT = 240
 GUI_TIMEOUT = 300
-SCREENSHOT = os.path.join(REPO, "docs", "images", "workbench.png")
+#: Where the GUI suite saves its screenshot: the test's own folder, so a test run leaves the
+#: checkout as it was; ``make screenshots`` sets MICROPATTERN_SCREENSHOT to docs/images.
+SCREENSHOT_TARGET = os.environ.get("MICROPATTERN_SCREENSHOT")
 
 
 def _home(tmp_path):
@@ -86,6 +88,7 @@ def test_app_suite(tmp_path):
 @pytest.mark.skipif(FREECAD is None or XVFB_RUN is None,
                     reason="the FreeCAD GUI or xvfb-run is not installed")
 def test_gui_suite(tmp_path):
+    SCREENSHOT = SCREENSHOT_TARGET or str(tmp_path / "workbench.png")
     home = _home(tmp_path)
     report = tmp_path / "report_view.txt"
     before = os.path.getmtime(SCREENSHOT) if os.path.exists(SCREENSHOT) else None
