@@ -198,7 +198,10 @@ def test_no_submodule_hides_a_lazy_export():
         exports = next(ast.literal_eval(node.value) for node in ast.walk(tree)
                        if isinstance(node, ast.Assign)
                        and getattr(node.targets[0], "id", None) == "_EXPORTS")
-        clashes = [name for name in exports if "%s.%s.%s" % (PACKAGE, package, name) in MODULES]
+        # {submodule: (name, ...)}: every submodule named must exist, no name may be one.
+        assert all("%s.%s.%s" % (PACKAGE, package, m) in MODULES for m in exports), package
+        names = [name for group in exports.values() for name in group]
+        clashes = [name for name in names if "%s.%s.%s" % (PACKAGE, package, name) in MODULES]
         assert clashes == [], package
 
 

@@ -16,27 +16,15 @@ Public API::
 
 from .._lazy import lazy_exports
 
+#: {submodule: names it exports}, imported on the first use of a name.
 _EXPORTS = {
-    "import_freecad": "freecad_env",
-    "load_cad": "loading",
-    "read_shape": "loading",
-    "CadModel": "loading",
-    "ShapeObject": "loading",
-    "select_faces": "faces",
-    "tessellate_faces": "tessellate",
-    "default_deflection": "tessellate",
-    "Tessellation": "tessellate",
-    "refine_points": "refine",
-    "Refinement": "refine",
-    "check_points": "verify",
-    "pattern_faces": "run",
-    "pattern_file": "run",
-    "pattern_mesh": "run",
-    "describe_file": "run",
-    "CadPatternResult": "run",
+    "freecad_env": ("import_freecad",),
+    "loading": ("load_cad", "read_shape", "CadModel", "ShapeObject"),
+    "faces": ("select_faces",),
+    "tessellate": ("tessellate_faces", "default_deflection", "Tessellation"),
+    "refine": ("refine_points", "Refinement"),
+    "verify": ("check_points",),
+    "run": ("pattern_faces", "pattern_file", "pattern_mesh", "describe_file", "CadPatternResult"),
 }
 
-__all__ = sorted(_EXPORTS)
-
-
-__getattr__, __dir__ = lazy_exports(__name__, globals(), _EXPORTS)
+__getattr__, __dir__, __all__ = lazy_exports(__name__, globals(), _EXPORTS)

@@ -16,22 +16,14 @@ it on the package and would hide the function of the same name.
 
 from .._lazy import lazy_exports
 
+#: {submodule: names it exports}, imported on the first use of a name.
 _EXPORTS = {
-    "MicroPatternError": "errors",
-    "MeshReadError": "errors",
-    "SettingsError": "errors",
-    "TopologyError": "errors",
-    "TriMesh": "mesh",
-    "PatternResult": "patterning",
-    "pattern": "patterning",
-    "METHODS": "settings",
-    "Settings": "settings",
-    "Topology": "topology",
-    "build_topology": "topology",
-    "read_mesh": "readers",
+    "errors": ("MicroPatternError", "MeshReadError", "SettingsError", "TopologyError"),
+    "mesh": ("TriMesh",),
+    "patterning": ("PatternResult", "pattern"),
+    "settings": ("METHODS", "Settings"),
+    "topology": ("Topology", "build_topology"),
+    "readers": ("read_mesh",),
 }
 
-__all__ = sorted(_EXPORTS)
-
-
-__getattr__, __dir__ = lazy_exports(__name__, globals(), _EXPORTS)
+__getattr__, __dir__, __all__ = lazy_exports(__name__, globals(), _EXPORTS)

@@ -22,28 +22,13 @@ use of a name below does (the names are looked up lazily, as in
 
 from ..._lazy import lazy_exports
 
+#: {submodule: names it exports}, imported on the first use of a name.
 _EXPORTS = {
-    "TextureError": "errors",
-    "TextureCancelled": "errors",
-    "TextureCheckError": "errors",
-    "TextureSpec": "spec",
-    "KINDS": "spec",
-    "STRATEGIES": "spec",
-    "pitch_for": "spec",
-    "TextureResult": "solid",
-    "texture_solid": "solid",
-    "one_solid": "solid",
-    "face_index": "solid",
-    "texture_file": "files",
-    "texture_command": "files",
-    "load_tool": "files",
-    "export_step": "files",
-    "step_roundtrip": "files",
-    "find_solid": "files",
-    "parse_feature": "files",
+    "errors": ("TextureError", "TextureCancelled", "TextureCheckError"),
+    "spec": ("TextureSpec", "KINDS", "STRATEGIES", "pitch_for"),
+    "solid": ("TextureResult", "texture_solid", "one_solid", "face_index"),
+    "files": ("texture_file", "texture_command", "load_tool", "export_step", "step_roundtrip",
+              "find_solid", "parse_feature"),
 }
 
-__all__ = sorted(_EXPORTS)
-
-
-__getattr__, __dir__ = lazy_exports(__name__, globals(), _EXPORTS)
+__getattr__, __dir__, __all__ = lazy_exports(__name__, globals(), _EXPORTS)
