@@ -25,14 +25,9 @@ The zig-zag order is a seed too: the final 2-opt starts from whichever of
 the grouped tour and the zig-zag costs less, so "optimise" is never worse
 than "zigzag" in the pair cost.
 
-The time model (:mod:`.time_model`: :class:`TimeModel`, :func:`modelled_time`) counts coordinated
-rapids (the slowest axis decides), rotations at ``safe_z`` with both
-rotaries moving at once, the per-hole canned cycle (rapid to R, feed to
-depth, dwell, rapid back) and the run's clearance plane (the G98 level: the
-highest R plane of the holes sharing one setting in a row).  Times are in
-seconds; speeds in the profile are mm/min and deg/min.  The model is the 3+2
-program's: a TCP program makes the same joint moves (its retracts run along the
-tool axis), so its order is planned with the same model.
+The costs are seconds of the time model (:class:`TimeModel`, :func:`modelled_time`);
+:mod:`.time_model` says what it counts.  It is the 3+2 program's model, and a TCP
+program's order is planned with it too.
 """
 
 import time

@@ -40,7 +40,13 @@ RESULTS_GROUP = "Results"
 _READ_ONLY, _OUTPUT = 1, 8
 
 
-#: (type, name, group, doc, default, attributes) of every property.
+def _results(type_id, default, docs):
+    """Property rows of the read-only results of one type, in the order of ``docs`` ({name: doc})."""
+    return tuple((type_id, name, RESULTS_GROUP, doc, default, _READ_ONLY | _OUTPUT)
+                 for name, doc in docs.items())
+
+
+#: (type, name, group, doc, default, attributes) of every property, inputs first.
 PROPERTIES = (
     ("App::PropertyLink", "Pattern", GROUP, QT_TRANSLATE_NOOP(
         "App::Property", "the MicroPattern feature whose points are textured"), None, 0),
@@ -74,34 +80,26 @@ PROPERTIES = (
         "App::Property", "points to texture when no Pattern is linked [mm]"), None, 0),
     ("App::PropertyVectorList", "Normals", INPUT_GROUP, QT_TRANSLATE_NOOP(
         "App::Property", "outward unit normals of Points"), None, 0),
-    ("App::PropertyInteger", "FeatureCount", RESULTS_GROUP, QT_TRANSLATE_NOOP(
-        "App::Property", "features made"), 0, _READ_ONLY | _OUTPUT),
-    ("App::PropertyInteger", "DirectCount", RESULTS_GROUP, QT_TRANSLATE_NOOP(
-        "App::Property", "features built directly (no Boolean)"), 0, _READ_ONLY | _OUTPUT),
-    ("App::PropertyInteger", "BooleanCount", RESULTS_GROUP, QT_TRANSLATE_NOOP(
-        "App::Property", "features made by Booleans"), 0, _READ_ONLY | _OUTPUT),
-    ("App::PropertyInteger", "BoundaryCount", RESULTS_GROUP, QT_TRANSLATE_NOOP(
-        "App::Property", "features crossing the face boundary"), 0, _READ_ONLY | _OUTPUT),
-    ("App::PropertyInteger", "SkippedCount", RESULTS_GROUP, QT_TRANSLATE_NOOP(
-        "App::Property", "boundary features left out"), 0, _READ_ONLY | _OUTPUT),
-    ("App::PropertyInteger", "OverlapPairs", RESULTS_GROUP, QT_TRANSLATE_NOOP(
-        "App::Property", "pairs of overlapping features"), 0, _READ_ONLY | _OUTPUT),
-    ("App::PropertyFloat", "VolumeChange", RESULTS_GROUP, QT_TRANSLATE_NOOP(
-        "App::Property", "volume removed (cut) or added (fuse) [mm³]"), 0.0, _READ_ONLY | _OUTPUT),
-    ("App::PropertyFloat", "ExpectedVolume", RESULTS_GROUP, QT_TRANSLATE_NOOP(
-        "App::Property", "sum of the features' volumes [mm³]"), 0.0, _READ_ONLY | _OUTPUT),
-    ("App::PropertyFloat", "VolumeError", RESULTS_GROUP, QT_TRANSLATE_NOOP(
-        "App::Property", "relative difference of the two"), 0.0, _READ_ONLY | _OUTPUT),
-    ("App::PropertyBool", "Valid", RESULTS_GROUP, QT_TRANSLATE_NOOP(
-        "App::Property", "the result passed isValid()"), False, _READ_ONLY | _OUTPUT),
-    ("App::PropertyFloat", "ComputeTime", RESULTS_GROUP, QT_TRANSLATE_NOOP(
-        "App::Property", "seconds the last recompute took"), 0.0, _READ_ONLY | _OUTPUT),
-    ("App::PropertyString", "Report", RESULTS_GROUP, QT_TRANSLATE_NOOP(
-        "App::Property", "the last run's report (JSON)"), "", _READ_ONLY | _OUTPUT),
-    ("App::PropertyString", "Status", RESULTS_GROUP, QT_TRANSLATE_NOOP(
-        "App::Property", "ok, preview, or the error of the last recompute"),
-     "", _READ_ONLY | _OUTPUT),
-)
+) + _results("App::PropertyInteger", 0, {
+    "FeatureCount": QT_TRANSLATE_NOOP("App::Property", "features made"),
+    "DirectCount": QT_TRANSLATE_NOOP("App::Property", "features built directly (no Boolean)"),
+    "BooleanCount": QT_TRANSLATE_NOOP("App::Property", "features made by Booleans"),
+    "BoundaryCount": QT_TRANSLATE_NOOP("App::Property", "features crossing the face boundary"),
+    "SkippedCount": QT_TRANSLATE_NOOP("App::Property", "boundary features left out"),
+    "OverlapPairs": QT_TRANSLATE_NOOP("App::Property", "pairs of overlapping features"),
+}) + _results("App::PropertyFloat", 0.0, {
+    "VolumeChange": QT_TRANSLATE_NOOP(
+        "App::Property", "volume removed (cut) or added (fuse) [mm³]"),
+    "ExpectedVolume": QT_TRANSLATE_NOOP("App::Property", "sum of the features' volumes [mm³]"),
+    "VolumeError": QT_TRANSLATE_NOOP("App::Property", "relative difference of the two"),
+}) + _results("App::PropertyBool", False, {
+    "Valid": QT_TRANSLATE_NOOP("App::Property", "the result passed isValid()"),
+}) + _results("App::PropertyFloat", 0.0, {
+    "ComputeTime": QT_TRANSLATE_NOOP("App::Property", "seconds the last recompute took"),
+}) + _results("App::PropertyString", "", {
+    "Report": QT_TRANSLATE_NOOP("App::Property", "the last run's report (JSON)"),
+    "Status": QT_TRANSLATE_NOOP("App::Property", "ok, preview, or the error of the last recompute"),
+})
 
 
 def add_properties(obj):
