@@ -11,8 +11,8 @@ class ProxyState:
     """Mixin: ``self.Type`` and ``self.Version`` saved with the document.
 
     A subclass sets ``TYPE``, ``VERSION`` and ``add_properties`` (a
-    staticmethod adding the object's properties); ``__init__`` attaches the
-    proxy to a new object.
+    staticmethod adding the object's missing properties); ``__init__`` attaches the
+    proxy to a new object, ``onDocumentRestored`` adds what an older document lacks.
     """
 
     TYPE = ""
@@ -28,6 +28,11 @@ class ProxyState:
         obj.Proxy = self
         self.add_properties(obj)
         obj.Status = "not computed yet"
+
+    def onDocumentRestored(self, obj):
+        """After a document is read: ``Type`` again, and the properties a newer version added."""
+        self.Type = self.TYPE
+        self.add_properties(obj)
 
     def __getstate__(self):
         return {"Type": self.TYPE, "Version": self.VERSION}

@@ -40,66 +40,82 @@ RESULTS_GROUP = "Results"
 _READ_ONLY, _OUTPUT = 1, 8
 
 
-def _results(type_id, default, docs):
-    """Property rows of the read-only results of one type, in the order of ``docs`` ({name: doc})."""
-    return tuple((type_id, name, RESULTS_GROUP, doc, default, _READ_ONLY | _OUTPUT)
-                 for name, doc in docs.items())
+#: The inputs' defaults; a property not listed starts as the empty value of its type
+#: (:data:`_EMPTY`, every result) or unset (links and point lists).
+_DEFAULTS = {"Feature": list(KINDS), "Diameter": 0.1, "Depth": 0.01, "Fuse": False,
+             "DrillPoint": True, "PointAngle": 118.0, "SkipBoundary": False,
+             "Strategy": list(STRATEGIES), "TileSize": 64, "Preview": False}
+_EMPTY = {"App::PropertyInteger": 0, "App::PropertyFloat": 0.0, "App::PropertyBool": False,
+          "App::PropertyString": ""}
+
+
+def _rows(group, attributes, rows):
+    """Full property rows of one group from ``(type, name, doc)`` rows (defaults as above)."""
+    return tuple((type_id, name, group, doc, _DEFAULTS.get(name, _EMPTY.get(type_id)), attributes)
+                 for type_id, name, doc in rows)
 
 
 #: (type, name, group, doc, default, attributes) of every property, inputs first.
-PROPERTIES = (
-    ("App::PropertyLink", "Pattern", GROUP, QT_TRANSLATE_NOOP(
-        "App::Property", "the MicroPattern feature whose points are textured"), None, 0),
-    ("App::PropertyLink", "Base", GROUP, QT_TRANSLATE_NOOP(
-        "App::Property", "the solid to texture (default: the pattern's first object)"), None, 0),
-    ("App::PropertyEnumeration", "Feature", GROUP, QT_TRANSLATE_NOOP(
-        "App::Property", "sphere (dimple/bump), hole, cone or tool"), list(KINDS), 0),
-    ("App::PropertyLength", "Diameter", GROUP, QT_TRANSLATE_NOOP(
-        "App::Property", "feature diameter D at the surface"), 0.1, 0),
-    ("App::PropertyLength", "Depth", GROUP, QT_TRANSLATE_NOOP(
-        "App::Property", "feature depth (height for Fuse)"), 0.01, 0),
-    ("App::PropertyBool", "Fuse", GROUP, QT_TRANSLATE_NOOP(
-        "App::Property", "add material (bumps, pins) instead of cutting"), False, 0),
-    ("App::PropertyBool", "DrillPoint", GROUP, QT_TRANSLATE_NOOP(
-        "App::Property", "holes end in a drill point (else flat)"), True, 0),
-    ("App::PropertyAngle", "PointAngle", GROUP, QT_TRANSLATE_NOOP(
-        "App::Property", "included angle of the drill point"), 118.0, 0),
-    ("App::PropertyLink", "Tool", GROUP, QT_TRANSLATE_NOOP(
-        "App::Property", "solid used as the tool for Feature = tool (its z along the normal)"),
-     None, 0),
-    ("App::PropertyBool", "SkipBoundary", GROUP, QT_TRANSLATE_NOOP(
-        "App::Property", "leave out features that cross the face boundary"), False, 0),
-    ("App::PropertyEnumeration", "Strategy", GROUP, QT_TRANSLATE_NOOP(
-        "App::Property", "auto: direct build where possible; boolean, single, onebyone"),
-     list(STRATEGIES), 0),
-    ("App::PropertyInteger", "TileSize", GROUP, QT_TRANSLATE_NOOP(
-        "App::Property", "features per tile of the direct build"), 64, 0),
-    ("App::PropertyBool", "Preview", GROUP, QT_TRANSLATE_NOOP(
-        "App::Property", "draw the features without building them (GUI)"), False, 0),
-    ("App::PropertyVectorList", "Points", INPUT_GROUP, QT_TRANSLATE_NOOP(
-        "App::Property", "points to texture when no Pattern is linked [mm]"), None, 0),
-    ("App::PropertyVectorList", "Normals", INPUT_GROUP, QT_TRANSLATE_NOOP(
-        "App::Property", "outward unit normals of Points"), None, 0),
-) + _results("App::PropertyInteger", 0, {
-    "FeatureCount": QT_TRANSLATE_NOOP("App::Property", "features made"),
-    "DirectCount": QT_TRANSLATE_NOOP("App::Property", "features built directly (no Boolean)"),
-    "BooleanCount": QT_TRANSLATE_NOOP("App::Property", "features made by Booleans"),
-    "BoundaryCount": QT_TRANSLATE_NOOP("App::Property", "features crossing the face boundary"),
-    "SkippedCount": QT_TRANSLATE_NOOP("App::Property", "boundary features left out"),
-    "OverlapPairs": QT_TRANSLATE_NOOP("App::Property", "pairs of overlapping features"),
-}) + _results("App::PropertyFloat", 0.0, {
-    "VolumeChange": QT_TRANSLATE_NOOP(
-        "App::Property", "volume removed (cut) or added (fuse) [mm³]"),
-    "ExpectedVolume": QT_TRANSLATE_NOOP("App::Property", "sum of the features' volumes [mm³]"),
-    "VolumeError": QT_TRANSLATE_NOOP("App::Property", "relative difference of the two"),
-}) + _results("App::PropertyBool", False, {
-    "Valid": QT_TRANSLATE_NOOP("App::Property", "the result passed isValid()"),
-}) + _results("App::PropertyFloat", 0.0, {
-    "ComputeTime": QT_TRANSLATE_NOOP("App::Property", "seconds the last recompute took"),
-}) + _results("App::PropertyString", "", {
-    "Report": QT_TRANSLATE_NOOP("App::Property", "the last run's report (JSON)"),
-    "Status": QT_TRANSLATE_NOOP("App::Property", "ok, preview, or the error of the last recompute"),
-})
+PROPERTIES = _rows(GROUP, 0, (
+    ("App::PropertyLink", "Pattern", QT_TRANSLATE_NOOP(
+        "App::Property", "the MicroPattern feature whose points are textured")),
+    ("App::PropertyLink", "Base", QT_TRANSLATE_NOOP(
+        "App::Property", "the solid to texture (default: the pattern's first object)")),
+    ("App::PropertyEnumeration", "Feature", QT_TRANSLATE_NOOP(
+        "App::Property", "sphere (dimple/bump), hole, cone or tool")),
+    ("App::PropertyLength", "Diameter", QT_TRANSLATE_NOOP(
+        "App::Property", "feature diameter D at the surface")),
+    ("App::PropertyLength", "Depth", QT_TRANSLATE_NOOP(
+        "App::Property", "feature depth (height for Fuse)")),
+    ("App::PropertyBool", "Fuse", QT_TRANSLATE_NOOP(
+        "App::Property", "add material (bumps, pins) instead of cutting")),
+    ("App::PropertyBool", "DrillPoint", QT_TRANSLATE_NOOP(
+        "App::Property", "holes end in a drill point (else flat)")),
+    ("App::PropertyAngle", "PointAngle", QT_TRANSLATE_NOOP(
+        "App::Property", "included angle of the drill point")),
+    ("App::PropertyLink", "Tool", QT_TRANSLATE_NOOP(
+        "App::Property", "solid used as the tool for Feature = tool (its z along the normal)")),
+    ("App::PropertyBool", "SkipBoundary", QT_TRANSLATE_NOOP(
+        "App::Property", "leave out features that cross the face boundary")),
+    ("App::PropertyEnumeration", "Strategy", QT_TRANSLATE_NOOP(
+        "App::Property", "auto: direct build where possible; boolean, single, onebyone")),
+    ("App::PropertyInteger", "TileSize", QT_TRANSLATE_NOOP(
+        "App::Property", "features per tile of the direct build")),
+    ("App::PropertyBool", "Preview", QT_TRANSLATE_NOOP(
+        "App::Property", "draw the features without building them (GUI)")),
+)) + _rows(INPUT_GROUP, 0, (
+    ("App::PropertyVectorList", "Points", QT_TRANSLATE_NOOP(
+        "App::Property", "points to texture when no Pattern is linked [mm]")),
+    ("App::PropertyVectorList", "Normals", QT_TRANSLATE_NOOP(
+        "App::Property", "outward unit normals of Points")),
+)) + _rows(RESULTS_GROUP, _READ_ONLY | _OUTPUT, (
+    ("App::PropertyInteger", "FeatureCount", QT_TRANSLATE_NOOP(
+        "App::Property", "features made")),
+    ("App::PropertyInteger", "DirectCount", QT_TRANSLATE_NOOP(
+        "App::Property", "features built directly (no Boolean)")),
+    ("App::PropertyInteger", "BooleanCount", QT_TRANSLATE_NOOP(
+        "App::Property", "features made by Booleans")),
+    ("App::PropertyInteger", "BoundaryCount", QT_TRANSLATE_NOOP(
+        "App::Property", "features crossing the face boundary")),
+    ("App::PropertyInteger", "SkippedCount", QT_TRANSLATE_NOOP(
+        "App::Property", "boundary features left out")),
+    ("App::PropertyInteger", "OverlapPairs", QT_TRANSLATE_NOOP(
+        "App::Property", "pairs of overlapping features")),
+    ("App::PropertyFloat", "VolumeChange", QT_TRANSLATE_NOOP(
+        "App::Property", "volume removed (cut) or added (fuse) [mm³]")),
+    ("App::PropertyFloat", "ExpectedVolume", QT_TRANSLATE_NOOP(
+        "App::Property", "sum of the features' volumes [mm³]")),
+    ("App::PropertyFloat", "VolumeError", QT_TRANSLATE_NOOP(
+        "App::Property", "relative difference of the two")),
+    ("App::PropertyBool", "Valid", QT_TRANSLATE_NOOP(
+        "App::Property", "the result passed isValid()")),
+    ("App::PropertyFloat", "ComputeTime", QT_TRANSLATE_NOOP(
+        "App::Property", "seconds the last recompute took")),
+    ("App::PropertyString", "Report", QT_TRANSLATE_NOOP(
+        "App::Property", "the last run's report (JSON)")),
+    ("App::PropertyString", "Status", QT_TRANSLATE_NOOP(
+        "App::Property", "ok, preview, or the error of the last recompute")),
+))
 
 
 def add_properties(obj):
@@ -193,10 +209,6 @@ class MicroPatternTextureFeature(ProxyState):
     TYPE = TYPE
     VERSION = VERSION
     add_properties = staticmethod(add_properties)
-
-    def onDocumentRestored(self, obj):
-        self.Type = TYPE
-        add_properties(obj)
 
     def execute(self, obj):
         from .errors import TextureCheckError
