@@ -19,6 +19,29 @@ class MicroPatternError(Exception):
         self.setting = setting
 
 
+def check_choice(name, value, choices, error=MicroPatternError, setting=None):
+    """Raise ``error("<name> must be one of <choices>, got <value>")`` unless ``value in choices``.
+
+    Parameters
+    ----------
+    name : str
+        What the value is, as the message says it (``"layout"``, ``"G-code dialect"``).
+    value : object
+    choices : sequence of str
+    error : type
+        A :class:`MicroPatternError` class, raised with ``setting=setting``.
+    setting : str or None
+
+    Raises
+    ------
+    MicroPatternError
+        Of class ``error``, when ``value`` is not one of ``choices``.
+    """
+    if value not in choices:
+        raise error("%s must be one of %s, got %r" % (name, ", ".join(choices), value),
+                    setting=setting)
+
+
 class MeshReadError(MicroPatternError, ValueError):
     """A mesh file could not be read.
 

@@ -31,7 +31,7 @@ from typing import Optional
 
 import numpy as np
 
-from .errors import MicroPatternError
+from .errors import MicroPatternError, check_choice
 from .gcode_moves import plan_moves, round_words
 from .gcode_post import TCP_SWITCH, Post
 from .gcode_post import NumberFormat as _Fmt
@@ -77,12 +77,8 @@ class GcodeOptions:
 
     def validated(self):
         """A copy with defaults resolved, or MicroPatternError naming the option."""
-        if self.dialect not in DIALECTS:
-            raise MicroPatternError("G-code dialect must be one of %s, got %r"
-                                    % (", ".join(DIALECTS), self.dialect))
-        if self.cycle not in CYCLES:
-            raise MicroPatternError("cycle must be one of %s, got %r"
-                                    % (", ".join(CYCLES), self.cycle))
+        check_choice("G-code dialect", self.dialect, DIALECTS)
+        check_choice("cycle", self.cycle, CYCLES)
         if self.laser_mode not in LASER_MODES:
             raise MicroPatternError("laser mode must be M64 (immediate) or M62 (with motion), "
                                     "got %r" % (self.laser_mode,))

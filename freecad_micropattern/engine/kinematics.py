@@ -58,28 +58,28 @@ def as_vectors(name, values):
     return arr
 
 
+def _three(values, valid, what):
+    """(3,) float64 of ``values`` if it is three numbers that pass ``valid``, else
+    MicroPatternError "machine <what>, got <values>"."""
+    try:
+        arr = np.asarray(values, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        arr = np.zeros(0)
+    if arr.shape != (3,) or not valid(arr):
+        raise MicroPatternError("machine %s, got %r" % (what, values))
+    return arr
+
+
 def check_signs(signs):
     """(3,) float64 of ±1, or MicroPatternError."""
-    try:
-        s = np.asarray(signs, dtype=np.float64).reshape(-1)
-    except (TypeError, ValueError):
-        s = np.zeros(0)
-    if s.shape != (3,) or not np.all(np.abs(s) == 1.0):
-        raise MicroPatternError("machine axis signs must be three values of +1 or -1, got %r"
-                                % (signs,))
-    return s
+    return _three(signs, lambda s: np.all(np.abs(s) == 1.0),
+                  "axis signs must be three values of +1 or -1")
 
 
 def check_offset(offset):
     """(3,) float64 mm, or MicroPatternError."""
-    try:
-        o = np.asarray(offset, dtype=np.float64).reshape(-1)
-    except (TypeError, ValueError):
-        o = np.zeros(0)
-    if o.shape != (3,) or not np.all(np.isfinite(o)):
-        raise MicroPatternError("machine offset must be three finite numbers in mm, got %r"
-                                % (offset,))
-    return o
+    return _three(offset, lambda o: np.all(np.isfinite(o)),
+                  "offset must be three finite numbers in mm")
 
 
 def unit_vectors(normals):

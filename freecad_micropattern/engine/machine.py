@@ -53,18 +53,13 @@ class _Reachability:
         return int(np.count_nonzero(~self.reachable))
 
 
-
 @dataclass
-class MachineSolution(_Reachability):
-    """Program words and machine XYZ of every point for one profile.
+class _PointWords:
+    """The fields both solution types start with: the profile, the points and their words.
 
-    tilt, rot:   (N,) float64 degrees, the program words (unwound along ``sequence``).
-    branch:      (N,) int8: 0 = tilt word >= 0 solution, 1 = the other; -1 unreachable.
-    machine_xyz: (N, 3) float64 mm (3+2 machine coordinates, see :func:`inverse`).
-    reachable:   (N,) bool; ``reasons`` maps the index of every unreachable point to why.
-    sequence:    (k,) int64, the reachable points in visiting order (continuity order).
     points, normals: (N, 3) the CAD inputs; orientation: (N, 3) the normals the rotary
-    setting was made for (a group's representative when normals were grouped).
+    setting was made for (a group's representative when normals were grouped); tilt, rot:
+    float64 degrees, the program words ((N,) in a solution, (2, N) in the candidates).
     """
 
     profile: object
@@ -73,6 +68,20 @@ class MachineSolution(_Reachability):
     orientation: np.ndarray
     tilt: np.ndarray
     rot: np.ndarray
+
+
+@dataclass
+class MachineSolution(_PointWords, _Reachability):
+    """Program words and machine XYZ of every point for one profile.
+
+    tilt, rot:   (N,) float64 degrees, the program words (unwound along ``sequence``).
+    branch:      (N,) int8: 0 = tilt word >= 0 solution, 1 = the other; -1 unreachable.
+    machine_xyz: (N, 3) float64 mm (3+2 machine coordinates, see :func:`inverse`).
+    reachable:   (N,) bool; ``reasons`` maps the index of every unreachable point to why.
+    sequence:    (k,) int64, the reachable points in visiting order (continuity order).
+    profile, points, normals, orientation: see :class:`_PointWords`.
+    """
+
     branch: np.ndarray
     machine_xyz: np.ndarray
     reachable: np.ndarray
@@ -150,7 +159,7 @@ def _rot_options(rb, lo, hi, mode):
 
 
 @dataclass
-class Candidates:
+class Candidates(_PointWords):
     """Both solutions of every point, before a visiting order picks one.
 
     tilt, rot: (2, N) program words of branch 0 (tilt >= 0) and branch 1, rot in
@@ -159,12 +168,6 @@ class Candidates:
     lin_ok: (2, N) the separate tests; parallel: (N,) normal parallel to Z (rot free).
     """
 
-    profile: object
-    points: np.ndarray
-    normals: np.ndarray
-    orientation: np.ndarray
-    tilt: np.ndarray
-    rot: np.ndarray
     xyz: np.ndarray
     terms: list
     feasible: np.ndarray

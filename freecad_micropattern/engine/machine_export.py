@@ -65,6 +65,7 @@ def thesis_profile(signs: Sequence[float] = _ONES,
     Returns
     -------
     MachineProfile
+        The built-in ``thesis`` profile with ``signs`` and ``offset`` applied.
 
     Raises
     ------

@@ -22,7 +22,7 @@ import numpy as np
 
 from . import gcode as gcode_mod
 from . import ordering, writers
-from .errors import MicroPatternError
+from .errors import MicroPatternError, check_choice
 from .machine_report import CSV_COLUMNS
 from .profiles import load_profile, resolve_profile  # noqa: F401 - machining.resolve_profile
 
@@ -167,9 +167,7 @@ def machine_job(machine=None, order=None, tolerance=None, extended=False, gcode=
     prof = resolve_profile(machine or "thesis", signs, offset)
     if order is None:
         order = "optimise" if gcode is not None else "none"
-    if order not in ordering.ORDERS:
-        raise MicroPatternError("order must be one of %s, got %r"
-                                % (", ".join(ordering.ORDERS), order))
+    check_choice("order", order, ordering.ORDERS)
     tol = 0.0 if tolerance is None else float(tolerance)
     if not (0.0 <= tol < 90.0):
         raise MicroPatternError("tolerance must be >= 0 and < 90 deg, got %g" % tol)

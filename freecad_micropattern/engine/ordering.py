@@ -37,7 +37,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from . import machine
-from .errors import MicroPatternError
+from .errors import MicroPatternError, check_choice
 from .profiles import load_profile
 from .time_model import (TimeModel, _rot_distance, modelled_time, safe_height, swing_height,
                          swing_radius, time_model)
@@ -311,8 +311,7 @@ def plan_machining(points, normals, profile="thesis", mode="optimise", tolerance
     dwell, feed: the cycle of the time model; compare: also model the raw and zig-zag
     orders.  Returns :class:`MachiningPlan`.
     """
-    if mode not in ORDERS:
-        raise MicroPatternError("order must be one of %s, got %r" % (", ".join(ORDERS), mode))
+    check_choice("order", mode, ORDERS)
     t0 = time.perf_counter()
     prof = load_profile(profile)
     p = np.asarray(points, dtype=np.float64).reshape(-1, 3)

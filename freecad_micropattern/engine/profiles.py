@@ -295,6 +295,7 @@ def profile_from_dict(data: dict, where: Optional[str] = None) -> "MachineProfil
     Returns
     -------
     MachineProfile
+        Every field checked; ``source`` is the data's own, else ``where``.
 
     Raises
     ------

@@ -13,7 +13,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Optional, Tuple, Union
 
-from .errors import SettingsError
+from .errors import SettingsError, check_choice
 from .tolerances import RELATIVE_EPS, UNIT_NORM_EPS
 
 METHODS = ("geodesic", "slicing-chain", "slicing-chain-modified", "slicing", "direct", "auto")
@@ -221,18 +221,9 @@ def validate(s):
                                     % (derived, pitch))
         if pitch <= 0:
             raise SettingsError("pitch must be > 0 mm, got %g" % pitch)
-    if s.layout not in LAYOUTS:
-        raise SettingsError("layout must be one of %s, got %r" % (", ".join(LAYOUTS), s.layout))
-    if s.seed not in SEEDS:
-        raise SettingsError("seed must be one of %s, got %r" % (", ".join(SEEDS), s.seed))
-    if s.method not in METHODS:
-        raise SettingsError("method must be one of %s, got %r" % (", ".join(METHODS), s.method))
-    if s.placement not in PLACEMENTS:
-        raise SettingsError("placement must be one of %s, got %r"
-                            % (", ".join(PLACEMENTS), s.placement))
-    if s.normals not in NORMAL_MODES:
-        raise SettingsError("normals must be one of %s, got %r"
-                            % (", ".join(NORMAL_MODES), s.normals))
+    for name, choices in (("layout", LAYOUTS), ("seed", SEEDS), ("method", METHODS),
+                          ("placement", PLACEMENTS), ("normals", NORMAL_MODES)):
+        check_choice(name, getattr(s, name), choices, SettingsError)
     parse_direction(s.direction, "direction")
     parse_direction(s.cut_direction, "cut_direction")
     if s.margin is not None:

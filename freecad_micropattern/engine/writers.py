@@ -257,7 +257,7 @@ def write_machine_csv(path: PathLike, machine_xyz: ArrayLike, b_deg: ArrayLike,
     Returns
     -------
     str
-        The absolute path written.
+        The absolute path of the CSV (ASCII, ``\\n`` line ends).
 
     Raises
     ------
@@ -337,7 +337,7 @@ def write_json(path: PathLike, obj, indent: int = 2) -> str:
     Returns
     -------
     str
-        The absolute path written.
+        The absolute path of the JSON file (ending in a newline).
 
     Raises
     ------

@@ -8,6 +8,7 @@ geometry is built.
 import math
 from dataclasses import dataclass, field
 
+from ...engine.errors import check_choice
 from ...engine.tolerances import LENGTH_FLOOR, ROUNDING_EPS
 from ..freecad_env import import_freecad
 from .errors import TextureError
@@ -60,12 +61,8 @@ class TextureSpec:
     check: bool = True
 
     def __post_init__(self):
-        if self.feature not in KINDS:
-            raise TextureError("feature must be one of %s, got %r"
-                               % (", ".join(KINDS), self.feature), setting="feature")
-        if self.strategy not in STRATEGIES:
-            raise TextureError("strategy must be one of %s, got %r"
-                               % (", ".join(STRATEGIES), self.strategy), setting="strategy")
+        check_choice("feature", self.feature, KINDS, TextureError, setting="feature")
+        check_choice("strategy", self.strategy, STRATEGIES, TextureError, setting="strategy")
         if self.feature == "tool":
             shape = self.tool_shape
             if shape is None or not isinstance(shape, Part.Shape) or shape.isNull():
