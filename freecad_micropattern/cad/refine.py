@@ -28,7 +28,7 @@ from ..engine.errors import SettingsError
 from ..engine.tolerances import (DIVISION_GUARD, RELATIVE_EPS, SINGULAR_DET_EPS,
                                  STEP_TOLERANCE)
 from .freecad_env import import_freecad
-from .surface_eval import evaluator
+from .surface_eval import evaluator, first_form
 
 FreeCAD, Part, Mesh, MeshPart = import_freecad()
 
@@ -153,9 +153,7 @@ def project(surface, points, uv, bounds, max_iterations=MAX_ITERATIONS, toleranc
         good = np.all(np.isfinite(nrm), axis=1)
         nn = np.where(good[:, None], nrm, 0.0)
         r_t = r - np.einsum("ij,ij->i", r, nn)[:, None] * nn
-        a11 = np.einsum("ij,ij->i", a_u, a_u)
-        a12 = np.einsum("ij,ij->i", a_u, a_v)
-        a22 = np.einsum("ij,ij->i", a_v, a_v)
+        a11, a12, a22 = first_form(a_u, a_v)
         b1 = np.einsum("ij,ij->i", a_u, r_t)
         b2 = np.einsum("ij,ij->i", a_v, r_t)
         det = a11 * a22 - a12 * a12

@@ -127,6 +127,13 @@ class _Vectorised(OccEvaluator):
         return s, c, su, sv
 
 
+def first_form(su, sv):
+    """(E, F, G), each (n,) float64: the first fundamental form ``Su·Su, Su·Sv, Sv·Sv``
+    of (n, 3) derivatives (mm² per unit parameter²)."""
+    return (np.einsum("ij,ij->i", su, su), np.einsum("ij,ij->i", su, sv),
+            np.einsum("ij,ij->i", sv, sv))
+
+
 def _cross(a, b):
     """Row-wise a × b of two (n, 3) arrays (numpy's cross is several times slower)."""
     out = np.empty_like(a)

@@ -38,6 +38,9 @@ def field_label(name):
 class Field:
     """One settings field's widget(s); ``value()`` raises SettingsError for unreadable text."""
 
+    #: The editor's widget class and the name of its signal that reports an edit.
+    EDITOR, SIGNAL = None, None
+
     def __init__(self, prop, on_change):
         self.prop = prop
         self.name = prop.field
@@ -59,7 +62,14 @@ class Field:
         self.extra(layout)
 
     def make_editor(self):
-        raise NotImplementedError
+        """A new ``EDITOR`` set up by :meth:`setup`, its ``SIGNAL`` connected to :meth:`changed`."""
+        box = self.EDITOR()
+        self.setup(box)
+        getattr(box, self.SIGNAL).connect(self.changed)
+        return box
+
+    def setup(self, box):
+        """Configure a new editor (items, ranges) before its signal is connected."""
 
     def extra(self, layout):
         pass
@@ -202,10 +212,7 @@ class NumberField(Field):
 
 
 class BoolField(Field):
-    def make_editor(self):
-        box = QtGui.QCheckBox()
-        box.toggled.connect(self.changed)
-        return box
+    EDITOR, SIGNAL = QtGui.QCheckBox, "toggled"
 
     def read(self):
         return bool(self.editor.isChecked())
@@ -215,11 +222,10 @@ class BoolField(Field):
 
 
 class ChoiceField(Field):
-    def make_editor(self):
-        box = QtGui.QComboBox()
+    EDITOR, SIGNAL = QtGui.QComboBox, "currentIndexChanged"
+
+    def setup(self, box):
         box.addItems(list(self.prop.choices))
-        box.currentIndexChanged.connect(self.changed)
-        return box
 
     def read(self):
         return str(self.editor.currentText())
@@ -231,10 +237,7 @@ class ChoiceField(Field):
 
 
 class TextField(Field):
-    def make_editor(self):
-        box = QtGui.QLineEdit()
-        box.textChanged.connect(self.changed)
-        return box
+    EDITOR, SIGNAL = QtGui.QLineEdit, "textChanged"
 
     def read(self):
         return str(self.editor.text()).strip()
@@ -246,13 +249,12 @@ class TextField(Field):
 class DirectionField(Field):
     """x / y / z / auto, ux,uy,uz, or picked from an edge or a planar face."""
 
-    def make_editor(self):
-        box = QtGui.QComboBox()
+    EDITOR, SIGNAL = QtGui.QComboBox, "editTextChanged"
+
+    def setup(self, box):
         box.setEditable(True)
         box.addItems(list(DIRECTIONS))
         box.setInsertPolicy(QtGui.QComboBox.NoInsert)
-        box.editTextChanged.connect(self.changed)
-        return box
 
     def extra(self, layout):
         self.pick = QtGui.QToolButton()

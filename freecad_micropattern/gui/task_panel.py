@@ -340,24 +340,26 @@ class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
         return job
 
     # -- export from the panel
-    def export_csv(self, path=None):
+    def _export_job(self, title):
+        """(job, label) of the preview to export, or (None, label) after showing why not."""
         job = self.current_preview()
         if job is None:
-            exporting.show_error("Export machine CSV", self.last_error or
+            exporting.show_error(title, self.last_error or
                                  "no preview to export yet: pick faces and wait for the preview")
+        return job, self.obj.Label if self.obj else "pattern"
+
+    def export_csv(self, path=None):
+        job, label = self._export_job("Export machine CSV")
+        if job is None:
             return None
         header = self.machine_values()["header"]
-        return exporting.export_output_csv(job.solved, header, path,
-                                           self.obj.Label if self.obj else "pattern")
+        return exporting.export_output_csv(job.solved, header, path, label)
 
     def export_gcode(self, path=None):
-        job = self.current_preview()
+        job, label = self._export_job("Export G-code")
         if job is None:
-            exporting.show_error("Export G-code", self.last_error or
-                                 "no preview to export yet: pick faces and wait for the preview")
             return None
-        return exporting.export_gcode(None, path, job=job,
-                                      label=self.obj.Label if self.obj else "pattern")
+        return exporting.export_gcode(None, path, job=job, label=label)
 
     # -- OK (the transaction itself: TaskPanelBase.accept)
     def document(self):

@@ -22,7 +22,7 @@ from scipy.spatial import cKDTree
 from ...engine.tolerances import (DIVISION_GUARD, LENGTH_FLOOR, ON_FACE_TOLERANCE, RELATIVE_EPS,
                                   RIM_FLOOR, RIM_TOLERANCE, UNIT_NORM_EPS)
 from ..freecad_env import import_freecad
-from ..surface_eval import occ_dn, occ_normals, occ_values
+from ..surface_eval import first_form, occ_dn, occ_normals, occ_values
 from .errors import TextureError
 from .tools import rim_function
 
@@ -270,9 +270,7 @@ def local_frames(info, uv, normals, samples=RIM_SAMPLES, curvature=True):
     theta = 2.0 * np.pi * np.arange(samples) / samples
     c, s = np.cos(theta), np.sin(theta)
     t3 = c[None, :, None] * e1[:, None, :] + s[None, :, None] * e2[:, None, :]       # (k, M, 3)
-    E = np.einsum("ij,ij->i", su, su)
-    F = np.einsum("ij,ij->i", su, sv)
-    G = np.einsum("ij,ij->i", sv, sv)
+    E, F, G = first_form(su, sv)
     a = np.einsum("kmj,kj->km", t3, su)
     b = np.einsum("kmj,kj->km", t3, sv)
     det = E * G - F * F
