@@ -25,7 +25,7 @@ import re
 import shutil
 import subprocess
 import tempfile
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -95,7 +95,8 @@ class CheckResult:
     holes: (k,) int64 planned point index of each drilled hole, in program order;
     problems: list of str (empty when the program is right); strokes, rotations,
     laser_shots: counts; max_position_error_mm, max_axis_error_deg: the worst deviation
-    of a drilled hole from its planned pose.
+    of a drilled hole from its planned pose; max_normal_error_deg: the largest angle
+    between a hole's tool axis and its point's normal (grouped settings tilt it).
     """
 
     holes: np.ndarray
@@ -112,12 +113,11 @@ class CheckResult:
         return not self.problems
 
     def as_dict(self):
-        return {"ok": self.ok, "holes": int(len(self.holes)), "problems": self.problems[:50],
-                "n_problems": len(self.problems), "strokes": self.strokes,
-                "rotations": self.rotations, "laser_shots": self.laser_shots,
-                "max_position_error_mm": self.max_position_error_mm,
-                "max_axis_error_deg": self.max_axis_error_deg,
-                "max_normal_error_deg": self.max_normal_error_deg}
+        out = {"ok": self.ok, "holes": int(len(self.holes)), "problems": self.problems[:50],
+               "n_problems": len(self.problems)}
+        # Every field after holes and problems (counts, worst deviations) under its own name.
+        out.update((f.name, getattr(self, f.name)) for f in fields(self)[2:])
+        return out
 
 
 def check_program(calls, plan, options, program=None, position_tol=READBACK_POSITION_TOL,
