@@ -190,20 +190,6 @@ class _Elementary(_Vectorised):
         return s, rho * (cu * self.y - su_ * self.x), drho * radial + dh * self.z
 
 
-class CylinderEvaluator(_Elementary):
-    """OCC: ρ = R, h = v."""
-
-    kind = "cylinder"
-
-    def __init__(self, surface):
-        super().__init__(surface)
-        self.r = float(surface.Radius)
-        self.c = _vec(surface.value(0.0, 0.0)) - self.r * self.x
-
-    def _profile(self, v):
-        return self.r, v, 0.0, 1.0
-
-
 class ConeEvaluator(_Elementary):
     """OCC: ρ = R + v sin a, h = v cos a (a: the semi-angle)."""
 
@@ -212,27 +198,26 @@ class ConeEvaluator(_Elementary):
     def __init__(self, surface):
         super().__init__(surface)
         self.r = float(surface.Radius)
-        a = float(surface.SemiAngle)
-        self.sa, self.ca = np.sin(a), np.cos(a)
+        self.sa, self.ca = self._sin_cos(surface)
         self.c = _vec(surface.value(0.0, 0.0)) - self.r * self.x
+
+    @staticmethod
+    def _sin_cos(surface):
+        a = float(surface.SemiAngle)
+        return np.sin(a), np.cos(a)
 
     def _profile(self, v):
         return self.r + v * self.sa, v * self.ca, self.sa, self.ca
 
 
-class SphereEvaluator(_Elementary):
-    """OCC: ρ = R cos v, h = R sin v."""
+class CylinderEvaluator(ConeEvaluator):
+    """OCC: ρ = R, h = v: the cone of semi-angle 0 (R + v·0 and v·1 are R and v exactly)."""
 
-    kind = "sphere"
+    kind = "cylinder"
 
-    def __init__(self, surface):
-        super().__init__(surface)
-        self.r = float(surface.Radius)
-        self.c = _vec(surface.Center)
-
-    def _profile(self, v):
-        cv, sv = np.cos(v), np.sin(v)
-        return self.r * cv, self.r * sv, -self.r * sv, self.r * cv
+    @staticmethod
+    def _sin_cos(surface):
+        return 0.0, 1.0
 
 
 class ToroidEvaluator(_Elementary):
@@ -242,13 +227,26 @@ class ToroidEvaluator(_Elementary):
 
     def __init__(self, surface):
         super().__init__(surface)
-        self.big = float(surface.MajorRadius)
-        self.small = float(surface.MinorRadius)
+        self.big, self.small = self._radii(surface)
         self.c = _vec(surface.Center)
+
+    @staticmethod
+    def _radii(surface):
+        return float(surface.MajorRadius), float(surface.MinorRadius)
 
     def _profile(self, v):
         cv, sv = np.cos(v), np.sin(v)
         return self.big + self.small * cv, self.small * sv, -self.small * sv, self.small * cv
+
+
+class SphereEvaluator(ToroidEvaluator):
+    """OCC: ρ = R cos v, h = R sin v: the torus of major radius 0 (0 + R cos v is R cos v)."""
+
+    kind = "sphere"
+
+    @staticmethod
+    def _radii(surface):
+        return 0.0, float(surface.Radius)
 
 
 class CurveEvaluator:
@@ -297,17 +295,25 @@ class CurveEvaluator:
         return c, (da[:, :3] - dw * c) / w
 
 
-class RevolutionEvaluator(_Vectorised):
+class _Swept(_Vectorised):
+    """Base of the surfaces a basis curve sweeps: ``curve`` (:class:`CurveEvaluator`) and
+    ``dir`` (3,), the surface's ``Direction``."""
+
+    def __init__(self, surface):
+        super().__init__(surface)
+        self.curve = CurveEvaluator(surface.BasisCurve)
+        self.dir = _vec(surface.Direction)
+
+
+class RevolutionEvaluator(_Swept):
     """OCC: S(u, v) = the basis curve C(v) turned by u about the axis (Location, Direction)."""
 
     kind = "revolution"
 
     def __init__(self, surface):
         super().__init__(surface)
-        self.curve = CurveEvaluator(surface.BasisCurve)
         self.loc = _vec(surface.Location)
-        d = _vec(surface.Direction)
-        self.d = d / np.linalg.norm(d)
+        self.d = self.dir / np.linalg.norm(self.dir)
         self.k = _skew(self.d)
 
     def _eval(self, u, v):
@@ -325,15 +331,10 @@ class RevolutionEvaluator(_Vectorised):
         return s, d_u, d_v
 
 
-class ExtrusionEvaluator(_Vectorised):
+class ExtrusionEvaluator(_Swept):
     """OCC: S(u, v) = C(u) + v D."""
 
     kind = "extrusion"
-
-    def __init__(self, surface):
-        super().__init__(surface)
-        self.curve = CurveEvaluator(surface.BasisCurve)
-        self.dir = _vec(surface.Direction)
 
     def _eval(self, u, v):
         c, dc = self.curve.eval(u)
