@@ -25,7 +25,7 @@ import re
 import shutil
 import subprocess
 import tempfile
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, fields
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -90,7 +90,7 @@ def run_rs274(path, timeout=300, rs274=None):
 
 @dataclass
 class CheckResult:
-    """What the read-back found.
+    """What the read-back found (every field given: :func:`check_program` fills them all).
 
     holes: (k,) int64 planned point index of each drilled hole, in program order;
     problems: list of str (empty when the program is right); strokes, rotations,
@@ -100,13 +100,13 @@ class CheckResult:
     """
 
     holes: np.ndarray
-    problems: list = field(default_factory=list)
-    strokes: int = 0
-    rotations: int = 0
-    laser_shots: int = 0
-    max_position_error_mm: float = 0.0
-    max_axis_error_deg: float = 0.0
-    max_normal_error_deg: float = 0.0
+    problems: list
+    strokes: int
+    rotations: int
+    laser_shots: int
+    max_position_error_mm: float
+    max_axis_error_deg: float
+    max_normal_error_deg: float
 
     @property
     def ok(self):
