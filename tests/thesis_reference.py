@@ -17,6 +17,8 @@ import numpy as np
 
 from freecad_micropattern.engine import machine, machine_export
 from freecad_micropattern.engine.errors import MicroPatternError
+# The reachable/excluded counting is the product's own: the reference checks the angles and XYZ.
+from freecad_micropattern.engine.machine import _Reachability
 from freecad_micropattern.engine.kinematics import (PARALLEL_TOLERANCE, as_vectors, atan2_deg,
                                                     check_offset, check_signs,
                                                     matrices_from_terms)
@@ -72,22 +74,6 @@ def rotation_matrices(b_deg, a_deg):
     if b.shape != a.shape:
         raise MicroPatternError("b_deg and a_deg differ in shape: %s and %s" % (b.shape, a.shape))
     return matrices_from_terms("x", np.cos(a), np.sin(a), np.cos(b), np.sin(b))
-
-
-class _Reachability:
-    """Shared by the solution types: which points the machine can reach.
-
-    ``reachable``: (N,) bool.
-    """
-
-    @property
-    def excluded_index(self):
-        """(k,) int64 indices of the points the machine cannot reach."""
-        return np.flatnonzero(~self.reachable)
-
-    @property
-    def n_excluded(self):
-        return int(np.count_nonzero(~self.reachable))
 
 
 @dataclass
