@@ -17,7 +17,7 @@ PYTEST_ARGS ?= -q
 FREECAD_USER_MODS ?= $(if $(FREECAD_USER_HOME),$(FREECAD_USER_HOME)/Mod,$(or $(XDG_DATA_HOME),$(HOME)/.local/share)/FreeCAD/Mod)
 FREECAD_MOD ?= $(FREECAD_USER_MODS)/MicroPattern
 
-.PHONY: all deps lint run test bench samples screenshots install uninstall clean
+.PHONY: all deps lint run test test-debian12 test-debian13 debian13-root bench samples screenshots install uninstall clean
 
 all: test
 
@@ -37,9 +37,32 @@ run: deps
 # FreeCAD's own suites run from tests/test_freecad_suites.py (each with a timeout):
 #   FREECAD_USER_HOME=<tmp with Mod/MicroPattern -> repo> freecadcmd -t TestMicroPattern
 #   ... QTWEBENGINE_DISABLE_SANDBOX=1 xvfb-run -a freecad -t TestMicroPatternGui
+# make test runs the whole suite twice: on this machine's FreeCAD 0.20.2 (Debian 12) and on
+# FreeCAD 1.0 (Debian 13) in a root made by tools/debian13_root.sh (built once, then cached
+# in $(DEBIAN13_ROOT)); it fails if either run fails.
+DEBIAN13_ROOT ?= $(or $(MICROPATTERN_TRIXIE_ROOT),/var/cache/micropattern/trixie)
+SUITE = PYTHONDONTWRITEBYTECODE=1 /usr/bin/python3 -m pytest $(PYTEST_ARGS) -p no:cacheprovider tests
+
 test: deps lint
-	cd "$(ROOT)" && PYTHONDONTWRITEBYTECODE=1 \
-	$(PYTHON) -m pytest $(PYTEST_ARGS) -p no:cacheprovider tests
+	@rc=0; \
+	$(MAKE) --no-print-directory -f "$(ROOT)/Makefile" test-debian12 || rc=1; \
+	$(MAKE) --no-print-directory -f "$(ROOT)/Makefile" test-debian13 || rc=1; \
+	if [ $$rc -ne 0 ]; then echo "make test: the suite failed on FreeCAD 0.20.2 or 1.0 (see above)" >&2; fi; \
+	exit $$rc
+
+# The suite on this machine's FreeCAD (0.20.2 on Debian 12).
+test-debian12: deps
+	@echo "== the suite on this machine's FreeCAD (Debian 12) =="
+	cd "$(ROOT)" && $(SUITE)
+
+# The suite on FreeCAD 1.0 (Debian 13), inside the cached Debian 13 root.
+test-debian13: debian13-root
+	@echo "== the suite on FreeCAD 1.0 (Debian 13 root $(DEBIAN13_ROOT)) =="
+	cd "$(ROOT)" && bash tools/debian13_root.sh --root "$(DEBIAN13_ROOT)" run --private-tmp -- \
+	    /bin/sh -c 'cd "$$0" && $(SUITE)' "$(ROOT)"
+
+debian13-root:
+	@bash "$(ROOT)/tools/debian13_root.sh" --root "$(DEBIAN13_ROOT)" ensure
 
 # The README's pictures, taken by the GUI suite (a plain make test leaves docs/ alone).
 screenshots: deps

@@ -103,6 +103,13 @@ class MicroPatternGuiTest(unittest.TestCase):
         if log:
             with open(log, "w", encoding="utf-8") as handle:
                 handle.write(testing.report_view_text())
+        # Close what the suite opened: FreeCAD 1.0 crashes at exit when a test run leaves a
+        # document open in the GUI (docs/freecad-notes.md).
+        if Gui.Control.activeDialog():
+            Gui.Control.closeDialog()
+        for name in list(FreeCAD.listDocuments()):
+            FreeCAD.closeDocument(name)
+        testing.process(0.1)
         faulthandler.cancel_dump_traceback_later()
         shutil.rmtree(State.tmp, ignore_errors=True)
 

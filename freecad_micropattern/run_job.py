@@ -5,7 +5,11 @@ described by a job file (the format of ``python3 -m freecad_micropattern
 batch``; see :func:`freecad_micropattern.cli.batch.run_batch`).  Several job files
 may be given.  Plain ``/usr/bin/python3 run_job.py job.json`` works as well.
 
-FreeCADCmd 0.20.2 quirks handled here:
+FreeCADCmd quirks handled here:
+
+* FreeCADCmd 1.0 starts ``sys.argv`` with ``freecadcmd`` and this script's
+  path (0.20.2 with the script's path): the job files are the arguments after
+  this script, wherever it stands;
 
 * it first *imports* the script as a module named after the file
   (``__name__ == "run_job"``, its folder put on sys.path) and, only if that
@@ -20,21 +24,36 @@ import os
 import sys
 
 
-def _package_parent():
+def _script_index(argv):
+    """Index of this script in ``argv``: 0 for ``python3 run_job.py`` and FreeCADCmd 0.20,
+    1 for FreeCADCmd 1.0 (whose ``sys.argv`` starts with ``freecadcmd``)."""
+    me = globals().get("__file__")
+    if me:
+        for i, arg in enumerate(argv):
+            if arg and os.path.realpath(arg) == os.path.realpath(me):
+                return i
+    for i, arg in enumerate(argv):
+        if os.path.basename(arg) == "run_job.py":
+            return i
+    return 0
+
+
+def _package_parent(argv):
     """The folder holding the freecad_micropattern package (symlinks resolved)."""
-    here = globals().get("__file__") or (sys.argv[0] if sys.argv else "")
+    here = globals().get("__file__") or (argv[_script_index(argv)] if argv else "")
     return os.path.dirname(os.path.dirname(os.path.realpath(here)))
 
 
 def _run():
-    args = [a for a in sys.argv[1:] if a not in ("--quiet", "-q", "--debug")]
-    quiet = any(a in ("--quiet", "-q") for a in sys.argv[1:])
-    debug = "--debug" in sys.argv[1:]
+    given = sys.argv[_script_index(sys.argv) + 1:]
+    args = [a for a in given if a not in ("--quiet", "-q", "--debug")]
+    quiet = any(a in ("--quiet", "-q") for a in given)
+    debug = "--debug" in given
     if not args:
         sys.stderr.write("usage: freecadcmd /path/to/freecad_micropattern/run_job.py JOB.json "
                          "[JOB.json ...]\n")
         return 2
-    parent = _package_parent()
+    parent = _package_parent(sys.argv)
     # FreeCADCmd put this script's own folder on sys.path; its subpackages
     # (engine, cad) must not be importable as top-level names.
     own = os.path.join(parent, "freecad_micropattern")

@@ -36,7 +36,8 @@ def test_plain_interpreter_finds_debian_freecad():
             "m = import_freecad()\n"
             "print(m[0].Version()[0], 'Part' in sys.modules)")
     assert r.returncode == 0, r.stderr
-    assert r.stdout.split() == ["0", "True"]
+    major, part_loaded = r.stdout.split()
+    assert major in ("0", "1") and part_loaded == "True"     # FreeCAD 0.20 (Debian 12), 1.x (13)
 
 
 def test_freecad_lib_variable_is_used():

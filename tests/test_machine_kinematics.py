@@ -6,8 +6,10 @@ rotation generator; LinuxCNC's own trt formulas (trtfuncs.c) for the offsets.
 """
 
 import contextlib
+import importlib
 import io
 import math
+import os
 import sys
 
 import numpy as np
@@ -113,8 +115,18 @@ def test_against_freecads_rotation_generator():
     from freecad_micropattern.cad import import_freecad
 
     FreeCAD = import_freecad()[0]
-    sys.path.append("/usr/share/freecad/Mod/Path")
-    rg = pytest.importorskip("Generators.rotation_generator")
+    # FreeCAD 0.20: Mod/Path/Generators/rotation_generator.py; 1.x: Mod/CAM/Path/Base/
+    # Generator/rotation.py (import_freecad puts Mod/CAM on sys.path).
+    sys.path.append(os.path.join(FreeCAD.getResourceDir(), "Mod", "Path"))
+    rg = None
+    for name in ("Generators.rotation_generator", "Path.Base.Generator.rotation"):
+        try:
+            rg = importlib.import_module(name)
+            break
+        except ImportError:
+            continue
+    if rg is None:
+        pytest.skip("FreeCAD's rotation generator is in neither of its known places")
     prof = free("linuxcnc-xyzac-trt", "table")
     n = unit_normals(200, seed=21)
     cand = machine.candidates(np.zeros((200, 3)), n, prof)

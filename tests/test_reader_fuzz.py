@@ -193,8 +193,9 @@ def test_vrml_fan_triangulation_counts(workdir, sizes, terminate):
     points = np.random.default_rng(len(sizes)).normal(size=(8, 3))
     faces = [" ".join(str(i) for i in range(k)) for k in sizes]
     index = " -1, ".join(faces) + (" -1" if terminate else "")
+    coords = ", ".join("%r %r %r" % tuple(map(float, p)) for p in points)   # plain floats
     text = ("#VRML V2.0 utf8\nShape { geometry IndexedFaceSet { coord Coordinate { point [ %s ] }"
-            " coordIndex [ %s ] } }\n" % (", ".join("%r %r %r" % tuple(p) for p in points), index))
+            " coordIndex [ %s ] } }\n" % (coords, index))
     path = str(workdir / "fan.wrl")
     with open(path, "w") as handle:
         handle.write(text)

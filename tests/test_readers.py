@@ -241,7 +241,7 @@ Group { children [
           geometry IndexedFaceSet { coord USE C coordIndex [ 0 1 2 -1 ] } }
 ] }
 ROUTE T.translation_changed TO T.set_translation
-""" % ", ".join("%r %r %r" % tuple(p) for p in regular_polygon(5, 2.0))
+""" % ", ".join("%r %r %r" % tuple(p) for p in regular_polygon(5, 2.0).tolist())
 
 
 def test_vrml2_transform_def_use_and_polygons(tmp_path):

@@ -20,11 +20,15 @@
 #           private tmpfs with --private-tmp) are mounted there, and this checkout
 #           is bound at its own absolute path.  Nothing is ever mounted on the
 #           host: the mounts vanish with the namespace, whatever ends the command
-#           (failure, Ctrl-C, kill), and so do processes CMD left behind.
+#           (failure, Ctrl-C, kill), and so do processes CMD left behind.  Ctrl-C
+#           reaches CMD as usual; TERM or HUP sent to this script (timeout, CI) is
+#           passed on to CMD.  Standard input and the terminal are CMD's.
 #           Environment: HOME=/root LANG=C.UTF-8 a standard PATH, TERM, plus --env.
 #           The working directory is the caller's when it exists inside the root.
 #           Exit status: CMD's.
 # versions  prints FreeCAD's, Python's, numpy's and OpenCASCADE's versions there.
+#
+# Two 'ensure' at once on one machine: the second waits for the first (DIR.lock).
 set -euo pipefail
 
 # ---- what the root holds ------------------------------------------------------
@@ -44,9 +48,9 @@ STD_PATH=/usr/local/sbin:/usr/local/bin:/usr/sbin:/usr/bin:/sbin:/bin
 
 die() { echo "debian13_root.sh: $*" >&2; exit 1; }
 say() { echo "debian13_root.sh: $*" >&2; }
-usage() { sed -n '2,28p' "$(readlink -f "${BASH_SOURCE[0]}")" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,31p' "$(readlink -f "${BASH_SOURCE[0]}")" | sed 's/^# \{0,1\}//'; }
 
-need_root() { [ "$(id -u)" -eq 0 ] || die "must run as root (debootstrap, chroot and mounts need it)"; }
+need_root() { [ "$EUID" -eq 0 ] || die "must run as root (debootstrap, chroot and mounts need it)"; }
 
 # ---- the host's mirror ----------------------------------------------------------
 # Prints "MAIN_URI SECURITY_URI" from the host's apt sources (deb822 *.sources and
@@ -115,9 +119,12 @@ in_root() {
     for e in "${envs[@]+"${envs[@]}"}"; do
         case "$e" in [A-Za-z_]*=*) ;; *) die "--env wants NAME=VALUE, got '$e'" ;; esac
     done
-    # Inner script (argv: root repo private_tmp nbinds binds... CMD...): makes the mounts in
-    # the new namespace, then execs CMD (the chroot), so the namespace, its mounts and its
-    # processes live exactly as long as CMD does.
+    # Inner script, PID 1 of the new namespace (argv: root repo private_tmp nbinds binds...
+    # CMD...): makes the mounts, runs CMD (the chroot) and waits for it.  PID 1 of a PID
+    # namespace only gets the signals it handles, so it forwards TERM and HUP to CMD; it
+    # leaves INT alone (Ctrl-C reaches CMD straight from the terminal, same process group).
+    # CMD is started with INT and QUIT at their defaults (a background job of a shell
+    # without job control would ignore them) and with the caller's standard input (fd 3).
     # shellcheck disable=SC2016
     local inner='
         set -eu
@@ -137,29 +144,71 @@ in_root() {
             mount --rbind "$src" "$root$dst"
             shift; n=$((n - 1))
         done
-        # not exec: CMD must not be PID 1 of the namespace (PID 1 ignores SIGINT/SIGTERM
-        # unless it handles them), so Ctrl-C reaches it as usual.
-        rc=0; "$@" || rc=$?
+        set +e
+        env --default-signal=INT,QUIT "$@" <&3 3<&- &
+        child=$!
+        trap "kill -TERM $child 2>/dev/null" TERM
+        trap "kill -HUP $child 2>/dev/null" HUP
+        trap "" INT
+        while :; do
+            wait "$child"; rc=$?
+            kill -0 "$child" 2>/dev/null || break
+        done
         exit "$rc"
     '
     # chroot; a clean environment; then the caller's working directory if it exists there.
+    # shellcheck disable=SC2016   # $0 and $@ belong to the inner sh
     local cmd=(chroot "$ROOT" /usr/bin/env -i HOME=/root LANG=C.UTF-8 "PATH=$STD_PATH"
                "TERM=${TERM:-dumb}" "${envs[@]+"${envs[@]}"}"
                /bin/sh -c 'cd "$0" 2>/dev/null || cd /; exec "$@"' "$PWD" "$@")
+    # unshare --fork blocks INT and TERM in its own (parent) process, so this script stays
+    # the parent: TERM or HUP sent to it (timeout, CI, kill) goes on to PID 1 of the
+    # namespace, which passes it to CMD.  --kill-child: when unshare dies, the namespace's
+    # PID 1 gets SIGKILL and with it every process in there; the mounts were only ever
+    # in the namespace, so nothing is left mounted on the host, whatever ends the run.
+    exec 3<&0
     unshare --mount --propagation private --pid --fork --kill-child -- \
         /bin/sh -c "$inner" sh "$ROOT" "$REPO" "$private_tmp" \
-        "${#binds[@]}" "${binds[@]+"${binds[@]}"}" "${cmd[@]}"
+        "${#binds[@]}" "${binds[@]+"${binds[@]}"}" "${cmd[@]}" <&3 &
+    local pid=$! rc=0
+    exec 3<&-
+    trap 'forward_signal TERM '"$pid" TERM
+    trap 'forward_signal HUP '"$pid" HUP
+    trap ':' INT                            # CMD has it from the terminal; keep waiting
+    while :; do
+        rc=0
+        wait "$pid" || rc=$?
+        kill -0 "$pid" 2>/dev/null || break
+    done
+    trap - TERM HUP INT
+    return "$rc"
+}
+
+# forward_signal SIG UNSHARE_PID: send SIG to PID 1 of the namespace (unshare's child).
+forward_signal() {
+    local kids=() init
+    read -r -a kids <"/proc/$2/task/$2/children" 2>/dev/null || true
+    for init in "${kids[@]+"${kids[@]}"}"; do
+        kill -s "$1" "$init" 2>/dev/null || true
+    done
 }
 
 # ---- ensure ---------------------------------------------------------------------
 # The stamp: comment lines, then one package spec of PACKAGES per line.
-wanted_spec() { printf '%s\n' "${PACKAGES[@]}" | sort -u; }
-stamp_spec() { [ -f "$ROOT/$STAMP_NAME" ] && grep -v '^#' "$ROOT/$STAMP_NAME" | sort -u; }
+# Shell builtins only: the fast path of 'ensure' starts no program.
+wanted_spec() { printf '%s\n' "${PACKAGES[@]}"; }
+stamp_spec() {
+    [ -f "$ROOT/$STAMP_NAME" ] || return 1
+    local line
+    while IFS= read -r line; do [[ $line == \#* ]] || printf '%s\n' "$line"; done <"$ROOT/$STAMP_NAME"
+}
 
 bootstrap_root() {
     if [ -d "$ROOT" ] && [ ! -f "$ROOT/$BOOTSTRAP_MARK" ]; then
         # An interrupted debootstrap: start again.  Never remove through a mount.
-        if findmnt -rn -o TARGET | awk -v r="$ROOT" 'index($0, r "/") == 1 || $0 == r' | grep -q .; then
+        local mounted
+        mounted=$(findmnt -rn -o TARGET | awk -v r="$ROOT" 'index($0, r "/") == 1 || $0 == r')
+        if [ -n "$mounted" ]; then
             die "$ROOT is incomplete and something is mounted under it; unmount it first"
         fi
         say "removing the incomplete root $ROOT"
@@ -217,15 +266,25 @@ cmd_ensure() {
     if [ -f "$ROOT/$BOOTSTRAP_MARK" ] && have=$(stamp_spec) && [ "$have" = "$want" ]; then
         return 0                                   # fast path: nothing to do, no apt
     fi
+    # one builder at a time (two CI runs on one machine): wait, then look again
+    mkdir -p "$(dirname "$ROOT")"
+    exec 9>"$ROOT.lock"
+    flock 9
+    if [ -f "$ROOT/$BOOTSTRAP_MARK" ] && have=$(stamp_spec) && [ "$have" = "$want" ]; then
+        return 0
+    fi
     local t0=$SECONDS
     bootstrap_root
     cp -L /etc/resolv.conf "$ROOT/etc/resolv.conf" 2>/dev/null || true
+    root_apt dpkg --configure -a          # finishes an install that was interrupted
     root_apt apt-get update -q
     local required=() optional_present=() optional_absent=() spec pkg
     for spec in "${PACKAGES[@]}"; do
         pkg=${spec%\?}
         if [ "$pkg" != "$spec" ]; then
-            if root_apt apt-cache policy "$pkg" 2>/dev/null | grep -q '^  Candidate: [^(]'; then
+            local policy
+            policy=$(root_apt apt-cache policy "$pkg" 2>/dev/null || true)
+            if grep -q '^  Candidate: [^(]' <<<"$policy"; then
                 optional_present+=("$pkg")
             else
                 optional_absent+=("$pkg")
@@ -237,7 +296,9 @@ cmd_ensure() {
     done
     local all=("${required[@]}" "${optional_present[@]+"${optional_present[@]}"}") missing=()
     for pkg in "${all[@]}"; do
-        if [ "$(root_apt dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null || true)" != "install ok installed" ]; then
+        # shellcheck disable=SC2016   # ${Status} is dpkg-query's, not the shell's
+        if [ "$(root_apt dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null || true)" != \
+             "install ok installed" ]; then
             missing+=("$pkg")
         fi
     done
@@ -308,7 +369,7 @@ done
 [ "$#" -gt 0 ] || { usage >&2; exit 2; }
 case "$ROOT" in /*) ;; *) ROOT=$(pwd)/$ROOT ;; esac
 ROOT=${ROOT%/}
-[ -n "$ROOT" ] && [ "$ROOT" != / ] || die "refusing to use / as the root"
+if [ -z "$ROOT" ] || [ "$ROOT" = / ]; then die "refusing to use / as the root"; fi
 sub=$1; shift
 case "$sub" in
     ensure) [ "$#" -eq 0 ] || die "ensure takes no arguments"; cmd_ensure ;;

@@ -275,7 +275,9 @@ def describe(fact):
 
 
 def main(argv):
-    args = [a for a in argv[1:] if a]
+    # FreeCADCmd 1.0 gives [freecadcmd, make_samples.py, ...], 0.20 [make_samples.py, ...]
+    mine = [i for i, a in enumerate(argv) if os.path.basename(a) == "make_samples.py"]
+    args = [a for a in argv[(mine[0] if mine else 0) + 1:] if a]
     out_dir = os.path.abspath(args[0]) if args else os.path.join(
         repo_root(), "resources", "samples")
     os.makedirs(out_dir, exist_ok=True)

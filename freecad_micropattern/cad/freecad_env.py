@@ -37,6 +37,26 @@ def _holds_freecad(folder):
     return bool(glob.glob(os.path.join(folder, "FreeCAD*.so")))
 
 
+#: FreeCAD's Python-only folders (under its resource directory) that its compiled modules
+#: import from: ``Mod/Part`` (1.0's ``Part.makeCompound`` imports ``PartEnums``), ``Mod/CAM``
+#: (1.0's ``Path`` is a Python package there, over the compiled ``PathApp``; ``Path::Feature``
+#: imports it) and ``Ext`` (FreeCAD's ``PySide`` shim, which that package imports).  Those
+#: that exist are appended after the compiled modules' folder, as freecadcmd has them.
+PYTHON_FOLDERS = (("Mod", "Part"), ("Mod", "CAM"), ("Ext",))
+
+
+def add_python_folders(app):
+    """Put FreeCAD's Python-only folders that exist on ``sys.path`` (docs/freecad-notes.md)."""
+    try:
+        base = app.getResourceDir()
+    except Exception:  # noqa: BLE001 - an unusual build: nothing to add
+        return
+    for parts in PYTHON_FOLDERS:
+        folder = os.path.join(base, *parts)
+        if os.path.isdir(folder) and folder not in sys.path:
+            sys.path.append(folder)
+
+
 def import_freecad():
     """Import FreeCAD, Part, Mesh and MeshPart (in that order) and return them.
 
@@ -47,10 +67,11 @@ def import_freecad():
         for folder in candidate_lib_dirs():
             if os.path.isdir(folder) and _holds_freecad(folder) and folder not in sys.path:
                 sys.path.append(folder)
-        try:
-            importlib.import_module("FreeCAD")
-        except ImportError as exc:
-            raise MicroPatternError("%s (%s)" % (NOT_FOUND, exc)) from None
+    try:
+        app = importlib.import_module("FreeCAD")
+    except ImportError as exc:
+        raise MicroPatternError("%s (%s)" % (NOT_FOUND, exc)) from None
+    add_python_folders(app)       # also when someone imported FreeCAD before us
     mods = []
     for name in _MODULES:
         try:

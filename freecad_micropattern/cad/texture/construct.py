@@ -8,10 +8,12 @@ the rest with multi-tool Booleans (:func:`cut_booleans`).  The geometry
 itself is in :mod:`.build`; why it is fast is in docs/benchmarks.md.
 """
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from ..freecad_env import import_freecad
 from . import build
@@ -145,16 +147,73 @@ def tool_reach(spec, p, nrm, rim_pts, which):
     return max(0.25 * spec.reach, 2.0 * max(top, 0.0) + 0.05 * spec.radius)
 
 
-def cut_booleans(shape, spec, loc, boolean, above, steps):
+def cut_booleans(shape, spec, loc, boolean, above, steps, plain=None):
     """``shape`` with the features ``boolean`` ((N,) bool) cut (or fused) by Booleans.
 
     The tools are placed in a spatial order (chunks of neighbours) and reach
-    ``above`` mm past the surface.
+    ``above`` mm past the surface.  Drilled holes (pointed pins) among the
+    ``plain`` ones ((N,) bool: clear of the boundary and of other features)
+    are cut flat and get their points from :func:`drill_points`.
     """
     p, nrm = loc.points, loc.normals
     idx = np.flatnonzero(boolean)
     idx = idx[build.spatial_order(p[idx], math.sqrt(spec.chunk_size) * 2.0 * spec.diameter)]
     proto = local_tool(spec, above)
-    tools = [placed(proto, p[i], nrm[i]) for i in idx]
+    flat = np.zeros(len(idx), dtype=bool)
+    if spec.feature == "hole" and spec.tip > 0 and plain is not None:
+        flat = plain[idx]
+        flat_proto = local_tool(dataclasses.replace(spec, drill_point=False), above)
+    tools = [placed(flat_proto if f else proto, p[i], nrm[i]) for i, f in zip(idx, flat)]
     mode = {"single": "single", "onebyone": "onebyone"}.get(spec.strategy, "tiled")
-    return build.boolean_features(shape, tools, spec.fuse, spec.chunk_size, steps, mode)
+    shape = build.boolean_features(shape, tools, spec.fuse, spec.chunk_size, steps, mode)
+    if not flat.any():
+        return shape
+    ends = idx[flat]
+    shape, found = drill_points(shape, p[ends] - spec.sign * spec.depth * nrm[ends], nrm[ends],
+                                spec)
+    again = [placed(proto, p[i], nrm[i]) for i in ends[~found]]   # not one intact disc
+    return build.boolean_features(shape, again, spec.fuse, spec.chunk_size, steps, mode)
+
+
+def drill_points(shape, ends, normals, spec, tol=1e-6):
+    """``(shape, found)``: the flat ends of holes (pins) swapped for their drill points.
+
+    OpenCASCADE intersects every tool face with every part face whose box it
+    shares: a drill point's cone with the curved face it never meets.  7.8
+    (FreeCAD 1.0) spends seconds on each (IntPatch_ALineToWLine, cone and
+    cylinder quadrics), more the more tools a Boolean holds: 200 pointed holes
+    on a cylinder take minutes, flat ones a second.  So those holes are cut
+    flat, and each flat end (a plane disc bounded by one circle) is replaced by
+    the cone lofted from that very circle to the apex: one analytic Cone face
+    on the same edge, no sewing, no Boolean, the solid of the pointed Boolean.
+
+    ends, normals: (k, 3) centre of each flat end, the feature's unit normal;
+    found: (k,) bool, the ends replaced (the others were not one intact disc).
+    """
+    found = np.zeros(len(ends), dtype=bool)
+    if not len(ends):
+        return shape, found
+    tree = cKDTree(ends)
+    disc = math.pi * spec.radius ** 2
+    pairs = []
+    for face in shape.Faces:
+        if len(face.Edges) != 1 or type(face.Surface).__name__ != "Plane":
+            continue
+        c = face.CenterOfMass
+        dist, i = tree.query((c.x, c.y, c.z))
+        if dist > tol or found[i] or abs(face.Area - disc) > tol * disc:
+            continue
+        n = FreeCAD.Vector(*map(float, normals[i]))
+        apex = FreeCAD.Vector(*map(float, ends[i])) - n * (spec.sign * spec.tip)
+        rim = face.Edges[0]
+        cone = Part.makeLoft([Part.Wire([rim]), Part.Vertex(apex)], False, True).Faces[0]
+        mid = (apex + rim.Vertexes[0].Point) * 0.5
+        if cone.normalAt(*cone.Surface.parameter(mid)).dot(n) < 0:   # outward: along +n
+            cone = cone.reversed()
+        pairs.append((face, cone))
+        found[i] = True
+    if pairs:
+        shape = shape.replaceShape(pairs)
+        if shape.ShapeType != "Solid" and len(shape.Solids) == 1:
+            shape = shape.Solids[0]
+    return shape, found

@@ -7,6 +7,7 @@ files too (:func:`load_tool`).
 """
 
 import os
+import re
 import tempfile
 import time
 
@@ -32,6 +33,46 @@ def load_tool(path):
     return solids[0]
 
 
+#: What replaces the time stamp in a STEP file's FILE_NAME, and the running number OCC
+#: appends to the product name in each file a session writes: the same shape, the same bytes.
+_STAMP = re.compile(rb"(FILE_NAME\s*\(\s*'(?:[^']|'')*'\s*,\s*')[0-9T:-]{19}'")
+_PRODUCT = re.compile(rb"'MicroPattern texture \d+'")
+
+
+def _step_stamp():
+    """``SOURCE_DATE_EPOCH`` (the reproducible-builds convention; 0 when unset) in ISO form."""
+    seconds = int(os.environ.get("SOURCE_DATE_EPOCH", "0") or 0)
+    return time.strftime("%Y-%m-%dT%H:%M:%S", time.gmtime(seconds)).encode()
+
+
+def write_step(shape, path):
+    """``shape.exportStep(path)`` with p-curves and a fixed header, on any FreeCAD.
+
+    FreeCAD 1.0 sets OCC's ``write.surfacecurve.mode`` to 0 (Part's preference
+    General/WriteSurfaceCurveMode, default 0 there): no curves on surfaces, and
+    a textured solid reads back 1.5e-5 smaller.  0.20.2 writes them (1).  A
+    preference the user set is put back afterwards.  The header's time stamp
+    and the product's running number are overwritten in place (same length).
+    """
+    Part.setStaticValue("write.surfacecurve.mode", 1)
+    Part.setStaticValue("write.step.product.name", "MicroPattern texture")
+    try:
+        shape.exportStep(path)
+    finally:
+        pref = FreeCAD.ParamGet("User parameter:BaseApp/Preferences/Mod/Part/General")
+        if pref.GetInt("WriteSurfaceCurveMode", -1) in (0, 1):
+            Part.setStaticValue("write.surfacecurve.mode", pref.GetInt("WriteSurfaceCurveMode"))
+        Part.setStaticValue("write.step.product.name", "")
+    stamp = _step_stamp()
+    with open(path, "r+b") as fh:
+        head = fh.read(1 << 16)
+        fixed = _STAMP.sub(lambda m: m.group(1) + stamp + b"'", head, count=1)
+        fixed = _PRODUCT.sub(lambda m: b"'MicroPattern texture'".ljust(len(m.group(0))), fixed)
+        if len(fixed) == len(head):
+            fh.seek(0)
+            fh.write(fixed)
+
+
 def export_step(shape, path):
     """Write ``shape`` to a STEP file atomically (temporary file in the same folder, renamed)."""
     from ...engine.writers import check_writable
@@ -41,7 +82,7 @@ def export_step(shape, path):
     handle, tmp = tempfile.mkstemp(prefix=".texture-", suffix=".step", dir=folder)
     os.close(handle)
     try:
-        shape.exportStep(tmp)
+        write_step(shape, tmp)
         if not os.path.exists(tmp) or os.path.getsize(tmp) == 0:
             raise TextureError("%s: FreeCAD wrote no STEP data" % name)
         mask = os.umask(0)

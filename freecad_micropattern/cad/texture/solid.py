@@ -227,7 +227,8 @@ def texture_solid(solid, points, normals, spec, faces=None, face_ids=None, progr
     if boolean.any():
         steps.stage(0.65, 0.9)
         with build.timed(timings, "boolean"):
-            shape = cut_booleans(shape, spec, loc, boolean, above, steps)
+            shape = cut_booleans(shape, spec, loc, boolean, above, steps,
+                                 ~(cls.boundary | cls.overlapping | cls.too_close))
     steps.stage(0.9, 1.0)
     steps.tick(0.0, "checking the result")
     report = make_report(spec, infos, loc, cls, plan, warnings)
