@@ -631,9 +631,17 @@ def bench_texture(quick=False):
                            "hundred_k": hundred}
 
 
+def bench_versions(quick=False):
+    """Issue 12: the texture and end-to-end cases on FreeCAD 0.20.2 and on 1.0."""
+    sys.path.insert(0, os.path.join(ROOT, "tools"))
+    from bench_versions import bench_versions as run
+
+    return run(quick)
+
+
 SECTIONS = {"engine": bench_engine, "refine": bench_refine, "uniformity": bench_uniformity,
             "speed": bench_speed_revolution, "machine": bench_machine, "gui": bench_gui,
-            "texture": bench_texture}
+            "texture": bench_texture, "versions": bench_versions}
 
 
 MARK = "<!-- bench section: %s -->"

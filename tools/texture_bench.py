@@ -11,10 +11,10 @@ r 10 × 20 lateral face, ``bspline`` the 55 × 55 mm wavy B-spline top of a
 10 mm slab), ``features`` (about how many), ``strategy`` (``auto``,
 ``boolean``, ``single``, ``onebyone``), ``first`` (texture only the first
 n points, for the one-by-one baseline), ``feature`` (default sphere),
-``tile_size``, ``time_cap`` (seconds: stop between Booleans and report how many were
-done; each Boolean also prints ``booleans DONE SECONDS`` on stderr, for when one
-never returns).  The pattern pitch follows from the face area and the
-count; D = pitch / 2, depth = D / 10.
+``tile_size``, ``step`` (write the result as STEP and read it back), ``time_cap``
+(seconds: stop between Booleans and report how many were done; each Boolean also
+prints ``booleans DONE SECONDS`` on stderr, for when one never returns).  The pattern
+pitch follows from the face area and the count; D = pitch / 2, depth = D / 10.
 """
 
 import json
@@ -118,6 +118,8 @@ def run_case(case):
                     "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0})
         return out
     out["texture_s"] = time.perf_counter() - t
+    if case.get("step") and out["status"] == "ok":
+        out["step_roundtrip"] = _step_roundtrip(res.shape)
     vol = rep["volume"]
     out.update({"valid": rep.get("valid"), "solids": rep.get("solids"),
                 "features": rep["features"], "timings": rep["timings"],
@@ -126,6 +128,26 @@ def run_case(case):
                 "checked_by": vol.get("checked_by"), "volume_ok": vol.get("ok"),
                 "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0})
     return out
+
+
+def _step_roundtrip(shape):
+    """Write ``shape`` as STEP the way the CLI does, read it back: solids and volume difference."""
+    import tempfile
+
+    from freecad_micropattern.cad.texture.files import export_step, step_roundtrip
+
+    folder = tempfile.mkdtemp(prefix="texture-bench-")
+    path = os.path.join(folder, "textured.step")
+    try:
+        t = time.perf_counter()
+        export_step(shape, path)
+        back = step_roundtrip(path, float(shape.Volume))
+        back["seconds"] = time.perf_counter() - t
+        return back
+    finally:
+        if os.path.exists(path):
+            os.remove(path)
+        os.rmdir(folder)
 
 
 def main(argv=None):
