@@ -10,6 +10,7 @@ import json
 import os
 import shutil
 import subprocess
+import textwrap
 
 import pytest
 
@@ -17,6 +18,23 @@ REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 needs_gui = pytest.mark.skipif(not (shutil.which("freecad") and shutil.which("xvfb-run")),
                                reason="needs the FreeCAD GUI and xvfb-run")
+
+
+def gui_script(body):
+    """A script for :func:`run_gui_script` from ``body``: code that fills the dict ``out``.
+
+    The frame imports json, os, traceback, FreeCAD, FreeCADGui as Gui and the GUI testing
+    helpers, records a traceback as ``out["error"]``, writes ``out`` to ``GUI_OUT`` and ends
+    FreeCAD.
+    """
+    lines = ["import json, os, traceback", "out = {}", "try:",
+             "    import FreeCAD, FreeCADGui as Gui",
+             "    from freecad_micropattern.gui import testing"]
+    lines += ["    " + line for line in textwrap.dedent(body).strip().splitlines()]
+    lines += ["except Exception:", "    out['error'] = traceback.format_exc()",
+              "with open(os.environ['GUI_OUT'], 'w') as fh:", "    json.dump(out, fh)",
+              "os._exit(0)", ""]
+    return "\n".join(lines)
 
 
 def run_gui_script(tmp_path, script, env=None, timeout=240):

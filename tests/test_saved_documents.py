@@ -13,11 +13,10 @@ saved with.
 
 import os
 import shutil
-import textwrap
 import zipfile
 
 from cad_support import FreeCAD
-from gui_support import needs_gui, run_gui_script
+from gui_support import gui_script, needs_gui, run_gui_script
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 SAVED = os.path.join(HERE, "data", "saved")
@@ -64,27 +63,17 @@ def test_headless_document_opens_and_recomputes_unchanged(tmp_path):
         FreeCAD.closeDocument(doc.Name)
 
 
-GUI_SCRIPT = textwrap.dedent('''
-    import json, os, traceback
-    out = {}
-    try:
-        import FreeCAD, FreeCADGui as Gui
-        from freecad_micropattern.gui import testing
-        doc = FreeCAD.openDocument(os.environ["SAVED_DOC"])
-        testing.process(0.3)
-        out["types"] = {o.Name: type(o.ViewObject.Proxy).__name__ for o in doc.Objects
-                        if getattr(o.ViewObject, "Proxy", None) is not None}
-        out["coin"] = testing.coin_counts(doc.getObject("MicroPattern"))
-        doc.recompute()
-        testing.process(0.2)
-        out["count"] = doc.getObject("MicroPattern").Count
-        out["report"] = testing.report_view_text()
-        FreeCAD.closeDocument(doc.Name)
-    except Exception:
-        out["error"] = traceback.format_exc()
-    with open(os.environ["GUI_OUT"], "w") as fh:
-        json.dump(out, fh)
-    os._exit(0)
+GUI_SCRIPT = gui_script('''
+    doc = FreeCAD.openDocument(os.environ["SAVED_DOC"])
+    testing.process(0.3)
+    out["types"] = {o.Name: type(o.ViewObject.Proxy).__name__ for o in doc.Objects
+                    if getattr(o.ViewObject, "Proxy", None) is not None}
+    out["coin"] = testing.coin_counts(doc.getObject("MicroPattern"))
+    doc.recompute()
+    testing.process(0.2)
+    out["count"] = doc.getObject("MicroPattern").Count
+    out["report"] = testing.report_view_text()
+    FreeCAD.closeDocument(doc.Name)
 ''')
 
 
