@@ -199,6 +199,20 @@ class MicroPatternGuiTest(unittest.TestCase):
         # The panel's own export writes the preview's CSV (compared with the feature's below).
         panel_csv = os.path.join(State.tmp, "panel.csv")
         self.assertEqual(panel.export_csv(panel_csv), panel_csv)
+        # A mouse click on the panel's own Export CSV... button opens the file dialog and
+        # writes the same bytes (clicked(bool) once passed False as the path).
+        clicked_csv = os.path.join(State.tmp, "panel_clicked.csv")
+        State.watchdog.expect("file", clicked_csv)
+        testing.click(panel.csv_button)
+        self.assertEqual([k for k, _ in State.watchdog.seen][-1:], ["file"])
+        with open(panel_csv, "rb") as a, open(clicked_csv, "rb") as b:
+            self.assertEqual(a.read(), b.read())
+        panel_ngc, clicked_ngc = (os.path.join(State.tmp, n) for n in ("panel.ngc", "click.ngc"))
+        self.assertEqual(panel.export_gcode(panel_ngc), panel_ngc)
+        State.watchdog.expect("file", clicked_ngc)
+        testing.click(panel.gcode_button)
+        with open(panel_ngc, "rb") as a, open(clicked_ngc, "rb") as b:
+            self.assertEqual(a.read(), b.read())
         # OK creates the feature in one undoable step.
         self.assertTrue(panel.accept())
         testing.process(0.05)

@@ -146,8 +146,9 @@ class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
                                             "Export CSV…")
         self.gcode_button = QtGui.QPushButton(
             QtGui.QIcon(icon_path("MicroPattern_ExportGCode.svg")), "Export G-code…")
-        self.csv_button.clicked.connect(self.export_csv)
-        self.gcode_button.clicked.connect(self.export_gcode)
+        # clicked(bool) passes "checked" (False): it must not reach the path argument.
+        self.csv_button.clicked.connect(lambda checked=False: self.export_csv())
+        self.gcode_button.clicked.connect(lambda checked=False: self.export_gcode())
         row.addWidget(self.csv_button)
         row.addWidget(self.gcode_button)
         layout.addLayout(row)

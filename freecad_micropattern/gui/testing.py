@@ -49,6 +49,24 @@ def type_text(widget, text):
     QtGui.QApplication.processEvents()
 
 
+def click(widget, button=None):
+    """Press and release the left mouse button in the middle of ``widget``, as a user does.
+
+    The events go through Qt's event dispatch (``QApplication.sendEvent``), so the widget
+    reacts exactly as to the mouse: a button emits ``pressed``, ``released``, then
+    ``clicked(False)``.  A modal dialog the click opens runs inside this call; answer it
+    with a :class:`ModalWatchdog`.
+    """
+    button = QtCore.Qt.LeftButton if button is None else button
+    centre = QtCore.QPointF(widget.rect().center())
+    for kind, buttons in ((QtCore.QEvent.MouseButtonPress, button),
+                          (QtCore.QEvent.MouseButtonRelease, QtCore.Qt.NoButton)):
+        event = QtGui.QMouseEvent(kind, centre, widget.mapToGlobal(centre.toPoint()), button,
+                                  buttons, QtCore.Qt.NoModifier)
+        QtGui.QApplication.sendEvent(widget, event)
+    process()
+
+
 class ModalWatchdog:
     """Answers modal dialogs: queued answers first, anything unexpected is closed and recorded.
 
