@@ -1,7 +1,7 @@
 """Property tests of slicing, chaining and placement on random meshes."""
 
 import numpy as np
-from hypothesis import HealthCheck, given, settings, strategies as st
+from hypothesis import HealthCheck, example, given, settings, strategies as st
 
 import meshes
 from freecad_micropattern.engine import build_topology
@@ -109,6 +109,8 @@ def test_chains_are_connected_through_shared_edges(case):
 
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(cases, st.sampled_from(["centred", "thesis"]))
+# found on FreeCAD 1.0's run: a direction 2e-16 off Z put a level along an edge and back
+@example(case=(0, 2, (0.0, 2.220446049250313e-16, 1.0), 1.0, False), mode="centred")
 def test_consecutive_points_are_one_pitch_apart_along_the_chain(case, mode):
     seed, kind, direction, pitch, axis = case
     topo, f, levels = prepare(seed, kind, direction, pitch, axis)

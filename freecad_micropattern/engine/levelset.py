@@ -23,6 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .tolerances import LEVEL_SNAP
+
 
 @dataclass
 class LevelSegments:
@@ -78,6 +80,31 @@ def _expand(lo, count):
     return owner, value
 
 
+def snap_to_levels(field, levels):
+    """``field`` with values within float rounding of a level set exactly onto it.
+
+    field: (n,) float64; levels: (L,) sorted float64.  A vertex a hair off a level
+    (``LEVEL_SNAP`` times the field's magnitude) is put on it, where the consistent
+    side rule of :func:`level_segments` applies: no level then runs along an edge whose
+    two ends straddle it by rounding alone (and back along the next triangle).
+    """
+    if not len(levels) or not len(field):
+        return field
+    tol = LEVEL_SNAP * max(1.0, float(np.max(np.abs(field))))
+    k = np.clip(np.searchsorted(levels, field), 1, len(levels) - 1) if len(levels) > 1 else \
+        np.zeros(len(field), dtype=np.int64)
+    near = levels[k]
+    if len(levels) > 1:
+        below = levels[k - 1]
+        near = np.where(np.abs(field - below) < np.abs(field - near), below, near)
+    snap = np.abs(field - near) <= tol
+    if not snap.any():
+        return field
+    out = field.copy()
+    out[snap] = near[snap]
+    return out
+
+
 def level_segments(topology, field, levels):
     """Cut a mesh with levels of a per-vertex scalar field.
 
@@ -95,8 +122,8 @@ def level_segments(topology, field, levels):
     """
     mesh = topology.mesh
     tris = mesh.triangles
-    field = np.asarray(field, dtype=np.float64)
     levels = np.sort(np.asarray(levels, dtype=np.float64).reshape(-1))
+    field = snap_to_levels(np.asarray(field, dtype=np.float64), levels)
 
     # Nodes, edge by edge.
     ev = topology.edge_verts

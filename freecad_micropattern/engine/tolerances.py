@@ -19,6 +19,11 @@ RELATIVE_EPS = 1e-9
 #: Relative slack against float rounding in comparisons of costs, chords and cosines.
 ROUNDING_EPS = 1e-12
 
+#: Relative slack (times the field's magnitude) under which a vertex value counts as lying on
+#: a level: a hair's difference from float rounding (a direction 2e-16 off an axis) must not
+#: make a level run along an edge and back.
+LEVEL_SNAP = 64 * 2.220446049250313e-16
+
 #: Slack (deg or mm) on machine limit comparisons: a value printed at a limit is inside it.
 LIMIT_EPS = 1e-9
 
