@@ -58,7 +58,7 @@ test-debian12: deps
 # The suite on FreeCAD 1.0 (Debian 13), inside the cached Debian 13 root.
 test-debian13: debian13-root
 	@echo "== the suite on FreeCAD 1.0 (Debian 13 root $(DEBIAN13_ROOT)) =="
-	cd "$(ROOT)" && bash tools/debian13_root.sh --root "$(DEBIAN13_ROOT)" run --private-tmp -- \
+	cd "$(ROOT)" && bash tools/debian13_root.sh --root "$(DEBIAN13_ROOT)" run --private-tmp --env "CI=$${CI:-}" -- \
 	    /bin/sh -c 'cd "$$0" && $(SUITE)' "$(ROOT)"
 
 debian13-root:

@@ -13,8 +13,12 @@ try:
     from hypothesis import settings as _hsettings
 
     # No example database in the checkout: every run starts fresh and leaves nothing behind.
+    # Developers' runs draw new examples each time (that is how they find bugs); CI (CI=true)
+    # draws the same ones every time, so a landing is never decided by chance.
     _hsettings.register_profile("micropattern", database=None)
-    _hsettings.load_profile("micropattern")
+    _hsettings.register_profile("micropattern-ci", database=None, derandomize=True)
+    _hsettings.load_profile("micropattern-ci" if os.environ.get("CI") == "true"
+                            else "micropattern")
 except ImportError:  # pragma: no cover - make test installs python3-hypothesis
     pass
 
