@@ -1,8 +1,15 @@
-"""The ``texture`` subcommand: a dimple, hole, cone, bump or tool at every point; STEP out."""
+"""The ``texture`` subcommand: a dimple, hole, cone, bump or tool at every point; STEP out.
 
+The work runs in a child process within a time and a memory budget
+(``--time-limit``, ``--memory-limit``; :mod:`...cad.texture.supervisor`):
+OpenCASCADE's Booleans can otherwise run unbounded (issues 12 and 14).
+"""
+
+import argparse
 import os
 import sys
 
+from freecad_micropattern.cad.texture import budget
 from freecad_micropattern.engine.errors import MicroPatternError
 
 from . import cad_layer
@@ -39,6 +46,30 @@ def _add_feature_arguments(t):
                       help="features per tile (default: 64)")
 
 
+def _limit(parse):
+    """argparse type from a budget parser (ValueError -> the option's own error line)."""
+    def convert(text):
+        try:
+            return parse(text)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+
+    convert.__name__ = parse.__name__
+    return convert
+
+
+def _add_budget_arguments(t):
+    limits = t.add_argument_group("budget (the run stops, writing nothing, past either)")
+    limits.add_argument("--time-limit", type=_limit(budget.parse_seconds),
+                        default=budget.DEFAULT_TIME_LIMIT, metavar="SECONDS",
+                        help="longest time the texture may take (also 90s, 30min, 2h; "
+                             "default: %g)" % budget.DEFAULT_TIME_LIMIT)
+    limits.add_argument("--memory-limit", type=_limit(budget.parse_size), metavar="SIZE",
+                        help="most memory (address space) it may use: 8G, 512M or MiB "
+                             "(default: 75 %%%% of the physical memory, here %s)"
+                             % budget.format_size(budget.default_memory_limit()))
+
+
 def add_texture_parser(sub, common):
     """The ``texture`` subcommand (pattern options as for ``pattern``)."""
     t = sub.add_parser(
@@ -53,6 +84,7 @@ def add_texture_parser(sub, common):
     add_input_arguments(t, "the part: .step/.iges/.brep/.FCStd",
                         "faces to texture: all, or e.g. Face1,Face3 (default: all)")
     _add_feature_arguments(t)
+    _add_budget_arguments(t)
     out = t.add_argument_group("output")
     out.add_argument("--out", required=True, metavar="TEXTURED.step", help="the textured solid")
     out.add_argument("--report", metavar="FILE.json",
@@ -100,7 +132,7 @@ def cmd_texture(args):
     cad, reason = cad_layer.load_cad_layer()
     if cad is None:
         raise cad_layer.cad_unavailable(input_path, reason)
-    from freecad_micropattern.cad import texture
+    from freecad_micropattern.cad.texture.supervisor import texture_in_child
 
     progress = Progress("texture", quiet=args.quiet)
     shown = [-1]
@@ -112,11 +144,12 @@ def cmd_texture(args):
             progress.say("%3d%% %s" % (int(100 * fraction), text))
 
     with progress.stage("texturing %s" % os.path.basename(input_path)):
-        rep = texture.texture_command(
+        rep = texture_in_child(
             input_path, settings, args.feature, args.diameter, args.depth, out, report,
+            time_limit=args.time_limit, memory_limit=args.memory_limit, progress=tell,
             faces=args.faces, fuse=args.fuse, skip_boundary=args.skip_boundary,
             drill_point=not args.flat_bottom, point_angle=args.point_angle,
-            strategy=args.strategy, tile_size=args.tile_size, progress=tell)
+            strategy=args.strategy, tile_size=args.tile_size)
     if not args.quiet:
         _print_summary(args, input_path, out, report, rep)
     return EXIT_OK

@@ -142,17 +142,22 @@ def parse_feature(text):
 
 def texture_command(input_path, settings, feature, diameter, depth, out, report_path,
                     faces="all", fuse=False, skip_boundary=False, drill_point=True,
-                    point_angle=118.0, strategy="auto", tile_size=64, progress=None):
+                    point_angle=118.0, strategy="auto", tile_size=64, progress=None,
+                    write_to=None):
     """The command line's ``texture``: pattern, texture, write STEP and the JSON report.
 
     Everything is checked before geometry is made; the STEP file is written
     atomically and read back (volume compared).  Returns the report dict.
     A :class:`TextureCheckError` still writes the report (with
-    ``"status": "failed checks"``) but no STEP file.
+    ``"status": "failed checks"``) but no STEP file.  ``write_to``: the
+    ``(step, report)`` paths the two files are written to instead of ``out``
+    and ``report_path``, which the report still names (the staging folder of
+    :func:`.supervisor.texture_in_child`, the budgeted run).
     """
     from ...engine import writers
     from ...engine.report import report_header
 
+    step_file, report_file = write_to or (out, report_path)
     kind, tool_path = parse_feature(feature)
     tool_shape = load_tool(tool_path) if tool_path else None
     spec = TextureSpec(feature=kind, diameter=diameter, depth=depth, fuse=bool(fuse),
@@ -174,13 +179,13 @@ def texture_command(input_path, settings, feature, diameter, depth, out, report_
                                                 progress=progress)
     except TextureCheckError as exc:
         report.update({"status": "failed checks", "error": str(exc), "result": exc.report})
-        writers.write_json(report_path, report)
+        writers.write_json(report_file, report)
         raise
     t = time.perf_counter()
-    export_step(result.shape, out)
+    export_step(result.shape, step_file)
     timings["write_step"] = time.perf_counter() - t
     t = time.perf_counter()
-    back = step_roundtrip(out, float(result.shape.Volume))
+    back = step_roundtrip(step_file, float(result.shape.Volume))
     timings["read_back"] = time.perf_counter() - t
     timings["total"] = time.perf_counter() - t0
     rep = result.report
@@ -197,12 +202,12 @@ def texture_command(input_path, settings, feature, diameter, depth, out, report_
     })
     if back["solids"] != 1 or abs(back["relative_difference"]) > STEP_ROUNDTRIP_TOLERANCE:
         report["status"] = "failed checks"
-        writers.write_json(report_path, report)
-        os.remove(out)
+        writers.write_json(report_file, report)
+        os.remove(step_file)
         raise TextureCheckError("the STEP file read back as %d solids with volume %.9g mm³ "
                                 "(written: %.9g mm³)" % (back["solids"], back["volume_mm3"],
                                                           float(result.shape.Volume)), rep)
-    writers.write_json(report_path, report)
+    writers.write_json(report_file, report)
     return report
 
 
