@@ -9,7 +9,7 @@ import argparse
 import os
 import sys
 
-from freecad_micropattern.cad.texture import budget
+from freecad_micropattern.engine import budget
 from freecad_micropattern.engine.errors import MicroPatternError
 
 from . import cad_layer

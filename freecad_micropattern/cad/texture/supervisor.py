@@ -26,8 +26,8 @@ from collections import deque
 
 from ...engine.errors import MicroPatternError
 from . import errors as texture_errors
-from .budget import (DEFAULT_TIME_LIMIT, check_memory_limit, check_time_limit, memory_exceeded,
-                     near_limit, time_exceeded)
+from ...engine.budget import (DEFAULT_TIME_LIMIT, check_memory_limit, check_time_limit,
+                              memory_exceeded, near_limit, time_exceeded)
 from .worker import OUTCOMES
 
 #: How the staging folders' names start (one per output folder, removed after the run).

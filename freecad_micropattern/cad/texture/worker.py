@@ -65,7 +65,7 @@ def outcome_of(exc, memory_limit=None):
     message unless it says memory.
     """
     from ...engine.errors import MicroPatternError
-    from .budget import near_limit
+    from ...engine.budget import near_limit
     from .errors import TextureCheckError
 
     starved = memory_limit is not None and near_limit(peak_address_space(), memory_limit)

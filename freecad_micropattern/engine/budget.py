@@ -4,16 +4,17 @@ OpenCASCADE's Booleans can run unbounded (issues 12 and 14: conical dimples on a
 cylinder take 110 s for 200 features on OCC 7.8 where 0.20.2 takes 3 s;
 overlapping features ran for more than 15 minutes; memory grew to 12 GB).  The
 command line's ``texture`` therefore runs in a child process
-(:mod:`.supervisor` and :mod:`.worker`) that is stopped when it exceeds either
-limit; then nothing is written.  This module holds the limits themselves and the
-error that says one was exceeded; it imports neither FreeCAD nor the
-child's machinery.
+(``cad.texture.supervisor`` and ``cad.texture.worker``) that is stopped when it
+exceeds either limit; then nothing is written.  This module holds the limits
+themselves and the error that says one was exceeded: pure Python, so the command
+line reads and checks ``--time-limit`` and ``--memory-limit`` (and prints its
+``--help``) without the CAD layer.
 """
 
 import math
 import os
 
-from .errors import TextureError
+from .errors import MicroPatternError
 
 #: Seconds a texture run may take, by default (half an hour).
 DEFAULT_TIME_LIMIT = 1800.0
@@ -28,7 +29,7 @@ _SIZE_UNITS = {letter + tail: 1 << (10 * power)
 _TIME_UNITS = {"s": 1.0, "min": 60.0, "h": 3600.0}
 
 
-class BudgetExceeded(TextureError):
+class BudgetExceeded(MicroPatternError):
     """A texture run took longer or needed more memory than its budget allows.
 
     ``limit`` is ``"time_limit"`` or ``"memory_limit"`` (also its ``setting``);
@@ -113,7 +114,7 @@ def check_time_limit(value):
 
     Raises
     ------
-    TextureError
+    MicroPatternError
         With ``setting="time_limit"``, for a value that is not finite and > 0.
     """
     try:
@@ -121,7 +122,7 @@ def check_time_limit(value):
             raise ValueError("expected a number of seconds, got %r" % (value,))
         return parse_seconds(value)
     except ValueError as exc:
-        raise TextureError("time_limit: %s" % exc, setting="time_limit") from None
+        raise MicroPatternError("time_limit: %s" % exc, setting="time_limit") from None
 
 
 def check_memory_limit(value):
@@ -132,7 +133,7 @@ def check_memory_limit(value):
 
     Raises
     ------
-    TextureError
+    MicroPatternError
         With ``setting="memory_limit"``, for a size that is not finite and > 0.
     """
     if value is None:
@@ -146,7 +147,7 @@ def check_memory_limit(value):
             return int(value)
         return parse_size(value)
     except ValueError as exc:
-        raise TextureError("memory_limit: %s" % exc, setting="memory_limit") from None
+        raise MicroPatternError("memory_limit: %s" % exc, setting="memory_limit") from None
 
 
 def near_limit(size, limit):
