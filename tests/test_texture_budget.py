@@ -16,7 +16,7 @@ import time
 import pytest
 
 from cad_support import FreeCAD, Part  # noqa: F401  (FreeCAD first)
-from freecad_micropattern.cad.texture import TextureError, texture_command
+from freecad_micropattern.cad.texture import TextureCheckError, TextureError, texture_command
 from freecad_micropattern.cad.texture import supervisor
 from freecad_micropattern.cli.errors import internal_message, user_message
 from freecad_micropattern.engine.errors import MicroPatternError
@@ -222,6 +222,12 @@ def test_how_a_child_failed_becomes_the_parents_error(tmp_path):
         crash = failure(None, code=-11)
         assert isinstance(crash, supervisor.TextureWorkerError) and "SIGSEGV" in str(crash)
         assert failure({"outcome": "ok"}, code=0) is None
+        # failed checks: the report is written as in-process (not the STEP file)
+        with open(staging.report, "w") as fh:
+            json.dump({"status": "failed checks", "result": {"valid": False}}, fh)
+        exc = failure({"outcome": "check", "message": "the volume is off"})
+        assert isinstance(exc, TextureCheckError) and exc.report == {"valid": False}
     finally:
         staging.remove()
-    assert os.listdir(str(tmp_path)) == []
+    assert os.listdir(str(tmp_path)) == ["t.json"]
+    assert json.loads((tmp_path / "t.json").read_text())["status"] == "failed checks"

@@ -123,6 +123,9 @@ def _limit_memory(size):
         import resource
     except ImportError:         # not on this platform: the time limit still holds
         return
+    hard = resource.getrlimit(resource.RLIMIT_AS)[1]
+    if hard != resource.RLIM_INFINITY:
+        size = min(size, hard)          # a lower limit set outside (ulimit -v) stays
     resource.setrlimit(resource.RLIMIT_AS, (int(size), int(size)))
 
 
@@ -155,7 +158,6 @@ def main(argv):
         outcome = {"outcome": "ok"}
     except BaseException as exc:  # noqa: BLE001 - every failure goes to the parent as a line
         outcome = outcome_of(exc, job["memory_limit"])
-        del exc
     try:
         channel.send(outcome)
         channel.stream.flush()
