@@ -64,6 +64,17 @@ def _number(raw, units, default_unit):
     return float(text) * units[default_unit]
 
 
+def _positive(text, units, default_unit, minimum, expected):
+    """:func:`_number` of ``text`` when finite and at least ``minimum``, else ValueError."""
+    try:
+        value = _number(str(text), units, default_unit)
+    except ValueError:
+        value = float("nan")
+    if not (math.isfinite(value) and value >= minimum and value > 0):
+        raise ValueError("expected %s, got %r" % (expected, text))
+    return value
+
+
 def parse_seconds(text):
     """Seconds from ``"1800"``, ``"90s"``, ``"30min"`` or ``"2h"``: finite and > 0.
 
@@ -72,14 +83,8 @@ def parse_seconds(text):
     ValueError
         Anything else, with a message saying what is expected.
     """
-    try:
-        seconds = _number(str(text), _TIME_UNITS, "s")
-    except ValueError:
-        seconds = float("nan")
-    if not (math.isfinite(seconds) and seconds > 0):
-        raise ValueError("expected a time > 0 in seconds (e.g. 1800, 90s, 30min or 2h), got %r"
-                         % (text,))
-    return seconds
+    return _positive(text, _TIME_UNITS, "s", 0.0,
+                     "a time > 0 in seconds (e.g. 1800, 90s, 30min or 2h)")
 
 
 def parse_size(text):
@@ -92,14 +97,8 @@ def parse_size(text):
     ValueError
         Anything else, with a message saying what is expected.
     """
-    try:
-        size = _number(str(text), _SIZE_UNITS, "m")
-    except ValueError:
-        size = float("nan")
-    if not (math.isfinite(size) and size >= 1):
-        raise ValueError("expected a size > 0 such as 8G, 512M or a number of MiB, got %r"
-                         % (text,))
-    return int(size)
+    return int(_positive(text, _SIZE_UNITS, "m", 1.0,
+                         "a size > 0 such as 8G, 512M or a number of MiB"))
 
 
 def format_size(size):
