@@ -355,3 +355,21 @@ def test_readme_example_textures_the_bundled_seal_ring(tmp_path):
     back = Part.read(str(out))
     assert back.isValid() and len(back.Solids) == 1
     assert ring.Volume - back.Volume == pytest.approx(res["volume"]["expected"], rel=1e-6)
+
+
+@pytest.mark.parametrize("pitch, turn", [("0.5", 0.0), ("0.7", 0.0), ("0.6", 37.3)])
+def test_cli_textures_its_own_pattern_on_a_full_cylinder_from_step(tmp_path, pitch, turn):
+    """The pattern the CLI makes on a full cylinder read from STEP, points at the seam included
+    (the seam turned by an odd angle too), is textured: every point is found on its face."""
+    cyl = Part.makeCylinder(5, 20)
+    cyl.rotate(FreeCAD.Vector(0, 0, 0), FreeCAD.Vector(0.2, 0.1, 1), turn)
+    step = str(tmp_path / "cylinder.step")
+    cyl.exportStep(step)
+    out = tmp_path / "textured.step"
+    proc = _cli("texture", step, "--faces", "Face1", "--pitch", pitch, "--feature", "sphere",
+                "--diameter", float(pitch) / 2, "--depth", 0.05, "--out", out, "--quiet",
+                cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads((tmp_path / "textured.json").read_text())
+    assert report["status"] == "ok" and report["result"]["valid"]
+    assert report["result"]["features"]["total"] == report["pattern"]["points"]

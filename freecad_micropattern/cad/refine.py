@@ -91,7 +91,7 @@ def topology_corner_uv(tess, topology):
     return cuv, flipped
 
 
-def _bounds(face, surface):
+def clamp_bounds(face, surface):
     """(u0, u1, v0, v1) to clamp to, with ±inf where the face wraps a periodic direction."""
     u0, u1, v0, v1 = face.ParameterRange
     out = [u0, u1, v0, v1]
@@ -196,7 +196,7 @@ def _refine_face(tess, k, p, start, far_limit, fallback, counts):
     normals (m, 3), iterations (m,), converged (m,))``.
     """
     surface = tess.surfaces[k]
-    bounds = _bounds(tess.faces[k], surface)
+    bounds = clamp_bounds(tess.faces[k], surface)
     ev = evaluator(surface, bounds)
     start = start.copy()
     s0 = ev.value(start)

@@ -93,6 +93,21 @@ class FaceInfo:
             ok &= ~inside_hole
         return ok
 
+    def wrap(self, uv):
+        """(n, 2) ``uv`` with periodic parameters moved by whole periods towards the face.
+
+        A point just below a cylinder's seam has u = 2π − ε or −ε depending on where its
+        search started; each periodic parameter is put in the period centred on the face's
+        range, so the inside test and everything after it see the face's own values.
+        """
+        uv = np.array(uv, dtype=np.float64).reshape(-1, 2)
+        for k, period in enumerate(self.periods):
+            if period:
+                lo, hi = self.bounds[2 * k], self.bounds[2 * k + 1]
+                start = lo - 0.5 * max(period - (hi - lo), 0.0)
+                uv[:, k] = start + np.mod(uv[:, k] - start, period)
+        return uv
+
     def uv_scale(self):
         """mm per unit of (u, v) near the middle of the face (the larger of the two)."""
         u0, u1, v0, v1 = self.bounds
@@ -155,7 +170,7 @@ class Located:
 
 def _project_on(info, points, grid=48, tolerance=ON_FACE_TOLERANCE):
     """(uv (n, 2), foot (n, 3), distance (n,), inside (n,)) of points on one face."""
-    from ..refine import project
+    from ..refine import clamp_bounds, project
 
     u0, u1, v0, v1 = info.bounds
     us = np.linspace(u0, u1, grid)
@@ -164,8 +179,11 @@ def _project_on(info, points, grid=48, tolerance=ON_FACE_TOLERANCE):
     guv = np.column_stack([gu.ravel(), gv.ravel()])
     gpts = occ_values(info.surface, guv)
     _, nearest = cKDTree(gpts).query(points)
+    # The search may cross a periodic seam (clamp_bounds leaves it open, as refinement does);
+    # the foot's parameters are then wrapped back before the inside test.
     uv, foot, _, _, _ = project(info.surface, np.asarray(points, float), guv[nearest],
-                                (u0, u1, v0, v1))
+                                clamp_bounds(info.face, info.surface))
+    uv = info.wrap(uv)
     dist = np.linalg.norm(foot - points, axis=1)
     inside = info.inside(uv, slack=tolerance / info.uv_scale())
     return uv, foot, dist, inside
