@@ -8,7 +8,7 @@ import pytest
 from cad_support import FreeCAD, Part
 
 from freecad_micropattern.cad import surface_eval as se
-from freecad_micropattern.cad.refine import _bounds
+from freecad_micropattern.cad.refine import clamp_bounds as _bounds
 
 V = FreeCAD.Vector
 
