@@ -261,6 +261,8 @@ def _failure(outcome, code, watch, memory_limit, staging, report_path):
     if kind == "memory" or (kind is None and (code == OUTCOMES["memory"]
                                               or (code < 0 and watch.near))):
         return memory_exceeded(memory_limit)
+    if kind == "user" and "not enough memory" in outcome["message"].lower():
+        return memory_exceeded(memory_limit)    # OCC's own words, wrapped as a file error
     if kind == "user":
         outcome = dict(outcome, message=staging.public(outcome["message"]))
         return _user_error(outcome)
