@@ -11,6 +11,7 @@ import subprocess
 
 import numpy as np
 import pytest
+from scipy.spatial import cKDTree
 
 from cad_support import FreeCAD, MAKE, Part  # noqa: F401  (FreeCAD first)
 from freecad_micropattern.cad.texture import (TextureCancelled, TextureError, TextureSpec,
@@ -82,6 +83,52 @@ def test_spherical_dimples_on_a_cylinder_within_1e3():
     assert rep["features"]["direct"] == len(pts)
     # on a convex face a dimple removes less than on a plane
     assert rep["volume"]["expected"] < len(pts) * planar_volume(spec)
+
+
+def cone_on_cylinder_volume(radius, a, h, fuse=False, samples=4001):
+    """mm³ one conical dimple (pin with ``fuse``), rim radius a on a plane, depth (height) h,
+    removes from (adds to) the outside of a cylinder of ``radius``.
+
+    Integrated independently of OpenCASCADE: over the tangent plane at the
+    point, the height between the cylinder and the cone, where the feature is.
+    """
+    y = np.linspace(-2.0 * a, 2.0 * a, samples)
+    gy, gw = np.meshgrid(y, y)
+    surface = np.sqrt(np.maximum(radius ** 2 - gy ** 2, 0.0)) - radius
+    if fuse:
+        gap = h - h * np.hypot(gy, gw) / a - surface
+    else:
+        gap = surface - (-h + h * np.hypot(gy, gw) / a)
+    step = y[1] - y[0]
+    return float(np.maximum(gap, 0.0).sum() * step * step)
+
+
+@pytest.mark.parametrize("fuse, radius, diameter, rel", [(False, 2.0, 1.0, 1e-4),
+                                                         (True, 10.0, 0.5, 1e-3)])
+def test_conical_features_on_a_cylinder_are_built_on_their_own_cone(fuse, radius, diameter, rel):
+    """Cones on a curved face are built directly (no cone/cylinder Boolean, which OpenCASCADE
+    7.8 takes seconds for each): every feature face is the tool's analytic cone, and the
+    volume is what an independent integral says (a strongly curved cut, D/R = 1/2, and pins;
+    ``rel`` is OpenCASCADE's volume accuracy on each body)."""
+    depth = 0.1
+    cyl = Part.makeCylinder(radius, 20)
+    pts, nrm = grid_on_cylinder(radius=radius, pitch=2.0)
+    spec = TextureSpec(feature="cone", diameter=diameter, depth=depth, fuse=fuse)
+    res = texture_solid(cyl, pts, nrm, spec, faces=[cyl.Faces[0]],
+                        face_ids=np.zeros(len(pts), dtype=int))
+    rep = check_result(res, len(pts), 1e-3)
+    assert rep["features"]["direct"] == len(pts) and rep["features"]["boolean"] == 0
+    cones = [f for f in res.shape.Faces if type(f.Surface).__name__ == "Cone"]
+    assert len(cones) == len(pts)
+    apexes = np.array([tuple(f.Surface.Apex) for f in cones])
+    want = pts - (-1.0 if fuse else 1.0) * depth * nrm
+    dist, _ = cKDTree(want).query(apexes)
+    assert dist.max() < 1e-9
+    for f in cones:
+        assert math.degrees(f.Surface.SemiAngle) == pytest.approx(
+            math.degrees(math.atan(diameter / 2 / depth)), abs=1e-9)
+    truth = len(pts) * cone_on_cylinder_volume(radius, diameter / 2, depth, fuse)
+    assert abs(res.shape.Volume - cyl.Volume) == pytest.approx(truth, rel=rel)
 
 
 def test_bumps_fuse_on_a_plane():
@@ -357,8 +404,9 @@ def test_readme_example_textures_the_bundled_seal_ring(tmp_path):
     assert ring.Volume - back.Volume == pytest.approx(res["volume"]["expected"], rel=1e-6)
 
 
-@pytest.mark.parametrize("pitch, turn", [("0.5", 0.0), ("0.7", 0.0), ("0.6", 37.3)])
-def test_cli_textures_its_own_pattern_on_a_full_cylinder_from_step(tmp_path, pitch, turn):
+@pytest.mark.parametrize("pitch, turn, feature", [("0.5", 0.0, "sphere"), ("0.7", 0.0, "sphere"),
+                                                  ("0.6", 37.3, "sphere"), ("0.6", 37.3, "cone")])
+def test_cli_textures_its_own_pattern_on_a_full_cylinder_from_step(tmp_path, pitch, turn, feature):
     """The pattern the CLI makes on a full cylinder read from STEP, points at the seam included
     (the seam turned by an odd angle too), is textured: every point is found on its face."""
     cyl = Part.makeCylinder(5, 20)
@@ -366,7 +414,7 @@ def test_cli_textures_its_own_pattern_on_a_full_cylinder_from_step(tmp_path, pit
     step = str(tmp_path / "cylinder.step")
     cyl.exportStep(step)
     out = tmp_path / "textured.step"
-    proc = _cli("texture", step, "--faces", "Face1", "--pitch", pitch, "--feature", "sphere",
+    proc = _cli("texture", step, "--faces", "Face1", "--pitch", pitch, "--feature", feature,
                 "--diameter", float(pitch) / 2, "--depth", 0.05, "--out", out, "--quiet",
                 cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr

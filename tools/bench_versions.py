@@ -73,6 +73,8 @@ CASES = [
     ("2 000 drilled holes, full cylinder r 10 (texture + STEP)",
      _texture_case(surface="cylinder", features=2000, feature="hole", step=True)),
     ("10 000 dimples, cylinder face (texture)", _texture_case(surface="cylinder", features=10000)),
+    ("2 000 conical dimples, cylinder face (texture + STEP)",
+     _texture_case(surface="cylinder", features=2000, feature="cone", step=True)),
     ("glass STEP, d = 0.1 mm, 1.2 M points (CLI pattern, end to end)", _glass_pattern),
 ]
 

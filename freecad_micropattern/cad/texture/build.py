@@ -17,14 +17,16 @@ itself and never runs a Boolean:
    with the border edges.  Every tile then gets a handful of holes.
 3. Each rim becomes a hole in its tile, and the feature's own face (the
    sphere cap) is cut from a patch of the tool's sphere by that same edge
-   (``Part.makeSplitShape``, which adds the sphere's pcurve to the edge).
+   (``Part.makeSplitShape``, which adds the sphere's pcurve to the edge); a
+   cone's face is made from its cone and the rim wire and completed by
+   ShapeFix (:mod:`.feature_faces` builds each feature's faces).
    On planar faces the features are OpenCASCADE primitives whose cap lies in
    the plane, so the rim is an exact circle.
 4. ``replaceShape`` swaps every tile for the compound of its holed face and
    its feature faces: one solid, no sewing, no Boolean.
 
 Features this cannot build (on the face boundary, across a periodic seam,
-overlapping another feature, holes and cones on curved faces, user tools)
+overlapping another feature, holes on curved faces, user tools)
 are cut or fused afterwards with multi-tool Booleans of ``chunk_size``
 tools, in spatial order.
 """
@@ -39,13 +41,9 @@ from ...engine.tolerances import (DIVISION_GUARD, FIX_MAX_TOLERANCE, LENGTH_FLOO
                                   ROUNDING_EPS, SAME_FACE_EPS, UV_EPS)
 from ..freecad_env import import_freecad
 from .errors import TextureCancelled, TextureError
-from .tools import cap_face_index, local_tool, placed
 
 FreeCAD, Part, Mesh, MeshPart = import_freecad()
 
-#: Rim fit: periodic B-spline degree and pole count (see module docstring).
-RIM_DEGREE = 7
-RIM_POLES = 16
 #: Rims are tested against tile borders and the face boundary this much larger.
 RIM_MARGIN = 1.08
 
@@ -78,39 +76,6 @@ class Steps:
 
 
 # ---------------------------------------------------------------- rim curves
-
-def _cardinal(x, p):
-    from math import comb, factorial
-
-    out = np.zeros_like(x, dtype=np.float64)
-    for k in range(p + 2):
-        out += (-1) ** k * comb(p + 1, k) * np.clip(x - k, 0.0, None) ** p
-    out /= factorial(p)
-    out[(x < 0) | (x > p + 1)] = 0.0
-    return out
-
-
-def periodic_basis(theta, poles=RIM_POLES, degree=RIM_DEGREE):
-    """(len(theta), poles) uniform periodic B-spline basis on [0, 2π)."""
-    step = 2.0 * math.pi / poles
-    x = (np.asarray(theta)[:, None] / step - np.arange(poles)[None, :]) % poles
-    return _cardinal(x, degree)
-
-
-def rim_fit_matrix(theta):
-    """Least-squares map from rim samples (M, ·) to periodic B-spline poles."""
-    return np.linalg.pinv(periodic_basis(theta))
-
-
-def rim_edge(surface, poles_uv):
-    """A closed edge on ``surface`` from (RIM_POLES, 2) periodic pcurve poles."""
-    curve = Part.Geom2d.BSplineCurve2d()
-    count = len(poles_uv)
-    knots = [2.0 * math.pi * i / count for i in range(count + 1)]
-    curve.buildFromPolesMultsKnots([V2(float(u), float(v)) for u, v in poles_uv], [1] * (count + 1),
-                                   knots, True, RIM_DEGREE)
-    return curve.toShape(surface)
-
 
 # ---------------------------------------------------------------- faces on one surface object
 
@@ -409,76 +374,6 @@ def assign_pieces(pieces, uv, tiles):
                             piece.isPartOfDomain(float(su), float(sv)):
                         out[s] = hit
     return out
-
-
-# ---------------------------------------------------------------- feature faces
-
-def sphere_for(spec, centre, n):
-    """The tool's sphere, framed so the feature sits at (u, v) = (π, 0), far from poles and seam."""
-    n = np.asarray(n, dtype=np.float64)
-    ref = np.array([0.0, 0.0, 1.0]) if abs(n[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
-    axis = np.cross(n, ref)
-    axis /= np.linalg.norm(axis)
-    x = spec.sign * n                 # the feature is at -x from the centre
-    y = np.cross(axis, x)
-    sphere = Part.Sphere()
-    sphere.Radius = spec.sphere_radius
-    rot = FreeCAD.Rotation(V(*x), V(*y), V(*axis), "ZXY")
-    sphere.transform(FreeCAD.Placement(V(*map(float, centre)), rot).toMatrix())
-    return sphere
-
-
-def sphere_feature_face(spec, edge, centre, n, alpha):
-    """The part of the tool sphere inside the rim ``edge``, oriented for the solid."""
-    sphere = sphere_for(spec, centre, n)
-    patch = sphere.toShape(math.pi - alpha, math.pi + alpha, -alpha, alpha)
-    cut_edge = edge.reversed() if spec.sign > 0 else edge
-    left, right = Part.makeSplitShape(patch, [(cut_edge, patch)])
-    inner = None
-    for face in list(left) + list(right):
-        if face.isPartOfDomain(math.pi, 0.0):
-            inner = face
-            break
-    if inner is None:
-        raise TextureError("internal: the dimple face could not be cut from its sphere")
-    return inner.reversed() if spec.sign > 0 else inner
-
-
-def rim_alpha(spec):
-    """Half-width (rad) of the sphere patch that holds a rim, with room to spare."""
-    R = spec.sphere_radius
-    half = math.asin(min(1.0, spec.radius / R))
-    if spec.sphere_radius - spec.depth < 0:
-        half = math.pi - half
-    return min(1.45, 1.25 * half + 0.05)
-
-
-def curved_sphere_feature(info, spec, rim_uv, fit, point, normal, alpha):
-    """(rim edge, [face]) of one spherical feature built directly on a curved face."""
-    edge = rim_edge(info.surface, fit @ rim_uv)
-    centre = point + spec.sign * (spec.sphere_radius - spec.depth) * normal
-    return edge, [sphere_feature_face(spec, edge, centre, normal, alpha)]
-
-
-class PlanarTool:
-    """The primitive of a feature on a planar face: its cap lies in the face's plane."""
-
-    def __init__(self, spec):
-        self.spec = spec
-        self.proto = local_tool(spec, None)
-        self.cap = cap_face_index(self.proto)
-        if self.cap is None:
-            raise TextureError("internal: the %s tool has no cap in its base plane" % spec.feature)
-
-    def feature(self, point, normal):
-        """(rim edge, faces) of one feature at point with axis normal."""
-        tool = placed(self.proto, point, normal)
-        tf = tool.Faces
-        rim = tf[self.cap].OuterWire
-        if len(rim.Edges) != 1:
-            raise TextureError("internal: the %s tool's rim is not one edge" % self.spec.feature)
-        own = [f for j, f in enumerate(tf) if j != self.cap]
-        return rim.Edges[0], ([f.reversed() for f in own] if self.spec.sign > 0 else own)
 
 
 def holed(piece, edges, flip):

@@ -246,7 +246,7 @@ def plan_direct(spec, infos, loc, rims, cls):
     """The :class:`Plan`: tiles, and which features ``auto`` builds directly.
 
     A feature is built directly on a plane (sphere, hole, cone) or as a
-    spherical dimple on a curved face when its rim converged, stays on its
+    spherical or conical feature on a curved face when its rim converged, stays on its
     face away from the seam, overlaps nothing and its grown rim crosses no
     tile border.
     """
@@ -262,7 +262,7 @@ def plan_direct(spec, infos, loc, rims, cls):
         xy = loc.uv[sel] * rims.scales[k]
         plan.tiles[sel] = build.tile_ids(xy, spec.tile_size)
         ok_kind = (spec.feature in ("sphere", "hole", "cone")) if info.planar else \
-            (spec.feature == "sphere")
+            (spec.feature in ("sphere", "cone"))
         if spec.strategy != "auto" or not ok_kind:
             continue
         cand = rims.converged[sel] & ~cls.boundary[sel] & ~cls.seam[sel] & \

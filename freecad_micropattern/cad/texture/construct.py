@@ -17,6 +17,8 @@ from scipy.spatial import cKDTree
 
 from ..freecad_env import import_freecad
 from . import build
+from .feature_faces import (PlanarTool, curved_cone_feature, curved_sphere_feature, rim_alpha,
+                            rim_fit_matrix)
 from .errors import TextureError
 from .surface import RIM_SAMPLES
 from .tools import local_tool, placed
@@ -99,8 +101,8 @@ def build_direct(spec, infos, loc, rims, plan, tiles, steps):
     and ``tiles.assignment`` are updated).
     """
     edges, faces, failed = {}, {}, []
-    fit = build.rim_fit_matrix(2.0 * np.pi * np.arange(RIM_SAMPLES) / RIM_SAMPLES)
-    alpha = build.rim_alpha(spec) if spec.feature == "sphere" else None
+    fit = rim_fit_matrix(2.0 * np.pi * np.arange(RIM_SAMPLES) / RIM_SAMPLES)
+    alpha = rim_alpha(spec) if spec.feature == "sphere" else None
     planar_tool = None
     order = np.flatnonzero(plan.direct)
     p, nrm = loc.points, loc.normals
@@ -109,11 +111,12 @@ def build_direct(spec, infos, loc, rims, plan, tiles, steps):
         try:
             if info.planar:
                 if planar_tool is None:
-                    planar_tool = build.PlanarTool(spec)
+                    planar_tool = PlanarTool(spec)
                 e, fs = planar_tool.feature(p[i], nrm[i])
+            elif spec.feature == "cone":
+                e, fs = curved_cone_feature(info, spec, rims.uv[i], fit, p[i], nrm[i])
             else:
-                e, fs = build.curved_sphere_feature(info, spec, rims.uv[i], fit, p[i], nrm[i],
-                                                    alpha)
+                e, fs = curved_sphere_feature(info, spec, rims.uv[i], fit, p[i], nrm[i], alpha)
         except (Part.OCCError, TextureError, RuntimeError, ValueError):
             failed.append(i)
             continue
