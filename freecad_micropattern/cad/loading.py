@@ -17,7 +17,7 @@ import os
 from dataclasses import dataclass, field
 from typing import List
 
-from ..engine.errors import MicroPatternError
+from ..engine.errors import CadReadError, MicroPatternError
 from .face_links import global_shape
 from .freecad_env import import_freecad
 
@@ -129,7 +129,7 @@ def not_readable(path, kind, reason=None):
     text = "%s: is not a readable %s file" % (path, kind)
     if reason:
         text += " (%s)" % reason
-    return MicroPatternError(text + "; " + _HOW_TO_FIX[kind])
+    return CadReadError(text + "; " + _HOW_TO_FIX[kind])
 
 
 def read_shape(path, kind=None):

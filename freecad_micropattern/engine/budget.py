@@ -158,11 +158,16 @@ def near_limit(size, limit):
     return size >= limit - max(256 << 20, limit // 8)
 
 
-def time_exceeded(seconds, last_step=None, memory_full=None):
+#: What a stopped run leaves, by default (the command line's files).
+NOTHING_WRITTEN = "nothing was written"
+
+
+def time_exceeded(seconds, last_step=None, memory_full=None, consequence=NOTHING_WRITTEN):
     """The :class:`BudgetExceeded` of a run stopped after ``seconds`` (its time limit).
 
     ``last_step`` is the child's last progress text, ``memory_full`` its memory
-    limit in bytes when it was stopped with its memory at that limit (else None).
+    limit in bytes when it was stopped with its memory at that limit (else None),
+    ``consequence`` what the message says is left (``"nothing was written"``).
     """
     text = "texture stopped after %g s (time limit): " % round(seconds, 1)
     if last_step:
@@ -171,10 +176,10 @@ def time_exceeded(seconds, last_step=None, memory_full=None):
         text += "the texture did not finish"
     if memory_full:
         text += ", its memory at the limit of %s" % format_size(memory_full)
-    return BudgetExceeded(text + "; nothing was written", "time_limit")
+    return BudgetExceeded(text + "; " + consequence, "time_limit")
 
 
-def memory_exceeded(limit):
+def memory_exceeded(limit, consequence=NOTHING_WRITTEN):
     """The :class:`BudgetExceeded` of a run that needed more than ``limit`` bytes."""
     return BudgetExceeded("texture stopped: it needed more than %s of memory (memory limit); "
-                          "nothing was written" % format_size(limit), "memory_limit")
+                          "%s" % (format_size(limit), consequence), "memory_limit")

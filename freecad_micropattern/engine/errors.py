@@ -63,6 +63,10 @@ class MeshReadError(MicroPatternError, ValueError):
         return (type(self), (self.path, self.problem, self.where))
 
 
+class CadReadError(MicroPatternError):
+    """A CAD file (STEP, IGES, BREP, FCStd) that OpenCASCADE or FreeCAD could not read."""
+
+
 class SettingsError(MicroPatternError, ValueError):
     """A pattern setting is invalid (``"pitch must be > 0 mm, got -0.2"``)."""
 

@@ -3,8 +3,9 @@
 Opened by ``MicroPattern_Texture`` on a selected pattern (new feature) or by
 double-clicking a texture (edit).  ``Preview`` draws the features as
 instanced Coin shapes without building them; OK builds the textured solid
-inside one undo transaction (progress bar, Cancel stops between tiles and
-leaves the document as it was).  With a density set, the pattern's pitch
+inside one undo transaction, in a child process within the feature's
+TimeLimit and MemoryLimit (progress bar; Cancel kills the child and leaves
+the document as it was).  With a density set, the pattern's pitch
 follows from D (the pattern gets ``DimpleDiameter`` and ``Density``).
 """
 
@@ -148,6 +149,12 @@ class TexturePanel(TaskPanelBase):
         self.bar.setFormat("%s (%%p%%)" % text)
         QtGui.QApplication.processEvents(QtCore.QEventLoop.AllEvents, 50)
 
+    def _poll_cancel(self):
+        """Asked about five times a second while the build's child runs: keep FreeCAD
+        responsive (Cancel can be clicked) and say whether it was."""
+        QtGui.QApplication.processEvents(QtCore.QEventLoop.AllEvents, 50)
+        return self.cancelled
+
     def _apply_density(self, doc):
         if not self.use_density.isChecked() or self.pattern is None:
             return
@@ -182,7 +189,7 @@ class TexturePanel(TaskPanelBase):
             obj = self.obj
             texture_feature.apply_spec(obj, values)
         obj.Proxy.progress = self._progress
-        obj.Proxy.cancel = lambda: self.cancelled
+        obj.Proxy.cancel = self._poll_cancel
         doc.recompute()
         obj.Proxy.progress = None
         obj.Proxy.cancel = None

@@ -75,8 +75,6 @@ class Steps:
             self.progress(min(1.0, self.base + self.span * max(0.0, min(1.0, fraction))), text)
 
 
-# ---------------------------------------------------------------- rim curves
-
 # ---------------------------------------------------------------- faces on one surface object
 
 def rebuild_on_surfaces(solid, infos):

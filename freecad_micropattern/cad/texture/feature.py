@@ -22,6 +22,7 @@ import time
 
 import numpy as np
 
+from ...engine.budget import DEFAULT_TIME_LIMIT
 from ...engine.errors import MicroPatternError
 from ..face_links import global_shape
 from ..freecad_env import QT_TRANSLATE_NOOP, import_freecad
@@ -44,7 +45,8 @@ _READ_ONLY, _OUTPUT = 1, 8
 #: (:data:`_EMPTY`, every result) or unset (links and point lists).
 _DEFAULTS = {"Feature": list(KINDS), "Diameter": 0.1, "Depth": 0.01, "Fuse": False,
              "DrillPoint": True, "PointAngle": 118.0, "SkipBoundary": False,
-             "Strategy": list(STRATEGIES), "TileSize": 64, "Preview": False}
+             "Strategy": list(STRATEGIES), "TileSize": 64, "Preview": False,
+             "TimeLimit": DEFAULT_TIME_LIMIT, "MemoryLimit": ""}
 _EMPTY = {"App::PropertyInteger": 0, "App::PropertyFloat": 0.0, "App::PropertyBool": False,
           "App::PropertyString": ""}
 
@@ -83,6 +85,11 @@ PROPERTIES = _rows(GROUP, 0, (
         "App::Property", "features per tile of the direct build")),
     ("App::PropertyBool", "Preview", QT_TRANSLATE_NOOP(
         "App::Property", "draw the features without building them (GUI)")),
+    ("App::PropertyFloat", "TimeLimit", QT_TRANSLATE_NOOP(
+        "App::Property", "seconds the build may take before it is stopped [s]")),
+    ("App::PropertyString", "MemoryLimit", QT_TRANSLATE_NOOP(
+        "App::Property", "memory the build may use, as 8G or 500M; empty: 75 % of this "
+        "machine's memory")),
 )) + _rows(INPUT_GROUP, 0, (
     ("App::PropertyVectorList", "Points", QT_TRANSLATE_NOOP(
         "App::Property", "points to texture when no Pattern is linked [mm]")),
@@ -130,6 +137,29 @@ def add_properties(obj):
             setattr(obj, name, default)
         added.append(name)
     return added
+
+
+#: {budget setting: the property that holds it}
+_BUDGET_PROPERTIES = {"time_limit": "TimeLimit", "memory_limit": "MemoryLimit"}
+
+
+def budget_of(obj):
+    """``(seconds, bytes)``: the build's time and memory limits from TimeLimit and MemoryLimit.
+
+    Raises MicroPatternError naming the property for a value that is not a
+    time or size > 0.
+    """
+    from ...engine.budget import check_memory_limit, check_time_limit
+
+    try:
+        return (check_time_limit(float(obj.TimeLimit)),
+                check_memory_limit(str(obj.MemoryLimit or "").strip() or None))
+    except MicroPatternError as exc:
+        name = exc.setting
+        text = str(exc)
+        if name in _BUDGET_PROPERTIES and text.startswith(name + ":"):
+            text = _BUDGET_PROPERTIES[name] + text[len(name):]
+        raise MicroPatternError(text, setting=name) from None
 
 
 def base_object(obj):
@@ -212,7 +242,7 @@ class MicroPatternTextureFeature(ProxyState):
 
     def execute(self, obj):
         from .errors import TextureCheckError
-        from .solid import one_solid, texture_solid
+        from .solid import one_solid
 
         t0 = time.perf_counter()
         self.last_result = None
@@ -225,10 +255,8 @@ class MicroPatternTextureFeature(ProxyState):
                 self._store_preview(obj, solid, t0)
                 return
             points, normals, faces, face_ids = pattern_input(obj)
-            spec = spec_from_object(obj)
-            result = texture_solid(solid, points, normals, spec, faces=faces, face_ids=face_ids,
-                                   progress=getattr(self, "progress", None),
-                                   cancel=getattr(self, "cancel", None))
+            result = self._build(obj, solid, points, normals, spec_from_object(obj), faces,
+                                 face_ids)
         except TextureCheckError as exc:
             self._fail(obj, str(exc), exc.report)
             return
@@ -236,6 +264,31 @@ class MicroPatternTextureFeature(ProxyState):
             self._fail(obj, str(exc))
             return
         self._store(obj, result, time.perf_counter() - t0)
+
+    def _build(self, obj, solid, points, normals, spec, faces, face_ids):
+        """The :class:`.solid.TextureResult`, built in a child process within the budget.
+
+        Without a plain Python beside FreeCAD's (some bundled builds) it is
+        built here, unbounded, and the Report view says so.
+        """
+        from .isolated import texture_solid_in_child
+        from .solid import texture_solid
+        from .supervisor import child_python
+
+        hooks = {"progress": getattr(self, "progress", None),
+                 "cancel": getattr(self, "cancel", None)}
+        if child_python() is None:
+            FreeCAD.Console.PrintWarning(
+                "MicroPattern %s: no Python program beside FreeCAD's to build in; building "
+                "in FreeCAD itself, without the time and memory limits\n" % obj.Label)
+            return texture_solid(solid, points, normals, spec, faces=faces, face_ids=face_ids,
+                                 **hooks)
+        time_limit, memory_limit = budget_of(obj)
+        return texture_solid_in_child(solid, points, normals, spec, faces=faces,
+                                      face_ids=face_ids, time_limit=time_limit,
+                                      memory_limit=memory_limit,
+                                      consequence="%s keeps no result and the part is unchanged"
+                                      % obj.Label, **hooks)
 
     # -- results
     def _store_preview(self, obj, solid, t0):
@@ -320,11 +373,13 @@ def create(pattern=None, base=None, points=None, normals=None, doc=None, name="T
 _NAMES = {"feature": "Feature", "diameter": "Diameter", "depth": "Depth", "fuse": "Fuse",
           "drill_point": "DrillPoint", "point_angle": "PointAngle", "tool": "Tool",
           "skip_boundary": "SkipBoundary", "strategy": "Strategy", "tile_size": "TileSize",
-          "preview": "Preview"}
+          "preview": "Preview", "time_limit": "TimeLimit", "memory_limit": "MemoryLimit"}
+#: create()'s keywords that are properties of the feature, not of its TextureSpec.
+_NOT_SPEC = ("tool", "preview", "time_limit", "memory_limit")
 
 
 def _spec_args(spec):
-    args = {k: v for k, v in spec.items() if k in _NAMES and k not in ("tool", "preview")}
+    args = {k: v for k, v in spec.items() if k in _NAMES and k not in _NOT_SPEC}
     unknown = set(spec) - set(_NAMES)
     if unknown:
         raise MicroPatternError("unknown texture setting(s) %s; known: %s"

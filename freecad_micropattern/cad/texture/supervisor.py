@@ -26,8 +26,8 @@ from collections import deque
 
 from ...engine.errors import MicroPatternError
 from . import errors as texture_errors
-from ...engine.budget import (DEFAULT_TIME_LIMIT, check_memory_limit, check_time_limit,
-                              memory_exceeded, near_limit, time_exceeded)
+from ...engine.budget import (DEFAULT_TIME_LIMIT, NOTHING_WRITTEN, check_memory_limit,
+                              check_time_limit, memory_exceeded, near_limit, time_exceeded)
 from .worker import OUTCOMES
 
 #: How the staging folders' names start (one per output folder, removed after the run).
@@ -89,14 +89,21 @@ class _Staging:
             shutil.rmtree(stage, ignore_errors=True)
 
 
-def _python():
-    """The interpreter for the child: this one, or the plain Python beside an embedding one."""
+def child_python():
+    """The interpreter for the child: this one, or the plain Python beside an embedding one.
+
+    None when there is none (a FreeCAD build that bundles no ``python``
+    program): the caller then runs in-process, without a budget.
+    """
     exe = sys.executable or ""
     if os.path.basename(exe).startswith("python"):
         return exe
-    # freecadcmd embeds Python: its sys.executable is freecadcmd itself
+    # freecadcmd and the FreeCAD GUI embed Python: their sys.executable is FreeCAD itself
     guess = os.path.join(sys.base_exec_prefix, "bin", "python%d.%d" % sys.version_info[:2])
-    return guess if os.path.exists(guess) else shutil.which("python3") or exe
+    if os.path.exists(guess):
+        return guess
+    found = shutil.which("python%d.%d" % sys.version_info[:2])
+    return found or None
 
 
 class _Child:
@@ -106,10 +113,14 @@ class _Child:
         env = dict(os.environ)
         env["PYTHONPATH"] = os.pathsep.join(p for p in (_PACKAGE_ROOT, env.get("PYTHONPATH"))
                                             if p)
+        python = child_python()
+        if python is None:
+            raise texture_errors.TextureError("no Python interpreter found to run the texture "
+                                              "in a child process")
         read_fd, write_fd = os.pipe()
         try:
             self.proc = subprocess.Popen(
-                [_python(), "-m", WORKER, json.dumps(job), str(write_fd)], stdin=subprocess.PIPE,
+                [python, "-m", WORKER, json.dumps(job), str(write_fd)], stdin=subprocess.PIPE,
                 pass_fds=(write_fd,), start_new_session=True, env=env)
         except BaseException:
             os.close(read_fd)
@@ -192,11 +203,13 @@ class _MemoryWatch:
         return now - since >= self.window - 2 * POLL and seen[1] - system >= 0.5 * (now - since)
 
 
-def _supervise(child, time_limit, memory_limit, progress):
+def _supervise(child, time_limit, memory_limit, progress, cancel, consequence):
     """Pass progress on and wait for the child's outcome (a dict) within the budget.
 
+    ``cancel()`` is asked at every look (about five times a second; the
+    workbench processes its events there) and kills the child when True.
     Returns ``(outcome or None, memory watch)``; raises BudgetExceeded when a
-    limit is reached (the child killed).
+    limit is reached and TextureCancelled when cancelled (the child killed).
     """
     start = time.monotonic()
     watch = _MemoryWatch(child.proc.pid, memory_limit)
@@ -212,12 +225,16 @@ def _supervise(child, time_limit, memory_limit, progress):
                 outcome = message
         if outcome is not None:
             break
+        if cancel is not None and cancel():
+            child.stop()
+            raise texture_errors.TextureCancelled("texture cancelled; the model was not changed")
         if time.monotonic() - start >= time_limit:
             child.stop()
-            raise time_exceeded(time_limit, last_step, memory_limit if watch.near else None)
+            raise time_exceeded(time_limit, last_step, memory_limit if watch.near else None,
+                                consequence)
         if watch.stuck():
             child.stop()
-            raise memory_exceeded(memory_limit)
+            raise memory_exceeded(memory_limit, consequence)
     try:
         child.proc.wait(timeout=max(1.0, min(10.0, time_limit - (time.monotonic() - start))))
     except subprocess.TimeoutExpired:
@@ -253,30 +270,34 @@ def _internal_error(outcome):
     return exc
 
 
-def _failure(outcome, code, watch, memory_limit, staging, report_path):
+def _failure(outcome, code, watch, memory_limit, staging, report_path,
+             consequence=NOTHING_WRITTEN):
     """The exception for a child that did not end with ``ok`` (None: it did)."""
     kind = outcome["outcome"] if outcome else None
     if kind == "ok":
         return None
     if kind == "memory" or (kind is None and (code == OUTCOMES["memory"]
                                               or (code < 0 and watch.near))):
-        return memory_exceeded(memory_limit)
+        return memory_exceeded(memory_limit, consequence)
     if kind == "user" and "not enough memory" in outcome["message"].lower():
-        return memory_exceeded(memory_limit)    # OCC's own words, wrapped as a file error
+        return memory_exceeded(memory_limit, consequence)   # OCC's words, as a file error
     if kind == "user":
         outcome = dict(outcome, message=staging.public(outcome["message"]))
         return _user_error(outcome)
     if kind == "check":                 # the report says why; it is written as in-process
         with open(staging.report, encoding="utf-8") as fh:
-            result = json.load(fh).get("result")
+            written = json.load(fh)
+        if report_path is None:         # a solid job: the report is the result's own
+            return texture_errors.TextureCheckError(outcome["message"], written)
         staging.commit(staging.report, report_path, keep_mode=True)
-        return texture_errors.TextureCheckError(staging.public(outcome["message"]), result)
+        return texture_errors.TextureCheckError(staging.public(outcome["message"]),
+                                                written.get("result"))
     if kind == "internal":
         return _internal_error(outcome)
     how = ("by signal %s" % signal.Signals(-code).name if code < 0
            else "with exit code %d" % code)
-    return TextureWorkerError("the texture's child process ended %s without saying why; nothing "
-                              "was written" % how)
+    return TextureWorkerError("the texture's child process ended %s without saying why; %s"
+                              % (how, consequence))
 
 
 def texture_in_child(input_path, settings, feature, diameter, depth, out, report_path,
@@ -315,25 +336,41 @@ def texture_in_child(input_path, settings, feature, diameter, depth, out, report
         raise TypeError("texture_in_child() got unexpected options %s" % ", ".join(unknown))
     out, report_path = os.path.abspath(out), os.path.abspath(report_path)
     staging = _Staging(out, report_path)
-    child = None
     try:
-        child = _Child({"input": os.path.abspath(input_path), "settings": settings.as_dict(),
-                        "feature": feature, "diameter": diameter, "depth": depth, "out": out,
-                        "report": report_path, "stage_step": staging.step,
-                        "stage_report": staging.report, "options": options,
-                        "memory_limit": memory_limit, "folders": list(staging.folders.values())})
-        outcome, watch = _supervise(child, time_limit, memory_limit, progress)
-        child.stop()
-        error = _failure(outcome, child.proc.returncode, watch, memory_limit, staging,
-                         report_path)
-        if error is not None:
-            raise error
+        run_child({"input": os.path.abspath(input_path), "settings": settings.as_dict(),
+                   "feature": feature, "diameter": diameter, "depth": depth, "out": out,
+                   "report": report_path, "stage_step": staging.step,
+                   "stage_report": staging.report, "options": options,
+                   "memory_limit": memory_limit, "folders": list(staging.folders.values())},
+                  staging, time_limit, memory_limit, progress, report_path=report_path)
         with open(staging.report, encoding="utf-8") as fh:
             report = json.load(fh)
         staging.commit(staging.step, out)
         staging.commit(staging.report, report_path, keep_mode=True)
         return report
     finally:
-        if child is not None:
-            child.close()
         staging.remove()
+
+
+def run_child(job, staging, time_limit, memory_limit, progress=None, cancel=None,
+              report_path=None, consequence=NOTHING_WRITTEN):
+    """Run the worker on ``job`` (a JSON-able dict) within the budget; returns when it said ok.
+
+    ``staging`` names the child's files (``.report``, ``.public(text)``);
+    ``report_path`` the final report of a file job (None: a solid job, whose
+    failed-check report stays in ``staging``); ``consequence`` what the
+    messages of a stopped run say is left.  Raises what :func:`_failure`
+    makes of any other end, BudgetExceeded or TextureCancelled; the child's
+    process group is gone when this returns or raises.
+    """
+    child = _Child(job)
+    try:
+        outcome, watch = _supervise(child, time_limit, memory_limit, progress, cancel,
+                                    consequence)
+        child.stop()
+        error = _failure(outcome, child.proc.returncode, watch, memory_limit, staging,
+                         report_path, consequence)
+        if error is not None:
+            raise error
+    finally:
+        child.close()

@@ -4,8 +4,9 @@
 JSON (file paths and settings, never shapes), FD the write end of a pipe to the
 parent.  The child imports FreeCAD, limits its own address space
 (``RLIMIT_AS``) to the memory budget, runs :func:`.files.texture_command` with
-its files in the parent's staging folders, and tells the parent on FD, one JSON
-object a line: ``{"progress": [fraction, text]}`` while it runs, then one
+its files in the parent's staging folders (or, for a solid job of
+:mod:`.isolated`, :mod:`.solid_job` on BREP files), and tells the
+parent on FD, one JSON object a line: ``{"progress": [fraction, text]}`` while it runs, then one
 ``{"outcome": KIND, ...}`` (:data:`OUTCOMES`).  It never moves a file into
 place; the parent does that, and only after ``"ok"``.
 
@@ -58,18 +59,19 @@ def peak_address_space():
 def outcome_of(exc, memory_limit=None):
     """The outcome line (a dict) that tells the parent how the run failed with ``exc``.
 
-    An allocation failure is a memory outcome.  So is an unexpected exception
-    or a failed check once the process came near ``memory_limit`` (bytes):
-    OpenCASCADE catches some allocation failures itself and fails later
-    ("Face has no triangulation").  Errors raised on purpose keep their
-    message unless it says memory.
+    An allocation failure is a memory outcome.  So is an unexpected exception,
+    a failed check or an unreadable CAD file once the process came near
+    ``memory_limit`` (bytes): OpenCASCADE catches some allocation failures
+    itself and fails later ("Face has no triangulation", "Error in reading
+    STEP").  Errors raised on purpose keep their message unless it says memory.
     """
-    from ...engine.errors import MicroPatternError
+    from ...engine.errors import CadReadError, MicroPatternError
     from ...engine.budget import near_limit
     from .errors import TextureCheckError
 
     starved = memory_limit is not None and near_limit(peak_address_space(), memory_limit)
-    if is_memory_error(exc) or (starved and not isinstance(exc, MicroPatternError)):
+    if is_memory_error(exc) or (starved and (isinstance(exc, CadReadError)
+                                             or not isinstance(exc, MicroPatternError))):
         return {"outcome": "memory", "message": "%s: %s" % (type(exc).__name__, exc)}
     if isinstance(exc, TextureCheckError):
         return {"outcome": "check", "message": str(exc)}
@@ -130,8 +132,15 @@ def _limit_memory(size):
 
 
 def _run(job, channel):
-    """Import the CAD layer, set the memory limit, texture; raises what texture_command raises."""
+    """Import the CAD layer, set the memory limit, texture; raises what texture_command raises
+    (a ``"kind": "solid"`` job: what texture_solid raises, see :mod:`.isolated`)."""
     # Everything the run imports is imported before the limit: the limit is for the work.
+    if job.get("kind") == "solid":
+        from . import solid, solid_job  # noqa: F401
+
+        _limit_memory(job["memory_limit"])
+        solid_job.run_solid_job(job, channel.progress)
+        return
     from ...engine.report import report_header  # noqa: F401
     from ...engine.settings import Settings
     from ...engine.writers import write_json  # noqa: F401

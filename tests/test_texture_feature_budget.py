@@ -1,0 +1,162 @@
+"""The workbench's Texture feature builds in a child process within its budget (issue 12).
+
+Real FreeCAD documents: the feature's recompute runs ``texture_solid`` in a
+child (``cad/texture/isolated.py``), so a build past ``TimeLimit`` or
+``MemoryLimit`` stops with a message in ``Status``, Cancel stops it at once,
+the document keeps no half result, no child process or scratch folder is
+left, and a build within budget gives exactly what the in-process build gives.
+"""
+
+import os
+import tempfile
+import time
+
+import numpy as np
+import pytest
+
+from cad_support import FreeCAD, Part  # noqa: F401  (FreeCAD first)
+from freecad_micropattern.cad import feature, texture_feature
+from freecad_micropattern.cad.texture import TextureSpec, isolated, supervisor, texture_solid
+from freecad_micropattern.engine.errors import MicroPatternError
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SEAL = os.path.join(REPO, "resources", "samples", "seal.step")
+
+
+def _scratch_folders():
+    root = tempfile.gettempdir()
+    return {name for name in os.listdir(root) if name.startswith(isolated.SCRATCH_PREFIX)}
+
+
+def _texture_children():
+    found = []
+    for pid in filter(str.isdigit, os.listdir("/proc")):
+        try:
+            with open("/proc/%s/cmdline" % pid, "rb") as fh:
+                line = fh.read().decode("utf-8", "replace")
+        except OSError:
+            continue
+        if supervisor.WORKER in line and isolated.SCRATCH_PREFIX in line:
+            found.append(int(pid))
+    return found
+
+
+@pytest.fixture
+def seal_doc():
+    """A document with the bundled seal ring and a pattern on its sealing face (200 µm pitch)."""
+    doc = FreeCAD.newDocument("TextureBudget")
+    try:
+        part = doc.addObject("Part::Feature", "Seal")
+        part.Shape = Part.read(SEAL)
+        doc.recompute()
+        pattern = feature.make_pattern([(part, ("Face2",))], pitch=0.4)
+        assert pattern.Count > 500
+        yield doc, part, pattern
+    finally:
+        FreeCAD.closeDocument(doc.Name)
+
+
+def _slow_texture(pattern, **extra):
+    """A Texture feature that takes minutes (one Boolean per feature), not recomputed yet."""
+    return texture_feature.create(pattern, feature="sphere", diameter=0.2, depth=0.01,
+                                  strategy="onebyone", **extra)
+
+
+def _stopped(doc, tex, before):
+    assert tex.Status.startswith("error: texture stopped"), tex.Status
+    assert "Texture keeps no result and the part is unchanged" in tex.Status
+    assert tex.Shape.isNull() or not tex.Shape.Solids
+    assert tex.FeatureCount == 0 and not tex.Valid and tex.Proxy.last_result is None
+    assert _texture_children() == [] and _scratch_folders() == before
+
+
+def test_a_build_past_its_time_limit_stops_and_keeps_nothing(seal_doc):
+    doc, part, pattern = seal_doc
+    before = _scratch_folders()
+    tex = _slow_texture(pattern)
+    tex.TimeLimit = 3.0
+    t0 = time.monotonic()
+    doc.recompute()
+    assert time.monotonic() - t0 < 20.0
+    _stopped(doc, tex, before)
+    assert "after 3 s (time limit)" in tex.Status
+    assert part.Shape.isValid() and len(part.Shape.Solids) == 1
+
+
+def test_a_build_past_its_memory_limit_stops_and_keeps_nothing(seal_doc):
+    doc, _, pattern = seal_doc
+    before = _scratch_folders()
+    tex = _slow_texture(pattern)
+    tex.MemoryLimit = "300M"
+    doc.recompute()
+    _stopped(doc, tex, before)
+    assert "needed more than 300 MiB of memory (memory limit)" in tex.Status
+
+
+def test_make_texture_past_its_budget_leaves_no_object(seal_doc):
+    doc, _, pattern = seal_doc
+    names = [o.Name for o in doc.Objects]
+    with pytest.raises(MicroPatternError, match=r"texture stopped after 2 s \(time limit\)"):
+        texture_feature.make_texture(pattern, feature="sphere", diameter=0.2, depth=0.01,
+                                     strategy="onebyone", time_limit=2.0)
+    assert [o.Name for o in doc.Objects] == names
+
+
+def test_cancel_stops_the_child_at_once(seal_doc):
+    doc, _, pattern = seal_doc
+    before = _scratch_folders()
+    tex = _slow_texture(pattern)
+    t0 = time.monotonic()
+    asked = []
+
+    def cancel():
+        asked.append(time.monotonic())
+        return time.monotonic() - t0 > 2.0
+
+    tex.Proxy.cancel = cancel
+    try:
+        doc.recompute()
+    finally:
+        tex.Proxy.cancel = None
+    assert tex.Status == "error: texture cancelled; the model was not changed"
+    assert time.monotonic() - t0 < 10.0
+    assert len(asked) >= 5                    # asked while the child ran, not only between tiles
+    assert _texture_children() == [] and _scratch_folders() == before
+
+
+@pytest.mark.parametrize("prop, value, words", [
+    ("TimeLimit", -1.0, "TimeLimit: expected a time > 0 in seconds"),
+    ("MemoryLimit", "12Q", "MemoryLimit: expected a size > 0 such as 8G"),
+])
+def test_bad_limits_are_refused_by_their_property_name(seal_doc, prop, value, words):
+    doc, _, pattern = seal_doc
+    tex = texture_feature.create(pattern, feature="sphere", diameter=0.2, depth=0.01)
+    setattr(tex, prop, value)
+    doc.recompute()
+    assert tex.Status.startswith("error: " + words), tex.Status
+
+
+def test_the_child_builds_exactly_what_the_in_process_build_makes(seal_doc):
+    """The feature's result (a child, read back from BREP) against texture_solid in-process on
+    the same pattern: the same solid, volume and report figures; the pattern's faces and face
+    ids reach the child."""
+    doc, part, pattern = seal_doc
+    tex = texture_feature.make_texture(pattern, feature="cone", diameter=0.2, depth=0.02)
+    assert tex.Status == "ok" and tex.Valid and tex.FeatureCount == pattern.Count
+    points, normals, faces, face_ids = texture_feature.pattern_input(tex)
+    assert faces is not None
+    here = texture_solid(part.Shape, points, normals,
+                         TextureSpec(feature="cone", diameter=0.2, depth=0.02), faces=faces,
+                         face_ids=face_ids)
+    child = tex.Proxy.last_result
+    assert child.shape.Volume == pytest.approx(here.shape.Volume, rel=1e-13)
+    assert len(child.shape.Faces) == len(here.shape.Faces)
+    assert child.shape.isValid() and tex.Shape.isValid()
+    assert np.array_equal(child.status, here.status)
+    assert child.report["features"] == here.report["features"]
+    assert child.report["volume"]["expected"] == pytest.approx(here.report["volume"]["expected"],
+                                                               rel=1e-13)
+    # a second recompute (pattern changed) runs the child again
+    pattern.Pitch = 0.8
+    doc.recompute()
+    assert tex.Status == "ok" and tex.FeatureCount == pattern.Count < len(points)
