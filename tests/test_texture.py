@@ -421,3 +421,39 @@ def test_cli_textures_its_own_pattern_on_a_full_cylinder_from_step(tmp_path, pit
     report = json.loads((tmp_path / "textured.json").read_text())
     assert report["status"] == "ok" and report["result"]["valid"]
     assert report["result"]["features"]["total"] == report["pattern"]["points"]
+
+
+@pytest.mark.parametrize("feature", ["sphere", "hole"])
+def test_cli_textures_a_part_with_an_internal_void(tmp_path, feature):
+    """A solid with a void (two shells) from STEP, textured on the pattern the CLI makes: the
+    tile split keeps the void's shell as it is (it made one shell of all faces and failed)."""
+    part = Part.makeBox(20, 20, 5).cut(Part.makeSphere(1.5, FreeCAD.Vector(10, 10, 2.5)))
+    part = part.Solids[0]
+    assert len(part.Shells) == 2
+    src = str(tmp_path / "voided.step")
+    part.exportStep(src)
+    top = [i + 1 for i, f in enumerate(Part.read(src).Solids[0].Faces)
+           if type(f.Surface).__name__ == "Plane" and abs(f.CenterOfMass.z - 5) < 1e-9][0]
+    out = tmp_path / "textured.step"
+    proc = _cli("texture", src, "--faces", "Face%d" % top, "--pitch", "1", "--feature", feature,
+                "--diameter", "0.5", "--depth", "0.05", "--out", out, "--quiet", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    res = json.loads((tmp_path / "textured.json").read_text())["result"]
+    assert res["valid"] and res["solids"] == 1 and res["features"]["direct"] == 400
+    assert abs(res["volume"]["relative_error"]) < 1e-6
+    back = Part.read(str(out)).Solids[0]
+    assert back.isValid() and len(back.Shells) == 2
+    void = [f for f in back.Faces if type(f.Surface).__name__ == "Sphere"
+            and abs(f.Area - 4 * math.pi * 1.5 ** 2) < 1e-6]
+    assert len(void) == 1                                   # the void untouched
+    assert part.Volume - back.Volume == pytest.approx(res["volume"]["expected"], rel=1e-6)
+
+
+def test_curved_face_of_a_part_with_a_void():
+    cyl = Part.makeCylinder(10, 20).cut(Part.makeSphere(2, FreeCAD.Vector(0, 0, 10))).Solids[0]
+    side = [f for f in cyl.Faces if type(f.Surface).__name__ == "Cylinder"]
+    pts, nrm = grid_on_cylinder(pitch=2.0)
+    spec = TextureSpec(feature="sphere", diameter=0.5, depth=0.05)
+    res = texture_solid(cyl, pts, nrm, spec, faces=side, face_ids=np.zeros(len(pts), dtype=int))
+    check_result(res, len(pts), 1e-3)
+    assert res.report["features"]["direct"] == len(pts) and len(res.shape.Shells) == 2

@@ -319,20 +319,42 @@ def border_clearance(curves, xy, rim_radius, scale, samples=24):
     return bad
 
 
-def split_faces(solid_faces, textured, borders):
-    """generalFuse of all faces of the solid with the tile borders.
+def split_faces(solid, textured, borders):
+    """generalFuse of the faces of the solid's textured shells with the tile borders.
 
-    solid_faces: every face of the solid (the textured ones rebuilt);
-    textured: indices of the textured faces; borders: list of edge lists.
+    solid: the solid (its textured faces rebuilt), one shell or several (a
+    part with internal voids); textured: indices into ``solid.Faces`` of the
+    textured faces; borders: their lists of border edges, in that order.
     Returns ``(split_solid, pieces)``: pieces[i] the tile faces of
-    solid_faces[textured[i]].
+    ``solid.Faces[textured[i]]``.  A shell without textured faces (a void
+    nobody textures) is kept as it is.
     """
-    edges = [e for group in borders for e in group]
-    first, rest = solid_faces[0], list(solid_faces[1:])
-    result, images = first.generalFuse(rest + edges)
-    faces = result.Faces
-    split = Part.Solid(Part.Shell(faces))
-    pieces = [list(images[i]) for i in textured]
+    solid_faces = list(solid.Faces)
+    shells = solid.Shells
+    if len(shells) == 1:
+        groups = [(None, list(range(len(solid_faces))))]
+    else:
+        groups = []
+        for shell in shells:
+            members = [i for i, f in enumerate(solid_faces)
+                       if any(f.isSame(g) for g in shell.Faces)]
+            if set(members) & set(textured):
+                groups.append((shell, members))
+    pieces = [None] * len(textured)
+    pairs = []
+    for shell, members in groups:
+        mine = [j for j, i in enumerate(textured) if i in members]
+        edges = [e for j in mine for e in borders[j]]
+        faces = [solid_faces[i] for i in members]
+        result, images = faces[0].generalFuse(faces[1:] + edges)
+        for j in mine:
+            pieces[j] = list(images[members.index(textured[j])])
+        if shell is None:
+            return Part.Solid(Part.Shell(result.Faces)), pieces
+        pairs.append((shell, Part.Shell(result.Faces)))
+    split = solid.replaceShape(pairs)
+    if split.ShapeType != "Solid" and len(split.Solids) == 1:
+        split = split.Solids[0]
     return split, pieces
 
 

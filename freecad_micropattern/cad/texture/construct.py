@@ -77,7 +77,7 @@ def split_tiles(solid, infos, loc, rims, cls, plan, rebuild):
     """
     rebuilt, _ = build.rebuild_on_surfaces(solid, [infos[k] for k in rebuild])
     borders = _borders(infos, loc, rims, cls, plan, rebuild)
-    split, pieces = build.split_faces(list(rebuilt.Faces), [infos[k].index for k in rebuild],
+    split, pieces = build.split_faces(rebuilt, [infos[k].index for k in rebuild],
                                       borders)
     piece_list, piece_face = [], []
     assignment = np.full(len(loc.points), -1, dtype=np.int64)
