@@ -231,3 +231,24 @@ def test_how_a_child_failed_becomes_the_parents_error(tmp_path):
         staging.remove()
     assert os.listdir(str(tmp_path)) == ["t.json"]
     assert json.loads((tmp_path / "t.json").read_text())["status"] == "failed checks"
+
+
+def test_a_failed_check_is_exit_3_with_what_failed_and_where(tmp_path, monkeypatch, capsys):
+    """A textured solid that fails its own checks is not an internal error: the CLI says which
+    file and faces, what failed, where the report is and what to try (exit 3)."""
+    from freecad_micropattern import cli
+
+    def failing(*args, **kwargs):
+        raise TextureCheckError("texture check failed: the result holds 4 solids instead of 1",
+                                {"solids": 4})
+
+    monkeypatch.setattr(supervisor, "texture_in_child", failing)
+    code = cli.main(["texture", SEAL, "--faces", "Face2", "--pitch", "1", "--feature", "sphere",
+                     "--diameter", "0.2", "--depth", "0.01", "--out",
+                     str(tmp_path / "seal_textured.step"), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 3
+    assert "the texture of %s (faces Face2) failed its own checks: the result holds 4 solids" \
+        % SEAL in err
+    assert "seal_textured.json has the figures" in err and "--strategy boolean" in err
+    assert "internal error" not in err and "please report the part" in err

@@ -1,11 +1,12 @@
 """How the command line ends: its exit codes and the words of its error lines.
 
 Exit codes: 0 success; 2 bad arguments or input (every MicroPatternError,
-argparse errors, failed batch jobs); 1 an internal error (a bug); 130 when
-interrupted (Ctrl-C).
+argparse errors, failed batch jobs); 3 a textured solid that failed its own
+checks (nothing written but the report); 1 an internal error (a bug); 130
+when interrupted (Ctrl-C).
 """
 
-EXIT_OK, EXIT_INTERNAL, EXIT_USAGE = 0, 1, 2
+EXIT_OK, EXIT_INTERNAL, EXIT_USAGE, EXIT_CHECK = 0, 1, 2, 3
 EXIT_INTERRUPTED = 130
 
 
@@ -23,6 +24,18 @@ def user_message(exc):
         if flag not in text:
             text += " (option %s)" % flag
     return text
+
+
+def check_message(exc, input_path, faces, report_path):
+    """The line for a textured solid that failed its own checks (exit 3): what failed, on
+    which faces of which file, where the figures are, and what to try."""
+    text = str(exc)
+    if text.startswith("texture check failed: "):
+        text = text[len("texture check failed: "):]
+    return ("error: the texture of %s (faces %s) failed its own checks: %s. No STEP file was "
+            "written; the report %s has the figures. Try --strategy boolean, a smaller "
+            "--tile-size, or --skip-boundary; if it still fails, please report the part"
+            % (input_path, faces, text, report_path))
 
 
 def internal_message(exc):

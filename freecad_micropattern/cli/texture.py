@@ -14,7 +14,7 @@ from freecad_micropattern.engine.errors import MicroPatternError
 
 from . import cad_layer
 from .arguments import add_input_arguments, quantity, settings_values_of
-from .errors import EXIT_OK
+from .errors import EXIT_CHECK, EXIT_OK, check_message
 from .jobs import check_input, check_outputs, make_settings
 from .progress import Progress
 
@@ -143,13 +143,19 @@ def cmd_texture(args):
             shown[0] = step
             progress.say("%3d%% %s" % (int(100 * fraction), text))
 
-    with progress.stage("texturing %s" % os.path.basename(input_path)):
-        rep = texture_in_child(
-            input_path, settings, args.feature, args.diameter, args.depth, out, report,
-            time_limit=args.time_limit, memory_limit=args.memory_limit, progress=tell,
-            faces=args.faces, fuse=args.fuse, skip_boundary=args.skip_boundary,
-            drill_point=not args.flat_bottom, point_angle=args.point_angle,
-            strategy=args.strategy, tile_size=args.tile_size)
+    from freecad_micropattern.cad.texture.errors import TextureCheckError
+
+    try:
+        with progress.stage("texturing %s" % os.path.basename(input_path)):
+            rep = texture_in_child(
+                input_path, settings, args.feature, args.diameter, args.depth, out, report,
+                time_limit=args.time_limit, memory_limit=args.memory_limit, progress=tell,
+                faces=args.faces, fuse=args.fuse, skip_boundary=args.skip_boundary,
+                drill_point=not args.flat_bottom, point_angle=args.point_angle,
+                strategy=args.strategy, tile_size=args.tile_size)
+    except TextureCheckError as exc:
+        print(check_message(exc, input_path, args.faces, report), file=sys.stderr)
+        return EXIT_CHECK
     if not args.quiet:
         _print_summary(args, input_path, out, report, rep)
     return EXIT_OK

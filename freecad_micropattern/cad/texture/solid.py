@@ -143,6 +143,17 @@ def _locate(solid, points, normals, spec, faces, face_ids, tolerance):
 
 # ---------------------------------------------------------------- the run
 
+def _occ_failure(spec, infos, exc):
+    """The :class:`TextureError` of an OpenCASCADE failure while building: which faces, what
+    it said, what to try."""
+    faces = ", ".join("Face%d (%s)" % (i.index + 1, type(i.face.Surface).__name__)
+                      for i in infos[:6]) + (" and %d more" % (len(infos) - 6)
+                                             if len(infos) > 6 else "")
+    return TextureError("OpenCASCADE could not build the %s features on %s: %s; try the "
+                        "boolean strategy, a smaller tile size or leaving out the features on "
+                        "the face boundary" % (spec.feature, faces, str(exc) or type(exc).__name__))
+
+
 def _build_direct_features(solid, spec, infos, loc, rims, cls, plan, steps, timings):
     """``(shape, built_direct (N,) bool, edges, faces)`` after tiling and the direct build."""
     shape = solid
@@ -219,16 +230,19 @@ def texture_solid(solid, points, normals, spec, faces=None, face_ids=None, progr
     warnings = warnings_of(spec, cls)
     plan = plan_direct(spec, infos, loc, rims, cls)
     steps.tick(1.0, "features classified")
-    shape, built_direct, edges, faces = _build_direct_features(solid, spec, infos, loc, rims, cls,
-                                                               plan, steps, timings)
-    boolean = plan.boolean(cls)
-    status = plan.status(cls)
-    above = tool_reach(spec, loc.points, loc.normals, rims.points, boolean)
-    if boolean.any():
-        steps.stage(0.65, 0.9)
-        with build.timed(timings, "boolean"):
-            shape = cut_booleans(shape, spec, loc, boolean, above, steps,
-                                 ~(cls.boundary | cls.overlapping | cls.too_close))
+    try:
+        shape, built_direct, edges, faces = _build_direct_features(solid, spec, infos, loc, rims,
+                                                                   cls, plan, steps, timings)
+        boolean = plan.boolean(cls)
+        status = plan.status(cls)
+        above = tool_reach(spec, loc.points, loc.normals, rims.points, boolean)
+        if boolean.any():
+            steps.stage(0.65, 0.9)
+            with build.timed(timings, "boolean"):
+                shape = cut_booleans(shape, spec, loc, boolean, above, steps,
+                                     ~(cls.boundary | cls.overlapping | cls.too_close))
+    except Part.OCCError as exc:
+        raise _occ_failure(spec, infos, exc) from None
     steps.stage(0.9, 1.0)
     steps.tick(0.0, "checking the result")
     report = make_report(spec, infos, loc, cls, plan, warnings)
