@@ -82,6 +82,18 @@ def vertex_compound(points):
 
 # ---------------------------------------------------------------- the proxy
 
+def _warn_empty_faces(obj, result):
+    """Say in the Report view which faces of the selection got no points but should have."""
+    from ..engine.report import face_summary, faces_without_points
+
+    for entry in faces_without_points(face_summary(result)):
+        FreeCAD.Console.PrintWarning(
+            "MicroPattern %s: %s (%.4g mm², about %d points expected) got no points: the rows "
+            "do not cross it in this direction; pattern it on its own, or choose another "
+            "Direction or Method\n" % (obj.Label, entry.get("label", "a face"),
+                                        entry["area_mm2"], round(entry["expected_points"])))
+
+
 class MicroPatternFeature(ProxyState):
     """App proxy of a MicroPattern feature (``Part::FeaturePython``).
 
@@ -177,6 +189,7 @@ class MicroPatternFeature(ProxyState):
         obj.FaceSpec = face_spec(obj.Faces)
         obj.Shape = vertex_compound(point_vectors)
         obj.Status = "ok"
+        _warn_empty_faces(obj, result)
         obj.Count = len(points)       # last: the view provider redraws on it
 
     def _fail(self, obj, message):

@@ -393,7 +393,8 @@ def tessellate_faces(faces, deflection, angular_deflection=DEFAULT_ANGULAR_DEFLE
         cuv.append(one["corner_uv"])
         surfaces.append(one["surface"])
         signs.append(one["sign"])
-        per_face.append({"label": labels[i], "triangles": int(len(tri)), "points": int(len(pts)),
+        per_face.append({"label": labels[i], "area_mm2": float(face.Area),
+                         "triangles": int(len(tri)), "points": int(len(pts)),
                          "uv_nodes": one["uv_nodes"], "reused_triangulation": one["reused"]})
         offset += len(pts)
 

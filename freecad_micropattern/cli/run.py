@@ -22,26 +22,23 @@ def no_points_error(job, outcome):
                                           job.settings.direction))
 
 
-def face_summary(outcome):
-    """Points per face: [{"face": i, "points": n, "label": "Face3"}, ...], or None."""
-    import numpy as np
+def _warn_empty_faces(report, progress):
+    """Name the faces left without points in the report, and say so on stderr."""
+    from freecad_micropattern.engine.report import faces_without_points
 
-    if outcome.face_ids is None:
-        return None
-    ids = np.asarray(outcome.face_ids).reshape(-1)
-    if len(ids) == 0:
-        return []
-    counts = np.bincount(ids.astype(np.int64) - min(0, int(ids.min())))
-    labels = outcome.face_labels
-    out = []
-    for i, c in enumerate(counts.tolist()):
-        if c == 0 and labels is None:
-            continue
-        entry = {"face": i, "points": int(c)}
-        if labels is not None and i < len(labels):
-            entry["label"] = str(labels[i])
-        out.append(entry)
-    return out
+    empty = faces_without_points(report.get("faces_patterned"))
+    if not empty:
+        return
+    report["faces_without_points"] = [e.get("label", "face %d" % (e["face"] + 1))
+                                      for e in empty]
+    if progress.quiet:
+        return
+    for e in empty:
+        sys.stderr.write("warning: %s (%.4g mm², about %d points expected) got no points: the "
+                         "rows do not cross it in this direction; pattern it on its own, or "
+                         "try another --direction or --method\n"
+                         % (e.get("label", "face %d" % (e["face"] + 1)), e["area_mm2"],
+                            round(e["expected_points"])))
 
 
 def _machine(job, outcome, progress):
@@ -89,7 +86,7 @@ def _machine(job, outcome, progress):
 def _report(job, outcome, solved, machine, timings, command):
     """The JSON report of a run (:func:`engine.report.pattern_report`), without the entries
     of a machine job."""
-    from freecad_micropattern.engine.report import pattern_report
+    from freecad_micropattern.engine.report import face_summary, pattern_report
 
     outputs = {"csv": job.out, "report": job.report, "header": job.header}
     return pattern_report(command, job.input, job.faces, outputs, outcome.settings or job.settings,
@@ -135,6 +132,7 @@ def run_job(job, progress, command="pattern"):
     timings.update(machine_timings)
     timings["run_total"] = time.perf_counter() - t0
     report = _report(job, outcome, solved, machine, timings, command)
+    _warn_empty_faces(report, progress)
     _add_machine_report(report, machine_report)
     if job.plot:
         _plot(job, outcome, report, progress)

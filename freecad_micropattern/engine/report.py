@@ -88,3 +88,50 @@ def pattern_report(command: str, input: Optional[str], faces: Optional[str],
     })
     report.update(extra)
     return report
+
+
+#: A face of a selection that should hold at least this many points but got none is named
+#: in the report (``faces_without_points``) and warned about.
+EMPTY_FACE_EXPECTED = 2.0
+
+
+def face_summary(outcome):
+    """Points per face: [{"face": i, "points": n, "label": "Face3", "area_mm2": a,
+    "expected_points": e}, ...] (every face of the selection, also those with none), or None.
+
+    ``expected_points`` is the face's area over the area of one pattern cell
+    (the quality report's), where both are known.
+    """
+    import numpy as np
+
+    if outcome.face_ids is None:
+        return None
+    ids = np.asarray(outcome.face_ids).reshape(-1).astype(np.int64)
+    labels = outcome.face_labels
+    if len(ids) and ids.min() < 0:
+        ids = ids - ids.min()
+    counts = np.bincount(ids, minlength=len(labels) if labels is not None else 0)
+    per_face = (outcome.tessellation or {}).get("per_face") or []
+    quality = outcome.quality or {}
+    cell = (quality["area_mm2"] / quality["expected_points"]
+            if quality.get("expected_points") else None)
+    out = []
+    for i, c in enumerate(counts.tolist()):
+        if c == 0 and labels is None:
+            continue
+        entry = {"face": i, "points": int(c)}
+        if labels is not None and i < len(labels):
+            entry["label"] = str(labels[i])
+        area = per_face[i].get("area_mm2") if i < len(per_face) else None
+        if area is not None:
+            entry["area_mm2"] = float(area)
+            if cell:
+                entry["expected_points"] = float(area / cell)
+        out.append(entry)
+    return out
+
+
+def faces_without_points(summary):
+    """The entries of :func:`face_summary` that got no points but should have had some."""
+    return [e for e in summary or () if e["points"] == 0
+            and e.get("expected_points", 0.0) >= EMPTY_FACE_EXPECTED]
