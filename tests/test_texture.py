@@ -457,3 +457,33 @@ def test_curved_face_of_a_part_with_a_void():
     res = texture_solid(cyl, pts, nrm, spec, faces=side, face_ids=np.zeros(len(pts), dtype=int))
     check_result(res, len(pts), 1e-3)
     assert res.report["features"]["direct"] == len(pts) and len(res.shape.Shells) == 2
+
+
+def _revolved_profile():
+    V = FreeCAD.Vector
+    wire = Part.makePolygon([V(5, 0, 0), V(8, 0, 2), V(6, 0, 8), V(5, 0, 8), V(5, 0, 0)])
+    return Part.Solid(Part.Face(Part.Wire(wire)).revolve(V(0, 0, 0), V(0, 0, 1), 360))
+
+
+@pytest.mark.parametrize("name", ["sphere", "torus", "cone", "revolved"])
+def test_cli_textures_its_own_pattern_on_periodic_faces_turned_by_an_odd_angle(tmp_path, name):
+    """The pattern the CLI makes on a full sphere (poles), torus (two seams), cone and a
+    revolved profile, the part turned 23° about a skew axis and read from STEP, is textured
+    on that same face: every point found, a valid solid, the STEP read back."""
+    make = {"sphere": lambda: Part.makeSphere(5), "torus": lambda: Part.makeTorus(10, 3),
+            "cone": lambda: Part.makeCone(6, 2, 10), "revolved": _revolved_profile}
+    solid = make[name]()
+    solid.rotate(FreeCAD.Vector(0, 0, 0), FreeCAD.Vector(0.3, 0.2, 1), 23.0)
+    step = str(tmp_path / (name + ".step"))
+    solid.exportStep(step)
+    faces = Part.read(step).Solids[0].Faces
+    face = "Face%d" % (max(range(len(faces)), key=lambda i: faces[i].Area) + 1)
+    out = tmp_path / "textured.step"
+    proc = _cli("texture", step, "--faces", face, "--pitch", "1.0", "--feature", "sphere",
+                "--diameter", "0.5", "--depth", "0.05", "--out", out, "--quiet", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads((tmp_path / "textured.json").read_text())
+    res = report["result"]
+    assert report["status"] == "ok" and res["valid"] and res["solids"] == 1
+    assert res["features"]["total"] == report["pattern"]["points"] > 50
+    assert res["volume"]["ok"] and abs(report["step_roundtrip"]["relative_difference"]) < 1e-6
