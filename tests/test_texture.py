@@ -487,3 +487,18 @@ def test_cli_textures_its_own_pattern_on_periodic_faces_turned_by_an_odd_angle(t
     assert report["status"] == "ok" and res["valid"] and res["solids"] == 1
     assert res["features"]["total"] == report["pattern"]["points"] > 50
     assert res["volume"]["ok"] and abs(report["step_roundtrip"]["relative_difference"]) < 1e-6
+
+
+def test_the_same_solid_gives_the_same_step_bytes_however_many_files_were_written(tmp_path):
+    """OCC numbers the product of every STEP file a session writes ('... 9', '... 10'); the
+    texture's STEP files do not carry it, so the 1st and the 12th file are byte-identical."""
+    box = Part.makeBox(3, 2, 1)
+    paths = []
+    for i in range(12):
+        (tmp_path / str(i)).mkdir()
+        paths.append(str(tmp_path / str(i) / "box.step"))     # FILE_NAME holds the file's name
+        export_step(box, paths[-1])
+    first = open(paths[0], "rb").read()
+    assert b"'MicroPattern texture'" in first
+    assert all(open(p, "rb").read() == first for p in paths[1:])
+    assert all(os.listdir(os.path.dirname(p)) == ["box.step"] for p in paths)

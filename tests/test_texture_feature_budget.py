@@ -29,14 +29,18 @@ def _scratch_folders():
 
 
 def _texture_children():
+    """Pids of this process's texture children (other test runs on the machine left out)."""
     found = []
     for pid in filter(str.isdigit, os.listdir("/proc")):
         try:
             with open("/proc/%s/cmdline" % pid, "rb") as fh:
                 line = fh.read().decode("utf-8", "replace")
-        except OSError:
+            with open("/proc/%s/stat" % pid) as fh:
+                parent = int(fh.read().rsplit(")", 1)[1].split()[1])
+        except (OSError, ValueError, IndexError):
             continue
-        if supervisor.WORKER in line and isolated.SCRATCH_PREFIX in line:
+        if supervisor.WORKER in line and isolated.SCRATCH_PREFIX in line and \
+                parent == os.getpid():
             found.append(int(pid))
     return found
 

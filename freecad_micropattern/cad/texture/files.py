@@ -8,6 +8,7 @@ files too (:func:`load_tool`).
 
 import os
 import re
+import shutil
 import tempfile
 import time
 
@@ -36,7 +37,8 @@ def load_tool(path):
 #: What replaces the time stamp in a STEP file's FILE_NAME, and the running number OCC
 #: appends to the product name in each file a session writes: the same shape, the same bytes.
 _STAMP = re.compile(rb"(FILE_NAME\s*\(\s*'(?:[^']|'')*'\s*,\s*')[0-9T:-]{19}'")
-_PRODUCT = re.compile(rb"'MicroPattern texture \d+'")
+_PRODUCT = re.compile(rb"PRODUCT\s*\(\s*'MicroPattern texture \d+'\s*,\s*'MicroPattern texture \d+'"
+                      rb"\s*,\s*''\s*,\s*\(\s*(#\d+)\s*\)\s*\)\s*;")
 
 
 def _step_stamp():
@@ -52,7 +54,7 @@ def write_step(shape, path):
     General/WriteSurfaceCurveMode, default 0 there): no curves on surfaces, and
     a textured solid reads back 1.5e-5 smaller.  0.20.2 writes them (1).  A
     preference the user set is put back afterwards.  The header's time stamp
-    and the product's running number are overwritten in place (same length).
+    and the product's running number are replaced (the file copied once).
     """
     Part.setStaticValue("write.surfacecurve.mode", 1)
     Part.setStaticValue("write.step.product.name", "MicroPattern texture")
@@ -64,13 +66,19 @@ def write_step(shape, path):
             Part.setStaticValue("write.surfacecurve.mode", pref.GetInt("WriteSurfaceCurveMode"))
         Part.setStaticValue("write.step.product.name", "")
     stamp = _step_stamp()
-    with open(path, "r+b") as fh:
+    with open(path, "rb") as fh:
         head = fh.read(1 << 16)
         fixed = _STAMP.sub(lambda m: m.group(1) + stamp + b"'", head, count=1)
-        fixed = _PRODUCT.sub(lambda m: b"'MicroPattern texture'".ljust(len(m.group(0))), fixed)
-        if len(fixed) == len(head):
-            fh.seek(0)
-            fh.write(fixed)
+        fixed = _PRODUCT.sub(lambda m: b"PRODUCT('MicroPattern texture','MicroPattern texture',"
+                             b"'',(" + m.group(1) + b"));", fixed)
+        if fixed == head:
+            return
+        # The running number has as many digits as files this session wrote: copy the file
+        # with the fixed header (the same bytes whichever file of the session it is).
+        with open(path + ".header", "wb") as out:
+            out.write(fixed)
+            shutil.copyfileobj(fh, out, 1 << 20)
+    os.replace(path + ".header", path)
 
 
 def export_step(shape, path):
