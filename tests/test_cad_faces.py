@@ -54,6 +54,8 @@ def test_faces_are_the_shape_faces(step):
     ("Face99", ["Face99", "no such face", "10 faces (Face1 to Face10)"]),
     ("0", ["no such face", "10 faces"]),
     ("3-11", ["Face11", "no such face"]),
+    ("Face1-Face999999999", ["Face999999999", "no such face"]),    # not a billion-entry list
+    ("Face1,Face999999999", ["Face999999999", "no such face"]),
     ("", ["no faces selected"]),
     ("Tray.Face1", ["'Tray.Face1'", "10 faces"]),
 ])

@@ -846,6 +846,16 @@ def test_invalid_machine_profiles_name_the_field(tmp_path, changes, text):
     (["--tolerance", "95"], "tolerance must be >= 0 and < 90"),
     (["--gcode", "x.ngc", "--cycle", "G82", "--dwell", "0"], "dwell must be > 0"),
     (["--order", "fastest"], "invalid choice"),
+    # non-finite numbers would be written as Finf, Pnan, Qinf, Snan (issue 14)
+    (["--gcode", "x.ngc", "--feed", "inf"], "feed must be > 0 mm/min and finite, got inf "
+                                            "(option --feed)"),
+    (["--gcode", "x.ngc", "--cycle", "G82", "--dwell", "nan"], "dwell must be > 0 s for G82 "
+                                                               "and finite, got nan"),
+    (["--gcode", "x.ngc", "--cycle", "G82", "--dwell", "inf"], "(option --dwell)"),
+    (["--gcode", "x.ngc", "--cycle", "G83", "--peck", "inf"], "peck must be > 0 mm and finite"),
+    (["--gcode", "x.ngc", "--spindle", "nan"], "spindle must be >= 0 rpm and finite, got nan "
+                                               "(option --spindle)"),
+    (["--gcode", "x.ngc", "--spindle", "inf"], "(option --spindle)"),
 ])
 def test_bad_machine_options(tmp_path, args, text):
     args = [str(tmp_path / a) if a.endswith(".ngc") else a for a in args]

@@ -20,6 +20,8 @@ from freecad_micropattern.engine.settings import FIELDS, parse_direction
     (dict(pitch=1, direction=(1, 2)), "direction needs three components, got 2"),
     (dict(pitch=1, margin=-1), "margin must be >= 0 mm, got -1"),
     (dict(pitch=1, deflection=0), "deflection must be > 0 mm, got 0"),
+    # below ~1e-8 mm OpenCASCADE's mesher aborts the process (issue 14)
+    (dict(pitch=1, deflection=1e-9), "deflection must be at least 1e-06 mm"),
     (dict(pitch=1, max_a=200), "max_a must be between 0 and 180 deg, got 200"),
     (dict(pitch=1, normals="bent"), "normals must be one of exact, smooth, facet, got 'bent'"),
     (dict(pitch=1, placement="random"), "placement must be one of centred, thesis, got 'random'"),

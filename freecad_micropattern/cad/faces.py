@@ -51,14 +51,14 @@ def _tokens(spec):
 
 
 def _face_numbers(text):
-    """``Face3`` -> [3]; ``2-5`` / ``Face2-Face5`` -> [2, 3, 4, 5]; None if not face syntax."""
+    """``Face3`` -> [3]; ``2-5`` / ``Face2-Face5`` -> range(2, 6); None if not face syntax."""
     m = _ONE.match(text)
     if m:
         return [int(m.group(1))]
     m = _RANGE.match(text)
     if m:
         a, b = sorted((int(m.group(1)), int(m.group(2))))
-        return list(range(a, b + 1))
+        return range(a, b + 1)          # a range, checked by its ends: Face1-Face999999999
     return None
 
 
@@ -106,10 +106,13 @@ def select_faces(source, spec="all"):
 
     def add(obj, numbers, token):
         n = len(obj.faces)
-        bad = [k for k in numbers if k < 1 or k > n]
+        ends = (numbers.start, numbers.stop - 1) if isinstance(numbers, range) and numbers \
+            else numbers
+        bad = [k for k in ends if k < 1 or k > n]
         if bad:
             raise MicroPatternError("%s: no such face (Face%d); %s; %s"
-                                    % (token, bad[0], _count_text(obj, where), syntax))
+                                    % (token, bad[-1] if bad[-1] > n else bad[0],
+                                       _count_text(obj, where), syntax))
         i = objects.index(obj)
         for k in numbers:
             chosen[(i, k)] = None

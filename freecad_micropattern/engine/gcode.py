@@ -46,6 +46,25 @@ DIALECTS = ("linuxcnc", "linuxcnc-tcp", "tcp")
 CYCLES = ("G81", "G82", "G83", "laser")
 LASER_MODES = ("M64", "M62")
 
+def _number(name, value, unit, positive=False, integer=False, why=""):
+    """``value`` as a float checked to be a finite real number >= 0 (> 0 when ``positive``;
+    a whole number when ``integer``); else MicroPatternError with ``setting=name``."""
+    words = name.replace("_", " ")
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise MicroPatternError("%s must be a number%s, got %r"
+                                % (words, " in " + unit if unit else "", value), setting=name)
+    value = float(value)
+    bound = "> 0" if positive else ">= 0"
+    if not np.isfinite(value) or value < 0 or (positive and value == 0):
+        raise MicroPatternError("%s must be %s%s%s and finite, got %r"
+                                % (words, bound, " " + unit if unit else "", why, value),
+                                setting=name)
+    if integer and value != int(value):
+        raise MicroPatternError("%s must be a whole number >= 0, got %r" % (words, value),
+                                setting=name)
+    return value
+
+
 @dataclass(frozen=True)
 class GcodeOptions:
     """How the program drills (mm, mm/min, s, rpm).
@@ -76,40 +95,43 @@ class GcodeOptions:
     title: str = ""
 
     def validated(self):
-        """A copy with defaults resolved, or MicroPatternError naming the option."""
+        """A copy with defaults resolved, or MicroPatternError naming the option.
+
+        Every number must be a finite real number in its range (``inf`` and
+        ``nan`` would be written into the program as ``Finf`` or ``Snan``);
+        the error's ``setting`` is the option's name.
+        """
         check_choice("G-code dialect", self.dialect, DIALECTS)
         check_choice("cycle", self.cycle, CYCLES)
         if self.laser_mode not in LASER_MODES:
             raise MicroPatternError("laser mode must be M64 (immediate) or M62 (with motion), "
-                                    "got %r" % (self.laser_mode,))
-        for name in ("depth", "clearance"):
-            v = getattr(self, name)
-            if not np.isfinite(v) or v < 0:
-                raise MicroPatternError("%s must be >= 0 mm, got %r" % (name, v))
-        if self.clearance <= 0:
-            raise MicroPatternError("clearance must be > 0 mm (the R plane above the surface)")
-        if self.cycle != "laser" and self.depth <= 0:
-            raise MicroPatternError("depth must be > 0 mm for drilling, got %g" % self.depth)
-        if self.feed is not None and not self.feed > 0:
-            raise MicroPatternError("feed must be > 0 mm/min, got %r" % (self.feed,))
+                                    "got %r" % (self.laser_mode,), setting="laser_mode")
+        depth = _number("depth", self.depth, "mm", positive=self.cycle != "laser")
+        clearance = _number("clearance", self.clearance, "mm", positive=True,
+                            why=" (the R plane above the surface)")
+        if self.feed is not None:
+            _number("feed", self.feed, "mm/min", positive=True)
         dwell = self.dwell
         if dwell is None:
             dwell = 0.5 if self.cycle == "G82" else 0.05 if self.cycle == "laser" else 0.0
-        if dwell < 0 or (self.cycle in ("G82", "laser") and dwell <= 0):
-            raise MicroPatternError("dwell must be > 0 s for %s, got %g" % (self.cycle, dwell))
-        peck = self.peck if self.peck is not None else (self.clearance + self.depth) / 3.0
-        if self.cycle == "G83" and not peck > 0:
-            raise MicroPatternError("peck must be > 0 mm for G83, got %r" % (self.peck,))
-        if int(self.tool) != self.tool or self.tool < 0:
-            raise MicroPatternError("tool must be a tool number >= 0, got %r" % (self.tool,))
-        if self.spindle < 0 or self.spinup < 0 or self.blend < 0:
-            raise MicroPatternError("spindle, spinup and blend must be >= 0")
-        if not 0 <= int(self.laser_output) <= 63:
-            raise MicroPatternError("laser output must be a digital output number 0..63")
-        if not 2 <= int(self.decimals) <= 8:
-            raise MicroPatternError("decimals must be 2..8, got %r" % (self.decimals,))
-        return replace(self, dwell=float(dwell), peck=float(peck), tool=int(self.tool),
-                       laser_output=int(self.laser_output), decimals=int(self.decimals))
+        dwell = _number("dwell", dwell, "s", positive=self.cycle in ("G82", "laser"),
+                        why=" for %s" % self.cycle if self.cycle in ("G82", "laser") else "")
+        peck = self.peck if self.peck is not None else (clearance + depth) / 3.0
+        peck = _number("peck", peck, "mm", positive=self.cycle == "G83")
+        tool = _number("tool", self.tool, "", integer=True)
+        for name in ("spindle", "spinup", "blend"):
+            _number(name, getattr(self, name), {"spindle": "rpm", "spinup": "s",
+                                                "blend": "mm"}[name])
+        output = _number("laser_output", self.laser_output, "", integer=True)
+        if output > 63:
+            raise MicroPatternError("laser output must be a digital output number 0..63, got "
+                                    "%r" % (self.laser_output,), setting="laser_output")
+        decimals = _number("decimals", self.decimals, "", integer=True)
+        if not 2 <= decimals <= 8:
+            raise MicroPatternError("decimals must be 2..8, got %r" % (self.decimals,),
+                                    setting="decimals")
+        return replace(self, dwell=float(dwell), peck=float(peck), tool=int(tool),
+                       laser_output=int(output), decimals=int(decimals))
 
     @property
     def is_tcp(self):

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from typing import Optional, Tuple, Union
 
 from .errors import SettingsError, check_choice
-from .tolerances import RELATIVE_EPS, UNIT_NORM_EPS
+from .tolerances import MIN_DEFLECTION, RELATIVE_EPS, UNIT_NORM_EPS
 
 METHODS = ("geodesic", "slicing-chain", "slicing-chain-modified", "slicing", "direct", "auto")
 LAYOUTS = ("auto", "rows", "square", "hex")
@@ -234,6 +234,9 @@ def validate(s):
         defl = _number("deflection", s.deflection, "mm")
         if defl <= 0:
             raise SettingsError("deflection must be > 0 mm, got %g" % defl)
+        if defl < MIN_DEFLECTION:
+            raise SettingsError("deflection must be at least %g mm (OpenCASCADE works to 1e-7 "
+                                "mm), got %g" % (MIN_DEFLECTION, defl), setting="deflection")
     if s.max_a is not None:
         a = _number("max_a", s.max_a, "deg")
         if not 0 <= a <= 180:

@@ -71,6 +71,10 @@ TWO_OPT_MIN_GAIN = 1e-5
 #: precision and smallest tolerance ShapeFix gives a rebuilt solid.
 OCC_CONFUSION = 1e-7
 
+#: The finest tessellation deflection accepted (mm): ten times OpenCASCADE's confusion
+#: distance.  Below about 1e-8 mm BRepMesh aborts the process (Standard_NumericError).
+MIN_DEFLECTION = 10 * OCC_CONFUSION
+
 #: Largest tolerance (mm) ShapeFix may give an edge or a vertex of a rebuilt solid.
 FIX_MAX_TOLERANCE = 1e-5
 
