@@ -399,6 +399,24 @@ def test_binary_no_triangles_and_nan(tmp_path):
                  "triangle 3 of 3", "NaN or infinite", where="byte %d" % (84 + 100 + 12))
 
 
+@pytest.mark.parametrize("fmt", ["ascii", "binary", "vrml"])
+def test_coordinates_near_the_float_limit_are_refused(tmp_path, fmt):
+    """1e308 is finite but its square is not: every distance later would overflow (issue 14)."""
+    big = 3e38 if fmt == "binary" else 1e308          # binary STL holds float32
+    corners = np.array([[[0.0, 0, 0], [big, 0, 0], [0, big, 0]]])
+    if fmt == "binary":
+        path = write(tmp_path, "huge.stl", binary_stl(corners))
+    elif fmt == "ascii":
+        facets = "".join("vertex %r %r %r\n" % tuple(map(float, c)) for c in corners[0])
+        path = write(tmp_path, "huge.stl", "solid h\nfacet normal 0 0 1\nouter loop\n%s"
+                     "endloop\nendfacet\nendsolid h\n" % facets)
+    else:
+        pts = ", ".join("%r %r %r" % tuple(map(float, c)) for c in corners[0])
+        path = write(tmp_path, "huge.wrl", "#VRML V2.0 utf8\nShape { geometry IndexedFaceSet {"
+                     " coord Coordinate { point [ %s ] } coordIndex [ 0 1 2 -1 ] } }\n" % pts)
+    expect_error(path, "coordinates reach %.3g mm" % big, "not in millimetres")
+
+
 def test_ascii_nan_inf_name_triangle_and_line(tmp_path):
     text = open(APPENDIX_A).read()
     expect_error(write(tmp_path, "nan.stl", text.replace("0.0000000e+000 1.000000e+001", "nan 10")),

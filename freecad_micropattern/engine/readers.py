@@ -10,10 +10,13 @@ the file, the problem and, where it makes sense, the line or byte offset.
 import os
 from typing import Union
 
+import numpy as np
+
 from .errors import MeshReadError
 from .mesh import TriMesh
 from .filebytes import load_bytes
 from .stl import looks_like_stl, parse_stl
+from .tolerances import MAX_COORDINATE
 from .vrml import parse_vrml
 
 SUPPORTED_FORMATS = ("STL, ASCII or binary (.stl); VRML 1.0 or 2.0/97 "
@@ -51,11 +54,21 @@ def read_mesh(path: Union[str, "os.PathLike[str]"]) -> TriMesh:
     head = head[:256].lstrip()
     ext = os.path.splitext(name)[1].lower()
     if head.startswith(b"#VRML") or data.startswith(b"\x1f\x8b"):
-        return parse_vrml(data, name)
+        return _sized(parse_vrml(data, name), name)
     if looks_like_stl(data) or ext in _STL_EXTENSIONS:
-        return parse_stl(data, name)
+        return _sized(parse_stl(data, name), name)
     if ext in _VRML_EXTENSIONS:
-        return parse_vrml(data, name)
+        return _sized(parse_vrml(data, name), name)
     raise MeshReadError(name, "unknown mesh format: the file is neither STL nor VRML; "
                               "supported formats are " + SUPPORTED_FORMATS)
+
+
+def _sized(mesh, name):
+    """``mesh``, unless a coordinate is beyond :data:`MAX_COORDINATE` (squares of such
+    numbers overflow in every distance computed later)."""
+    big = float(np.abs(mesh.vertices).max()) if mesh.n_vertices else 0.0
+    if big > MAX_COORDINATE:
+        raise MeshReadError(name, "coordinates reach %.3g mm, beyond %.0e mm (1000 km): the file "
+                                  "is corrupt or not in millimetres" % (big, MAX_COORDINATE))
+    return mesh
 

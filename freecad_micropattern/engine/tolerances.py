@@ -154,3 +154,7 @@ STEP_ROUNDTRIP_TOLERANCE = 1e-6
 
 #: Smallest height (mm) a feature preview is drawn with (a zero-height cone is nothing).
 DISPLAY_LENGTH_FLOOR = 1e-6
+
+#: The largest coordinate a mesh file may hold (mm, 1000 km): beyond it squared distances
+#: overflow (an STL with 1e308 gave "floating point overflow").
+MAX_COORDINATE = 1e9
