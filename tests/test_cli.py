@@ -877,3 +877,75 @@ def test_batch_job_with_a_machine(tmp_path):
     assert "M64 P0" in (tmp_path / "a.ngc").read_text()
     check_cli_program(tmp_path / "a.ngc", tmp_path / "a.csv", tmp_path / "a.machine.json",
                       {"cycle": "laser", "dwell": 0.02})
+
+
+def _snapshot(folder):
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir()) if p.is_file()}
+
+
+@pytest.mark.parametrize("args, text", [
+    (["--plot", "{in}"], "the plot {in} would overwrite the input file it reads"),
+    (["--plot", "o.csv", "--out", "o.csv"], "the CSV and the plot would both be written to"),
+    (["--out", "o.csv", "--report", "o.csv"], "the CSV and the report would both be written"),
+    (["--plot", "o.json", "--out", "o.csv"], "the report and the plot would both be written"),
+    (["--out", "o.csv", "--report", "o.machine.json", "--machine", "linuxcnc-xyzbc-trt"],
+     "the report and the machine sidecar would both be written to"),
+    (["--out", "o.csv", "--gcode", "o.json", "--machine", "linuxcnc-xyzbc-trt"],
+     "the report and the G-code file would both be written to"),
+    (["--out", "o.csv", "--gcode", "o.machine.json", "--machine", "linuxcnc-xyzbc-trt"],
+     "the G-code file and the machine sidecar would both be written to"),
+    (["--out", "link/part.stl"], "the CSV {dir}/link/part.stl would overwrite the input file"),
+    (["--out", "m.csv", "--machine", "m.json"],
+     "the report {dir}/m.json would overwrite the machine profile it reads"),
+    (["--out", "m.csv", "--report", "r.json", "--gcode", "m.json", "--machine", "m.json"],
+     "the G-code file {dir}/m.json would overwrite the machine profile it reads"),
+])
+def test_outputs_that_collide_are_refused_before_anything_is_written(tmp_path, args, text):
+    """Two outputs of one run at one path, or an output at one of its inputs (also through a
+    symlinked folder): exit 2 naming both, and every file there stays byte for byte (issue 14;
+    the last writer used to win, or the input was overwritten)."""
+    part = tmp_path / "part.stl"
+    part.write_bytes(open(ARC_STL, "rb").read())
+    (tmp_path / "link").symlink_to(tmp_path, target_is_directory=True)
+    prof = {"name": "mine", "topology": "table-AC", "letters": {"tilt": "A", "rot": "C"},
+            "limits": {"A": [-100, 50]}, "pivot": [0, 0, 0]}
+    (tmp_path / "m.json").write_text(json.dumps(prof))
+    for name in ("o.csv", "o.json", "o.machine.json"):
+        (tmp_path / name).write_text("earlier %s\n" % name)
+    before = _snapshot(tmp_path)
+    fill = {"in": str(part), "dir": str(tmp_path)}
+    proc = run_cli("pattern", part, "--pitch", "1", *[a.format(**fill) for a in args],
+                   cwd=tmp_path)
+    bad(proc, text.format(**fill))
+    assert _snapshot(tmp_path) == before
+
+
+def test_batch_jobs_never_write_over_the_job_file_inputs_or_each_other(tmp_path):
+    """A job whose output is the job file, another job's input or another job's output (also
+    through a symlinked folder) fails by name; the other jobs run; the files stay (issue 14)."""
+    (tmp_path / "a.stl").write_bytes(open(ARC_STL, "rb").read())
+    (tmp_path / "link").symlink_to(tmp_path, target_is_directory=True)
+    job = {"defaults": {"pitch": 1},
+           "jobs": [{"input": "a.stl", "out": "a.csv"},
+                    {"input": PLANE_STL, "out": "job.csv", "report": "job.json"},
+                    {"input": PLANE_STL, "out": "link/a.stl"},
+                    {"input": PLANE_STL, "out": "link/a.csv"},
+                    {"input": PLANE_STL, "out": "b.csv"}]}
+    path = tmp_path / "job.json"
+    path.write_text(json.dumps(job))
+    kept = {name: (tmp_path / name).read_bytes() for name in ("job.json", "a.stl")}
+    proc = run_cli("batch", path)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    report = load_report(tmp_path / "job_report.json")
+    assert [j["status"] for j in report["jobs"]] == ["ok", "failed", "failed", "failed", "ok"]
+    errors = [j.get("error", "") for j in report["jobs"]]
+    assert "would overwrite the job file it reads" in errors[1]
+    assert "would overwrite the input of job 1 it reads" in errors[2]
+    assert "which job 1 also writes" in errors[3]
+    assert {name: (tmp_path / name).read_bytes() for name in kept} == kept
+    # the combined report at the job file's own path is refused before any job runs
+    job["report"] = "job.json"
+    path.write_text(json.dumps(job))
+    kept = path.read_bytes()
+    bad(run_cli("batch", path), "the combined report %s would overwrite the job file" % path)
+    assert path.read_bytes() == kept

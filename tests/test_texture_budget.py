@@ -252,3 +252,25 @@ def test_a_failed_check_is_exit_3_with_what_failed_and_where(tmp_path, monkeypat
         % SEAL in err
     assert "seal_textured.json has the figures" in err and "--strategy boolean" in err
     assert "internal error" not in err and "please report the part" in err
+
+
+@pytest.mark.parametrize("out, report, text", [
+    ("tool.step", None, "the STEP file {dir}/tool.step would overwrite the tool solid it reads"),
+    ("seal.step", None, "the STEP file {dir}/seal.step would overwrite the input file it reads"),
+    ("t.step", "tool.step", "the report {dir}/tool.step would overwrite the tool solid"),
+    ("t.step", "t.step", "the STEP file and the report would both be written to"),
+])
+def test_texture_outputs_never_overwrite_its_inputs(tmp_path, out, report, text):
+    """The tool solid and the part are inputs of texture: an output there is refused (exit 2)
+    and every file stays byte for byte (the tool used to be overwritten)."""
+    (tmp_path / "seal.step").write_bytes(open(SEAL, "rb").read())
+    Part.makeCone(0.1, 0.0, 0.05).exportStep(str(tmp_path / "tool.step"))
+    before = _folder(tmp_path)
+    args = ["seal.step", "--faces", "Face2", "--pitch", "1", "--feature", "tool:tool.step",
+            "--diameter", "0.2", "--depth", "0.05", "--out", out]
+    if report:
+        args += ["--report", report]
+    proc = _cli(*args, cwd=tmp_path)
+    assert proc.returncode == 2, proc.stderr
+    assert text.format(dir=tmp_path) in proc.stderr and "Traceback" not in proc.stderr
+    assert _folder(tmp_path) == before

@@ -12,6 +12,7 @@ from freecad_micropattern.engine.errors import MicroPatternError
 
 from .errors import EXIT_INTERNAL, EXIT_OK, EXIT_USAGE, internal_message, user_message
 from .job_file import job_from_entry, load_job_file
+from .jobs import check_paths, same_file
 from .progress import Progress
 from .run import run_job, summary_line
 
@@ -41,29 +42,56 @@ def _combined_report_path(name, spec):
     return writers.check_writable(report_path)
 
 
-def _prepare_jobs(spec, base, report_path):
+def _job_outputs(job):
+    """``(what, path)`` of every file a prepared job writes."""
+    from freecad_micropattern.engine import machining
+
+    out = [("the CSV", job.out), ("the report", job.report)]
+    if job.machine is not None:
+        out += [("the G-code file", job.machine.gcode),
+                ("the machine sidecar", machining.default_sidecar_path(job.out))]
+    return [(what, path) for what, path in out if path is not None]
+
+
+def _check_batch_paths(i, job, name, report_path, prepared):
+    """Job ``i``'s outputs against the job file, the combined report, every job's input and
+    the outputs of the jobs before it (after symlinks and ``..``)."""
+    reads = [("the job file", name)] + [("the input of job %d" % k, other.input)
+                                        for k, other in enumerate(prepared, 1) if other]
+    check_paths(reads, _job_outputs(job))
+    for what, path in _job_outputs(job):
+        if same_file(path, report_path):
+            raise MicroPatternError("job %d's %s %s is the combined report; give the job its "
+                                    "own \"out\" (and \"report\")" % (i, what[4:], path))
+        for k, other in enumerate(prepared[:i - 1], 1):
+            if other is not None and any(same_file(path, p) for _, p in _job_outputs(other)):
+                raise MicroPatternError("job %d writes %s, which job %d also writes; give the "
+                                        "job its own \"out\" (and \"report\")" % (i, path, k))
+
+
+def _prepare_jobs(spec, base, report_path, name):
     """(records, jobs): one record dict per entry and its Job, None where it failed."""
     defaults = spec.get("defaults", {})
-    records, prepared, claimed = [], [], {}
+    records, prepared = [], []
     for i, entry in enumerate(spec["jobs"], 1):
         record = {"index": i, "input": entry.get("input") if isinstance(entry, dict) else entry}
         try:
             job = job_from_entry(entry, defaults, base, i)
             record.update({"input": job.input, "faces": job.faces, "csv": job.out,
                            "report": job.report})
-            for path in (job.out, job.report):
-                if path in claimed or path == report_path:
-                    raise MicroPatternError(
-                        "job %d writes %s, which %s also writes; give the job its own "
-                        "\"out\" (and \"report\")"
-                        % (i, path, "the combined report" if path == report_path
-                           else "job %d" % claimed[path]))
-            claimed[job.out] = claimed[job.report] = i
         except MicroPatternError as exc:
             job = None
             record.update({"status": "failed", "error": user_message(exc)})
         records.append(record)
         prepared.append(job)
+    for i, (record, job) in enumerate(zip(records, prepared), 1):
+        if job is None:
+            continue
+        try:
+            _check_batch_paths(i, job, name, report_path, prepared)
+        except MicroPatternError as exc:
+            record.update({"status": "failed", "error": user_message(exc)})
+            prepared[i - 1] = None
     return records, prepared
 
 
@@ -134,7 +162,10 @@ def run_batch(job_file, quiet=False, debug=False):
     name, spec = load_job_file(job_file)
     report_path = _combined_report_path(name, spec)
     progress = Progress("batch", quiet=quiet)
-    records, prepared = _prepare_jobs(spec, os.path.dirname(name), report_path)
+    if same_file(report_path, name):
+        raise MicroPatternError("the combined report %s would overwrite the job file; set "
+                                "\"report\" to another name" % report_path)
+    records, prepared = _prepare_jobs(spec, os.path.dirname(name), report_path, name)
     t0 = time.perf_counter()
     internal = _run_jobs(records, prepared, progress, quiet, debug)
     combined = _combined_report(name, records, time.perf_counter() - t0)

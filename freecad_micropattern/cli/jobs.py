@@ -57,25 +57,54 @@ def make_settings(values):
     return Settings.from_mapping(values)
 
 
+def same_file(a, b):
+    """True when the paths ``a`` and ``b`` name one file (after symlinks and ``..``; an
+    existing pair compared by device and inode, so hard links count too)."""
+    if os.path.realpath(a) == os.path.realpath(b):
+        return True
+    try:
+        return os.path.samefile(a, b)
+    except OSError:                     # one of them does not exist yet
+        return False
+
+
+def check_paths(inputs, outputs):
+    """Refuse a run whose outputs collide with each other or with one of its inputs.
+
+    inputs, outputs: lists of ``(what, path)`` (``"the CSV"``, ``"the machine profile"``);
+    None paths are skipped.  Raises MicroPatternError naming both, before anything is
+    computed, so no file is lost.
+    """
+    outputs = [(what, path) for what, path in outputs if path is not None]
+    for i, (what, path) in enumerate(outputs):
+        for other, earlier in outputs[:i]:
+            if same_file(path, earlier):
+                raise MicroPatternError("%s and %s would both be written to %s; give them "
+                                        "different names" % (other, what, path))
+        for source, given in inputs:
+            if given is not None and same_file(path, given):
+                raise MicroPatternError("%s %s would overwrite %s it reads; choose another "
+                                        "name" % (what, path, source))
+
+
 def check_outputs(input_path, out, report, what):
     """Refuse outputs that overwrite the input or each other, or cannot be written."""
     from freecad_micropattern.engine.writers import check_writable
 
-    for target in (out, report):
-        if os.path.exists(target) and os.path.samefile(target, input_path):
-            raise MicroPatternError("the output %s would overwrite the input file" % target)
-    if out == report:
-        raise MicroPatternError("%s and the report cannot both be %s" % (what, out))
+    check_paths([("the input file", input_path)], [(what, out), ("the report", report)])
     check_writable(out)
     check_writable(report)
 
 
 def prepare_job(input, settings_values, faces="all", out=None, report=None, header=True,
-                signs=(1, 1, 1), offset=(0, 0, 0), machine_options=None):
+                signs=(1, 1, 1), offset=(0, 0, 0), machine_options=None, plot=None,
+                inputs=()):
     """Validate everything that can be checked before the heavy work.
 
     machine_options: dict of :func:`engine.machining.machine_job` arguments (machine,
-    order, tolerance, extended, gcode, gcode_options) or None.
+    order, tolerance, extended, gcode, gcode_options) or None; plot: the picture's
+    path or None; inputs: more ``(what, path)`` the run reads (a batch's job file).
+    Every output must differ from every other and from every file the run reads.
     Raises MicroPatternError (or SettingsError) with the first problem.
     """
     from freecad_micropattern.engine import machine
@@ -94,8 +123,26 @@ def prepare_job(input, settings_values, faces="all", out=None, report=None, head
         from freecad_micropattern.engine import machining
 
         mjob = machining.machine_job(signs=signs, offset=offset, **machine_options)
-        if mjob is not None and mjob.gcode in (out_path, report_path, input_path):
-            raise MicroPatternError("the G-code file %s would overwrite another file of this run"
-                                    % mjob.gcode)
+    plot = os.path.abspath(plot) if plot else None
+    _check_run_paths(input_path, out_path, report_path, mjob, machine_options, plot, inputs)
     return Job(input_path, settings, faces.strip(), out_path, report_path, bool(header),
-               signs, offset, mjob)
+               signs, offset, mjob, plot)
+
+
+def _check_run_paths(input_path, out_path, report_path, mjob, machine_options, plot, inputs):
+    """check_paths for every file a pattern run reads and writes."""
+    from freecad_micropattern.engine import machining
+
+    reads = [("the input file", input_path)] + list(inputs)
+    machine = (machine_options or {}).get("machine")
+    if isinstance(machine, str) and os.path.isfile(machine):
+        reads.append(("the machine profile", machine))
+    writes = [("the CSV", out_path), ("the report", report_path), ("the plot", plot)]
+    if mjob is not None:
+        writes += [("the G-code file", mjob.gcode),
+                   ("the machine sidecar", machining.default_sidecar_path(out_path))]
+    check_paths(reads, writes)
+    if plot:
+        from freecad_micropattern.engine.writers import check_writable
+
+        check_writable(plot)

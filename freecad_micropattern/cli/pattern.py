@@ -1,6 +1,5 @@
 """The ``pattern`` subcommand: pattern one file, write the machine CSV and a JSON report."""
 
-import os
 
 from .arguments import (add_input_arguments, add_machine_arguments, machine_options_of,
                         settings_values_of, triple)
@@ -45,12 +44,8 @@ def cmd_pattern(args):
     """Run ``pattern``; returns the exit code (errors raise MicroPatternError)."""
     job = prepare_job(args.input, settings_values_of(args), faces=args.faces, out=args.out,
                       report=args.report, header=not args.no_header, signs=args.signs,
-                      offset=args.offset, machine_options=machine_options_of(args))
-    if getattr(args, "plot", None):
-        from freecad_micropattern.engine.writers import check_writable
-
-        job.plot = os.path.abspath(args.plot)
-        check_writable(job.plot)
+                      offset=args.offset, machine_options=machine_options_of(args),
+                      plot=getattr(args, "plot", None))
     progress = Progress("pattern", quiet=args.quiet)
     report = run_job(job, progress)
     if not args.quiet:
