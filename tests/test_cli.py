@@ -949,3 +949,17 @@ def test_batch_jobs_never_write_over_the_job_file_inputs_or_each_other(tmp_path)
     kept = path.read_bytes()
     bad(run_cli("batch", path), "the combined report %s would overwrite the job file" % path)
     assert path.read_bytes() == kept
+
+
+def test_an_all_unreachable_pattern_gives_no_program_and_keeps_the_earlier_files(tmp_path):
+    """Every point beyond the limits: exit 2 with the reason of a point, and the CSV, report,
+    program and sidecar of the earlier run stay as they were (a program that only rapids
+    and homes the rotaries used to be written, exit 0)."""
+    args = ("pattern", ARC_STL, "--pitch", "1", "--out", tmp_path / "u.csv", "--machine",
+            "linuxcnc-xyzbc-trt", "--gcode", tmp_path / "u.ngc")
+    ok(run_cli(*args))
+    before = _snapshot(tmp_path)
+    assert sorted(before) == ["u.csv", "u.json", "u.machine.json", "u.ngc"]
+    bad(run_cli(*args, "--max-a", "0.001"), "no point of the pattern is reachable on "
+        "linuxcnc-xyzbc-trt (all ", "exceeds the maximum B of 0.001°", "no file was written")
+    assert _snapshot(tmp_path) == before

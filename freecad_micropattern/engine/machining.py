@@ -203,6 +203,15 @@ def run(mjob, points, normals, rows, max_tilt, csv_path, header=True, sidecar_pa
                      max_tilt, mjob.gcode_options if mjob.gcode else None,
                      compare=mjob.order != "none" or mjob.gcode is not None)
     timings = {"plan": time.perf_counter() - t0}
+    sol = plan.solution
+    if mjob.gcode and len(points) and not np.any(sol.reachable):
+        first = int(np.flatnonzero(~sol.reachable)[0])
+        raise MicroPatternError(
+            "no point of the pattern is reachable on %s (all %d unreachable; point %d: %s): "
+            "no G-code program can drill them, and no file was written; widen the limits "
+            "(--max-a, the profile) or choose another machine" % (
+                mjob.profile.name, len(points), first, sol.reasons.get(first, "unreachable")),
+            setting="machine")
     t = time.perf_counter()
     write_csv(csv_path, plan, header=header, extended=mjob.extended)
     timings["write_csv"] = time.perf_counter() - t
