@@ -226,3 +226,53 @@ def test_safe_height_stops_at_the_z_limit_with_a_warning(tmp_path):
     assert res.ok, res.problems[:5]
     assert "(WARNING: clearing the patterned points' swing" in prog.text
     assert prog.info["warnings"] and prog.info["safe_z"] == 120.0
+
+
+def _profile_plan(**changes):
+    """A plan of 30 reachable points on linuxcnc-xyzac-trt with the profile changed."""
+    rng = np.random.default_rng(4)
+    v = rng.normal(size=(30, 3))
+    v[:, 2] = np.abs(v[:, 2]) + 1.0
+    v /= np.linalg.norm(v, axis=1)[:, None]
+    prof = load_profile("linuxcnc-xyzac-trt").replace(**changes)
+    return ordering.plan_machining(20.0 * v, v, prof, compare=False)
+
+
+@pytest.mark.parametrize("changes, words", [
+    ({"safe_z": 500.0}, ["would command Z500 on line", "outside the Z limits [-120, 120]"]),
+    ({"safe_z": -50.0}, ["the rotations would run at Z-50, below the holes' R planes",
+                         "raise safe_z"]),
+])
+def test_a_program_outside_the_machine_limits_is_refused(changes, words):
+    """Safe heights are checked like drilled poses (issue 14): a safe_z beyond the Z limits,
+    or below the R planes (the tool in the part while the table turns), gives no program."""
+    plan = _profile_plan(**changes)
+    with pytest.raises(MicroPatternError) as info:
+        gcode.make_program(plan, gcode.GcodeOptions())
+    for word in words:
+        assert word in str(info.value)
+    assert info.value.setting == "machine"
+
+
+def test_every_word_of_the_programs_written_is_inside_the_limits(tmp_path):
+    """The programs the product writes pass the same check word by word (read back by
+    LinuxCNC's rs274 where it is installed, like the other program tests)."""
+    plan = _profile_plan()
+    prog = gcode.make_program(plan, gcode.GcodeOptions())
+    gcode.check_limits(prog.lines, plan.solution.profile, gcode.GcodeOptions().validated())
+    prof = plan.solution.profile
+    lo, hi = prof.tilt_limits
+    tilts = [float(w[1:]) for line in prog.lines if not line.startswith("(")
+             for w in line.split() if w.startswith(prof.tilt_letter)]
+    assert tilts and all(lo <= t <= hi for t in tilts)
+
+
+def test_a_tilt_range_without_zero_homes_to_its_nearest_limit():
+    """The end block homes the rotaries to 0, or to the limit nearest 0 when the range excludes
+    it (the program used to command A0 outside the limits)."""
+    plan = _profile_plan(limits={"A": [5, 100]})
+    reachable = plan.solution.reachable
+    if not reachable.any():
+        pytest.skip("no point reachable with A in [5, 100]")
+    prog = gcode.make_program(plan, gcode.GcodeOptions())
+    assert prog.lines[-2].startswith("G0 A5 C0")

@@ -26,12 +26,15 @@ Machine XYZ are computed from the *rounded* angles that are printed, so the pose
 controller gets puts the tool on the point.
 """
 
+import math
+import re
 from dataclasses import dataclass, field, replace
 from typing import Optional
 
 import numpy as np
 
 from .errors import MicroPatternError, check_choice
+from .tolerances import LIMIT_EPS as LIMIT_SLACK
 from .gcode_moves import plan_moves, round_words
 from .gcode_post import TCP_SWITCH, Post
 from .gcode_post import NumberFormat as _Fmt
@@ -186,7 +189,50 @@ def make_program(plan, options=None, title=""):
         opt = replace(opt, title=title)
     moves, info, order = plan_moves(plan, opt)
     lines = Post(opt.dialect, opt.decimals, opt.tool).lines(moves)
+    check_limits(lines, plan.solution.profile, opt)
     return Program(lines, order.copy(), info)
+
+
+_WORD = re.compile(r"(?<![A-Z])([XYZRABC])([-+]?(?:\d+\.?\d*|\.\d+))")
+_COMMENT = re.compile(r"\([^)]*\)|;.*$")
+
+
+def check_limits(lines, prof, opt):
+    """Refuse a program that commands a position outside the profile's limits.
+
+    Every rotary word (the profile's tilt and rotary letters) against its
+    limits; in a 3+2 program (machine coordinates) every X, Y, Z and R word
+    against the linear limits, and the rotations' safe Z above every hole's
+    R plane.  Raises MicroPatternError naming the line.
+    """
+    limits = {prof.tilt_letter: prof.tilt_limits, prof.rot_letter: prof.rot_limits}
+    if not opt.is_tcp:
+        limits.update({"X": prof.linear_limits[0], "Y": prof.linear_limits[1],
+                       "Z": prof.linear_limits[2], "R": prof.linear_limits[2]})
+    lowest_rotation_z, highest_r = math.inf, -math.inf
+    z_now = None
+    for number, line in enumerate(lines, 1):
+        code = _COMMENT.sub("", line)
+        words = {letter: float(value) for letter, value in _WORD.findall(code)}
+        for letter, value in words.items():
+            lo, hi = limits.get(letter, (-math.inf, math.inf))
+            if not lo - LIMIT_SLACK <= value <= hi + LIMIT_SLACK:
+                raise MicroPatternError(
+                    "the program would command %s%g on line %d (%s), outside the %s limits "
+                    "[%g, %g] of machine profile %s; nothing was written" % (
+                        letter, value, number, code.strip(), letter, lo, hi, prof.name),
+                    setting="machine")
+        z_now = words.get("Z", z_now)
+        if "R" in words:
+            highest_r = max(highest_r, words["R"])
+        if z_now is not None and (prof.tilt_letter in words or prof.rot_letter in words):
+            lowest_rotation_z = min(lowest_rotation_z, z_now)
+    if not opt.is_tcp and lowest_rotation_z < highest_r - LIMIT_SLACK:
+        raise MicroPatternError(
+            "the rotations would run at Z%g, below the holes' R planes (up to Z%g): the tool "
+            "would be in the part while it turns; raise safe_z in machine profile %s; "
+            "nothing was written" % (lowest_rotation_z, highest_r, prof.name),
+            setting="machine")
 
 
 def write_program(path, program):

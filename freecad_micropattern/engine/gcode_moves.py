@@ -136,7 +136,9 @@ def _end_block(opt, w, home_z):
     moves = [("rapid", (("Z", home_z),))]
     if opt.cycle != "laser" and opt.spindle > 0:
         moves.append(("spindle_off",))
-    moves.append(("rapid", ((w.tl, 0.0), (w.rl, 0.0))))
+    # home the rotaries: 0, or the limit nearest it where a range excludes 0
+    home = [min(max(0.0, lo), hi) for lo, hi in (w.prof.tilt_limits, w.prof.rot_limits)]
+    moves.append(("rapid", ((w.tl, home[0]), (w.rl, home[1]))))
     moves.append(("end",))
     return moves
 
