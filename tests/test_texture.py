@@ -192,7 +192,7 @@ def test_step_round_trip_keeps_the_volume(tmp_path):
     back = Part.read(path)
     assert len(back.Solids) == 1 and back.isValid()
     assert back.Volume == pytest.approx(res.shape.Volume, rel=1e-9)
-    assert not [f for f in os.listdir(str(tmp_path)) if f.startswith(".texture-")]
+    assert os.listdir(str(tmp_path)) == ["textured.step"]           # no temporary left
 
 
 def test_skip_boundary_and_boundary_features():

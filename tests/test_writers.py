@@ -228,3 +228,37 @@ def test_machine_and_writers_import_without_freecad():
             "assert 'FreeCAD' not in sys.modules and 'Part' not in sys.modules")
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     subprocess.run([sys.executable, "-c", code], cwd=root, check=True)
+
+
+def test_a_run_killed_during_a_write_leaves_a_temporary_the_next_run_removes(tmp_path):
+    """kill -9 while a large CSV is written: the old file stays whole, the temporary file left
+    is named for the file and the dead process, and the next write of that file removes it
+    (a live writer's temporary is left alone)."""
+    import signal
+    import subprocess
+    import sys
+
+    target = tmp_path / "big.csv"
+    target.write_text("the earlier result\n")
+    script = ("import sys, time\n"
+              "from freecad_micropattern.engine.writers import atomic_write\n"
+              "def slow(handle):\n"
+              "    handle.write('x' * 1000000)\n"
+              "    handle.flush()\n"
+              "    print('writing', flush=True)\n"
+              "    time.sleep(60)\n"
+              "atomic_write(sys.argv[1], slow)\n")
+    repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    proc = subprocess.Popen([sys.executable, "-c", script, str(target)], stdout=subprocess.PIPE,
+                            text=True, env=dict(os.environ, PYTHONPATH=repo))
+    assert proc.stdout.readline().strip() == "writing"
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    left = [n for n in os.listdir(str(tmp_path)) if n != "big.csv"]
+    assert len(left) == 1 and left[0].startswith(".big.csv.pid%d." % proc.pid)
+    assert left[0].endswith(".tmp") and target.read_text() == "the earlier result\n"
+    mine = tmp_path / (".big.csv.pid%d.keep.tmp" % os.getpid())      # a live writer's
+    mine.write_text("in progress")
+    atomic_write(str(target), lambda h: h.write("the new result\n"))
+    assert sorted(os.listdir(str(tmp_path))) == sorted(["big.csv", mine.name])
+    assert target.read_text() == "the new result\n"

@@ -96,6 +96,50 @@ def _final_mode(name):
         return 0o666 & ~umask
 
 
+def temporary_prefix(path):
+    """How the temporary files of ``path`` start: ``.NAME.pid<this process>.`` (hidden, and
+    recognisable: :func:`remove_stale_temporaries` knows whose they are)."""
+    return ".%s.pid%d." % (os.path.basename(path), os.getpid())
+
+
+def _alive(pid):
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OSError):
+        return True                     # someone else's process: leave its files alone
+    return True
+
+
+def remove_stale_temporaries(path):
+    """Remove the temporary files of ``path`` that a killed run left (its process is gone).
+
+    Returns how many were removed.  A run killed with ``kill -9`` (or a power
+    cut) during a large write leaves ``.NAME.pid<pid>.XXXX.tmp`` beside NAME;
+    the next run writing NAME clears them.
+    """
+    folder, base = _folder_of(path), os.path.basename(path)
+    head = "." + base + ".pid"
+    removed = 0
+    try:
+        names = os.listdir(folder)
+    except OSError:
+        return 0
+    for entry in names:
+        if not (entry.startswith(head) and entry.endswith((".tmp", ".tmp.step"))):
+            continue
+        pid = entry[len(head):].split(".", 1)[0]
+        if not pid.isdigit() or _alive(int(pid)):
+            continue
+        try:
+            os.unlink(os.path.join(folder, entry))
+            removed += 1
+        except OSError:
+            pass
+    return removed
+
+
 def atomic_write(path, write_fn, mode="w"):
     """Write ``path`` through ``write_fn(handle)`` without ever leaving it half-written.
 
@@ -110,9 +154,9 @@ def atomic_write(path, write_fn, mode="w"):
         raise ValueError("mode must be 'w' or 'wb', got %r" % (mode,))
     name = check_writable(path)
     folder = _folder_of(name)
+    remove_stale_temporaries(name)
     try:
-        fd, tmp = tempfile.mkstemp(prefix="." + os.path.basename(name) + ".",
-                                   suffix=".tmp", dir=folder)
+        fd, tmp = tempfile.mkstemp(prefix=temporary_prefix(name), suffix=".tmp", dir=folder)
     except OSError as exc:
         raise MicroPatternError("cannot write %s: %s" % (name, exc.strerror or exc)) from None
     try:

@@ -83,11 +83,14 @@ def write_step(shape, path):
 
 def export_step(shape, path):
     """Write ``shape`` to a STEP file atomically (temporary file in the same folder, renamed)."""
-    from ...engine.writers import check_writable
+    from ...engine.writers import check_writable, remove_stale_temporaries, temporary_prefix
 
     name = check_writable(path)
     folder = os.path.dirname(name)
-    handle, tmp = tempfile.mkstemp(prefix=".texture-", suffix=".step", dir=folder)
+    remove_stale_temporaries(name)
+    # the name ends in .step: FreeCAD picks the writer by the extension
+    handle, tmp = tempfile.mkstemp(prefix=temporary_prefix(name), suffix=".tmp.step",
+                                   dir=folder)
     os.close(handle)
     try:
         write_step(shape, tmp)
