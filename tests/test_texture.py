@@ -502,3 +502,24 @@ def test_the_same_solid_gives_the_same_step_bytes_however_many_files_were_writte
     assert b"'MicroPattern texture'" in first
     assert all(open(p, "rb").read() == first for p in paths[1:])
     assert all(os.listdir(os.path.dirname(p)) == ["box.step"] for p in paths)
+
+
+@pytest.mark.parametrize("booleans_measure, ok", [(0.5, True), (0.9, False), (None, None)])
+def test_a_mix_of_direct_and_boolean_features_is_still_decided(booleans_measure, ok):
+    """When the solid's volume is within OpenCASCADE's accuracy but not the tolerance, the
+    direct features are measured by their faces and the Boolean ones each by its own Boolean:
+    a right sum passes, a wrong one fails; only overlapping Boolean features stay undecided."""
+    from freecad_micropattern.cad.texture import checks
+
+    vol = np.array([1.0, 1.0, 0.25, 0.25])               # expected per feature, mm³
+    built = np.ones(4, dtype=bool)
+    out = {"notes": [], "expected": 2.5, "ok": False}
+    checks._remeasure(out, vol, built, 1e-3, 1000.0,
+                      lambda: (np.array([0, 1]), np.array([1.0, 1.0])), None,
+                      lambda which: booleans_measure)
+    assert out["ok"] is ok
+    if ok is not None:
+        assert out["checked_by"] == "features one by one"
+        assert "2 made by Booleans each by its own Boolean" in out["notes"][-1]
+    else:
+        assert out["checked_by"] == "not decidable"

@@ -193,12 +193,22 @@ def _relative(measured, expected):
     return (measured - expected) / expected if expected > 0 else float("nan")
 
 
-def _remeasure(out, vol, built, tol, before, local, difference):
+def boolean_volumes(solid, spec, loc, which, above):
+    """mm³ the features ``which`` ((N,) bool) remove (add), each by its own Boolean with the
+    untextured solid: their exact sum when no two of them overlap."""
+    vol = np.zeros(len(loc.points))
+    _measured_one_by_one(solid, spec, loc, vol, which, local_tool(spec, above))
+    return float(vol[which].sum())
+
+
+def _remeasure(out, vol, built, tol, before, local, difference, booleans=None):
     """The measured volume again, by the features themselves or one Boolean difference.
 
     Called when the solid's volume misses the tolerance by no more than
     OpenCASCADE's own accuracy (about 1 ms a feature, so only then); updates
-    ``out`` (``ok``, ``checked_by``, ``notes`` ...).
+    ``out`` (``ok``, ``checked_by``, ``notes`` ...).  ``booleans(which)``: the
+    volume of the Boolean-made features ``which``, each by its own Boolean (None
+    when they overlap), so a mix of direct and Boolean features is decided too.
     """
     notes, expected = out["notes"], out["expected"]
     notes.append("the solid's volume misses the tolerance by less than OpenCASCADE's "
@@ -225,6 +235,17 @@ def _remeasure(out, vol, built, tol, before, local, difference):
                     "checked_by": "features one by one"})
         notes.append("the %d features were measured one by one (each feature's faces with the "
                      "part of the face inside its rim)" % len(idx))
+    elif len(idx) and booleans is not None and \
+            0 < np.count_nonzero(others) <= EXACT_BOOLEAN_LIMIT and \
+            (extra := booleans(others)) is not None:
+        measured = float(lens.sum()) + extra
+        rel_mixed = _relative(measured, expected)
+        out.update({"feature_sum": measured, "feature_relative_error": rel_mixed,
+                    "ok": bool(abs(rel_mixed) <= tol), "measured_relative_error": rel_mixed,
+                    "checked_by": "features one by one"})
+        notes.append("the %d direct features were measured one by one by their own faces, the "
+                     "%d made by Booleans each by its own Boolean with the part"
+                     % (len(idx), int(np.count_nonzero(others))))
     else:
         out.update({"ok": None, "checked_by": "not decidable"})
         notes.append("%d features made by Booleans cannot be measured one by one: the volume "
@@ -233,7 +254,7 @@ def _remeasure(out, vol, built, tol, before, local, difference):
 
 
 def volume_check(solid, spec, infos, loc, kappa, built, boundary, pairs, above,
-                 before, after, local=None, difference=None):
+                 before, after, local=None, difference=None, booleans=None):
     """The expected volume change against the measured one (the report's ``volume`` dict).
 
     The measured change is the solid's volume before minus after (after minus
@@ -256,5 +277,5 @@ def volume_check(solid, spec, infos, loc, kappa, built, boundary, pairs, above,
            "tolerance": tol, "ok": ok, "checked_by": "solid volume",
            "notes": notes, "per_feature_planar_mm3": planar_volume(spec)}
     if ok is False and abs(change - expected) <= OCC_VOLUME_ACCURACY * abs(before):
-        _remeasure(out, vol, built, tol, before, local, difference)
+        _remeasure(out, vol, built, tol, before, local, difference, booleans)
     return out

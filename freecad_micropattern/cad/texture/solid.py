@@ -33,7 +33,8 @@ import numpy as np
 from ...engine.tolerances import FACE_LOOKUP_AREA_EPS, FACE_LOOKUP_CENTRE_EPS, ON_FACE_TOLERANCE
 from ..freecad_env import import_freecad
 from . import build
-from .checks import check_shape, lens_volumes, make_report, raise_problems, volume_check
+from .checks import (boolean_volumes, check_shape, lens_volumes, make_report, raise_problems,
+                     volume_check)
 from .classify import classify, plan_direct, solve_all_rims, warnings_of
 from .construct import (assemble, build_direct, cut_booleans, split_tiles, tiled_faces,
                         tool_reach)
@@ -187,7 +188,9 @@ def _checked_result(shape, solid, spec, infos, loc, rims, cls, plan, built, abov
         solid, spec, infos, loc, rims.kappa, built | boolean, cls.boundary & ~cls.skipped,
         cls.pairs, above, before, after,
         lambda: lens_volumes(spec, infos, loc, plan.direct, edges, faces),
-        lambda: (solid_out.cut(solid) if spec.fuse else solid.cut(solid_out)).Volume)
+        lambda: (solid_out.cut(solid) if spec.fuse else solid.cut(solid_out)).Volume,
+        lambda which: None if np.any(cls.overlapping[which])
+        else boolean_volumes(solid, spec, loc, which, above))
     return solid_out
 
 
