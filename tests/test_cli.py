@@ -963,3 +963,31 @@ def test_an_all_unreachable_pattern_gives_no_program_and_keeps_the_earlier_files
     bad(run_cli(*args, "--max-a", "0.001"), "no point of the pattern is reachable on "
         "linuxcnc-xyzbc-trt (all ", "exceeds the maximum B of 0.001°", "no file was written")
     assert _snapshot(tmp_path) == before
+
+
+def test_a_write_that_fails_late_leaves_the_earlier_outputs_whole(tmp_path):
+    """The disk full (the file size limit of the process) while the plot is written, after
+    the CSV, program and sidecar: exit 2 naming the file, and the earlier run's CSV, program,
+    sidecar, plot and report are all still there, unchanged, with no temporary left (the CSV
+    used to be replaced already: a new CSV beside an old report)."""
+    import resource
+    import signal
+
+    args = ["pattern", ARC_STL, "--out", tmp_path / "p.csv", "--plot", tmp_path / "p.png",
+            "--machine", "linuxcnc-xyzbc-trt", "--gcode", tmp_path / "p.ngc"]
+    ok(run_cli(*args, "--pitch", "1"))
+    before = _snapshot(tmp_path)
+    sizes = {name: len(data) for name, data in before.items()}
+    assert sizes["p.png"] > 100_000 > sizes["p.csv"]          # the plot is the one that fails
+
+    def small_disk():
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)         # a write fails with EFBIG
+        resource.setrlimit(resource.RLIMIT_FSIZE, (100_000, 100_000))
+
+    env = dict(os.environ, PYTHONPATH=REPO, PYTHONDONTWRITEBYTECODE="1")
+    proc = subprocess.run([PY, "-m", "freecad_micropattern"] + [str(a) for a in args]
+                          + ["--pitch", "0.8"], capture_output=True, text=True, env=env,
+                          cwd=str(tmp_path), preexec_fn=small_disk, timeout=600)
+    bad(proc, "cannot write %s" % (tmp_path / "p.png"))
+    assert _snapshot(tmp_path) == before
+    assert sorted(os.listdir(str(tmp_path))) == sorted(before)

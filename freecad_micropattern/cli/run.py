@@ -126,6 +126,14 @@ def run_job(job, progress, command="pattern"):
     t0 = time.perf_counter()
     # Through the module, so that a test can replace compute_pattern.
     outcome = compute.compute_pattern(job, progress)
+    with writers.transaction():         # the CSV, program, sidecar, plot and report: all or none
+        return _write_outputs(job, outcome, progress, command, t0)
+
+
+def _write_outputs(job, outcome, progress, command, t0):
+    """Solve the machine and write every output of a run (inside one write transaction)."""
+    from freecad_micropattern.engine import writers
+
     n = len(outcome.points)
     solved, machine, machine_report, machine_timings = _machine(job, outcome, progress)
     timings = dict(outcome.timings)

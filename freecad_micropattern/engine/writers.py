@@ -12,12 +12,14 @@ million 11-column rows, against about 4 s for ``%.15g`` formatting).
 Values of 1e8 or more, and non-finite values, fall back to Python's ``repr``.
 """
 
+import contextlib
 import io
 import json
 import math
 import os
 import stat
 import tempfile
+import threading
 from typing import Optional, Union
 
 import numpy as np
@@ -140,6 +142,47 @@ def remove_stale_temporaries(path):
     return removed
 
 
+_PENDING = threading.local()
+
+
+@contextlib.contextmanager
+def transaction():
+    """Write several files as one: inside, :func:`atomic_write` leaves every file in its
+    temporary; they are renamed into place, in order, only when the block ends without an
+    exception (on one, every temporary is removed and every old file stays).
+
+    A full disk while the last file is written therefore leaves the earlier set whole,
+    not a new CSV beside an old report.  Nested transactions join the outer one.
+    """
+    outer = getattr(_PENDING, "files", None)
+    if outer is not None:
+        yield
+        return
+    _PENDING.files = files = []
+    try:
+        yield
+    except BaseException:
+        _PENDING.files = None
+        for tmp, _ in files:
+            try:
+                os.unlink(tmp)
+            except OSError:
+                pass
+        raise
+    _PENDING.files = None
+    for i, (tmp, name) in enumerate(files):
+        try:
+            os.replace(tmp, name)
+        except OSError as exc:
+            for rest, _ in files[i:]:
+                try:
+                    os.unlink(rest)
+                except OSError:
+                    pass
+            raise MicroPatternError("cannot write %s: %s" % (name, exc.strerror or exc)) \
+                from exc
+
+
 def atomic_write(path, write_fn, mode="w"):
     """Write ``path`` through ``write_fn(handle)`` without ever leaving it half-written.
 
@@ -169,7 +212,11 @@ def atomic_write(path, write_fn, mode="w"):
             handle.flush()
             os.fsync(handle.fileno())
         os.chmod(tmp, _final_mode(name))
-        os.replace(tmp, name)
+        pending = getattr(_PENDING, "files", None)
+        if pending is None:
+            os.replace(tmp, name)
+        else:
+            pending.append((tmp, name))         # renamed when the transaction ends
     except BaseException as exc:
         try:
             os.unlink(tmp)
