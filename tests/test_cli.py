@@ -991,3 +991,22 @@ def test_a_write_that_fails_late_leaves_the_earlier_outputs_whole(tmp_path):
     bad(proc, "cannot write %s" % (tmp_path / "p.png"))
     assert _snapshot(tmp_path) == before
     assert sorted(os.listdir(str(tmp_path))) == sorted(before)
+
+
+@pytest.mark.parametrize("method", ["auto", "slicing-chain", "geodesic"])
+def test_margin_is_the_distance_kept_from_the_boundary(tmp_path, method):
+    """--margin measured, not just recorded: on the thesis plate (50 × 20 mm, z = 0) the
+    points keep the margin from the plate's edge and come within a pitch of it (issue 14:
+    --margin 0 and 5 gave byte-identical CSVs)."""
+    seen = {}
+    for margin in ("0", "2", "5"):
+        out = tmp_path / ("m%s.csv" % margin)
+        ok(run_cli("pattern", PLANE_STL, "--pitch", "1", "--margin", margin, "--method", method,
+                   "--out", out))
+        _, data = read_machine_csv(out)
+        xy = data[:, 5:7]                                   # the points' CAD x, y
+        gap = np.minimum(25.0 - np.abs(xy[:, 0]), 10.0 - np.abs(xy[:, 1]))
+        m = float(margin)
+        assert gap.min() >= m - 1e-6 and gap.min() <= m + 1.0, (margin, gap.min())
+        seen[margin] = len(xy)
+    assert seen["0"] > seen["2"] > seen["5"]

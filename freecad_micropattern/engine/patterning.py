@@ -10,6 +10,7 @@ from . import layouts, methods
 from .errors import SettingsError
 from .mesh import TriMesh
 from .normals import normals_at, normals_on_segments, vertex_normals
+from .samples import drop_near_boundary
 from .settings import Settings, parse_direction
 from .topology import Topology, build_topology
 
@@ -139,7 +140,9 @@ def _run_method(topology, settings, direction, method=None, pitch=None, cache=No
     from . import surface_rows
 
     d = settings.pitch if pitch is None else pitch
-    m = settings.margin_mm if pitch is None else d / 2.0
+    # a candidate evaluated at a coarser pitch keeps the margin in proportion (at the real
+    # pitch it is the user's margin: the best candidate's points may be the result)
+    m = settings.margin_mm * d / settings.pitch
     mode = settings.placement
     method = settings.method if method is None else method
     layout = settings.layout_used
@@ -147,11 +150,15 @@ def _run_method(topology, settings, direction, method=None, pitch=None, cache=No
         return methods.direct(topology, d, m)
     if method == "slicing":
         return methods.slicing(topology, direction, d, m, mode)
+    # the rows' own rule keeps m only at chain ends (along the row): points nearer the
+    # boundary than m across it (rows oblique to an edge) are left out, as on geodesic rows
     if method == "slicing-chain":
-        return methods.slicing_chain(topology, direction, d, m, mode, layout)
+        return drop_near_boundary(methods.slicing_chain(topology, direction, d, m, mode,
+                                                        layout), topology, m)[0]
     if method == "slicing-chain-modified":
         cut = parse_direction(settings.cut_direction, "cut_direction")
-        return methods.slicing_chain_modified(topology, direction, d, m, mode, cut)
+        return drop_near_boundary(methods.slicing_chain_modified(topology, direction, d, m, mode,
+                                                                 cut), topology, m)[0]
     if method == "geodesic":
         return surface_rows.geodesic_rows(topology, direction, d, m, layout if layout != "rows" or
                                           settings.layout == "rows" else "square",

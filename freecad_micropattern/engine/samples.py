@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import levelset
+from .tolerances import MARGIN_SLACK
 
 
 @dataclass
@@ -55,3 +56,28 @@ def samples_from_placed(topology, segs, placed):
     row = segs.seg_level[placed.seg]
     return Samples(tri, None, placed.points, row, placed.chain, {}, placed.seg, placed.frac,
                    segs, topology)
+
+
+def subset(samples, keep):
+    """The samples where ``keep`` (N,) bool is True."""
+    return Samples(samples.tri[keep], None if samples.bary_ is None else samples.bary_[keep],
+                   samples.points[keep], samples.row[keep], samples.chain[keep], dict(samples.info),
+                   samples.seg[keep], samples.frac[keep], samples.segs, samples.topology)
+
+
+def drop_near_boundary(samples, topology, margin):
+    """(samples, dropped count): points nearer the boundary than the margin left out.
+
+    A row may run along the boundary (where the boundary is nearly at one distance
+    from the seed): the arc-length margin only guards row ends.
+    """
+    if not (len(topology.boundary_edges) and len(samples.points) and margin > 0):
+        return samples, 0
+    from .quality import distance_to_boundary
+
+    gap = distance_to_boundary(samples.points, topology, margin / 2.0, max_distance=margin)
+    keep = gap >= margin * (1.0 - MARGIN_SLACK)
+    n_edge = int((~keep).sum())
+    if n_edge:
+        samples = subset(samples, keep)
+    return samples, n_edge

@@ -28,9 +28,8 @@ from . import chains as chains_mod
 from . import layouts, levelset
 from .geodesic import distance_from_seeds
 from .layouts import anchor_plane
-from .samples import Samples, samples_from_placed
+from .samples import drop_near_boundary, samples_from_placed
 from .placement import place_along_chains
-from .tolerances import MARGIN_SLACK
 
 SEEDS = ("plane", "boundary")
 
@@ -88,13 +87,6 @@ def boundary_seeds(topology, field):
     return sel, np.zeros(len(sel))
 
 
-def _subset(samples, keep):
-    """The samples where ``keep`` (N,) bool is True."""
-    return Samples(samples.tri[keep], None if samples.bary_ is None else samples.bary_[keep],
-                   samples.points[keep], samples.row[keep], samples.chain[keep], dict(samples.info),
-                   samples.seg[keep], samples.frac[keep], samples.segs, samples.topology)
-
-
 def geodesic_rows(topology, direction, pitch, margin, layout="square", seed="plane",
                   seed_vertices=None, cache=None):
     """Rows at equal surface distance from a seed; see the module docstring.
@@ -131,7 +123,7 @@ def geodesic_rows(topology, direction, pitch, margin, layout="square", seed="pla
                                     anchor_plane(topology, u, segs, ch))
     placed = place_along_chains(segs, ch, pitch, margin, layout=lay)
     samples = samples_from_placed(topology, segs, placed)
-    samples, n_edge = _drop_near_boundary(samples, topology, margin)
+    samples, n_edge = drop_near_boundary(samples, topology, margin)
     samples.info.update(ch.report)
     samples.info["dropped_near_boundary"] = n_edge
     dropped = (ch.chain_length < pitch) & (ch.chain_length > 0)
@@ -196,21 +188,3 @@ def _row_levels(phi, f, level0, seed_used, reach, spacing, margin):
     field = np.where(finite, field, np.nan_to_num(field, nan=0.0, posinf=reach + spacing,
                                                    neginf=-reach - spacing))
     return field, levels
-
-
-def _drop_near_boundary(samples, topology, margin):
-    """(samples, dropped count): points nearer the boundary than the margin left out.
-
-    A row may run along the boundary (where the boundary is nearly at one distance
-    from the seed): the arc-length margin only guards row ends.
-    """
-    if not (len(topology.boundary_edges) and len(samples.points) and margin > 0):
-        return samples, 0
-    from .quality import distance_to_boundary
-
-    gap = distance_to_boundary(samples.points, topology, margin / 2.0, max_distance=margin)
-    keep = gap >= margin * (1.0 - MARGIN_SLACK)
-    n_edge = int((~keep).sum())
-    if n_edge:
-        samples = _subset(samples, keep)
-    return samples, n_edge
