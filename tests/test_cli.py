@@ -1010,3 +1010,34 @@ def test_margin_is_the_distance_kept_from_the_boundary(tmp_path, method):
         assert gap.min() >= m - 1e-6 and gap.min() <= m + 1.0, (margin, gap.min())
         seen[margin] = len(xy)
     assert seen["0"] > seen["2"] > seen["5"]
+
+
+@pytest.mark.parametrize("entry, text", [
+    ({"input": None}, "job 1: input must be the path of a mesh or CAD file, got null"),
+    ({"input": PLANE_STL, "tolerance": "x", "machine": "linuxcnc-xyzbc-trt"},
+     "tolerance must be a number of degrees, got 'x'"),
+    ({"input": PLANE_STL, "report": 5}, "job 1: report must be a path, got 5"),
+    ({"input": PLANE_STL, "gcode": "x.ngc", "machine": "linuxcnc-xyzbc-trt",
+      "gcode_options": {"tool": "one"}}, "tool must be a number, got 'one'"),
+    ({"input": PLANE_STL, "gcode": "x.ngc", "machine": "linuxcnc-xyzbc-trt",
+      "gcode_options": {"feed": "5"}}, "feed must be a number in mm/min, got '5'"),
+])
+def test_batch_jobs_with_wrong_json_types_fail_by_name_and_the_others_run(tmp_path, entry,
+                                                                           text):
+    """Wrong JSON types in a job (issue 14: TypeError, ValueError): that job fails with a
+    message naming the key, on stderr even with --quiet; the good job still runs; exit 2."""
+    job = {"defaults": {"pitch": 1}, "jobs": [entry, {"input": PLANE_STL, "out": "good.csv"}]}
+    path = tmp_path / "job.json"
+    path.write_text(json.dumps(job))
+    proc = bad(run_cli("batch", path, "--quiet"), "job 1/2 failed: ", text)
+    assert "internal error" not in proc.stderr + proc.stdout
+    report = load_report(tmp_path / "job_report.json")
+    assert [j["status"] for j in report["jobs"]] == ["failed", "ok"]
+    assert (tmp_path / "good.csv").exists()
+
+
+def test_a_job_file_nested_too_deeply_is_refused(tmp_path):
+    path = tmp_path / "deep.json"
+    path.write_text('{"jobs": [{"input": "a.stl", "pitch": %s%s}]}' % ("[" * 100000,
+                                                                         "]" * 100000))
+    bad(run_cli("batch", path), "nests its arrays or objects too deeply to be a job file")

@@ -1,10 +1,11 @@
 """The ``batch`` subcommand: every job of a job file, one combined report per job file.
 
-A failing job is reported (on stdout and in the combined report) and the
+A failing job is reported (on stderr, also with --quiet, and in the combined report) and the
 others still run; the exit code is then 2 (1 if a job hit an internal error).
 """
 
 import os
+import sys
 import time
 import traceback
 
@@ -123,19 +124,17 @@ def _run_jobs(records, prepared, progress, quiet, debug):
     internal = False
     for i, (record, job) in enumerate(zip(records, prepared), 1):
         if job is None:
-            if not quiet:
-                print("job %d/%d failed: %s" % (i, total, record["error"]))
+            print("job %d/%d failed: %s" % (i, total, record["error"]), file=sys.stderr)
             continue
         if progress.elapsed() > progress.threshold:
             progress.say("job %d/%d (%d%%) %s" % (i, total, 100 * (i - 1) // total,
                                                    os.path.basename(job.input)))
         job_progress = Progress("job %d/%d" % (i, total), quiet=quiet)
         internal = _run_one(record, job, job_progress, debug) or internal
-        if not quiet:
-            if record["status"] == "ok":
-                print("job %d/%d %s" % (i, total, summary_line(record["detail"])))
-            else:
-                print("job %d/%d failed: %s" % (i, total, record["error"]))
+        if record["status"] != "ok":        # errors on stderr, also with --quiet
+            print("job %d/%d failed: %s" % (i, total, record["error"]), file=sys.stderr)
+        elif not quiet:
+            print("job %d/%d %s" % (i, total, summary_line(record["detail"])))
     return internal
 
 

@@ -28,6 +28,9 @@ def load_job_file(path):
     except json.JSONDecodeError as exc:
         raise MicroPatternError("job file %s is not valid JSON: %s (line %d, column %d)"
                                 % (name, exc.msg, exc.lineno, exc.colno)) from None
+    except RecursionError:
+        raise MicroPatternError("job file %s nests its arrays or objects too deeply to be a job "
+                                "file" % name) from None
     if isinstance(spec, list):
         spec = {"jobs": spec}
     if not isinstance(spec, dict):
@@ -80,6 +83,9 @@ def job_from_entry(entry, defaults, base, index):
     machine = merged.get("machine")
     if isinstance(machine, str) and machine.lower().endswith((".json", ".toml")):
         machine = resolve(machine, "machine")       # a profile file, not a built-in name
+    if merged.get("input") is None:
+        raise MicroPatternError("job %d: input must be the path of a mesh or CAD file, got null"
+                                % index)
     return prepare_job(resolve(merged["input"], "input"), settings,
                        faces=merged.get("faces", "all"),
                        out=resolve(merged.get("out"), "out"),

@@ -168,9 +168,14 @@ def machine_job(machine=None, order=None, tolerance=None, extended=False, gcode=
     if order is None:
         order = "optimise" if gcode is not None else "none"
     check_choice("order", order, ordering.ORDERS)
+    if tolerance is not None and (isinstance(tolerance, bool)
+                                  or not isinstance(tolerance, (int, float))):
+        raise MicroPatternError("tolerance must be a number of degrees, got %r" % (tolerance,),
+                                setting="tolerance")
     tol = 0.0 if tolerance is None else float(tolerance)
     if not (0.0 <= tol < 90.0):
-        raise MicroPatternError("tolerance must be >= 0 and < 90 deg, got %g" % tol)
+        raise MicroPatternError("tolerance must be >= 0 and < 90 deg, got %g" % tol,
+                                setting="tolerance")
     if gcode_options is not None and not isinstance(gcode_options, dict):
         raise MicroPatternError("gcode_options must be an object of G-code options, got %r"
                                 % (gcode_options,))
