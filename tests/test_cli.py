@@ -1041,3 +1041,20 @@ def test_a_job_file_nested_too_deeply_is_refused(tmp_path):
     path.write_text('{"jobs": [{"input": "a.stl", "pitch": %s%s}]}' % ("[" * 100000,
                                                                          "]" * 100000))
     bad(run_cli("batch", path), "nests its arrays or objects too deeply to be a job file")
+
+
+def test_all_points_beyond_a_tiny_linear_range_warn_with_the_reason(tmp_path):
+    """A profile whose X/Y/Z range holds no point: exit 0 with an empty CSV and a warning that
+    gives the reason, with or without --quiet (issue 14: an internal TypeError without
+    --quiet, silence with it)."""
+    prof = {"name": "tiny", "topology": "table-AC", "letters": {"tilt": "A", "rot": "C"},
+            "limits": {"A": [-100, 50]}, "pivot": [0, 0, 0],
+            "linear_limits": {"X": [0, 0.001], "Y": [0, 0.001], "Z": [0, 0.001]}}
+    (tmp_path / "tiny.json").write_text(json.dumps(prof))
+    for quiet in ([], ["--quiet"]):
+        proc = ok(run_cli("pattern", ARC_STL, "--pitch", "1", "--out", tmp_path / "t.csv",
+                          "--machine", tmp_path / "tiny.json", *quiet))
+        assert "warning: all 560 points are unreachable (first: no solution inside the " \
+               "limits" in proc.stderr and "outside [0, 0.001] mm" in proc.stderr
+        assert "internal error" not in proc.stderr
+        assert load_report(tmp_path / "t.json")["counts"]["written"] == 0

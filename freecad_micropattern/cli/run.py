@@ -146,9 +146,10 @@ def _write_outputs(job, outcome, progress, command, t0):
         _plot(job, outcome, report, progress)
     with progress.stage("writing %s" % os.path.basename(job.report)):
         writers.write_json(job.report, report)
-    if solved.n_excluded == n and not progress.quiet:
-        sys.stderr.write("warning: all %d points exceed the maximum A of %g°; "
-                         "the CSV has no rows\n" % (n, job.settings.max_a))
+    if n and solved.n_excluded == n:         # said also with --quiet: the CSV is empty
+        first = (report.get("excluded", {}).get("points") or [{}])[0]
+        sys.stderr.write("warning: all %d points are unreachable (first: %s); the CSV has no "
+                         "rows\n" % (n, first.get("reason", "outside the machine's limits")))
     return report
 
 
