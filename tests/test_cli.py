@@ -552,7 +552,7 @@ def test_run_job_with_freecadcmd(tmp_path, freecad_home):
     proc = subprocess.run([FREECADCMD, str(script), str(failing)], cwd=str(tmp_path),
                           capture_output=True, text=True, env=env, timeout=600)
     assert proc.returncode == 2, proc.stdout + proc.stderr
-    assert "input file not found" in proc.stdout
+    assert "input file not found" in proc.stderr          # failed jobs are told on stderr
 
 
 def test_installed_addon_layout(tmp_path, freecad_home):
