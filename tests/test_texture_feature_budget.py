@@ -164,3 +164,22 @@ def test_the_child_builds_exactly_what_the_in_process_build_makes(seal_doc):
     pattern.Pitch = 0.8
     doc.recompute()
     assert tex.Status == "ok" and tex.FeatureCount == pattern.Count < len(points)
+
+
+def test_a_prebuilt_result_is_used_only_for_the_same_inputs(seal_doc):
+    """The task panel builds before the recompute (so its Cancel can be clicked); the
+    recompute takes that result only while the inputs are the ones it was built for."""
+    doc, _, pattern = seal_doc
+    tex = texture_feature.create(pattern, feature="sphere", diameter=0.2, depth=0.01)
+    tex.Proxy.prebuild(tex)
+    built = tex.Proxy.prebuilt[1]
+    doc.recompute()
+    assert tex.Status == "ok" and tex.Proxy.last_result is built
+    assert tex.Proxy.prebuilt is None                       # used once
+    tex.Proxy.prebuild(tex)
+    stale = tex.Proxy.prebuilt[1]
+    tex.Depth = 0.02                                        # changed after the prebuild
+    doc.recompute()
+    assert tex.Status == "ok" and tex.Proxy.last_result is not stale
+    assert tex.Proxy.last_result.report["volume"]["expected"] > \
+        stale.report["volume"]["expected"]

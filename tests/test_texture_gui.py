@@ -71,3 +71,69 @@ def test_texture_command_in_the_gui(tmp_path):
     count, made, status = out["after_pitch"]
     assert status == "ok" and made == count < 100                   # the texture followed
     assert out["undo"][1] == out["undo"][0] - 1                     # undo removed it
+
+
+CANCEL_SCRIPT = textwrap.dedent('''
+    import json, os, time, traceback
+    out = {}
+    try:
+        import FreeCAD, FreeCADGui as Gui
+        from PySide import QtCore, QtGui
+        Gui.activateWorkbench("MicroPatternWorkbench")
+        doc = FreeCAD.newDocument("TextureCancel")
+        doc.UndoMode = 1
+        cyl = doc.addObject("Part::Cylinder", "Cyl")
+        cyl.Radius, cyl.Height = 10, 20
+        doc.recompute()
+        from freecad_micropattern.cad import feature
+        from freecad_micropattern.cad.texture.spec import KINDS
+        from freecad_micropattern.gui.testing import ModalWatchdog, click
+        from freecad_micropattern.gui.view_provider import ViewProviderMicroPattern
+        pat = feature.make_pattern([(cyl, ("Face1",))], pitch=0.8,
+                                   view_provider=ViewProviderMicroPattern)
+        out["points"] = pat.Count
+        Gui.Selection.clearSelection()
+        Gui.Selection.addSelection(doc.Name, pat.Name)
+        Gui.runCommand("MicroPattern_Texture", 0)
+        import gc
+        from freecad_micropattern.gui.texture_panel import TexturePanel
+        panel = [o for o in gc.get_objects() if isinstance(o, TexturePanel)][-1]
+        panel.kind.setCurrentIndex(list(KINDS).index("hole"))     # Booleans: tens of seconds
+        panel.diameter.setValue(0.3)
+        panel.depth.setValue(0.2)
+        names = [o.Name for o in doc.Objects]
+        watchdog = ModalWatchdog()
+        watchdog.expect("message", QtGui.QMessageBox.Ok)
+        clicked = []
+
+        def press():
+            clicked.append(time.time() - t0)
+            click(panel.cancel_button)                # real mouse events, during the build
+
+        t0 = time.time()
+        QtCore.QTimer.singleShot(4000, press)
+        accepted = panel.accept()
+        out["cancel"] = [bool(accepted), time.time() - t0, clicked, panel.cancelled,
+                         [o.Name for o in doc.Objects] == names, watchdog.seen,
+                         watchdog.unexpected]
+        watchdog.stop()
+        Gui.Control.closeDialog()
+    except Exception:
+        out["error"] = traceback.format_exc()
+    with open(os.environ["GUI_OUT"], "w") as fh:
+        json.dump(out, fh)
+    os._exit(0)
+''')
+
+
+@needs_gui
+def test_cancel_texturing_is_clicked_while_the_build_runs(tmp_path):
+    """Issue 15: the Cancel button, clicked with the mouse 4 s into a build that takes tens of
+    seconds, stops it at once (the build runs in a child the panel polls, so the click is not
+    lost to the recompute); the document is as before and the panel says why."""
+    out, _ = run_gui_script(tmp_path, CANCEL_SCRIPT)
+    assert out["points"] > 1000
+    accepted, seconds, clicked, cancelled, unchanged, seen, unexpected = out["cancel"]
+    assert clicked and cancelled and not accepted and unchanged
+    assert seconds < clicked[0] + 5.0
+    assert unexpected == [] and seen and "cancelled" in seen[0][1]

@@ -4,8 +4,9 @@ Opened by ``MicroPattern_Texture`` on a selected pattern (new feature) or by
 double-clicking a texture (edit).  ``Preview`` draws the features as
 instanced Coin shapes without building them; OK builds the textured solid
 inside one undo transaction, in a child process within the feature's
-TimeLimit and MemoryLimit (progress bar; Cancel kills the child and leaves
-the document as it was).  With a density set, the pattern's pitch
+TimeLimit and MemoryLimit, before the recompute (during one FreeCAD swallows
+clicks): progress bar; Cancel kills the child and leaves the document as it
+was.  With a density set, the pattern's pitch
 follows from D (the pattern gets ``DimpleDiameter`` and ``Density``).
 """
 
@@ -31,6 +32,8 @@ class TexturePanel(TaskPanelBase):
     """Task panel; ``obj`` edits an existing texture, ``pattern`` (+ ``tool``) makes a new one."""
 
     FEATURE_TYPE = texture_feature.TYPE
+    #: a failed check or any error of the build is shown and the transaction aborted
+    ABORT_ON = (Exception,)
 
     def __init__(self, obj=None, pattern=None, tool=None):
         self.obj = obj
@@ -188,11 +191,12 @@ class TexturePanel(TaskPanelBase):
         else:
             obj = self.obj
             texture_feature.apply_spec(obj, values)
-        obj.Proxy.progress = self._progress
-        obj.Proxy.cancel = self._poll_cancel
+        if self.use_density.isChecked() and self.pattern is not None:
+            self.pattern.recompute()        # its new pitch, before the texture is built
+        # the build runs here, outside the recompute (whose GUI filter swallows clicks on
+        # Cancel); the recompute then takes the result
+        obj.Proxy.prebuild(obj, self._progress, self._poll_cancel)
         doc.recompute()
-        obj.Proxy.progress = None
-        obj.Proxy.cancel = None
         if obj.Status not in ("ok", "preview"):
             raise MicroPatternError(obj.Status)
         return obj

@@ -255,8 +255,12 @@ class MicroPatternTextureFeature(ProxyState):
                 self._store_preview(obj, solid, t0)
                 return
             points, normals, faces, face_ids = pattern_input(obj)
-            result = self._build(obj, solid, points, normals, spec_from_object(obj), faces,
-                                 face_ids)
+            spec = spec_from_object(obj)
+            pre, self.prebuilt = getattr(self, "prebuilt", None), None
+            if pre is not None and pre[0] == _build_key(solid, points, normals, spec):
+                result = pre[1]             # built by prebuild() just now, for these inputs
+            else:
+                result = self._build(obj, solid, points, normals, spec, faces, face_ids)
         except TextureCheckError as exc:
             self._fail(obj, str(exc), exc.report)
             return
@@ -264,6 +268,33 @@ class MicroPatternTextureFeature(ProxyState):
             self._fail(obj, str(exc))
             return
         self._store(obj, result, time.perf_counter() - t0)
+
+    def prebuild(self, obj, progress=None, cancel=None):
+        """Build the textured solid now, outside a recompute, for the next ``execute``.
+
+        The task panel calls this before ``doc.recompute()``: during a recompute
+        FreeCAD's GUI swallows mouse clicks, so the panel's Cancel could not be
+        pressed; here the panel's ``cancel()`` processes events while the child
+        builds.  ``execute`` then uses the result if its inputs are the same
+        (else it builds again).  Raises what the build raises (a cancelled or
+        stopped build, bad inputs, failed checks); nothing is stored then.
+        """
+        from .solid import one_solid
+
+        self.prebuilt = None
+        base = base_object(obj)
+        if base is None or obj.Preview:
+            return
+        solid = one_solid(global_shape(base), base.Label)
+        points, normals, faces, face_ids = pattern_input(obj)
+        spec = spec_from_object(obj)
+        saved = getattr(self, "progress", None), getattr(self, "cancel", None)
+        self.progress, self.cancel = progress, cancel
+        try:
+            result = self._build(obj, solid, points, normals, spec, faces, face_ids)
+        finally:
+            self.progress, self.cancel = saved
+        self.prebuilt = (_build_key(solid, points, normals, spec), result)
 
     def _build(self, obj, solid, points, normals, spec, faces, face_ids):
         """The :class:`.solid.TextureResult`, built in a child process within the budget.
@@ -331,6 +362,21 @@ class MicroPatternTextureFeature(ProxyState):
         obj.Valid = False
         obj.Report = json.dumps(_summary(report), default=str) if report else ""
         obj.Status = "error: " + message
+
+
+def _build_key(solid, points, normals, spec):
+    """What a build depends on, to tell whether a prebuilt result is still the one to use."""
+    import hashlib
+
+    box = solid.BoundBox
+    digest = hashlib.sha1(np.ascontiguousarray(points, dtype=np.float64).tobytes()
+                          + np.ascontiguousarray(normals, dtype=np.float64).tobytes()).hexdigest()
+    tool = None
+    if spec.tool_shape is not None:
+        tool = (round(spec.tool_shape.Volume, 12), round(spec.tool_shape.Area, 12))
+    return (spec, tool, digest, round(float(solid.Volume), 9), round(float(solid.Area), 9),
+            tuple(round(v, 9) for v in (box.XMin, box.YMin, box.ZMin, box.XMax, box.YMax,
+                                        box.ZMax)))
 
 
 def _summary(rep):
