@@ -1015,7 +1015,7 @@ def test_margin_is_the_distance_kept_from_the_boundary(tmp_path, method):
 @pytest.mark.parametrize("entry, text", [
     ({"input": None}, "job 1: input must be the path of a mesh or CAD file, got null"),
     ({"input": PLANE_STL, "tolerance": "x", "machine": "linuxcnc-xyzbc-trt"},
-     "tolerance must be a number of degrees, got 'x'"),
+     "tolerance must be a number in deg, got 'x'"),
     ({"input": PLANE_STL, "report": 5}, "job 1: report must be a path, got 5"),
     ({"input": PLANE_STL, "gcode": "x.ngc", "machine": "linuxcnc-xyzbc-trt",
       "gcode_options": {"tool": "one"}}, "tool must be a number, got 'one'"),
@@ -1058,3 +1058,11 @@ def test_all_points_beyond_a_tiny_linear_range_warn_with_the_reason(tmp_path):
                "limits" in proc.stderr and "outside [0, 0.001] mm" in proc.stderr
         assert "internal error" not in proc.stderr
         assert load_report(tmp_path / "t.json")["counts"]["written"] == 0
+
+
+def test_a_job_writing_the_combined_report_fails_by_name(tmp_path):
+    job = {"report": "out.csv", "jobs": [{"input": PLANE_STL, "pitch": 1, "out": "out.csv"}]}
+    path = tmp_path / "job.json"
+    path.write_text(json.dumps(job))
+    bad(run_cli("batch", path), "job 1 would write the CSV to %s, the combined report"
+        % (tmp_path / "out.csv"))

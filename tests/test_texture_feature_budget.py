@@ -183,3 +183,35 @@ def test_a_prebuilt_result_is_used_only_for_the_same_inputs(seal_doc):
     assert tex.Status == "ok" and tex.Proxy.last_result is not stale
     assert tex.Proxy.last_result.report["volume"]["expected"] > \
         stale.report["volume"]["expected"]
+
+
+def test_a_build_whose_child_crashes_leaves_freecad_and_the_document_alone(seal_doc):
+    """The child killed by a segmentation fault in the middle of the build (as an
+    OpenCASCADE crash would): this process goes on, the feature's Status says how the child
+    ended, it keeps no result, and nothing is left behind."""
+    import signal
+
+    doc, part, pattern = seal_doc
+    before = _scratch_folders()
+    tex = _slow_texture(pattern)
+    killed = []
+
+    def crash_the_child():
+        pids = _texture_children()
+        if pids and not killed:
+            os.kill(pids[0], signal.SIGSEGV)
+            killed.append(pids[0])
+        return False
+
+    tex.Proxy.cancel = crash_the_child
+    try:
+        doc.recompute()
+    finally:
+        tex.Proxy.cancel = None
+    assert killed
+    # FreeCAD's own SIGSEGV handler in the child turns the signal into exit code 1
+    assert tex.Status.startswith("error: the texture's child process ended ")
+    assert "without saying why" in tex.Status
+    assert "Texture keeps no result and the part is unchanged" in tex.Status
+    assert tex.Proxy.last_result is None and not tex.Valid
+    assert part.Shape.isValid() and _texture_children() == [] and _scratch_folders() == before

@@ -8,7 +8,7 @@ pattern's pitch and see the texture follow; undo.  The script runs inside
 
 import textwrap
 
-from gui_support import needs_gui, run_gui_script
+from gui_support import gui_script, needs_gui, run_gui_script
 
 SCRIPT = textwrap.dedent('''
     import json, os, traceback
@@ -73,56 +73,47 @@ def test_texture_command_in_the_gui(tmp_path):
     assert out["undo"][1] == out["undo"][0] - 1                     # undo removed it
 
 
-CANCEL_SCRIPT = textwrap.dedent('''
-    import json, os, time, traceback
-    out = {}
-    try:
-        import FreeCAD, FreeCADGui as Gui
-        from PySide import QtCore, QtGui
-        Gui.activateWorkbench("MicroPatternWorkbench")
-        doc = FreeCAD.newDocument("TextureCancel")
-        doc.UndoMode = 1
-        cyl = doc.addObject("Part::Cylinder", "Cyl")
-        cyl.Radius, cyl.Height = 10, 20
-        doc.recompute()
-        from freecad_micropattern.cad import feature
-        from freecad_micropattern.cad.texture.spec import KINDS
-        from freecad_micropattern.gui.testing import ModalWatchdog, click
-        from freecad_micropattern.gui.view_provider import ViewProviderMicroPattern
-        pat = feature.make_pattern([(cyl, ("Face1",))], pitch=0.8,
-                                   view_provider=ViewProviderMicroPattern)
-        out["points"] = pat.Count
-        Gui.Selection.clearSelection()
-        Gui.Selection.addSelection(doc.Name, pat.Name)
-        Gui.runCommand("MicroPattern_Texture", 0)
-        import gc
-        from freecad_micropattern.gui.texture_panel import TexturePanel
-        panel = [o for o in gc.get_objects() if isinstance(o, TexturePanel)][-1]
-        panel.kind.setCurrentIndex(list(KINDS).index("hole"))     # Booleans: tens of seconds
-        panel.diameter.setValue(0.3)
-        panel.depth.setValue(0.2)
-        names = [o.Name for o in doc.Objects]
-        watchdog = ModalWatchdog()
-        watchdog.expect("message", QtGui.QMessageBox.Ok)
-        clicked = []
+CANCEL_SCRIPT = gui_script('''
+import time
+from PySide import QtCore, QtGui
+Gui.activateWorkbench("MicroPatternWorkbench")
+doc = FreeCAD.newDocument("TextureCancel")
+doc.UndoMode = 1
+cyl = doc.addObject("Part::Cylinder", "Cyl")
+cyl.Radius, cyl.Height = 10, 20
+doc.recompute()
+from freecad_micropattern.cad import feature
+from freecad_micropattern.cad.texture.spec import KINDS
+from freecad_micropattern.gui.view_provider import ViewProviderMicroPattern
+pat = feature.make_pattern([(cyl, ("Face1",))], pitch=0.8,
+                           view_provider=ViewProviderMicroPattern)
+out["points"] = pat.Count
+Gui.Selection.clearSelection()
+Gui.Selection.addSelection(doc.Name, pat.Name)
+Gui.runCommand("MicroPattern_Texture", 0)
+import gc
+from freecad_micropattern.gui.texture_panel import TexturePanel
+panel = [o for o in gc.get_objects() if isinstance(o, TexturePanel)][-1]
+panel.kind.setCurrentIndex(list(KINDS).index("hole"))     # Booleans: tens of seconds
+panel.diameter.setValue(0.3)
+panel.depth.setValue(0.2)
+names = [o.Name for o in doc.Objects]
+watchdog = testing.ModalWatchdog()
+watchdog.expect("message", QtGui.QMessageBox.Ok)
+clicked = []
 
-        def press():
-            clicked.append(time.time() - t0)
-            click(panel.cancel_button)                # real mouse events, during the build
+def press():
+    clicked.append(time.time() - t0)
+    testing.click(panel.cancel_button)                # real mouse events, during the build
 
-        t0 = time.time()
-        QtCore.QTimer.singleShot(4000, press)
-        accepted = panel.accept()
-        out["cancel"] = [bool(accepted), time.time() - t0, clicked, panel.cancelled,
-                         [o.Name for o in doc.Objects] == names, watchdog.seen,
-                         watchdog.unexpected]
-        watchdog.stop()
-        Gui.Control.closeDialog()
-    except Exception:
-        out["error"] = traceback.format_exc()
-    with open(os.environ["GUI_OUT"], "w") as fh:
-        json.dump(out, fh)
-    os._exit(0)
+t0 = time.time()
+QtCore.QTimer.singleShot(4000, press)
+accepted = panel.accept()
+out["cancel"] = [bool(accepted), time.time() - t0, clicked, panel.cancelled,
+                 [o.Name for o in doc.Objects] == names, watchdog.seen,
+                 watchdog.unexpected]
+watchdog.stop()
+Gui.Control.closeDialog()
 ''')
 
 

@@ -84,14 +84,11 @@ def vertex_compound(points):
 
 def _warn_empty_faces(obj, result):
     """Say in the Report view which faces of the selection got no points but should have."""
-    from ..engine.report import face_summary, faces_without_points
+    from ..engine.report import empty_face_message, face_summary, faces_without_points
 
     for entry in faces_without_points(face_summary(result)):
-        FreeCAD.Console.PrintWarning(
-            "MicroPattern %s: %s (%.4g mm², about %d points expected) got no points: the rows "
-            "do not cross it in this direction; pattern it on its own, or choose another "
-            "Direction or Method\n" % (obj.Label, entry.get("label", "a face"),
-                                        entry["area_mm2"], round(entry["expected_points"])))
+        FreeCAD.Console.PrintWarning("MicroPattern %s: %s\n" % (
+            obj.Label, empty_face_message(entry, "Direction or Method")))
 
 
 class MicroPatternFeature(ProxyState):

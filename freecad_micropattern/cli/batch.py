@@ -62,8 +62,8 @@ def _check_batch_paths(i, job, name, report_path, prepared):
     check_paths(reads, _job_outputs(job))
     for what, path in _job_outputs(job):
         if same_file(path, report_path):
-            raise MicroPatternError("job %d's %s %s is the combined report; give the job its "
-                                    "own \"out\" (and \"report\")" % (i, what[4:], path))
+            raise MicroPatternError("job %d would write %s to %s, the combined report; give the "
+                                    "job its own \"out\" (and \"report\")" % (i, what, path))
         for k, other in enumerate(prepared[:i - 1], 1):
             if other is not None and any(same_file(path, p) for _, p in _job_outputs(other)):
                 raise MicroPatternError("job %d writes %s, which job %d also writes; give the "

@@ -87,11 +87,13 @@ def check_paths(inputs, outputs):
                                         "name" % (what, path, source))
 
 
-def check_outputs(input_path, out, report, what):
-    """Refuse outputs that overwrite the input or each other, or cannot be written."""
+def check_outputs(input_path, out, report, what, reads=()):
+    """Refuse outputs that overwrite the input (or the other files ``reads``, ``(what, path)``)
+    or each other, or cannot be written."""
     from freecad_micropattern.engine.writers import check_writable
 
-    check_paths([("the input file", input_path)], [(what, out), ("the report", report)])
+    check_paths([("the input file", input_path)] + list(reads),
+                [(what, out), ("the report", report)])
     check_writable(out)
     check_writable(report)
 

@@ -24,21 +24,17 @@ def no_points_error(job, outcome):
 
 def _warn_empty_faces(report, progress):
     """Name the faces left without points in the report, and say so on stderr."""
-    from freecad_micropattern.engine.report import faces_without_points
+    from freecad_micropattern.engine.report import (empty_face_message, face_name,
+                                                    faces_without_points)
 
     empty = faces_without_points(report.get("faces_patterned"))
     if not empty:
         return
-    report["faces_without_points"] = [e.get("label", "face %d" % (e["face"] + 1))
-                                      for e in empty]
+    report["faces_without_points"] = [face_name(e) for e in empty]
     if progress.quiet:
         return
     for e in empty:
-        sys.stderr.write("warning: %s (%.4g mm², about %d points expected) got no points: the "
-                         "rows do not cross it in this direction; pattern it on its own, or "
-                         "try another --direction or --method\n"
-                         % (e.get("label", "face %d" % (e["face"] + 1)), e["area_mm2"],
-                            round(e["expected_points"])))
+        sys.stderr.write("warning: %s\n" % empty_face_message(e, "--direction or --method"))
 
 
 def _machine(job, outcome, progress):

@@ -15,7 +15,7 @@ from freecad_micropattern.engine.errors import MicroPatternError
 from . import cad_layer
 from .arguments import add_input_arguments, quantity, settings_values_of
 from .errors import EXIT_CHECK, EXIT_OK, check_message
-from .jobs import check_input, check_outputs, check_paths, make_settings
+from .jobs import check_input, check_outputs, make_settings
 from .progress import Progress
 
 
@@ -109,9 +109,7 @@ def _texture_job(args):
     report = os.path.abspath(args.report) if args.report else os.path.splitext(out)[0] + ".json"
     feature = str(args.feature).strip()
     tool = feature[5:].strip() or None if feature.lower().startswith("tool:") else None
-    check_paths([("the input file", input_path), ("the tool solid", tool)],
-                [("the STEP file", out), ("the report", report)])
-    check_outputs(input_path, out, report, "the STEP file")
+    check_outputs(input_path, out, report, "the STEP file", [("the tool solid", tool)])
     return settings, input_path, out, report
 
 

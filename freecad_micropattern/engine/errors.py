@@ -4,6 +4,9 @@ Every error a designer can cause (a bad file, a bad setting) is one of these,
 with a message that names the file or the setting and says what to fix.
 """
 
+import math
+import numbers
+
 
 class MicroPatternError(Exception):
     """Base class of every error the product raises on purpose.
@@ -17,6 +20,21 @@ class MicroPatternError(Exception):
     def __init__(self, *args, setting=None):
         super().__init__(*args)
         self.setting = setting
+
+
+def check_number(name, value, unit=None, error=MicroPatternError, setting=None, finite=True):
+    """``value`` as a float, or ``error`` naming ``name``: it must be a real number (not a
+    bool or a text) and, with ``finite``, not ``inf`` or ``nan``.
+
+    ``unit`` is said in the message (``"pitch must be a number in mm, got 'x'"``).
+    """
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise error("%s must be a number%s, got %r" % (name, " in " + unit if unit else "", value),
+                    setting=setting)
+    value = float(value)
+    if finite and not math.isfinite(value):
+        raise error("%s must be a finite number, got %r" % (name, value), setting=setting)
+    return value
 
 
 def check_choice(name, value, choices, error=MicroPatternError, setting=None):

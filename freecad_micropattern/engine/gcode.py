@@ -33,7 +33,7 @@ from typing import Optional
 
 import numpy as np
 
-from .errors import MicroPatternError, check_choice
+from .errors import MicroPatternError, check_choice, check_number
 from .tolerances import LIMIT_EPS as LIMIT_SLACK
 from .gcode_moves import plan_moves, round_words
 from .gcode_post import TCP_SWITCH, Post
@@ -53,10 +53,7 @@ def _number(name, value, unit, positive=False, integer=False, why=""):
     """``value`` as a float checked to be a finite real number >= 0 (> 0 when ``positive``;
     a whole number when ``integer``); else MicroPatternError with ``setting=name``."""
     words = name.replace("_", " ")
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise MicroPatternError("%s must be a number%s, got %r"
-                                % (words, " in " + unit if unit else "", value), setting=name)
-    value = float(value)
+    value = check_number(words, value, unit, setting=name, finite=False)
     bound = "> 0" if positive else ">= 0"
     if not np.isfinite(value) or value < 0 or (positive and value == 0):
         raise MicroPatternError("%s must be %s%s%s and finite, got %r"
@@ -193,8 +190,22 @@ def make_program(plan, options=None, title=""):
     return Program(lines, order.copy(), info)
 
 
-_WORD = re.compile(r"(?<![A-Z])([XYZRABC])([-+]?(?:\d+\.?\d*|\.\d+))")
-_COMMENT = re.compile(r"\([^)]*\)|;.*$")
+#: The axis letters a program's words are checked for (R: the canned cycles' R plane).
+_AXES = frozenset("XYZRABC")
+
+
+def _axis_words(line):
+    """{letter: value} of the axis words of one program line (comments left out)."""
+    if "(" in line:
+        line = re.sub(r"\([^)]*\)", " ", line)
+    words = {}
+    for token in line.split():
+        if token[0] in _AXES:
+            try:
+                words[token[0]] = float(token[1:])
+            except ValueError:
+                pass                # not an axis word (there are none such: kept safe)
+    return words
 
 
 def check_limits(lines, prof, opt):
@@ -212,15 +223,14 @@ def check_limits(lines, prof, opt):
     lowest_rotation_z, highest_r = math.inf, -math.inf
     z_now = None
     for number, line in enumerate(lines, 1):
-        code = _COMMENT.sub("", line)
-        words = {letter: float(value) for letter, value in _WORD.findall(code)}
+        words = _axis_words(line)
         for letter, value in words.items():
             lo, hi = limits.get(letter, (-math.inf, math.inf))
             if not lo - LIMIT_SLACK <= value <= hi + LIMIT_SLACK:
                 raise MicroPatternError(
                     "the program would command %s%g on line %d (%s), outside the %s limits "
                     "[%g, %g] of machine profile %s; nothing was written" % (
-                        letter, value, number, code.strip(), letter, lo, hi, prof.name),
+                        letter, value, number, line.strip(), letter, lo, hi, prof.name),
                     setting="machine")
         z_now = words.get("Z", z_now)
         if "R" in words:

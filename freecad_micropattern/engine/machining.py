@@ -22,7 +22,7 @@ import numpy as np
 
 from . import gcode as gcode_mod
 from . import ordering, writers
-from .errors import MicroPatternError, check_choice
+from .errors import MicroPatternError, check_choice, check_number
 from .machine_report import CSV_COLUMNS
 from .profiles import load_profile, resolve_profile  # noqa: F401 - machining.resolve_profile
 
@@ -168,11 +168,8 @@ def machine_job(machine=None, order=None, tolerance=None, extended=False, gcode=
     if order is None:
         order = "optimise" if gcode is not None else "none"
     check_choice("order", order, ordering.ORDERS)
-    if tolerance is not None and (isinstance(tolerance, bool)
-                                  or not isinstance(tolerance, (int, float))):
-        raise MicroPatternError("tolerance must be a number of degrees, got %r" % (tolerance,),
-                                setting="tolerance")
-    tol = 0.0 if tolerance is None else float(tolerance)
+    tol = 0.0 if tolerance is None else check_number("tolerance", tolerance, "deg",
+                                                     setting="tolerance", finite=False)
     if not (0.0 <= tol < 90.0):
         raise MicroPatternError("tolerance must be >= 0 and < 90 deg, got %g" % tol,
                                 setting="tolerance")

@@ -135,3 +135,16 @@ def faces_without_points(summary):
     """The entries of :func:`face_summary` that got no points but should have had some."""
     return [e for e in summary or () if e["points"] == 0
             and e.get("expected_points", 0.0) >= EMPTY_FACE_EXPECTED]
+
+
+def face_name(entry):
+    """The label of a :func:`face_summary` entry (``"face 3"`` when it has none)."""
+    return entry.get("label", "face %d" % (entry["face"] + 1))
+
+
+def empty_face_message(entry, how):
+    """The warning for an entry of :func:`faces_without_points`; ``how`` names the settings
+    to change in the front end's words (``"--direction or --method"``)."""
+    return ("%s (%.4g mm², about %d points expected) got no points: the rows do not cross it "
+            "in this direction; pattern it on its own, or try another %s"
+            % (face_name(entry), entry["area_mm2"], round(entry["expected_points"]), how))

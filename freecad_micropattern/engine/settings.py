@@ -13,7 +13,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Optional, Tuple, Union
 
-from .errors import SettingsError, check_choice
+from .errors import SettingsError, check_choice, check_number
 from .tolerances import MIN_DEFLECTION, RELATIVE_EPS, UNIT_NORM_EPS
 
 METHODS = ("geodesic", "slicing-chain", "slicing-chain-modified", "slicing", "direct", "auto")
@@ -140,13 +140,7 @@ FIELDS = {f.name: f for f in dataclasses.fields(Settings)}
 
 
 def _number(name, value, unit):
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise SettingsError("%s must be a number%s, got %r"
-                            % (name, " in " + unit if unit else "", value))
-    value = float(value)
-    if not math.isfinite(value):
-        raise SettingsError("%s must be a finite number, got %r" % (name, value))
-    return value
+    return check_number(name, value, unit, SettingsError)
 
 
 def parse_direction(value, name="direction"):

@@ -19,6 +19,7 @@ that module).
 
 import json
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -242,29 +243,26 @@ class MicroPatternTextureFeature(ProxyState):
 
     def execute(self, obj):
         from .errors import TextureCheckError
-        from .solid import one_solid
+        from .supervisor import TextureWorkerError
 
         t0 = time.perf_counter()
         self.last_result = None
         try:
-            base = base_object(obj)
-            if base is None:
-                raise MicroPatternError("no solid to texture: link a Pattern or set Base")
-            solid = one_solid(global_shape(base), base.Label)
+            solid = _solid(obj)
             if obj.Preview:
                 self._store_preview(obj, solid, t0)
                 return
-            points, normals, faces, face_ids = pattern_input(obj)
-            spec = spec_from_object(obj)
+            inputs = _Inputs.of(obj, solid)
             pre, self.prebuilt = getattr(self, "prebuilt", None), None
-            if pre is not None and pre[0] == _build_key(solid, points, normals, spec):
+            if pre is not None and pre[0] == inputs.key():
                 result = pre[1]             # built by prebuild() just now, for these inputs
             else:
-                result = self._build(obj, solid, points, normals, spec, faces, face_ids)
+                result = self._build(obj, inputs, getattr(self, "progress", None),
+                                     getattr(self, "cancel", None))
         except TextureCheckError as exc:
             self._fail(obj, str(exc), exc.report)
             return
-        except MicroPatternError as exc:
+        except (MicroPatternError, TextureWorkerError) as exc:   # the latter: the child crashed
             self._fail(obj, str(exc))
             return
         self._store(obj, result, time.perf_counter() - t0)
@@ -276,27 +274,17 @@ class MicroPatternTextureFeature(ProxyState):
         FreeCAD's GUI swallows mouse clicks, so the panel's Cancel could not be
         pressed; here the panel's ``cancel()`` processes events while the child
         builds.  ``execute`` then uses the result if its inputs are the same
-        (else it builds again).  Raises what the build raises (a cancelled or
-        stopped build, bad inputs, failed checks); nothing is stored then.
+        (else it builds again).  Raises what the build raises (no solid, a
+        cancelled or stopped build, bad inputs, failed checks); nothing is
+        stored then.
         """
-        from .solid import one_solid
-
         self.prebuilt = None
-        base = base_object(obj)
-        if base is None or obj.Preview:
+        if obj.Preview:
             return
-        solid = one_solid(global_shape(base), base.Label)
-        points, normals, faces, face_ids = pattern_input(obj)
-        spec = spec_from_object(obj)
-        saved = getattr(self, "progress", None), getattr(self, "cancel", None)
-        self.progress, self.cancel = progress, cancel
-        try:
-            result = self._build(obj, solid, points, normals, spec, faces, face_ids)
-        finally:
-            self.progress, self.cancel = saved
-        self.prebuilt = (_build_key(solid, points, normals, spec), result)
+        inputs = _Inputs.of(obj, _solid(obj))
+        self.prebuilt = (inputs.key(), self._build(obj, inputs, progress, cancel))
 
-    def _build(self, obj, solid, points, normals, spec, faces, face_ids):
+    def _build(self, obj, inputs, progress, cancel):
         """The :class:`.solid.TextureResult`, built in a child process within the budget.
 
         Without a plain Python beside FreeCAD's (some bundled builds) it is
@@ -306,17 +294,16 @@ class MicroPatternTextureFeature(ProxyState):
         from .solid import texture_solid
         from .supervisor import child_python
 
-        hooks = {"progress": getattr(self, "progress", None),
-                 "cancel": getattr(self, "cancel", None)}
+        hooks = {"progress": progress, "cancel": cancel}
         if child_python() is None:
             FreeCAD.Console.PrintWarning(
                 "MicroPattern %s: no Python program beside FreeCAD's to build in; building "
                 "in FreeCAD itself, without the time and memory limits\n" % obj.Label)
-            return texture_solid(solid, points, normals, spec, faces=faces, face_ids=face_ids,
+            return texture_solid(*inputs.arrays(), faces=inputs.faces, face_ids=inputs.face_ids,
                                  **hooks)
         time_limit, memory_limit = budget_of(obj)
-        return texture_solid_in_child(solid, points, normals, spec, faces=faces,
-                                      face_ids=face_ids, time_limit=time_limit,
+        return texture_solid_in_child(*inputs.arrays(), faces=inputs.faces,
+                                      face_ids=inputs.face_ids, time_limit=time_limit,
                                       memory_limit=memory_limit,
                                       consequence="%s keeps no result and the part is unchanged"
                                       % obj.Label, **hooks)
@@ -364,19 +351,50 @@ class MicroPatternTextureFeature(ProxyState):
         obj.Status = "error: " + message
 
 
-def _build_key(solid, points, normals, spec):
-    """What a build depends on, to tell whether a prebuilt result is still the one to use."""
-    import hashlib
+def _solid(obj):
+    """The one solid the feature textures (global placement), or MicroPatternError."""
+    from .solid import one_solid
 
-    box = solid.BoundBox
-    digest = hashlib.sha1(np.ascontiguousarray(points, dtype=np.float64).tobytes()
-                          + np.ascontiguousarray(normals, dtype=np.float64).tobytes()).hexdigest()
-    tool = None
-    if spec.tool_shape is not None:
-        tool = (round(spec.tool_shape.Volume, 12), round(spec.tool_shape.Area, 12))
-    return (spec, tool, digest, round(float(solid.Volume), 9), round(float(solid.Area), 9),
-            tuple(round(v, 9) for v in (box.XMin, box.YMin, box.ZMin, box.XMax, box.YMax,
-                                        box.ZMax)))
+    base = base_object(obj)
+    if base is None:
+        raise MicroPatternError("no solid to texture: link a Pattern or set Base")
+    return one_solid(global_shape(base), base.Label)
+
+
+@dataclass
+class _Inputs:
+    """What one build takes: the solid, the pattern ((N, 3) mm, unit normals), its faces and
+    face ids, and the :class:`TextureSpec`."""
+
+    solid: object
+    points: np.ndarray
+    normals: np.ndarray
+    faces: object
+    face_ids: object
+    spec: TextureSpec
+
+    @classmethod
+    def of(cls, obj, solid):
+        points, normals, faces, face_ids = pattern_input(obj)
+        return cls(solid, points, normals, faces, face_ids, spec_from_object(obj))
+
+    def arrays(self):
+        """``(solid, points, normals, spec)``: texture_solid's positional arguments."""
+        return self.solid, self.points, self.normals, self.spec
+
+    def key(self):
+        """What a build depends on, to tell whether a prebuilt result is still the one to use."""
+        import hashlib
+
+        box = self.solid.BoundBox
+        digest = hashlib.sha1(np.ascontiguousarray(self.points, dtype=np.float64).tobytes()
+                              + np.ascontiguousarray(self.normals, dtype=np.float64).tobytes())
+        tool = self.spec.tool_shape
+        tool = None if tool is None else (round(tool.Volume, 12), round(tool.Area, 12))
+        return (self.spec, tool, digest.hexdigest(), round(float(self.solid.Volume), 9),
+                round(float(self.solid.Area), 9),
+                tuple(round(v, 9) for v in (box.XMin, box.YMin, box.ZMin, box.XMax, box.YMax,
+                                            box.ZMax)))
 
 
 def _summary(rep):

@@ -3,15 +3,14 @@
 :func:`run_solid_job` reads the job's files (the solid, the pattern's faces
 and the tool as BREP; points, normals and face ids as ``.npy``), runs
 :func:`.solid.texture_solid` and writes the textured solid (BREP), its
-report (JSON, NaN kept) and the per-point status (``.npy``).  Started by
-:mod:`.worker` in the child; the parent reads the result with
+report (JSON by ``engine.writers.write_json``: NaN as null) and the per-point
+status (``.npy``).  Started by :mod:`.worker` in the child; the parent reads the result with
 :func:`read_brep`.
 """
 
-import json
-
 import numpy as np
 
+from ...engine.writers import write_json
 from .spec import TextureSpec
 
 
@@ -23,19 +22,6 @@ def read_brep(path):
     shape = Part.Shape()
     shape.read(path)
     return shape
-
-
-def _json_default(value):
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, np.generic):
-        return value.item()
-    raise TypeError("not JSON: %r" % type(value).__name__)
-
-
-def _dump(path, data):
-    with open(path, "w", encoding="utf-8") as fh:
-        json.dump(data, fh, default=_json_default)      # NaN kept: read back by json.load
 
 
 def run_solid_job(job, progress):
@@ -56,8 +42,8 @@ def run_solid_job(job, progress):
         result = texture_solid(solid, np.load(job["points"]), np.load(job["normals"]), spec,
                                faces=faces, face_ids=face_ids, progress=progress)
     except TextureCheckError as exc:
-        _dump(job["report"], exc.report)
+        write_json(job["report"], exc.report)
         raise
     result.shape.exportBrep(job["result"])
     np.save(job["status"], np.asarray(result.status))
-    _dump(job["report"], result.report)
+    write_json(job["report"], result.report)
