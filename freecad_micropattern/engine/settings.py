@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from typing import Optional, Tuple, Union
 
 from .errors import SettingsError, check_choice, check_number
-from .tolerances import MIN_DEFLECTION, RELATIVE_EPS, UNIT_NORM_EPS
+from .tolerances import MIN_DEFLECTION, MIN_PITCH, RELATIVE_EPS, UNIT_NORM_EPS
 
 METHODS = ("geodesic", "slicing-chain", "slicing-chain-modified", "slicing", "direct", "auto")
 LAYOUTS = ("auto", "rows", "square", "hex")
@@ -215,6 +215,9 @@ def validate(s):
                                     % (derived, pitch))
         if pitch <= 0:
             raise SettingsError("pitch must be > 0 mm, got %g" % pitch)
+        if pitch < MIN_PITCH:
+            raise SettingsError("pitch must be at least %g mm (OpenCASCADE tells points apart "
+                                "to 1e-7 mm), got %g" % (MIN_PITCH, pitch), setting="pitch")
     for name, choices in (("layout", LAYOUTS), ("seed", SEEDS), ("method", METHODS),
                           ("placement", PLACEMENTS), ("normals", NORMAL_MODES)):
         check_choice(name, getattr(s, name), choices, SettingsError)

@@ -75,6 +75,11 @@ OCC_CONFUSION = 1e-7
 #: distance.  Below about 1e-8 mm BRepMesh aborts the process (Standard_NumericError).
 MIN_DEFLECTION = 10 * OCC_CONFUSION
 
+#: The smallest pitch accepted (mm): neighbouring points must be ten times further apart
+#: than OpenCASCADE's confusion distance (below about 1e-154 mm the point estimate
+#: d² underflowed to a division by zero).
+MIN_PITCH = 10 * OCC_CONFUSION
+
 #: Largest tolerance (mm) ShapeFix may give an edge or a vertex of a rebuilt solid.
 FIX_MAX_TOLERANCE = 1e-5
 
