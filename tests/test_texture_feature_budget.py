@@ -130,7 +130,7 @@ def test_cancel_stops_the_child_at_once(seal_doc):
 
 @pytest.mark.parametrize("prop, value, words", [
     ("TimeLimit", -1.0, "TimeLimit: expected a time > 0 in seconds"),
-    ("MemoryLimit", "12Q", "MemoryLimit: expected a size > 0 such as 8G"),
+    ("MemoryLimit", "12Q", "MemoryLimit: expected a size of at least 64M"),
 ])
 def test_bad_limits_are_refused_by_their_property_name(seal_doc, prop, value, words):
     doc, _, pattern = seal_doc

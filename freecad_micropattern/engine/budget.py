@@ -87,18 +87,25 @@ def parse_seconds(text):
                      "a time > 0 in seconds (e.g. 1800, 90s, 30min or 2h)")
 
 
+#: The smallest memory limit accepted (bytes): less and a FreeCAD child cannot even start,
+#: so the run would stop at once with a confusing "more than 0 MiB".
+MIN_MEMORY_LIMIT = 64 << 20
+
+
 def parse_size(text):
     """Bytes from ``"8G"``, ``"8GiB"``, ``"512M"``, ``"2048k"`` or plain MiB (``"300"``).
 
-    The units are binary (``1G`` = 1024 MiB); the size must be finite and > 0.
+    The units are binary (``1G`` = 1024 MiB); the size must be finite and at least
+    :data:`MIN_MEMORY_LIMIT`.
 
     Raises
     ------
     ValueError
         Anything else, with a message saying what is expected.
     """
-    return int(_positive(text, _SIZE_UNITS, "m", 1.0,
-                         "a size > 0 such as 8G, 512M or a number of MiB"))
+    return int(_positive(text, _SIZE_UNITS, "m", MIN_MEMORY_LIMIT,
+                         "a size of at least 64M (FreeCAD needs that much to start) such as "
+                         "8G, 512M or a number of MiB"))
 
 
 def format_size(size):
@@ -141,8 +148,9 @@ def check_memory_limit(value):
         if isinstance(value, bool):
             raise ValueError("expected a size, got %r" % (value,))
         if isinstance(value, (int, float)):
-            if not (math.isfinite(value) and value >= 1):
-                raise ValueError("expected a size > 0 in bytes, got %r" % (value,))
+            if not (math.isfinite(value) and value >= MIN_MEMORY_LIMIT):
+                raise ValueError("expected a size of at least %d bytes (64 MiB: FreeCAD "
+                                 "needs that much to start), got %r" % (MIN_MEMORY_LIMIT, value))
             return int(value)
         return parse_size(value)
     except ValueError as exc:
