@@ -8,6 +8,8 @@ machine Z; TCP programs move in part coordinates (axis signs and offset applied)
 and drill with G1 along -n (docs/kinematics.md, "Output strategies").
 """
 
+import math
+
 import numpy as np
 
 from .errors import MicroPatternError
@@ -100,6 +102,7 @@ def _header(plan, prof, opt, info, counts, mode_text):
         "units: mm, degrees [G21]; feeds mm/min",
         "machine profile: %s - %s" % (prof.name, prof.topology),
         "kinematics mode: %s" % mode_text,
+        limits_text(prof, opt),
         "rotary sense: %s" % sense,
         "pivot: X%s Y%s Z%s mm [CAD]; tilt-axis offset %s mm; axis signs %s"
         % (tuple(f4(v) for v in prof.pivot) + (" ".join(f4(v) for v in prof.tilt_offset),
@@ -118,6 +121,27 @@ def _header(plan, prof, opt, info, counts, mode_text):
         texts.append(info["safe_text"])
     texts.extend(info.get("comments", ()))
     return [("comment", t) for t in texts]
+
+
+def _range(letter, limits):
+    lo, hi = limits
+    return "%s[%s, %s]" % (letter, NumberFormat(4)(lo) if math.isfinite(lo) else "-inf",
+                           NumberFormat(4)(hi) if math.isfinite(hi) else "inf")
+
+
+def limits_text(prof, opt):
+    """The header's ``machine limits: ...`` line: what every word of the program is within.
+
+    3+2 programs command machine X/Y/Z, so the linear limits are listed with the rotary ones;
+    under TCP X/Y/Z are part coordinates and only the rotary limits apply to the words.
+    """
+    rotary = "%s %s deg" % (_range(prof.tilt_letter, prof.tilt_limits),
+                            _range(prof.rot_letter, prof.rot_limits))
+    if opt.is_tcp:
+        return "machine limits: %s; X Y Z are part coordinates [TCP]" % rotary
+    linear = " ".join(_range(a, lim) for a, lim in zip("XYZ", prof.linear_limits))
+    return "machine limits: %s mm, %s; every word of the program is within them" % (
+        linear, rotary)
 
 
 def _start_block(opt):
