@@ -111,6 +111,14 @@ class MicroPatternGuiTest(unittest.TestCase):
             FreeCAD.closeDocument(name)
         testing.process(0.1)
         faulthandler.cancel_dump_traceback_later()
+        # The programs the panel and the feature wrote stay for the pytest session, which
+        # reads every one back through rs274 (tests/program_limits.py).
+        keep = os.environ.get("MICROPATTERN_TEST_OUTPUTS")
+        if keep:
+            os.makedirs(keep, exist_ok=True)
+            for name in os.listdir(State.tmp):
+                if name.endswith(".ngc"):
+                    shutil.copy(os.path.join(State.tmp, name), os.path.join(keep, name))
         shutil.rmtree(State.tmp, ignore_errors=True)
 
     def tearDown(self):

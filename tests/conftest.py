@@ -49,3 +49,38 @@ def pytest_report_header(config):
 def pytest_terminal_summary(terminalreporter, exitstatus, config):
     # Also at the end, where a quiet (-q) run shows it.
     terminalreporter.write_line(runtime_line())
+    if _PROGRAMS["count"]:
+        terminalreporter.write_line(
+            "G-code read back through rs274: %d programs written by the tests, %s"
+            % (_PROGRAMS["count"], "%d outside their limits:" % len(_PROGRAMS["problems"])
+               if _PROGRAMS["problems"] else "every move within its profile's limits"))
+    for problem in _PROGRAMS["problems"][:50]:
+        terminalreporter.write_line("  " + problem, red=True)
+
+
+# ---------------------------------------------------------------- every program read back
+# Issue 14: no G-code line written by any test may leave its profile's limits.  When the
+# session ends, every program under its temporary folder is read back through rs274
+# (tests/program_limits.py); a program outside its limits fails the session.
+
+_PROGRAMS = {"base": None, "count": 0, "problems": []}
+
+
+def pytest_sessionstart(session):
+    # Every tmp_path is under the base folder; the FreeCAD suites copy their programs to
+    # MICROPATTERN_TEST_OUTPUTS under theirs (tests/test_freecad_suites.py).
+    factory = getattr(session.config, "_tmp_path_factory", None)
+    if factory is not None:
+        _PROGRAMS["base"] = str(factory.getbasetemp())
+
+
+def pytest_sessionfinish(session, exitstatus):
+    import program_limits
+
+    base = _PROGRAMS["base"]
+    if not base or not os.path.isdir(base):
+        return
+    count, problems = program_limits.check_tree(base)
+    _PROGRAMS.update(count=count, problems=problems)
+    if problems and session.exitstatus == 0:
+        session.exitstatus = 1

@@ -57,7 +57,8 @@ def _run(argv, env, cwd, timeout):
 
 
 def _env(home, **extra):
-    env = dict(os.environ, FREECAD_USER_HOME=str(home), PYTHONDONTWRITEBYTECODE="1")
+    env = dict(os.environ, FREECAD_USER_HOME=str(home), PYTHONDONTWRITEBYTECODE="1",
+               MICROPATTERN_TEST_OUTPUTS=os.path.join(str(home), "outputs"))
     env.pop("PYTHONPATH", None)          # the addon must load through Mod/ alone
     env.update(extra)
     return env
