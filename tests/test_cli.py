@@ -12,7 +12,6 @@ import re
 import shutil
 import struct
 import subprocess
-import sys
 import time
 import types
 
@@ -29,59 +28,8 @@ from thesis_reference import solve_thesis
 from freecad_micropattern.engine.settings import FIELDS, METHODS
 from freecad_micropattern.engine.writers import read_machine_csv
 
-REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-PY = "/usr/bin/python3" if os.path.exists("/usr/bin/python3") else sys.executable
-DATA = os.path.join(REPO, "tests", "data")
-SAMPLES = os.path.join(REPO, "resources", "samples")
-PLANE_STL = os.path.join(DATA, "thesis_appendix_a.stl")
-PLANE_WRL = os.path.join(DATA, "thesis_appendix_c.wrl")
-ARC_STL = os.path.join(SAMPLES, "arc.stl")
-ARC_CENTRE = np.array([43.082882, 35.207204])
-ARC_RADIUS = 55.638853
-FREECADCMD = shutil.which("freecadcmd")
-
-
-def _env(**extra):
-    env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1")
-    env.pop("PYTHONPATH", None)
-    env.update(extra)
-    return env
-
-
-def run_cli(*args, cwd=REPO, timeout=600, repo_on_path=True):
-    """Run ``python3 -m freecad_micropattern ARGS`` from ``cwd`` (the repo root by default).
-
-    From another folder the repo is put on PYTHONPATH (as an installed
-    package would be), unless ``repo_on_path`` is False.
-    """
-    extra = {}
-    if repo_on_path and os.path.realpath(str(cwd)) != os.path.realpath(REPO):
-        extra["PYTHONPATH"] = REPO
-    return subprocess.run([PY, "-m", "freecad_micropattern"] + [str(a) for a in args],
-                          cwd=str(cwd), capture_output=True, text=True, timeout=timeout,
-                          env=_env(**extra))
-
-
-def ok(proc):
-    assert proc.returncode == 0, "exit %d\nstdout:\n%s\nstderr:\n%s" % (
-        proc.returncode, proc.stdout, proc.stderr)
-    assert "Traceback" not in proc.stderr
-    return proc
-
-
-def bad(proc, *texts):
-    """Exit 2 with each text in stderr, and no traceback."""
-    assert proc.returncode == 2, "exit %d\nstdout:\n%s\nstderr:\n%s" % (
-        proc.returncode, proc.stdout, proc.stderr)
-    assert "Traceback" not in proc.stderr, proc.stderr
-    for text in texts:
-        assert text in proc.stderr, "%r not in stderr:\n%s" % (text, proc.stderr)
-    return proc
-
-
-def load_report(path):
-    with open(str(path), encoding="utf-8") as handle:
-        return json.load(handle)
+from cli_support import (ARC_CENTRE, ARC_RADIUS, ARC_STL, DATA, FREECADCMD, PLANE_STL,  # noqa: F401
+                         PLANE_WRL, PY, REPO, SAMPLES, _env, bad, load_report, ok, run_cli)
 
 
 @pytest.fixture(scope="session")
@@ -377,17 +325,6 @@ def test_report_not_writable(tmp_path):
     assert not (tmp_path / "x.csv").exists()
 
 
-def test_existing_outputs_are_kept_when_the_run_fails(tmp_path):
-    out, rep = tmp_path / "keep.csv", tmp_path / "keep.json"
-    out.write_text("precious csv\n")
-    rep.write_text('{"precious": true}\n')
-    for pitch in ("100", "0"):
-        bad(run_cli("pattern", PLANE_STL, "--pitch", pitch, "--out", out))
-        assert out.read_text() == "precious csv\n"
-        assert rep.read_text() == '{"precious": true}\n'
-    assert sorted(os.listdir(str(tmp_path))) == ["keep.csv", "keep.json"]
-
-
 @pytest.mark.parametrize("content", [
     b"this is a text file, not a mesh\n" * 10,
     bytes(range(256)) * 2,
@@ -399,14 +336,6 @@ def test_not_a_mesh_renamed_stl(tmp_path, content):
     proc = bad(run_cli("pattern", fake, "--pitch", "1"), str(fake))
     assert "error:" in proc.stderr
     assert not (tmp_path / "fake_Results.csv").exists()
-
-
-def test_output_cannot_overwrite_the_input(tmp_path):
-    part = tmp_path / "p.stl"
-    shutil.copy(PLANE_STL, str(part))
-    before = part.read_bytes()
-    bad(run_cli("pattern", part, "--pitch", "1", "--out", part), "overwrite the input")
-    assert part.read_bytes() == before
 
 
 # ---------------------------------------------------------------- info
@@ -879,120 +808,6 @@ def test_batch_job_with_a_machine(tmp_path):
                       {"cycle": "laser", "dwell": 0.02})
 
 
-def _snapshot(folder):
-    return {p.name: p.read_bytes() for p in sorted(folder.iterdir()) if p.is_file()}
-
-
-@pytest.mark.parametrize("args, text", [
-    (["--plot", "{in}"], "the plot {in} would overwrite the input file it reads"),
-    (["--plot", "o.csv", "--out", "o.csv"], "the CSV and the plot would both be written to"),
-    (["--out", "o.csv", "--report", "o.csv"], "the CSV and the report would both be written"),
-    (["--plot", "o.json", "--out", "o.csv"], "the report and the plot would both be written"),
-    (["--out", "o.csv", "--report", "o.machine.json", "--machine", "linuxcnc-xyzbc-trt"],
-     "the report and the machine sidecar would both be written to"),
-    (["--out", "o.csv", "--gcode", "o.json", "--machine", "linuxcnc-xyzbc-trt"],
-     "the report and the G-code file would both be written to"),
-    (["--out", "o.csv", "--gcode", "o.machine.json", "--machine", "linuxcnc-xyzbc-trt"],
-     "the G-code file and the machine sidecar would both be written to"),
-    (["--out", "link/part.stl"], "the CSV {dir}/link/part.stl would overwrite the input file"),
-    (["--out", "m.csv", "--machine", "m.json"],
-     "the report {dir}/m.json would overwrite the machine profile it reads"),
-    (["--out", "m.csv", "--report", "r.json", "--gcode", "m.json", "--machine", "m.json"],
-     "the G-code file {dir}/m.json would overwrite the machine profile it reads"),
-])
-def test_outputs_that_collide_are_refused_before_anything_is_written(tmp_path, args, text):
-    """Two outputs of one run at one path, or an output at one of its inputs (also through a
-    symlinked folder): exit 2 naming both, and every file there stays byte for byte (issue 14;
-    the last writer used to win, or the input was overwritten)."""
-    part = tmp_path / "part.stl"
-    part.write_bytes(open(ARC_STL, "rb").read())
-    (tmp_path / "link").symlink_to(tmp_path, target_is_directory=True)
-    prof = {"name": "mine", "topology": "table-AC", "letters": {"tilt": "A", "rot": "C"},
-            "limits": {"A": [-100, 50]}, "pivot": [0, 0, 0]}
-    (tmp_path / "m.json").write_text(json.dumps(prof))
-    for name in ("o.csv", "o.json", "o.machine.json"):
-        (tmp_path / name).write_text("earlier %s\n" % name)
-    before = _snapshot(tmp_path)
-    fill = {"in": str(part), "dir": str(tmp_path)}
-    proc = run_cli("pattern", part, "--pitch", "1", *[a.format(**fill) for a in args],
-                   cwd=tmp_path)
-    bad(proc, text.format(**fill))
-    assert _snapshot(tmp_path) == before
-
-
-def test_batch_jobs_never_write_over_the_job_file_inputs_or_each_other(tmp_path):
-    """A job whose output is the job file, another job's input or another job's output (also
-    through a symlinked folder) fails by name; the other jobs run; the files stay (issue 14)."""
-    (tmp_path / "a.stl").write_bytes(open(ARC_STL, "rb").read())
-    (tmp_path / "link").symlink_to(tmp_path, target_is_directory=True)
-    job = {"defaults": {"pitch": 1},
-           "jobs": [{"input": "a.stl", "out": "a.csv"},
-                    {"input": PLANE_STL, "out": "job.csv", "report": "job.json"},
-                    {"input": PLANE_STL, "out": "link/a.stl"},
-                    {"input": PLANE_STL, "out": "link/a.csv"},
-                    {"input": PLANE_STL, "out": "b.csv"}]}
-    path = tmp_path / "job.json"
-    path.write_text(json.dumps(job))
-    kept = {name: (tmp_path / name).read_bytes() for name in ("job.json", "a.stl")}
-    proc = run_cli("batch", path)
-    assert proc.returncode == 2 and "Traceback" not in proc.stderr
-    report = load_report(tmp_path / "job_report.json")
-    assert [j["status"] for j in report["jobs"]] == ["ok", "failed", "failed", "failed", "ok"]
-    errors = [j.get("error", "") for j in report["jobs"]]
-    assert "would overwrite the job file it reads" in errors[1]
-    assert "would overwrite the input of job 1 it reads" in errors[2]
-    assert "which job 1 also writes" in errors[3]
-    assert {name: (tmp_path / name).read_bytes() for name in kept} == kept
-    # the combined report at the job file's own path is refused before any job runs
-    job["report"] = "job.json"
-    path.write_text(json.dumps(job))
-    kept = path.read_bytes()
-    bad(run_cli("batch", path), "the combined report %s would overwrite the job file" % path)
-    assert path.read_bytes() == kept
-
-
-def test_an_all_unreachable_pattern_gives_no_program_and_keeps_the_earlier_files(tmp_path):
-    """Every point beyond the limits: exit 2 with the reason of a point, and the CSV, report,
-    program and sidecar of the earlier run stay as they were (a program that only rapids
-    and homes the rotaries used to be written, exit 0)."""
-    args = ("pattern", ARC_STL, "--pitch", "1", "--out", tmp_path / "u.csv", "--machine",
-            "linuxcnc-xyzbc-trt", "--gcode", tmp_path / "u.ngc")
-    ok(run_cli(*args))
-    before = _snapshot(tmp_path)
-    assert sorted(before) == ["u.csv", "u.json", "u.machine.json", "u.ngc"]
-    bad(run_cli(*args, "--max-a", "0.001"), "no point of the pattern is reachable on "
-        "linuxcnc-xyzbc-trt (all ", "exceeds the maximum B of 0.001°", "no file was written")
-    assert _snapshot(tmp_path) == before
-
-
-def test_a_write_that_fails_late_leaves_the_earlier_outputs_whole(tmp_path):
-    """The disk full (the file size limit of the process) while the plot is written, after
-    the CSV, program and sidecar: exit 2 naming the file, and the earlier run's CSV, program,
-    sidecar, plot and report are all still there, unchanged, with no temporary left (the CSV
-    used to be replaced already: a new CSV beside an old report)."""
-    import resource
-    import signal
-
-    args = ["pattern", ARC_STL, "--out", tmp_path / "p.csv", "--plot", tmp_path / "p.png",
-            "--machine", "linuxcnc-xyzbc-trt", "--gcode", tmp_path / "p.ngc"]
-    ok(run_cli(*args, "--pitch", "1"))
-    before = _snapshot(tmp_path)
-    sizes = {name: len(data) for name, data in before.items()}
-    assert sizes["p.png"] > 100_000 > sizes["p.csv"]          # the plot is the one that fails
-
-    def small_disk():
-        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)         # a write fails with EFBIG
-        resource.setrlimit(resource.RLIMIT_FSIZE, (100_000, 100_000))
-
-    env = dict(os.environ, PYTHONPATH=REPO, PYTHONDONTWRITEBYTECODE="1")
-    proc = subprocess.run([PY, "-m", "freecad_micropattern"] + [str(a) for a in args]
-                          + ["--pitch", "0.8"], capture_output=True, text=True, env=env,
-                          cwd=str(tmp_path), preexec_fn=small_disk, timeout=600)
-    bad(proc, "cannot write %s" % (tmp_path / "p.png"))
-    assert _snapshot(tmp_path) == before
-    assert sorted(os.listdir(str(tmp_path))) == sorted(before)
-
-
 @pytest.mark.parametrize("method", ["auto", "slicing-chain", "geodesic"])
 def test_margin_is_the_distance_kept_from_the_boundary(tmp_path, method):
     """--margin measured, not just recorded: on the thesis plate (50 × 20 mm, z = 0) the
@@ -1010,59 +825,3 @@ def test_margin_is_the_distance_kept_from_the_boundary(tmp_path, method):
         assert gap.min() >= m - 1e-6 and gap.min() <= m + 1.0, (margin, gap.min())
         seen[margin] = len(xy)
     assert seen["0"] > seen["2"] > seen["5"]
-
-
-@pytest.mark.parametrize("entry, text", [
-    ({"input": None}, "job 1: input must be the path of a mesh or CAD file, got null"),
-    ({"input": PLANE_STL, "tolerance": "x", "machine": "linuxcnc-xyzbc-trt"},
-     "tolerance must be a number in deg, got 'x'"),
-    ({"input": PLANE_STL, "report": 5}, "job 1: report must be a path, got 5"),
-    ({"input": PLANE_STL, "gcode": "x.ngc", "machine": "linuxcnc-xyzbc-trt",
-      "gcode_options": {"tool": "one"}}, "tool must be a number, got 'one'"),
-    ({"input": PLANE_STL, "gcode": "x.ngc", "machine": "linuxcnc-xyzbc-trt",
-      "gcode_options": {"feed": "5"}}, "feed must be a number in mm/min, got '5'"),
-])
-def test_batch_jobs_with_wrong_json_types_fail_by_name_and_the_others_run(tmp_path, entry,
-                                                                           text):
-    """Wrong JSON types in a job (issue 14: TypeError, ValueError): that job fails with a
-    message naming the key, on stderr even with --quiet; the good job still runs; exit 2."""
-    job = {"defaults": {"pitch": 1}, "jobs": [entry, {"input": PLANE_STL, "out": "good.csv"}]}
-    path = tmp_path / "job.json"
-    path.write_text(json.dumps(job))
-    proc = bad(run_cli("batch", path, "--quiet"), "job 1/2 failed: ", text)
-    assert "internal error" not in proc.stderr + proc.stdout
-    report = load_report(tmp_path / "job_report.json")
-    assert [j["status"] for j in report["jobs"]] == ["failed", "ok"]
-    assert (tmp_path / "good.csv").exists()
-
-
-def test_a_job_file_nested_too_deeply_is_refused(tmp_path):
-    path = tmp_path / "deep.json"
-    path.write_text('{"jobs": [{"input": "a.stl", "pitch": %s%s}]}' % ("[" * 100000,
-                                                                         "]" * 100000))
-    bad(run_cli("batch", path), "nests its arrays or objects too deeply to be a job file")
-
-
-def test_all_points_beyond_a_tiny_linear_range_warn_with_the_reason(tmp_path):
-    """A profile whose X/Y/Z range holds no point: exit 0 with an empty CSV and a warning that
-    gives the reason, with or without --quiet (issue 14: an internal TypeError without
-    --quiet, silence with it)."""
-    prof = {"name": "tiny", "topology": "table-AC", "letters": {"tilt": "A", "rot": "C"},
-            "limits": {"A": [-100, 50]}, "pivot": [0, 0, 0],
-            "linear_limits": {"X": [0, 0.001], "Y": [0, 0.001], "Z": [0, 0.001]}}
-    (tmp_path / "tiny.json").write_text(json.dumps(prof))
-    for quiet in ([], ["--quiet"]):
-        proc = ok(run_cli("pattern", ARC_STL, "--pitch", "1", "--out", tmp_path / "t.csv",
-                          "--machine", tmp_path / "tiny.json", *quiet))
-        assert "warning: all 560 points are unreachable (first: no solution inside the " \
-               "limits" in proc.stderr and "outside [0, 0.001] mm" in proc.stderr
-        assert "internal error" not in proc.stderr
-        assert load_report(tmp_path / "t.json")["counts"]["written"] == 0
-
-
-def test_a_job_writing_the_combined_report_fails_by_name(tmp_path):
-    job = {"report": "out.csv", "jobs": [{"input": PLANE_STL, "pitch": 1, "out": "out.csv"}]}
-    path = tmp_path / "job.json"
-    path.write_text(json.dumps(job))
-    bad(run_cli("batch", path), "job 1 would write the CSV to %s, the combined report"
-        % (tmp_path / "out.csv"))
