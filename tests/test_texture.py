@@ -229,6 +229,27 @@ def test_overlapping_features_are_reported():
     assert box.Volume - res.shape.Volume < 3 * planar_volume(spec)
 
 
+def test_a_row_of_overlapping_features_is_checked_by_its_union():
+    """Seven dimples in a chain, each overlapping the next (an odd group, fused pair by pair):
+    the removed volume is the union's, equal to one fuse of all seven spheres."""
+    from freecad_micropattern.cad.texture.checks import fused
+    box = Part.makeBox(20, 20, 5)
+    pts = np.array([[5.0 + 0.3 * k, 5.0, 5.0] for k in range(7)])
+    nrm = np.tile([0.0, 0.0, 1.0], (7, 1))
+    spec = TextureSpec(feature="sphere", diameter=0.5, depth=0.05)
+    res = texture_solid(box, pts, nrm, spec)
+    rep = res.report
+    assert rep["features"]["overlapping"] == 7 and rep["overlaps"]["pairs"] == 6
+    assert rep["valid"] and rep["volume"]["ok"] is True
+    assert any("7 overlapping features counted by the exact volume of their union" in t
+               for t in rep["volume"]["notes"])
+    removed = box.Volume - res.shape.Volume
+    assert 2 * planar_volume(spec) < removed < 7 * planar_volume(spec)
+    spheres = [Part.makeSphere(1.0, FreeCAD.Vector(x, 5, 5)) for x in pts[:, 0]]
+    one_fuse = spheres[0].fuse(spheres[1:]).Volume
+    assert fused(spheres).Volume == pytest.approx(one_fuse, rel=1e-9)
+
+
 def test_progress_and_cancel():
     box = Part.makeBox(20, 20, 5)
     pts, nrm = grid_on_top(pitch=2.0)

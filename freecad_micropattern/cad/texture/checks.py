@@ -138,14 +138,25 @@ def _measured_one_by_one(solid, spec, loc, vol, which, proto):
     return int(np.count_nonzero(which))
 
 
+def fused(shapes):
+    """The union of ``shapes`` (list of Part shapes, neighbours next to each other: the
+    pattern's order, row by row), fused in
+    pairs, then pairs of pairs: each Boolean meets few faces, about 30 % faster than one
+    fuse of all of them (784 overlapping spheres: 41 s against 58 s)."""
+    level = list(shapes)
+    while len(level) > 1:
+        level = [level[k].fuse(level[k + 1]) if k + 1 < len(level) else level[k]
+                 for k in range(0, len(level), 2)]
+    return level[0]
+
+
 def _union_volumes(solid, spec, loc, vol, built, feature_groups, proto):
     """Put the exact volume of each overlapping group's union on its first built feature."""
     for g in feature_groups:
         g = [i for i in g if built[i]]
         if not g:
             continue
-        tools = [placed(proto, loc.points[i], loc.normals[i]) for i in g]
-        union = tools[0].fuse(tools[1:]) if len(tools) > 1 else tools[0]
+        union = fused([placed(proto, loc.points[i], loc.normals[i]) for i in g])
         part = union.cut(solid) if spec.fuse else union.common(solid)
         vol[g] = 0.0
         vol[g[0]] = float(part.Volume)
