@@ -36,8 +36,24 @@ SCRIPT = textwrap.dedent('''
         import gc
         from freecad_micropattern.gui.texture_panel import TexturePanel
         panel = [o for o in gc.get_objects() if isinstance(o, TexturePanel)][-1]
-        panel.diameter.setValue(0.4)
-        panel.depth.setValue(0.04)
+        from freecad_micropattern.gui import testing
+        testing.type_text(panel.diameter.editor, "400 µm")   # units as in FreeCAD's panels
+        testing.type_text(panel.depth.editor, "0.04 mm")
+        v = panel.values()
+        out["typed"] = [v["diameter"], v["depth"]]
+        testing.type_text(panel.depth.editor, "4 s")
+        try:
+            panel.values()
+            refused = None
+        except Exception as exc:
+            refused = str(exc)
+        out["wrong_unit"] = [panel.depth.text(), panel.info.text(), refused]
+        testing.type_text(panel.depth.editor, "40 µm")
+        out["typed_again"] = panel.values()["depth"]
+        out["tips"] = [w.toolTip() for w in (panel.kind, panel.diameter.editor,
+                                             panel.depth.editor, panel.density, panel.fuse,
+                                             panel.drill, panel.skip, panel.preview,
+                                             panel.cancel_button)]
         panel.preview.setChecked(True)
         out["accepted"] = bool(panel.accept())
         tex = [o for o in doc.Objects if o.Name.startswith("Texture")][0]
@@ -64,7 +80,12 @@ SCRIPT = textwrap.dedent('''
 @needs_gui
 def test_texture_command_in_the_gui(tmp_path):
     out, _ = run_gui_script(tmp_path, SCRIPT)
-    assert out["registered"] and out["toolbar"] and out["dialog"] and out["accepted"]
+    assert out["registered"] and out["toolbar"] and out["dialog"] and out["accepted"], out
+    assert out["typed"] == [0.4, 0.04] and out["typed_again"] == 0.04   # 400 µm is 0.4 mm
+    text, info, refused = out["wrong_unit"]        # "4 s" is not taken as 4 mm
+    assert "4" not in text or "depth must be a length" in info, out["wrong_unit"]
+    assert refused and refused.startswith("depth") and info == "<b>%s</b>" % refused
+    assert all(len(tip) > 20 for tip in out["tips"]), out["tips"]
     assert out["preview"] == ["preview", 0, 1]                     # instanced shapes drawn
     status, made, points, valid, which = out["built"]
     assert status == "ok" and made == points == 100 and valid and which == -1
@@ -95,8 +116,8 @@ import gc
 from freecad_micropattern.gui.texture_panel import TexturePanel
 panel = [o for o in gc.get_objects() if isinstance(o, TexturePanel)][-1]
 panel.kind.setCurrentIndex(list(KINDS).index("hole"))     # Booleans: tens of seconds
-panel.diameter.setValue(0.3)
-panel.depth.setValue(0.2)
+panel.diameter.set_value(0.3)
+panel.depth.set_value(0.2)
 names = [o.Name for o in doc.Objects]
 watchdog = testing.ModalWatchdog()
 watchdog.expect("message", QtGui.QMessageBox.Ok)

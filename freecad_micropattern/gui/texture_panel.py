@@ -14,17 +14,43 @@ import FreeCADGui as Gui
 from PySide import QtCore, QtGui
 
 from ..cad import texture_feature
+from ..cad.feature_properties import SettingProperty
 from ..cad.texture.spec import KINDS
-from ..engine.errors import MicroPatternError
+from ..engine.errors import MicroPatternError, SettingsError
+from .fields import QuantityField
 from .panel_base import TaskPanelBase
 
+#: Tooltips of the panel's rows (the feature's property documentation, in a sentence).
+TIPS = {
+    "kind": "sphere: a spherical dimple (or bump with 'add material'); hole: a drilled hole; "
+            "cone: a conical dimple; tool: the selected solid, its z along the normal",
+    "diameter": "Feature diameter D at the surface, with its unit (0.1 mm, 100 µm)",
+    "depth": "Depth of a dimple or hole below the surface, or height of a bump or pin "
+             "('add material'), with its unit",
+    "density": "Share of the surface the features cover; the pattern's pitch then follows "
+               "from D (pitch = D·sqrt(π/4/density) on a square layout)",
+    "fuse": "Add material (bumps, pins) instead of cutting it away",
+    "drill": "Holes end in a 118° drill point; unchecked: flat bottom",
+    "skip": "Leave out the features that cross the face boundary",
+    "preview": "Draw the features as instanced shapes without building the solid (fast)",
+    "cancel": "Stop the build; the document stays as it was",
+}
 
-def _spin(value, lo, hi, decimals, suffix):
+
+def _length(name, value, on_change):
+    """A unit-aware length field (``Gui::QuantitySpinBox``, mm): ``50 µm`` reads 0.05."""
+    field = QuantityField(SettingProperty(name, name.capitalize(), "App::PropertyLength", float,
+                                          "mm", (), TIPS[name]), on_change)
+    field.set_value(value)
+    return field
+
+
+def _spin(value, lo, hi, decimals, tip):
     box = QtGui.QDoubleSpinBox()
     box.setRange(lo, hi)
     box.setDecimals(decimals)
-    box.setSuffix(suffix)
     box.setValue(value)
+    box.setToolTip(tip)
     return box
 
 
@@ -46,11 +72,13 @@ class TexturePanel(TaskPanelBase):
         layout = QtGui.QFormLayout(self.form)
         self.kind = QtGui.QComboBox()
         self.kind.addItems(list(KINDS))
-        # (value, smallest, largest, decimals): the entry ranges, not tolerances
-        self.diameter = _spin(0.1, 1e-4, 1e4, 4, " mm")
-        self.depth = _spin(0.01, 1e-5, 1e4, 4, " mm")
+        self.kind.setToolTip(TIPS["kind"])
+        self.diameter = _length("diameter", 0.1, self._refresh)
+        self.depth = _length("depth", 0.01, self._refresh)
         self.use_density = QtGui.QCheckBox("pitch from density")
-        self.density = _spin(0.1, 0.001, 0.9, 3, "")
+        self.use_density.setToolTip(TIPS["density"])
+        # (value, smallest, largest, decimals): the entry range, not a tolerance
+        self.density = _spin(0.1, 0.001, 0.9, 3, TIPS["density"])
         self.fuse = QtGui.QCheckBox("add material (bumps, pins)")
         self.drill = QtGui.QCheckBox("holes end in a 118° drill point")
         self.skip = QtGui.QCheckBox("skip features crossing the face boundary")
@@ -61,9 +89,12 @@ class TexturePanel(TaskPanelBase):
         self.bar.setRange(0, 1000)
         self.cancel_button = QtGui.QPushButton("Cancel texturing")
         self.cancel_button.setEnabled(False)
+        for widget, tip in ((self.fuse, "fuse"), (self.drill, "drill"), (self.skip, "skip"),
+                            (self.preview, "preview"), (self.cancel_button, "cancel")):
+            widget.setToolTip(TIPS[tip])
         layout.addRow("Feature", self.kind)
-        layout.addRow("Diameter D", self.diameter)
-        layout.addRow("Depth / height", self.depth)
+        layout.addRow("Diameter D", self.diameter.widget)
+        layout.addRow("Depth / height", self.depth.widget)
         layout.addRow(self.use_density, self.density)
         layout.addRow(self.fuse)
         layout.addRow(self.drill)
@@ -73,8 +104,7 @@ class TexturePanel(TaskPanelBase):
         layout.addRow(self.bar)
         layout.addRow(self.cancel_button)
         self._load()
-        for widget in (self.diameter, self.depth, self.density):
-            widget.valueChanged.connect(self._refresh)
+        self.density.valueChanged.connect(self._refresh)
         for widget in (self.use_density, self.fuse, self.preview):
             widget.toggled.connect(self._refresh)
         self.kind.currentIndexChanged.connect(self._refresh)
@@ -86,8 +116,8 @@ class TexturePanel(TaskPanelBase):
         src = self.obj
         if src is not None:
             self.kind.setCurrentIndex(list(KINDS).index(src.Feature))
-            self.diameter.setValue(float(src.Diameter.Value))
-            self.depth.setValue(float(src.Depth.Value))
+            self.diameter.set_value(float(src.Diameter.Value))
+            self.depth.set_value(float(src.Depth.Value))
             self.fuse.setChecked(bool(src.Fuse))
             self.drill.setChecked(bool(src.DrillPoint))
             self.skip.setChecked(bool(src.SkipBoundary))
@@ -98,8 +128,8 @@ class TexturePanel(TaskPanelBase):
                 self.kind.setCurrentIndex(list(KINDS).index("tool"))
             pitch = self._pattern_pitch()
             if pitch:
-                self.diameter.setValue(round(0.5 * pitch, 4))
-                self.depth.setValue(round(0.05 * pitch, 4))
+                self.diameter.set_value(round(0.5 * pitch, 4))
+                self.depth.set_value(round(0.05 * pitch, 4))
 
     def _pattern_pitch(self):
         pattern = self.pattern
@@ -112,7 +142,8 @@ class TexturePanel(TaskPanelBase):
         return float(pitch.Value) if pitch is not None else None
 
     def values(self):
-        """Property values of the feature (``create``'s keyword arguments)."""
+        """Property values of the feature (``create``'s keyword arguments); SettingsError
+        names the field whose text cannot be read as a length."""
         out = {"feature": self.kind.currentText(), "diameter": self.diameter.value(),
                "depth": self.depth.value(), "fuse": self.fuse.isChecked(),
                "drill_point": self.drill.isChecked(), "skip_boundary": self.skip.isChecked(),
@@ -130,14 +161,19 @@ class TexturePanel(TaskPanelBase):
         return pitch_for(self.diameter.value(), self.density.value(), layout)
 
     def _refresh(self, *args):
-        pitch = self._density_pitch() or self._pattern_pitch()
+        try:
+            diameter, depth = self.diameter.value(), self.depth.value()
+            pitch = self._density_pitch() or self._pattern_pitch()
+        except SettingsError as exc:          # text being typed that is not a length yet
+            self.info.setText("<b>%s</b>" % exc)
+            return
         lines = []
         if pitch:
             lines.append("pattern pitch %.4g mm%s" % (pitch, " (from D and density)"
                                                       if self.use_density.isChecked() else ""))
-            if self.diameter.value() > pitch:
+            if diameter > pitch:
                 lines.append("<b>D is larger than the pitch: neighbouring features overlap</b>")
-        if self.kind.currentText() == "sphere" and self.depth.value() > self.diameter.value() / 2:
+        if self.kind.currentText() == "sphere" and depth > diameter / 2:
             lines.append("<b>a spherical dimple is at most a hemisphere (depth ≤ D/2)</b>")
         if self.obj is not None and self.obj.Status:
             lines.append("last run: %s" % self.obj.Status)
