@@ -155,28 +155,36 @@ def test_pattern_file_errors(data):
         pattern_file(os.path.join(data, "tray.step"), Settings(pitch=1.0), faces="Face42")
 
 
-def test_a_face_the_rows_miss_is_named_in_the_report_and_warned_about(tmp_path):
-    """A box's top and four sides with the rows along z: the top face (6 000 mm², about 1 456
-    points' worth) gets none.  The report lists every face of the selection with its area and
-    expected share, names the empty one, and the command line warns; along x the two end
-    faces are missed, along y the two long sides; the top alone is covered, nothing named."""
+def test_every_face_of_a_box_gets_its_share_and_a_face_the_rows_miss_is_named(tmp_path):
+    """A box's top and four sides.  The default (geodesic) rows reach every face in every
+    direction, the top too, whose two triangles had corners all at one surface distance
+    from the seed when the rows were along z (it got none of its ~1 456 points: issue 13);
+    the planar faces are split finer for the distance now.  The thesis' planes normal to z
+    cannot cross the top: the report lists every face with its area and expected share,
+    names the empty one, and the command line warns; along x the two end faces."""
     import subprocess
 
     src = str(tmp_path / "box.step")
     Part.makeBox(100, 60, 20).exportStep(src)
     faces = "Face1,Face2,Face3,Face4,Face6"
 
-    def run(direction, faces=faces):
+    def run(direction, *more, faces=faces):
         report = tmp_path / ("box-%s.json" % direction)
         proc = subprocess.run(
             ["/usr/bin/python3", "-m", "freecad_micropattern", "pattern", src, "--faces", faces,
              "--pitch", "2.03", "--direction", direction, "--out", str(tmp_path / "box.csv"),
-             "--report", str(report)], capture_output=True, text=True, timeout=300,
+             "--report", str(report), *more], capture_output=True, text=True, timeout=300,
             env=dict(os.environ, PYTHONPATH=os.path.dirname(HERE)))
         assert proc.returncode == 0, proc.stderr
         return json.loads(report.read_text()), proc.stderr
 
-    rep, err = run("z")
+    for direction in ("z", "x", "y", "auto"):
+        rep, err = run(direction)
+        assert "faces_without_points" not in rep and "got no points" not in err
+        shares = [e["points"] / e["expected_points"] for e in rep["faces_patterned"]]
+        assert len(shares) == 5 and min(shares) > 0.85 and max(shares) < 1.1, (direction, shares)
+        assert rep["quality"]["holes"] < 0.005, (direction, rep["quality"])
+    rep, err = run("z", "--method", "slicing-chain")
     shares = {e["label"]: e for e in rep["faces_patterned"]}
     assert sorted(shares) == sorted(faces.split(","))            # every face, also the empty one
     assert shares["Face6"]["points"] == 0
@@ -184,10 +192,9 @@ def test_a_face_the_rows_miss_is_named_in_the_report_and_warned_about(tmp_path):
     assert shares["Face6"]["expected_points"] == pytest.approx(6000.0 / 2.03 ** 2, rel=1e-9)
     assert rep["faces_without_points"] == ["Face6"]
     assert "warning: Face6 (6000 mm², about 1456 points expected) got no points" in err
-    for direction, missed in (("x", ["Face1", "Face2"]), ("y", ["Face3", "Face4"])):
-        rep, err = run(direction)
-        assert rep["faces_without_points"] == missed
-        assert err.count("got no points") == 2
-    rep, err = run("x", "Face6")
+    rep, err = run("x", "--method", "slicing-chain")
+    assert rep["faces_without_points"] == ["Face1", "Face2"]
+    assert err.count("got no points") == 2
+    rep, err = run("x", faces="Face6")
     assert "faces_without_points" not in rep and "warning" not in err
     assert rep["faces_patterned"][0]["points"] > 0.9 * rep["faces_patterned"][0]["expected_points"]

@@ -162,8 +162,17 @@ def _run_method(topology, settings, direction, method=None, pitch=None, cache=No
     if method == "geodesic":
         return surface_rows.geodesic_rows(topology, direction, d, m, layout if layout != "rows" or
                                           settings.layout == "rows" else "square",
-                                          settings.seed, cache=cache)
+                                          settings.seed, cache=cache,
+                                          refine_length=refine_length(topology, settings))
     raise SettingsError("unknown method %r" % method)
+
+
+def refine_length(topology, settings):
+    """Longest mesh edge (mm) the geodesic rows are found on: twice the pitch candidates are
+    compared at (:func:`evaluation_pitch`), so the field varies inside long CAD triangles,
+    the copy stays small (about 40 000 triangles where it is refined) and one distance
+    field serves the candidates and the result."""
+    return 2.0 * evaluation_pitch(topology_area(topology), settings.pitch)
 
 
 AUTO_METHODS = ("geodesic", "slicing-chain", "slicing-chain-modified")

@@ -62,7 +62,9 @@ def subset(samples, keep):
     """The samples where ``keep`` (N,) bool is True."""
     return Samples(samples.tri[keep], None if samples.bary_ is None else samples.bary_[keep],
                    samples.points[keep], samples.row[keep], samples.chain[keep], dict(samples.info),
-                   samples.seg[keep], samples.frac[keep], samples.segs, samples.topology)
+                   None if samples.seg is None else samples.seg[keep],
+                   None if samples.frac is None else samples.frac[keep], samples.segs,
+                   samples.topology)
 
 
 def drop_near_boundary(samples, topology, margin):

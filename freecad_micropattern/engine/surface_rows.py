@@ -28,8 +28,10 @@ from . import chains as chains_mod
 from . import layouts, levelset
 from .geodesic import distance_from_seeds
 from .layouts import anchor_plane
-from .samples import drop_near_boundary, samples_from_placed
+from .samples import Samples, drop_near_boundary, samples_from_placed
 from .placement import place_along_chains
+from .subdivision import barycentric, planar_faces, split_long_edges
+from .topology import build_topology
 
 SEEDS = ("plane", "boundary")
 
@@ -88,16 +90,67 @@ def boundary_seeds(topology, field):
 
 
 def geodesic_rows(topology, direction, pitch, margin, layout="square", seed="plane",
-                  seed_vertices=None, cache=None):
+                  seed_vertices=None, cache=None, refine_length=None):
     """Rows at equal surface distance from a seed; see the module docstring.
 
     direction: (3,) unit slicing direction (which way rows advance, and the
     normal of the seed plane); layout: ``rows``, ``square`` or ``hex``;
     seed_vertices: optional (k,) int64 vertices (distance 0) that override
     ``seed``; cache: optional dict reused across calls on one topology (the
-    distance field does not depend on the pitch).
-    Returns :class:`~.samples.Samples`.
+    distance field does not depend on the pitch); refine_length: mm, or None: the rows are
+    found on a copy of the mesh whose planar faces have no edge longer than this
+    (:func:`refined`), so the distance can vary inside a CAD plane's two triangles, and
+    mapped back.
+    Returns :class:`~.samples.Samples` on ``topology``'s triangles.
     """
+    coarse = topology
+    fine = refined(topology, refine_length, cache) if refine_length else None
+    if fine is not None:
+        topology = fine[0]
+    samples = _rows(topology, direction, pitch, margin, layout, seed, seed_vertices, cache)
+    if fine is not None:
+        samples = _to_coarse(samples, coarse, fine)
+    return samples
+
+
+#: A refined copy has at most this many triangles, or twice the input's.
+REFINED_TRIANGLES = 200_000
+
+
+def refined(topology, length, cache=None):
+    """``(fine Topology, parent (m',) int64)``: ``topology`` with its planar faces' edges
+    longer than ``length`` mm split (:mod:`.subdivision`; None when there is nothing to
+    split, or no face ids), cached per length in ``cache``."""
+    key = ("refined", round(float(length), 12))
+    if cache is not None and key in cache:
+        return cache[key]
+    out = None
+    drive = planar_faces(topology.mesh)
+    if drive.any():
+        budget = max(REFINED_TRIANGLES, 2 * topology.mesh.n_triangles)
+        mesh, parent, rounds = split_long_edges(topology.mesh, length, budget, drive)
+        if rounds:
+            fine = build_topology(mesh, weld_tolerance=0.0)
+            fine.report["refine_length_mm"] = float(length)
+            out = (fine, parent[fine.kept_triangles])
+    if cache is not None:
+        cache[key] = out
+    return out
+
+
+def _to_coarse(samples, coarse, fine):
+    """The samples found on the refined copy, on ``coarse``'s triangles (same points)."""
+    tri = fine[1][samples.tri]
+    bary = barycentric(samples.points, coarse.mesh.vertices[coarse.mesh.triangles[tri]])
+    info = dict(samples.info)
+    info["refined_mesh"] = {"triangles": int(fine[0].mesh.n_triangles),
+                            "from_triangles": int(coarse.mesh.n_triangles),
+                            "max_edge_mm": fine[0].report["refine_length_mm"]}
+    return Samples(tri, bary, samples.points, samples.row, samples.chain, info,
+                   topology=coarse)
+
+
+def _rows(topology, direction, pitch, margin, layout, seed, seed_vertices, cache):
     mesh = topology.mesh
     u = np.asarray(direction, dtype=float)
     u = u / np.linalg.norm(u)
@@ -148,7 +201,8 @@ def geodesic_rows(topology, direction, pitch, margin, layout="square", seed="pla
 def _distance_field(topology, u, f, level0, seed, seed_vertices, cache):
     """(phi (n,) mm, distance info, seed used): surface distance of every vertex from the
     seed; cached per direction and seed (it does not depend on the pitch)."""
-    key = (tuple(np.round(u, 12)), seed, None if seed_vertices is None else len(seed_vertices))
+    key = (tuple(np.round(u, 12)), seed, None if seed_vertices is None else len(seed_vertices),
+           topology.mesh.n_triangles)
     if cache is not None and key in cache:
         return cache[key]
     if seed_vertices is not None:

@@ -1,0 +1,154 @@
+"""Splitting a mesh's long edges, so a field sampled at its vertices can vary inside a face.
+
+A CAD tessellation meshes a plane as two triangles.  A distance field known
+only at their corners is linear inside each one, so rows of a surface
+distance miss a face whose corners are equidistant from the seed (the top of
+a box seen from its sides).  Splitting the planar faces' edges longer than a
+length ``L`` (at their midpoints, on the triangle itself: the surface does
+not move) lets the field vary there; the pattern found on the finer mesh is
+mapped back to the original triangles (``barycentric``).  Curved faces'
+slivers are left alone: bisecting them makes ever thinner ones (a fillet of
+82 triangles became 60 000) on which the distance converges slowly.
+"""
+
+import numpy as np
+
+from .mesh import TriMesh
+
+
+def _edges(tris, n):
+    """(edge id (m, 3) int64, edge vertices (E, 2) int64): side k joins corners k, k + 1."""
+    a = tris.reshape(-1)
+    b = tris[:, [1, 2, 0]].reshape(-1)
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    key, inverse = np.unique(lo * n + hi, return_inverse=True)
+    return inverse.reshape(-1, 3), np.stack([key // n, key % n], axis=1)
+
+
+def _split_round(verts, tris, parent, drive, max_edge):
+    """One round of bisections: ``(vertices, triangles, parent, drive)``, or None when no
+    driving triangle has an edge longer than ``max_edge``.
+
+    The edges split are terminal edges of longest-edge propagation (Rivara's LEPP) among
+    the driving triangles (``drive`` (m,) bool): longer than ``max_edge`` and the longest
+    side of every driving triangle next to them (ties broken by edge id, the same on both
+    sides).  A driving triangle so has at most its longest side split and is halved through
+    the opposite corner (a sliver is halved along its length, never cut thinner); a
+    triangle next to it that does not drive is cut along the one, two or three of its sides
+    that were split, so neighbours share the new vertices and the mesh stays conforming.
+    """
+    n = len(verts)
+    tri_edges, edge_verts = _edges(tris, n)
+    length = np.linalg.norm(verts[edge_verts[:, 0]] - verts[edge_verts[:, 1]], axis=1)
+    rank = np.empty(len(length), dtype=np.int64)
+    rank[np.lexsort((np.arange(len(length)), length))] = np.arange(len(length))
+    longest = tri_edges[np.arange(len(tris)), np.argmax(rank[tri_edges], axis=1)]
+    n_edges = len(length)
+    terminal = ((np.bincount(longest[drive], minlength=n_edges)
+                 == np.bincount(tri_edges[drive].reshape(-1), minlength=n_edges))
+                & (length > max_edge))
+    terminal &= np.bincount(tri_edges[drive].reshape(-1), minlength=n_edges) > 0
+    if not terminal.any():
+        return None
+    mid = np.full(n_edges, -1, dtype=np.int64)
+    mid[terminal] = n + np.arange(np.count_nonzero(terminal))
+    all_verts = np.concatenate([verts, 0.5 * (verts[edge_verts[terminal, 0]]
+                                              + verts[edge_verts[terminal, 1]])])
+    split = terminal[tri_edges]                                    # (m, 3)
+    count = split.sum(axis=1)
+    # turn each triangle so its split sides are in a canonical place (the turn keeps the
+    # winding): one split: side 0 (a-b); two: sides 0 and 2 (side 1, b-c, whole)
+    shift = np.zeros(len(tris), dtype=np.int64)
+    shift[count == 1] = np.argmax(split[count == 1], axis=1)
+    shift[count == 2] = (np.argmin(split[count == 2], axis=1) - 1) % 3
+    cols = (np.arange(3)[None, :] + shift[:, None]) % 3
+    t = np.take_along_axis(tris, cols, axis=1)
+    m = mid[np.take_along_axis(tri_edges, cols, axis=1)]           # midpoint of side k, or -1
+    a, b, c, m01, m12, m20 = t[:, 0], t[:, 1], t[:, 2], m[:, 0], m[:, 1], m[:, 2]
+    pieces = [(count == 0, [tris])]
+    pieces.append((count == 1, [np.stack([a, m01, c], 1), np.stack([m01, b, c], 1)]))
+    # two sides: the corner at a, then the quad m01-b-c-m20 along its shorter diagonal
+    via_c = (np.linalg.norm(all_verts[np.maximum(m01, 0)] - all_verts[c], axis=1)
+             <= np.linalg.norm(all_verts[b] - all_verts[np.maximum(m20, 0)], axis=1))[:, None]
+    pieces.append((count == 2, [np.stack([a, m01, m20], 1),
+                                np.where(via_c, np.stack([m01, b, c], 1),
+                                         np.stack([m01, b, m20], 1)),
+                                np.where(via_c, np.stack([m01, c, m20], 1),
+                                         np.stack([b, c, m20], 1))]))
+    pieces.append((count == 3, [np.stack([a, m01, m20], 1), np.stack([m01, b, m12], 1),
+                                np.stack([m20, m12, c], 1), np.stack([m01, m12, m20], 1)]))
+    out, owner, drives = [], [], []
+    for which, made in pieces:
+        for tri in made:
+            out.append(tri[which])
+            owner.append(parent[which])
+            drives.append(drive[which])
+    return all_verts, np.concatenate(out), np.concatenate(owner), np.concatenate(drives)
+
+
+def planar_faces(mesh, angle=1e-6):
+    """(m,) bool: the triangles of CAD faces (``face_ids``) whose facets all share one normal
+    (within ``angle`` rad): planes, the faces a CAD tessellation meshes with the fewest and
+    largest triangles.  All False without face ids."""
+    if mesh.face_ids is None or mesh.n_triangles == 0:
+        return np.zeros(mesh.n_triangles, dtype=bool)
+    normals = mesh.facet_normals()
+    ok = np.linalg.norm(normals, axis=1) > 0
+    fid = mesh.face_ids
+    k = int(fid.max()) + 1
+    total = np.zeros((k, 3))
+    np.add.at(total, fid[ok], normals[ok])
+    mean = total / np.maximum(np.linalg.norm(total, axis=1), 1e-300)[:, None]
+    cos = np.einsum("ij,ij->i", normals, mean[fid])
+    off = ok & (cos < np.cos(angle))
+    bent = np.bincount(fid[off], minlength=k) > 0
+    return ~bent[fid]
+
+
+def split_long_edges(mesh, max_edge, max_triangles, drive=None):
+    """The mesh with the long edges of the ``drive`` (m,) bool triangles split (all
+    triangles when None), and each new triangle's parent.
+
+    Rounds of longest-edge bisection (:func:`_split_round`) until no driving triangle has
+    an edge longer than ``max_edge`` (mm), or until the next round would pass
+    ``max_triangles`` (then some edges stay longer: the cost stays bounded).  Every new
+    vertex lies on its parent triangle: the surface does not move.
+
+    Returns
+    -------
+    (TriMesh, parent (m',) int64, rounds int)
+        ``face_ids`` follow the parents; ``parent[i]`` is the input triangle that new
+        triangle ``i`` lies in.
+    """
+    verts, tris = mesh.vertices, mesh.triangles
+    parent = np.arange(len(tris), dtype=np.int64)
+    drive = np.ones(len(tris), dtype=bool) if drive is None else np.asarray(drive, bool)
+    rounds = 0
+    while len(tris) < max_triangles:
+        step = _split_round(verts, tris, parent, drive, max_edge)
+        if step is None or len(step[1]) > max_triangles:
+            break
+        verts, tris, parent, drive = step
+        rounds += 1
+    face_ids = None if mesh.face_ids is None else mesh.face_ids[parent]
+    return (TriMesh(verts, tris, face_ids=face_ids, source=mesh.source, meta=dict(mesh.meta)),
+            parent, rounds)
+
+
+def barycentric(points, corners):
+    """(N, 3) float64 barycentric coordinates of ``points`` (N, 3) in triangles ``corners``
+    (N, 3, 3), in each triangle's plane (least squares for points off it)."""
+    e1 = corners[:, 1] - corners[:, 0]
+    e2 = corners[:, 2] - corners[:, 0]
+    w = points - corners[:, 0]
+    d11 = np.einsum("ij,ij->i", e1, e1)
+    d12 = np.einsum("ij,ij->i", e1, e2)
+    d22 = np.einsum("ij,ij->i", e2, e2)
+    w1 = np.einsum("ij,ij->i", w, e1)
+    w2 = np.einsum("ij,ij->i", w, e2)
+    det = d11 * d22 - d12 * d12
+    safe = np.where(det > 0, det, 1.0)
+    u = np.where(det > 0, (d22 * w1 - d12 * w2) / safe, 1.0 / 3.0)
+    v = np.where(det > 0, (d11 * w2 - d12 * w1) / safe, 1.0 / 3.0)
+    out = np.stack([1.0 - u - v, u, v], axis=1)
+    return np.clip(out, 0.0, 1.0) / np.clip(out, 0.0, 1.0).sum(axis=1, keepdims=True)

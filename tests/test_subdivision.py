@@ -1,0 +1,124 @@
+"""Splitting the long edges of planar faces for the geodesic rows (engine/subdivision.py)."""
+
+import numpy as np
+
+import meshes
+from freecad_micropattern.engine import Settings, TriMesh, build_topology, pattern
+from freecad_micropattern.engine.subdivision import barycentric, planar_faces, split_long_edges
+
+
+def _edge_use(mesh):
+    t = mesh.triangles
+    e = np.sort(np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]]), axis=1)
+    _, count = np.unique(e, axis=0, return_counts=True)
+    return count
+
+
+def _box_top_and_sides(a=100.0, b=60.0, h=20.0):
+    """A box's top and four sides as a CAD tessellation makes them: two triangles a face,
+    face ids 0 (top) to 4, shared corners repeated as in a tessellation."""
+    c = {"000": (0, 0, 0), "a00": (a, 0, 0), "ab0": (a, b, 0), "0b0": (0, b, 0),
+         "00h": (0, 0, h), "a0h": (a, 0, h), "abh": (a, b, h), "0bh": (0, b, h)}
+    quads = [("00h", "a0h", "abh", "0bh"),                       # top, normal +z
+             ("000", "a00", "a0h", "00h"), ("a00", "ab0", "abh", "a0h"),
+             ("ab0", "0b0", "0bh", "abh"), ("0b0", "000", "00h", "0bh")]
+    verts, tris, fids = [], [], []
+    for k, q in enumerate(quads):
+        base = len(verts)
+        verts += [c[n] for n in q]
+        tris += [(base, base + 1, base + 2), (base, base + 2, base + 3)]
+        fids += [k, k]
+    return TriMesh(np.array(verts, float), np.array(tris), face_ids=np.array(fids))
+
+
+def test_split_long_edges_keeps_the_surface_and_its_winding():
+    mesh = build_topology(_box_top_and_sides()).mesh
+    fine, parent, rounds = split_long_edges(mesh, 3.0, 10 ** 6)
+    assert rounds > 0 and fine.n_triangles > 100 * mesh.n_triangles
+    corners = fine.corners()
+    longest = np.linalg.norm(corners[:, [1, 2, 0]] - corners, axis=2).max(axis=1)
+    assert longest.max() <= 3.0
+    np.testing.assert_allclose(np.bincount(parent, weights=fine.triangle_areas()),
+                               mesh.triangle_areas(), rtol=1e-12)
+    np.testing.assert_allclose(fine.facet_normals(), mesh.facet_normals()[parent], atol=1e-12)
+    assert np.array_equal(fine.face_ids, mesh.face_ids[parent])
+    # conforming: only the open rim (the bottom edges) is used by one triangle
+    fine_topo = build_topology(fine, weld_tolerance=0.0)
+    rim = fine_topo.boundary_segments()
+    assert abs(np.linalg.norm(rim[:, 1] - rim[:, 0], axis=1).sum() - 2 * (100 + 60)) < 1e-9
+    assert fine_topo.report["nonmanifold_edges"] == 0
+    # every corner of a child lies in its parent
+    for k in range(3):
+        w = barycentric(corners[:, k], mesh.corners()[parent])
+        np.testing.assert_allclose(np.einsum("ij,ijk->ik", w, mesh.corners()[parent]),
+                                   corners[:, k], atol=1e-9)
+
+
+def _plate_and_bend(radius=3.0, n_arc=16):
+    """A 40 x 30 plate (two triangles, face 1) and, along its y = 30 edge, a bend of radius
+    3 mm meshed as slivers 40 mm long (face 0), as a CAD tessellation of a bent sheet."""
+    theta = np.linspace(0.0, 0.5 * np.pi, n_arc)
+    arc = np.stack([30.0 + radius * np.sin(theta), -radius * (1 - np.cos(theta))], 1)
+    strip = np.array([(x, y, z) for y, z in arc for x in (0.0, 40.0)])
+    strip_tris = meshes.grid_triangles(2, n_arc)
+    plate = np.array([(0.0, 0.0, 0.0), (40.0, 0.0, 0.0), (40.0, 30.0, 0.0), (0.0, 30.0, 0.0)])
+    verts = np.concatenate([strip, plate])
+    k = len(strip)
+    tris = np.concatenate([strip_tris, [(k, k + 1, k + 2), (k, k + 2, k + 3)]])
+    fids = np.r_[np.zeros(len(strip_tris), int), [1, 1]]
+    topo = build_topology(TriMesh(verts, tris, face_ids=fids))
+    return topo.mesh
+
+
+def test_only_the_driving_triangles_are_refined_and_their_neighbours_stay_conforming():
+    """The plate's edges are split; the bend's slivers only where the plate's new vertices
+    lie on their shared edge (the mesh stays watertight), never across their width."""
+    mesh = _plate_and_bend()
+    drive = planar_faces(mesh)
+    assert np.array_equal(drive, mesh.face_ids == 1)
+    fine, parent, rounds = split_long_edges(mesh, 2.0, 10 ** 6, drive)
+    assert rounds > 0
+    on_plate = fine.face_ids == 1
+    c = fine.corners()[on_plate]
+    assert np.linalg.norm(c[:, [1, 2, 0]] - c, axis=2).max() <= 2.0
+    assert np.count_nonzero(on_plate) < 4 * (40 * 30) / (0.5 * 2.0 * 1.0)   # not over-split
+    bend = fine.face_ids == 0
+    first = mesh.face_ids == 0
+    # the bend keeps its slivers but the row next to the plate: they are fanned there
+    assert np.count_nonzero(bend) < np.count_nonzero(first) + 2 * 40 / 1.0
+    before = build_topology(mesh, weld_tolerance=0.0).boundary_segments()
+    after = build_topology(fine, weld_tolerance=0.0).boundary_segments()
+    length = lambda seg: np.linalg.norm(seg[:, 1] - seg[:, 0], axis=1).sum()  # noqa: E731
+    assert abs(length(after) - length(before)) < 1e-9            # no crack opened
+    np.testing.assert_allclose(np.bincount(parent, weights=fine.triangle_areas(),
+                                           minlength=mesh.n_triangles),
+                               mesh.triangle_areas(), rtol=1e-12)
+
+
+def test_a_budget_bounds_the_refinement():
+    mesh = build_topology(_box_top_and_sides()).mesh
+    fine, _, rounds = split_long_edges(mesh, 0.01, 5000)
+    assert fine.n_triangles <= 5000 and rounds > 0
+
+
+def test_planar_faces_needs_face_ids_and_tells_planes_from_curved_faces():
+    cyl = meshes.cylinder(10, 20, 60, 4)
+    assert not planar_faces(cyl).any()                      # no face ids: nothing refined
+    cyl.face_ids = np.zeros(cyl.n_triangles, int)
+    assert not planar_faces(cyl).any()
+    assert planar_faces(_box_top_and_sides()).all()
+
+
+def test_the_top_of_a_box_gets_its_rows_from_the_sides():
+    """The engine alone, from a raw TriMesh with face ids: rows along z reach the top face
+    through the sides (its corners are all 10 mm from the seed; it got no points before)."""
+    mesh = _box_top_and_sides()
+    res = pattern(mesh, Settings(pitch=2.03, direction="z"))
+    on_top = np.abs(res.points[:, 2] - 20.0) < 1e-9
+    expected = 100 * 60 / 2.03 ** 2
+    assert 0.9 * expected < np.count_nonzero(on_top) < 1.1 * expected
+    assert res.quality["holes"] < 0.005
+    assert res.info["refined_mesh"]["from_triangles"] == 10
+    # the same mesh without face ids (as an STL is read) is patterned as before
+    plain = pattern(TriMesh(mesh.vertices, mesh.triangles), Settings(pitch=2.03, direction="z"))
+    assert "refined_mesh" not in plain.info
