@@ -198,3 +198,27 @@ def test_every_face_of_a_box_gets_its_share_and_a_face_the_rows_miss_is_named(tm
     rep, err = run("x", faces="Face6")
     assert "faces_without_points" not in rep and "warning" not in err
     assert rep["faces_patterned"][0]["points"] > 0.9 * rep["faces_patterned"][0]["expected_points"]
+
+
+@pytest.mark.parametrize("direction", ["x", "y", "auto", "0.6,0.8,0"])
+def test_a_plate_with_holes_gets_a_straight_grid(tmp_path, direction):
+    """Issue 13: on a flat face the default rows are straight lines d apart, also around
+    its holes (the marched distance bent around a hole, and rows met in a cusp behind it:
+    30 % of the points crowded with direction x), read from STEP and turned 17° about z."""
+    plate = Part.makeBox(40, 40, 5).cut(Part.makeCylinder(8, 5, FreeCAD.Vector(20, 20, 0)))
+    plate = plate.cut(Part.makeCylinder(3, 5, FreeCAD.Vector(7, 31, 0)))
+    plate.rotate(FreeCAD.Vector(0, 0, 0), FreeCAD.Vector(0, 0, 1), 17.0)
+    path = str(tmp_path / "plate.step")
+    plate.exportStep(path)
+    top = [i + 1 for i, f in enumerate(Part.read(path).Faces)
+           if abs(f.CenterOfMass.z - 5) < 1e-9][0]
+    r = pattern_file(path, Settings(pitch=0.5, direction=direction), faces="Face%d" % top)
+    q = r.quality
+    assert q["within5"] >= 0.99 and q["crowded"] <= 0.005 and q["holes"] <= 0.001, q
+    assert r.info["engine"]["distance"]["field"].startswith("plane")
+    # the rows: their levels along the slicing direction are d apart (to 1e-6 mm)
+    u = np.asarray(r.direction, float)
+    u = (u - u[2] * np.array([0, 0, 1.0])) / np.linalg.norm(u[:2])
+    level = r.points @ u / 0.5
+    steps = level - level.min()
+    assert np.abs(steps - np.round(steps)).max() < 2e-6

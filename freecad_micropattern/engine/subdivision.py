@@ -86,23 +86,36 @@ def _split_round(verts, tris, parent, drive, max_edge):
     return all_verts, np.concatenate(out), np.concatenate(owner), np.concatenate(drives)
 
 
+def _bent(mesh, groups, n_groups, angle):
+    """(n_groups,) bool: the groups ((m,) int64 per triangle) whose facets do not all share
+    one normal within ``angle`` rad (zero-area facets ignored)."""
+    normals = mesh.facet_normals()
+    ok = np.linalg.norm(normals, axis=1) > 0
+    total = np.zeros((n_groups, 3))
+    np.add.at(total, groups[ok], normals[ok])
+    mean = total / np.maximum(np.linalg.norm(total, axis=1), 1e-300)[:, None]
+    cos = np.einsum("ij,ij->i", normals, mean[groups])
+    return np.bincount(groups[ok & (cos < np.cos(angle))], minlength=n_groups) > 0
+
+
 def planar_faces(mesh, angle=1e-6):
     """(m,) bool: the triangles of CAD faces (``face_ids``) whose facets all share one normal
     (within ``angle`` rad): planes, the faces a CAD tessellation meshes with the fewest and
     largest triangles.  All False without face ids."""
     if mesh.face_ids is None or mesh.n_triangles == 0:
         return np.zeros(mesh.n_triangles, dtype=bool)
-    normals = mesh.facet_normals()
-    ok = np.linalg.norm(normals, axis=1) > 0
     fid = mesh.face_ids
-    k = int(fid.max()) + 1
-    total = np.zeros((k, 3))
-    np.add.at(total, fid[ok], normals[ok])
-    mean = total / np.maximum(np.linalg.norm(total, axis=1), 1e-300)[:, None]
-    cos = np.einsum("ij,ij->i", normals, mean[fid])
-    off = ok & (cos < np.cos(angle))
-    bent = np.bincount(fid[off], minlength=k) > 0
-    return ~bent[fid]
+    return ~_bent(mesh, fid, int(fid.max()) + 1, angle)[fid]
+
+
+def plane_normal(mesh, angle=1e-6):
+    """(3,) unit normal of a mesh whose facets all share it within ``angle`` rad (one plane,
+    or parallel ones), else None.  Needs a consistently oriented mesh (a Topology's)."""
+    if mesh.n_triangles == 0 or _bent(mesh, np.zeros(mesh.n_triangles, np.int64), 1, angle)[0]:
+        return None
+    total = mesh.facet_normals().sum(axis=0)
+    length = np.linalg.norm(total)
+    return total / length if length > 0 else None
 
 
 def split_long_edges(mesh, max_edge, max_triangles, drive=None):

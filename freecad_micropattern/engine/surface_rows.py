@@ -30,7 +30,7 @@ from .geodesic import distance_from_seeds
 from .layouts import anchor_plane
 from .samples import Samples, drop_near_boundary, samples_from_placed
 from .placement import place_along_chains
-from .subdivision import barycentric, planar_faces, split_long_edges
+from .subdivision import barycentric, plane_normal, planar_faces, split_long_edges
 from .topology import build_topology
 
 SEEDS = ("plane", "boundary")
@@ -104,7 +104,9 @@ def geodesic_rows(topology, direction, pitch, margin, layout="square", seed="pla
     Returns :class:`~.samples.Samples` on ``topology``'s triangles.
     """
     coarse = topology
-    fine = refined(topology, refine_length, cache) if refine_length else None
+    flat = seed_vertices is None and seed == "plane" and plane_normal(topology.mesh) is not None
+    # on one plane the distance from the seed line is linear on any triangulation: no copy
+    fine = refined(topology, refine_length, cache) if refine_length and not flat else None
     if fine is not None:
         topology = fine[0]
     samples = _rows(topology, direction, pitch, margin, layout, seed, seed_vertices, cache)
@@ -213,6 +215,11 @@ def _distance_field(topology, u, f, level0, seed, seed_vertices, cache):
         sv, vals = boundary_seeds(topology, f)
         seed_used = "boundary"
     else:
+        flat = _on_one_plane(topology, u, f, level0)
+        if flat is not None:
+            if cache is not None:
+                cache[key] = flat
+            return flat
         sv, vals = plane_cut_seeds(topology, f, level0)
         seed_used = "plane"
     if len(sv) == 0:               # the middle plane misses the mesh, or no boundary
@@ -223,6 +230,26 @@ def _distance_field(topology, u, f, level0, seed, seed_vertices, cache):
     if cache is not None:
         cache[key] = (phi, dinfo, seed_used)
     return phi, dinfo, seed_used
+
+
+def _on_one_plane(topology, u, f, level0):
+    """``(phi, info, "plane")`` on a mesh that is one plane (or parallel ones), else None.
+
+    There the distance along the surface from the seed line (the plane's cut by
+    ``u·x = level0``) is ``|u·x - level0| / |u_t|``, ``u_t`` the part of ``u`` in the plane:
+    rows are straight lines d apart, as a designer expects on a flat face, also around its
+    holes (the marched distance bends around a hole and its rows meet in a cusp behind it,
+    crowding points there).  None when ``u`` is (nearly) the plane's normal.
+    """
+    n = plane_normal(topology.mesh)
+    if n is None:
+        return None
+    in_plane = float(np.linalg.norm(u - (u @ n) * n))
+    if in_plane < 1e-3 or not np.any(f >= level0) or not np.any(f < level0):
+        return None
+    phi = np.abs(f - level0) / in_plane
+    return phi, {"field": "plane: the faces are one plane, rows are straight lines",
+                 "seeds": 0, "unreached_vertices": 0}, "plane"
 
 
 def _row_levels(phi, f, level0, seed_used, reach, spacing, margin):
