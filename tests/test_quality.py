@@ -8,7 +8,8 @@ import pytest
 
 from freecad_micropattern.engine.mesh import TriMesh
 from freecad_micropattern.engine.quality import (
-    distance_to_boundary, measure, nearest_neighbour_distances, sample_surface)
+    distance_to_boundary, hole_sample_target, measure, nearest_neighbour_distances,
+    sample_surface)
 from freecad_micropattern.engine.topology import build_topology
 
 
@@ -87,7 +88,7 @@ def test_perfect_square_grid(plate):
     # interior = the plate shrunk by 0.75 d on every side
     interior = (NX - 1.5) * (NY - 1.5) * D * D
     assert r["interior_area_mm2"] == pytest.approx(interior, rel=2e-3)
-    assert r["surface_samples"] >= 200_000
+    assert r["surface_samples"] >= 0.99 * hole_sample_target(area, D)   # ~30 per point
     assert r["interior_samples"] / r["surface_samples"] == pytest.approx(interior / area, rel=2e-3)
     assert r["hole_sample_spacing_mm"] <= D / 3
 

@@ -305,8 +305,10 @@ def _choose(topology, settings, area, layout_q, cache, tell):
     for i, (meth, u) in enumerate(tried):
         tell(0.7 * i / len(tried))
         samples = _run_method(topology, settings, u, meth, d_eval, cache)
+        # ranking candidates needs fewer samples than the report (at most 100 000)
         q = quality_mod.measure(samples.points, d_eval, topology, layout=layout_q,
-                                hole_samples=100_000)
+                                hole_samples=min(100_000, quality_mod.hole_sample_target(
+                                    area, d_eval)))
         score = direction_score(q)
         candidates.append({"method": meth,
                            "direction": None if u is None else [float(c) for c in u],

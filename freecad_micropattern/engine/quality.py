@@ -21,10 +21,19 @@ from scipy.spatial import cKDTree
 from .errors import SettingsError
 from .tolerances import DUPLICATE_DISTANCE, ROUNDING_EPS
 
-#: Hole sample counts: the figure is a share of samples, so this many keep it
-#: to about ±0.1 % whatever the mesh size; the cap keeps it fast.
-MIN_HOLE_SAMPLES = 200_000
+#: Hole sample counts: the figure is a share of samples, about 30 per pattern point (stratified
+#: over the surface, a hole of one cell is seen by ~30 of them), at least MIN_HOLE_SAMPLES so a
+#: small pattern still resolves 0.1 % of its surface, at most MAX_HOLE_SAMPLES to keep a
+#: million points fast.  (A fixed floor of 200 000 made a 30-point pattern spend seconds here:
+#: a coarse pitch was slower than a fine one.)
+MIN_HOLE_SAMPLES = 20_000
 MAX_HOLE_SAMPLES = 2_000_000
+HOLE_SAMPLES_PER_POINT = 30
+
+
+def hole_sample_target(area, pitch):
+    """Surface samples for the holes figure of a pattern of pitch ``pitch`` mm on ``area`` mm²."""
+    return min(MAX_HOLE_SAMPLES, max(MIN_HOLE_SAMPLES, HOLE_SAMPLES_PER_POINT * area / pitch ** 2))
 
 #: Area of one lattice cell per d², by layout.
 CELL_AREA = {"square": 1.0, "hex": math.sqrt(3.0) / 2.0}
@@ -168,8 +177,14 @@ def distance_to_boundary(samples, topology, resolution, max_distance=None):
 
     Returns (s,) float64 mm; all ``inf`` when the mesh has no boundary.
     """
+    return distance_to_segments(samples, topology.boundary_segments(), resolution, max_distance)
+
+
+def distance_to_segments(samples, seg, resolution, max_distance=None):
+    """Exact Euclidean distance from every sample (s, 3) to the nearest of the segments
+    ``seg`` (k, 2, 3), mm; see :func:`distance_to_boundary` (all ``inf`` without segments)."""
     samples = np.asarray(samples, dtype=np.float64).reshape(-1, 3)
-    seg = topology.boundary_segments()
+    seg = np.asarray(seg, dtype=np.float64).reshape(-1, 2, 3)
     out = np.full(len(samples), np.inf)
     if len(seg) == 0 or len(samples) == 0:
         return out
@@ -293,7 +308,7 @@ def measure(points, pitch, topology, layout="square", exact=None, seed=0, hole_s
 def _holes(tree, d, topology, area, seed, hole_samples):
     """The holes figure and its sample counts (see :func:`measure`); tree: of the points or None."""
     if hole_samples is None:
-        target = min(MAX_HOLE_SAMPLES, max(MIN_HOLE_SAMPLES, area / (d / 3.0) ** 2))
+        target = hole_sample_target(area, d)
     else:
         target = max(1, int(hole_samples))
     spacing = math.sqrt(area / target) if area > 0 else d / 3.0
