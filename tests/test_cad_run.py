@@ -222,3 +222,31 @@ def test_a_plate_with_holes_gets_a_straight_grid(tmp_path, direction):
     level = r.points @ u / 0.5
     steps = level - level.min()
     assert np.abs(steps - np.round(steps)).max() < 2e-6
+
+
+def test_rows_from_the_boundary_of_a_flat_ring_are_circles():
+    """The seal ring's sealing face (a flat annulus) with the rows along its normal: rows
+    run from one rim at the exact in-plane distance to it, so they are circles d apart
+    (marched across the triangulation they bent), and every point is on one of them."""
+    path = os.path.join(HERE, "..", "resources", "samples", "seal.step")
+    r = pattern_file(path, Settings(pitch=0.5, direction="z"), faces="Face2")
+    assert r.info["engine"]["distance"]["field"].startswith("plane: exact distance")
+    radius = np.linalg.norm(r.points[:, :2], axis=1)
+    face = Part.read(path).Faces[1]
+    rims = sorted({round(float(np.hypot(e.Curve.Center.x, e.Curve.Center.y) + e.Curve.Radius), 6)
+                   for e in face.Edges})
+    d = r.engine.info["row_spacing_mm"]
+    steps = np.minimum(np.abs(rims[-1] - radius), np.abs(radius - rims[0])) / d
+    off = np.abs((steps - 0.5) - np.round(steps - 0.5))      # margin d/2, then d apart
+    # to the tessellation's chord sag (its deflection, d/20 by default: the rim is a polygon)
+    assert off.max() < 0.05 and np.median(off) < 0.01 and r.quality["crowded"] == 0.0
+
+
+def test_a_strip_narrower_than_two_rows_gets_one_along_its_middle(tmp_path):
+    """A 2 mm wide, 30 mm long face at d = 1.2 mm with the rows across its width: rows at
+    ±d/2 from its middle are both nearer its edges than the margin, so one row runs along the
+    middle (it got no points)."""
+    strip = Part.makeBox(2, 30, 5).Faces[5]                 # the top, 2 x 30
+    r = pattern_faces([("Face6", strip)], Settings(pitch=1.2, direction="x"))
+    assert 22 <= r.count <= 25
+    np.testing.assert_allclose(r.points[:, 0], 1.0, atol=1e-9)

@@ -417,7 +417,7 @@ def test_readme_example_textures_the_bundled_seal_ring(tmp_path):
     assert proc.returncode == 0, proc.stderr
     report = json.loads((tmp_path / "seal_textured.json").read_text())
     res = report["result"]
-    assert res["features"]["total"] == res["features"]["direct"] == 2602     # as the README says
+    assert res["features"]["total"] == res["features"]["direct"] == 2431     # as the README says
     assert res["valid"] and res["solids"] == 1 and res["volume"]["ok"]
     assert abs(res["volume"]["relative_error"]) < 1e-6                      # a planar face
     back = Part.read(str(out))

@@ -30,6 +30,8 @@ from .geodesic import distance_from_seeds
 from .layouts import anchor_plane
 from .samples import Samples, drop_near_boundary, samples_from_placed
 from .placement import place_along_chains
+from .quality import distance_to_segments
+from .tolerances import LENGTH_FLOOR
 from .subdivision import barycentric, plane_normal, planar_faces, split_long_edges
 from .topology import build_topology
 
@@ -104,7 +106,7 @@ def geodesic_rows(topology, direction, pitch, margin, layout="square", seed="pla
     Returns :class:`~.samples.Samples` on ``topology``'s triangles.
     """
     coarse = topology
-    flat = seed_vertices is None and seed == "plane" and plane_normal(topology.mesh) is not None
+    flat = seed_vertices is None and seed == "plane" and _in_plane(topology, direction) is not None
     # on one plane the distance from the seed line is linear on any triangulation: no copy
     fine = refined(topology, refine_length, cache) if refine_length and not flat else None
     if fine is not None:
@@ -226,10 +228,42 @@ def _distance_field(topology, u, f, level0, seed, seed_vertices, cache):
         sv, vals = (boundary_seeds(topology, f) if seed_used == "plane"
                     else plane_cut_seeds(topology, f, level0))
         seed_used = "boundary" if seed_used == "plane" else "plane"
-    phi, dinfo = distance_from_seeds(topology.mesh, sv, vals)
+    flat = _from_loop_on_one_plane(topology, sv) if seed_used == "boundary" else None
+    phi, dinfo = flat if flat is not None else distance_from_seeds(topology.mesh, sv, vals)
     if cache is not None:
         cache[key] = (phi, dinfo, seed_used)
     return phi, dinfo, seed_used
+
+
+def _from_loop_on_one_plane(topology, loop):
+    """``(phi, info)``: on a mesh that is one plane, every vertex's exact distance (in the
+    plane) to the boundary loop whose vertices are ``loop``; else None.  Rows from a
+    boundary are then true parallels of it (circles on an annulus), however the plane was
+    triangulated; marching the distance across a triangulation bends them."""
+    if plane_normal(topology.mesh) is None or len(loop) == 0:
+        return None
+    be = topology.boundary_edges
+    on_loop = np.zeros(topology.mesh.n_vertices, dtype=bool)
+    on_loop[loop] = True
+    seg = topology.mesh.vertices[be[on_loop[be[:, 0]] & on_loop[be[:, 1]]]]
+    if len(seg) == 0:
+        return None
+    step = float(np.median(np.linalg.norm(seg[:, 1] - seg[:, 0], axis=1)))
+    phi = distance_to_segments(topology.mesh.vertices, seg, resolution=max(step, LENGTH_FLOOR))
+    phi[loop] = 0.0
+    return phi, {"field": "plane: exact distance to the boundary loop", "seeds": int(len(loop)),
+                 "unreached_vertices": 0}
+
+
+def _in_plane(topology, u):
+    """|u_t|, the length of the part of the unit direction ``u`` in the mesh's plane, when the
+    mesh is one plane and ``u`` is not (nearly) its normal; else None."""
+    n = plane_normal(topology.mesh)
+    if n is None:
+        return None
+    u = np.asarray(u, dtype=float) / np.linalg.norm(u)
+    in_plane = float(np.linalg.norm(u - (u @ n) * n))
+    return in_plane if in_plane >= 1e-3 else None
 
 
 def _on_one_plane(topology, u, f, level0):
@@ -241,15 +275,24 @@ def _on_one_plane(topology, u, f, level0):
     holes (the marched distance bends around a hole and its rows meet in a cusp behind it,
     crowding points there).  None when ``u`` is (nearly) the plane's normal.
     """
-    n = plane_normal(topology.mesh)
-    if n is None:
-        return None
-    in_plane = float(np.linalg.norm(u - (u @ n) * n))
-    if in_plane < 1e-3 or not np.any(f >= level0) or not np.any(f < level0):
+    in_plane = _in_plane(topology, u)
+    if in_plane is None or not np.any(f >= level0) or not np.any(f < level0):
         return None
     phi = np.abs(f - level0) / in_plane
     return phi, {"field": "plane: the faces are one plane, rows are straight lines",
                  "seeds": 0, "unreached_vertices": 0}, "plane"
+
+
+def _narrow_face_levels(field, levels, spacing, margin):
+    """``levels``, or one row on the seed itself when none of them is farther than the margin
+    from both ends of the field (a strip narrower than d + 2·margin across the rows: rows at
+    ±d/2 from its middle are both too near its edges, a row along its middle fits)."""
+    if len(field) == 0:
+        return levels
+    lo, hi = float(field.min()) + margin, float(field.max()) - margin
+    if np.any((levels >= lo) & (levels <= hi)) or not lo <= 0.0 <= hi:
+        return levels
+    return np.zeros(1)
 
 
 def _row_levels(phi, f, level0, seed_used, reach, spacing, margin):
@@ -262,6 +305,7 @@ def _row_levels(phi, f, level0, seed_used, reach, spacing, margin):
         field = np.where(f >= level0, phi, -phi)
         k = np.arange(max(0, int(np.floor(reach / spacing - 0.5)) + 1))
         levels = np.concatenate([-(k[::-1] + 0.5) * spacing, (k + 0.5) * spacing])
+        levels = _narrow_face_levels(field[finite], levels, spacing, margin)
     else:
         field = phi
         k = np.arange(max(0, int(np.floor((reach - margin) / spacing)) + 1))
