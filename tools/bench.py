@@ -7,7 +7,8 @@ mesh and the same planes.  Usage::
 
     /usr/bin/python3 tools/bench.py [--only NAME[,NAME]] [--quick] [--no-write]
 
-Sections: ``engine`` (slicing vs crossSections, thesis-sized case, memory).
+Sections: ``engine`` (slicing vs crossSections, thesis-sized case, memory) and the others of
+``SECTIONS`` (``corpus``: the parts of tests/data/corpus.py).
 Tessellations of the glass sample are cached in ``build/bench/``.
 """
 
@@ -631,6 +632,71 @@ def bench_texture(quick=False):
                            "hundred_k": hundred}
 
 
+def bench_corpus(quick=False):
+    """Issue 13: the repository's corpus, every face and every face with its neighbours."""
+    sys.path.insert(0, os.path.join(ROOT, "tests"))
+    import corpus_runs as C
+    from corpus import build
+
+    points = 500 if quick else 3000
+    folder = os.path.join(CACHE, "corpus")
+    parts = build(folder)
+    rows, textures, errors = [], [], []
+    t_all = time.perf_counter()
+    for name, path, _ in parts:
+        shape = C.read(path)
+        for kind, idx in C.selections(shape):
+            try:
+                m = C.pattern_selection(shape, idx, points)
+            except Exception as exc:  # noqa: BLE001 - counted and listed, the run goes on
+                errors.append("%s %s: %s" % (name, idx, exc))
+                continue
+            rows.append(dict(part=name, kind=kind, ok=C.meets_targets(m["quality"]),
+                             empty=bool(m["empty"]), deviation=m["deviation"],
+                             seconds=m["seconds"], q=m["quality"]))
+        try:
+            t = C.texture_part(shape, points // 3)
+        except Exception as exc:  # noqa: BLE001
+            textures.append((name, "failed: %s" % str(exc).splitlines()[0][:120]))
+            continue
+        if t is not None:
+            rep = t["report"]
+            textures.append((name, "%s %s, %d features, valid %s, volume check %s (error %.1e)"
+                             % (t["face"], t["surface"], t["points"], rep["valid"],
+                                rep["volume"].get("ok"), rep["volume"].get("relative_error")
+                                or 0.0)))
+        print("corpus: %-22s done (%.0f s so far)" % (name, time.perf_counter() - t_all),
+              flush=True)
+    md = ["## Corpus: %d parts, every face and every face with its neighbours" % len(parts), "",
+          "The parts of `tests/data/corpus.py` read back from STEP; each selection patterned "
+          "with the default settings at the pitch that gives about %d points. Targets "
+          "(issue 13): within ±5 %% ≥ 95 %%, crowded ≤ 0.5 %%, holes ≤ 0.5 %% (quality report; "
+          "nearest neighbours in space, not along the surface). *tangent*: a face and its "
+          "neighbours, all joins smooth (normals within 2°); *sharp*: some join is an edge."
+          % points, "",
+          "| selection | runs | targets met | share | faces left empty | max deviation mm "
+          "| median time s |", "|---|---:|---:|---:|---:|---:|---:|"]
+    for kind in ("single", "tangent", "sharp"):
+        sel = [r for r in rows if r["kind"] == kind]
+        if not sel:
+            continue
+        met = sum(r["ok"] for r in sel)
+        md.append("| %s | %d | %d | %.0f %% | %d | %.1e | %.2f |" % (
+            kind, len(sel), met, 100.0 * met / len(sel), sum(r["empty"] for r in sel),
+            max(r["deviation"] for r in sel), float(np.median([r["seconds"] for r in sel]))))
+    md += ["", "Errors: %s" % ("; ".join(errors) if errors else "none"), "",
+           "Texture (spherical dimples D = 0.4 d on the largest curved face, from the product's "
+           "own pattern):", ""]
+    md += ["- %s: %s" % (name, text) for name, text in textures]
+    missed = {}
+    for r in rows:
+        if not r["ok"]:
+            missed.setdefault(r["part"], []).append(r["kind"])
+    md += ["", "Selections missing a target, by part: " + ", ".join(
+        "%s %d" % (k, len(v)) for k, v in sorted(missed.items())), ""]
+    return "\n".join(md), rows
+
+
 def bench_versions(quick=False):
     """Issue 12: the texture and end-to-end cases on FreeCAD 0.20.2 and on 1.0."""
     sys.path.insert(0, os.path.join(ROOT, "tools"))
@@ -641,7 +707,7 @@ def bench_versions(quick=False):
 
 SECTIONS = {"engine": bench_engine, "refine": bench_refine, "uniformity": bench_uniformity,
             "speed": bench_speed_revolution, "machine": bench_machine, "gui": bench_gui,
-            "texture": bench_texture, "versions": bench_versions}
+            "texture": bench_texture, "versions": bench_versions, "corpus": bench_corpus}
 
 
 MARK = "<!-- bench section: %s -->"
