@@ -59,6 +59,10 @@ SCRIPT = textwrap.dedent('''
         tex = [o for o in doc.Objects if o.Name.startswith("Texture")][0]
         sw = tex.ViewObject.Proxy.switch
         out["preview"] = [tex.Status, sw.whichChild.getValue(), sw.getNumChildren()]
+        tex.ViewObject.Visibility = False               # Hide (space bar) hides the discs too
+        out["hidden"] = sw.whichChild.getValue()
+        tex.ViewObject.Visibility = True
+        out["shown"] = sw.whichChild.getValue()
         tex.Preview = False
         doc.recompute()
         out["built"] = [tex.Status, tex.FeatureCount, pat.Count, tex.Valid,
@@ -87,6 +91,7 @@ def test_texture_command_in_the_gui(tmp_path):
     assert refused and refused.startswith("depth") and info == "<b>%s</b>" % refused
     assert all(len(tip) > 20 for tip in out["tips"]), out["tips"]
     assert out["preview"] == ["preview", 0, 1]                     # instanced shapes drawn
+    assert out["hidden"] == -1 and out["shown"] == 0
     status, made, points, valid, which = out["built"]
     assert status == "ok" and made == points == 100 and valid and which == -1
     count, made, status = out["after_pitch"]

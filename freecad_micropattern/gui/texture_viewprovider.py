@@ -114,10 +114,17 @@ class ViewProviderTexture(EditableViewProxy):
         node = preview_node(data[0], data[1], obj.Feature, float(obj.Diameter.Value),
                             float(obj.Depth.Value), bool(obj.Fuse))
         self.switch.addChild(node)
-        self.switch.whichChild = 0
+        self._show_preview()
+
+    def _show_preview(self):
+        """Draw the preview's shapes only while the feature is shown (the switch hangs
+        on the root node, which Hide does not switch off)."""
+        shown = bool(getattr(self.ViewObject, "Visibility", True))
+        self.switch.whichChild = 0 if shown and self.switch.getNumChildren() else -1
 
     def onChanged(self, vobj, prop):
-        pass
+        if prop == "Visibility" and hasattr(self, "switch"):
+            self._show_preview()
 
     def edit_panel(self, vobj):
         # imported here: a document with textures opens without loading the panel
