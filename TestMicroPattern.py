@@ -111,6 +111,22 @@ class MicroPatternFeatureTest(unittest.TestCase):
         radial[:, 2] = 0.0
         self.assertGreater(((radial * nrm[side]).sum(axis=1)).min(), 0.0)
 
+    def test_the_pattern_cannot_be_moved_on_its_own(self):
+        """Issue 15: Placement moved the drawn points and Shape but not Points, the CSV or
+        the G-code; now it is hidden from the property editor and a set is undone."""
+        obj = self.make()
+        points = [tuple(p) for p in obj.Points]
+        box = obj.Shape.BoundBox
+        self.assertIn("Hidden", obj.getEditorMode("Placement"))
+        obj.Placement = FreeCAD.Placement(FreeCAD.Vector(5, 0, 0),
+                                          FreeCAD.Rotation(FreeCAD.Vector(0, 0, 1), 30))
+        self.assertTrue(obj.Placement.isIdentity())
+        self.doc.recompute()
+        self.assertEqual([tuple(p) for p in obj.Points], points)
+        self.assertTrue(obj.Shape.BoundBox.isInside(box.Center))
+        self.assertAlmostEqual(obj.Shape.BoundBox.XMin, box.XMin, places=9)
+        self.assertTrue(obj.Placement.isIdentity())
+
     def test_settings_round_trip(self):
         obj = self.make(method="slicing-chain", direction="x", invert_normals=True, margin=0.1,
                         max_a=80.0)

@@ -122,6 +122,14 @@ class MicroPatternFeature(ProxyState):
         if prop in ("Points", "Normals", "UnreachableIndices") and \
                 not getattr(self, "_storing", False):
             self._arrays = None
+        if prop == "Placement" and not obj.Placement.isIdentity():
+            # Points, the CSV and the G-code are in the part's coordinates; a moved pattern
+            # would draw its points elsewhere than it exports them.  (Transform, or a script)
+            obj.Placement = FreeCAD.Placement()
+            FreeCAD.Console.PrintWarning(
+                "MicroPattern %s: a pattern cannot be moved on its own (its points are where "
+                "the faces are); move the part and the pattern follows on recompute\n"
+                % obj.Label)
 
     def execute(self, obj):
         t0 = time.perf_counter()

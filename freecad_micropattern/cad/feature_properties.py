@@ -300,6 +300,10 @@ def add_properties(obj):
     for name, type_id, doc in RESULT_PROPERTIES:
         if _add(obj, type_id, name, RESULTS_GROUP, doc, _READ_ONLY | _OUTPUT):
             added.append(name)
+    if "Placement" in obj.PropertiesList:
+        # the points are in the part's coordinates: moving the pattern would move what is
+        # drawn but not Points, the CSV or the G-code (see MicroPatternFeature.onChanged)
+        obj.setEditorMode("Placement", ["ReadOnly", "Hidden"])
     return added
 
 
