@@ -327,6 +327,31 @@ class MicroPatternGuiTest(unittest.TestCase):
         self.assertEqual(testing.scene_children(), scene)
         self.assertFalse(Gui.Control.activeDialog())
 
+    def test_05b_closing_the_document_closes_the_panel(self):
+        """Issue 15: closing the document while Create is open left the panel open and the
+        Report view full of ReferenceError; now the panel closes with its document."""
+        other = FreeCAD.newDocument("MicroPatternClosing")
+        part = other.addObject("Part::Box", "Box")
+        other.recompute()
+        Gui.Selection.clearSelection()
+        Gui.Selection.addSelection(other.Name, part.Name, "Face6")
+        Gui.runCommand("MicroPattern_Create", 0)
+        testing.process(0.05)
+        panel = task_panel.active_panel()
+        self.assertIsNotNone(panel)
+        before = testing.report_view_text()
+        FreeCAD.closeDocument(other.Name)
+        testing.wait_until(lambda: not Gui.Control.activeDialog(), 10.0, "the panel to close")
+        testing.process(0.3)
+        self.assertTrue(panel.closed)
+        self.assertIsNone(task_panel.active_panel())
+        Gui.Selection.clearSelection()
+        testing.process(0.1)
+        added = testing.report_view_text()[len(before):]
+        self.assertNotIn("ReferenceError", added, added[-2000:])
+        self.assertNotIn("Traceback", added, added[-2000:])
+        Gui.setActiveDocument(State.doc.Name)
+
     def test_06_edit_by_double_click(self):
         doc, obj = State.doc, State.pattern
         count = obj.Count

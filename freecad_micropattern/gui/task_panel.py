@@ -43,6 +43,24 @@ def active_panel():
     return _ACTIVE
 
 
+class _DocumentWatch:
+    """An App document observer: the panel closes when its document is closed under it
+    (it stayed open, and its handlers raised ReferenceError on the deleted objects)."""
+
+    def __init__(self, panel, name):
+        self.panel = panel
+        self.name = name
+
+    def slotDeletedDocument(self, doc):
+        try:
+            mine = doc.Name == self.name
+        except (ReferenceError, RuntimeError, AttributeError):
+            mine = False
+        if mine:
+            # after FreeCAD has finished deleting it: close the dialog from the event loop
+            QtCore.QTimer.singleShot(0, self.panel.finish)
+
+
 class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
     """Create a MicroPattern feature (``obj`` None) or edit one."""
 
@@ -89,6 +107,8 @@ class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
                 vp.set_editing(True)
 
         self.start_selection()
+        self.doc_watch = _DocumentWatch(self, doc.Name)
+        FreeCAD.addDocumentObserver(self.doc_watch)
         _ACTIVE = self
         self.schedule(0)
 
@@ -455,6 +475,10 @@ class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
         self.debounce.stop()
         self.poll.stop()
         self.stop_selection()
+        try:
+            FreeCAD.removeDocumentObserver(self.doc_watch)
+        except (RuntimeError, ValueError):
+            pass
         alive = self.alive()
         if self.scene is not None:
             if alive:
