@@ -125,7 +125,13 @@ panel.diameter.set_value(0.3)
 panel.depth.set_value(0.2)
 names = [o.Name for o in doc.Objects]
 watchdog = testing.ModalWatchdog()
-watchdog.expect("message", QtGui.QMessageBox.Ok)
+icons = []
+
+def answer(box):
+    icons.append(box.icon() == QtGui.QMessageBox.Information)
+    box.button(QtGui.QMessageBox.Ok).click()
+
+watchdog.expect("message", answer)
 clicked = []
 
 def press():
@@ -137,7 +143,7 @@ QtCore.QTimer.singleShot(4000, press)
 accepted = panel.accept()
 out["cancel"] = [bool(accepted), time.time() - t0, clicked, panel.cancelled,
                  [o.Name for o in doc.Objects] == names, watchdog.seen,
-                 watchdog.unexpected]
+                 watchdog.unexpected, icons]
 watchdog.stop()
 Gui.Control.closeDialog()
 ''')
@@ -150,7 +156,8 @@ def test_cancel_texturing_is_clicked_while_the_build_runs(tmp_path):
     lost to the recompute); the document is as before and the panel says why."""
     out, _ = run_gui_script(tmp_path, CANCEL_SCRIPT)
     assert out["points"] > 1000
-    accepted, seconds, clicked, cancelled, unchanged, seen, unexpected = out["cancel"]
+    accepted, seconds, clicked, cancelled, unchanged, seen, unexpected, icons = out["cancel"]
     assert clicked and cancelled and not accepted and unchanged
     assert seconds < clicked[0] + 5.0
     assert unexpected == [] and seen and "cancelled" in seen[0][1]
+    assert "error" not in seen[0][1].lower() and icons == [True]   # information, not a warning

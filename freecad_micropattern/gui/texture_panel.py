@@ -238,9 +238,16 @@ class TexturePanel(TaskPanelBase):
         return obj
 
     def aborted(self, exc):
+        from ..cad.texture import TextureCancelled
+
         self.running = False
         self.cancel_button.setEnabled(False)
         self.bar.setValue(0)
+        if self.cancelled or isinstance(exc, TextureCancelled):
+            # what the user asked for, not an error
+            QtGui.QMessageBox.information(Gui.getMainWindow(), "MicroPattern texture",
+                                          "Texturing cancelled: the document is as it was.")
+            return
         QtGui.QMessageBox.warning(Gui.getMainWindow(), "MicroPattern texture", str(exc))
 
     def accepted(self, obj):
