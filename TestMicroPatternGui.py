@@ -169,6 +169,15 @@ class MicroPatternGuiTest(unittest.TestCase):
         self.assertEqual([panel.face_list.item(i).text() for i in range(panel.face_list.count())],
                          ["Box.Face6", "Cylinder.Face1"])
         self.assertEqual(testing.scene_children(), scene_before + 1)      # the preview node
+        # tooltips speak the panel's words ("dimple_diameter" was there, issue 15)
+        import re
+        from freecad_micropattern.gui.fields import humane
+        for name, field in panel.fields.items():
+            tip = field.editor.toolTip()
+            self.assertTrue(tip, name)
+            self.assertIsNone(re.search(r"\b[a-z]+_[a-z_]+\b", tip), (name, tip))
+        self.assertEqual(humane("give a dimple_diameter with max_a"),
+                         "give a dimple diameter with maximum a")
         panel.fields["method"].write(METHOD)
         pitch = panel.fields["pitch"]
         # Both spellings of a pitch are read by the quantity field.

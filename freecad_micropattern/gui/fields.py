@@ -9,6 +9,8 @@ between their value and the default.  ``value()`` reads a field (None: the
 default), ``set_value()`` shows one without signalling a change.
 """
 
+import re
+
 import FreeCAD
 import FreeCADGui as Gui
 from PySide import QtGui
@@ -35,6 +37,16 @@ def field_label(name):
     return LABELS.get(name, name.replace("_", " ").capitalize())
 
 
+_SNAKE = re.compile(r"\b(%s)\b" % "|".join(sorted((n for n in LABELS if "_" in n), key=len,
+                                                    reverse=True)))
+
+
+def humane(text):
+    """``text`` with the settings' code names as the panel's labels (a tooltip or message
+    said ``dimple_diameter`` where the field reads "Dimple diameter")."""
+    return _SNAKE.sub(lambda m: field_label(m.group(1)).lower(), text)
+
+
 class Field:
     """One settings field's widget(s); ``value()`` raises SettingsError for unreadable text."""
 
@@ -56,8 +68,8 @@ class Field:
             self.use.toggled.connect(self._use_toggled)
             layout.addWidget(self.use)
         self.editor = self.make_editor()
-        self.editor.setToolTip(prop.help)
-        self.widget.setToolTip(prop.help)
+        self.editor.setToolTip(humane(prop.help))
+        self.widget.setToolTip(humane(prop.help))
         layout.addWidget(self.editor, 1)
         self.extra(layout)
 

@@ -30,7 +30,7 @@ from ..engine.settings import FIELDS
 from . import exporting, preferences
 from .coin_pattern import PatternNodes
 from .face_selection import FaceSelection
-from .fields import ADVANCED, DirectionField, QuantityField, field_label, make_field
+from .fields import ADVANCED, DirectionField, QuantityField, field_label, humane, make_field
 from .icons import icon_path
 from .panel_base import TaskPanelBase, close_dialog, task_box
 from .preview_job import POLL_MS, PREVIEW_LIMIT, PreviewJob
@@ -344,6 +344,7 @@ class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
 
     def report_error(self, message):
         """An error the designer must act on: in the panel and the Report view."""
+        message = humane(message)
         self.set_status(message, error=True)
         FreeCAD.Console.PrintError("MicroPattern: %s\n" % message)
 
