@@ -7,13 +7,6 @@ from freecad_micropattern.engine import Settings, TriMesh, build_topology, patte
 from freecad_micropattern.engine.subdivision import barycentric, planar_faces, split_long_edges
 
 
-def _edge_use(mesh):
-    t = mesh.triangles
-    e = np.sort(np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]]), axis=1)
-    _, count = np.unique(e, axis=0, return_counts=True)
-    return count
-
-
 def _box_top_and_sides(a=100.0, b=60.0, h=20.0):
     """A box's top and four sides as a CAD tessellation makes them: two triangles a face,
     face ids 0 (top) to 4, shared corners repeated as in a tessellation."""

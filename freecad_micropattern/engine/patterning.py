@@ -170,8 +170,9 @@ def _run_method(topology, settings, direction, method=None, pitch=None, cache=No
 def refine_length(topology, settings):
     """Longest mesh edge (mm) the geodesic rows are found on: twice the pitch candidates are
     compared at (:func:`evaluation_pitch`), so the field varies inside long CAD triangles,
-    the copy stays small (about 40 000 triangles where it is refined) and one distance
-    field serves the candidates and the result."""
+    the refined copy does not grow with a finer pitch (and is capped, see
+    ``surface_rows.REFINED_TRIANGLES``), and one distance field serves the candidates and
+    the result."""
     return 2.0 * evaluation_pitch(topology_area(topology), settings.pitch)
 
 

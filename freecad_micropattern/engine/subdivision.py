@@ -14,15 +14,7 @@ slivers are left alone: bisecting them makes ever thinner ones (a fillet of
 import numpy as np
 
 from .mesh import TriMesh
-
-
-def _edges(tris, n):
-    """(edge id (m, 3) int64, edge vertices (E, 2) int64): side k joins corners k, k + 1."""
-    a = tris.reshape(-1)
-    b = tris[:, [1, 2, 0]].reshape(-1)
-    lo, hi = np.minimum(a, b), np.maximum(a, b)
-    key, inverse = np.unique(lo * n + hi, return_inverse=True)
-    return inverse.reshape(-1, 3), np.stack([key // n, key % n], axis=1)
+from .topology import build_edges
 
 
 def _split_round(verts, tris, parent, drive, max_edge):
@@ -38,16 +30,15 @@ def _split_round(verts, tris, parent, drive, max_edge):
     that were split, so neighbours share the new vertices and the mesh stays conforming.
     """
     n = len(verts)
-    tri_edges, edge_verts = _edges(tris, n)
+    tri_edges, edge_verts, _ = build_edges(tris)
     length = np.linalg.norm(verts[edge_verts[:, 0]] - verts[edge_verts[:, 1]], axis=1)
-    rank = np.empty(len(length), dtype=np.int64)
-    rank[np.lexsort((np.arange(len(length)), length))] = np.arange(len(length))
-    longest = tri_edges[np.arange(len(tris)), np.argmax(rank[tri_edges], axis=1)]
     n_edges = len(length)
-    terminal = ((np.bincount(longest[drive], minlength=n_edges)
-                 == np.bincount(tri_edges[drive].reshape(-1), minlength=n_edges))
+    rank = np.empty(n_edges, dtype=np.int64)
+    rank[np.lexsort((np.arange(n_edges), length))] = np.arange(n_edges)
+    longest = tri_edges[np.arange(len(tris)), np.argmax(rank[tri_edges], axis=1)]
+    driving = np.bincount(tri_edges[drive].reshape(-1), minlength=n_edges)
+    terminal = ((driving > 0) & (np.bincount(longest[drive], minlength=n_edges) == driving)
                 & (length > max_edge))
-    terminal &= np.bincount(tri_edges[drive].reshape(-1), minlength=n_edges) > 0
     if not terminal.any():
         return None
     mid = np.full(n_edges, -1, dtype=np.int64)

@@ -240,7 +240,7 @@ def _from_loop_on_one_plane(topology, loop):
     plane) to the boundary loop whose vertices are ``loop``; else None.  Rows from a
     boundary are then true parallels of it (circles on an annulus), however the plane was
     triangulated; marching the distance across a triangulation bends them."""
-    if plane_normal(topology.mesh) is None or len(loop) == 0:
+    if _plane(topology) is None or len(loop) == 0:
         return None
     be = topology.boundary_edges
     on_loop = np.zeros(topology.mesh.n_vertices, dtype=bool)
@@ -255,10 +255,18 @@ def _from_loop_on_one_plane(topology, loop):
                  "unreached_vertices": 0}
 
 
+def _plane(topology):
+    """The plane normal of ``topology``'s mesh (:func:`.subdivision.plane_normal`), or None;
+    computed once per topology (every candidate direction asks)."""
+    if not hasattr(topology, "_plane_normal"):
+        topology._plane_normal = plane_normal(topology.mesh)
+    return topology._plane_normal
+
+
 def _in_plane(topology, u):
     """|u_t|, the length of the part of the unit direction ``u`` in the mesh's plane, when the
     mesh is one plane and ``u`` is not (nearly) its normal; else None."""
-    n = plane_normal(topology.mesh)
+    n = _plane(topology)
     if n is None:
         return None
     u = np.asarray(u, dtype=float) / np.linalg.norm(u)
@@ -283,7 +291,7 @@ def _on_one_plane(topology, u, f, level0):
                  "seeds": 0, "unreached_vertices": 0}, "plane"
 
 
-def _narrow_face_levels(field, levels, spacing, margin):
+def _narrow_face_levels(field, levels, margin):
     """``levels``, or one row on the seed itself when none of them is farther than the margin
     from both ends of the field (a strip narrower than d + 2·margin across the rows: rows at
     ±d/2 from its middle are both too near its edges, a row along its middle fits)."""
@@ -305,7 +313,7 @@ def _row_levels(phi, f, level0, seed_used, reach, spacing, margin):
         field = np.where(f >= level0, phi, -phi)
         k = np.arange(max(0, int(np.floor(reach / spacing - 0.5)) + 1))
         levels = np.concatenate([-(k[::-1] + 0.5) * spacing, (k + 0.5) * spacing])
-        levels = _narrow_face_levels(field[finite], levels, spacing, margin)
+        levels = _narrow_face_levels(field[finite], levels, margin)
     else:
         field = phi
         k = np.arange(max(0, int(np.floor((reach - margin) / spacing)) + 1))

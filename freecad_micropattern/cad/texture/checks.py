@@ -140,9 +140,9 @@ def _measured_one_by_one(solid, spec, loc, vol, which, proto):
 
 def fused(shapes):
     """The union of ``shapes`` (list of Part shapes, neighbours next to each other: the
-    pattern's order, row by row), fused in
-    pairs, then pairs of pairs: each Boolean meets few faces, about 30 % faster than one
-    fuse of all of them (784 overlapping spheres: 41 s against 58 s)."""
+    pattern's order, row by row), fused in pairs, then pairs of pairs: each Boolean meets
+    few faces (measured once, not in make bench: 784 overlapping spheres 41 s against 58 s
+    for one fuse of all of them)."""
     level = list(shapes)
     while len(level) > 1:
         level = [level[k].fuse(level[k + 1]) if k + 1 < len(level) else level[k]
