@@ -175,7 +175,10 @@ def pattern_faces(faces, settings, check=CHECK_POINTS,
     from ..engine import quality as quality_mod
 
     exact = {"deviation": ref.deviation, "normal_error_deg": ref.normal_error_deg}
-    q = quality_mod.measure(ref.points, settings.pitch, res.topology, exact=exact)
+    from ..engine.layouts import coverage_layout
+
+    q = quality_mod.measure(ref.points, settings.pitch, res.topology, exact=exact, tri=res.tri,
+                            layout=coverage_layout(settings.layout_used))
     if (check is None or check > 0) and len(ref.points):
         summary, _ = check_points(ref.points, ref.normals, ref.face, ref.orientation, tess.faces,
                                   count=check, face_count=min(check or CHECK_FACE_POINTS,

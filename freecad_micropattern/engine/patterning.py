@@ -247,7 +247,8 @@ def pattern(mesh: Union[TriMesh, Topology], settings: Settings, quality: bool = 
     if quality and q is None:
         from . import quality as quality_mod
 
-        q = quality_mod.measure(samples.points, settings.pitch, topology, layout=layout_q)
+        q = quality_mod.measure(samples.points, settings.pitch, topology, layout=layout_q,
+                                tri=samples.tri)
     timings["quality"] = time.perf_counter() - t3 if quality else 0.0
     face_ids = topology.mesh.face_ids[samples.tri] if topology.mesh.face_ids is not None else None
     info = dict(samples.info)
@@ -309,7 +310,7 @@ def _choose(topology, settings, area, layout_q, cache, tell):
         # ranking candidates needs fewer samples than the report (at most 100 000)
         q = quality_mod.measure(samples.points, d_eval, topology, layout=layout_q,
                                 hole_samples=min(100_000, quality_mod.hole_sample_target(
-                                    area, d_eval)))
+                                    area, d_eval)), tri=samples.tri)
         score = direction_score(q)
         candidates.append({"method": meth,
                            "direction": None if u is None else [float(c) for c in u],

@@ -18,6 +18,7 @@ import math
 import numpy as np
 from scipy.spatial import cKDTree
 
+from . import creases
 from .errors import SettingsError
 from .tolerances import DUPLICATE_DISTANCE, ROUNDING_EPS
 
@@ -34,6 +35,13 @@ HOLE_SAMPLES_PER_POINT = 30
 def hole_sample_target(area, pitch):
     """Surface samples for the holes figure of a pattern of pitch ``pitch`` mm on ``area`` mm²."""
     return min(MAX_HOLE_SAMPLES, max(MIN_HOLE_SAMPLES, HOLE_SAMPLES_PER_POINT * area / pitch ** 2))
+
+#: A point is crowded when its nearest neighbour is closer than this many pitches.
+CROWDED_BELOW = 0.9
+#: The holes figure looks at the surface farther than this many pitches from its boundary ...
+HOLE_MARGIN = 0.75
+#: ... and counts what is farther than this many pitches from every point.
+HOLE_RADIUS = 0.8
 
 #: Area of one lattice cell per d², by layout.
 CELL_AREA = {"square": 1.0, "hex": math.sqrt(3.0) / 2.0}
@@ -56,17 +64,27 @@ def nearest_neighbour_distances(points, tree=None):
     points: (n, 3) float64, mm; tree: optional :func:`point_tree` of them.
     Returns (n,) float64 mm; all ``inf`` when n < 2.  Coincident points give 0.
     """
+    return nearest_other(points, tree)[0]
+
+
+def nearest_other(points, tree=None):
+    """(distance (n,) mm, index (n,) int64) of every point's nearest other point; index n
+    and distance inf when n < 2 (see :func:`nearest_neighbour_distances`)."""
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     if len(points) < 2:
-        return np.full(len(points), np.inf)
+        return np.full(len(points), np.inf), np.full(len(points), len(points), dtype=np.int64)
     tree = point_tree(points) if tree is None else tree
     # Querying in the tree's own order keeps the walk in cache (3-5x faster
     # than a random order).
     order = tree.indices
-    dist, _ = tree.query(points[order], k=2, workers=-1)
+    dist, idx = tree.query(points[order], k=2, workers=-1)
     out = np.empty(len(points))
+    near = np.empty(len(points), dtype=np.int64)
+    # a coincident point may come first in place of the point itself
+    first_is_self = idx[:, 0] == order
     out[order] = dist[:, 1]
-    return out
+    near[order] = np.where(first_is_self, idx[:, 1], idx[:, 0])
+    return out, near
 
 
 def _allocate(expected, rng):
@@ -242,7 +260,8 @@ def _stat(values, fn):
     return None if values is None or len(values) == 0 else float(fn(values))
 
 
-def measure(points, pitch, topology, layout="square", exact=None, seed=0, hole_samples=None):
+def measure(points, pitch, topology, layout="square", exact=None, seed=0, hole_samples=None,
+            tri=None):
     """The uniformity figures of a pattern, as a JSON-serialisable dict.
 
     points: (N, 3) float64 mm; pitch: d, mm; topology: :class:`Topology` of
@@ -250,7 +269,10 @@ def measure(points, pitch, topology, layout="square", exact=None, seed=0, hole_s
     or (√3/2)·d²).  exact: optional dict with ``deviation`` ((N,) mm, distance
     of each point to the exact surface) and/or ``normal_error_deg`` ((N,)
     degrees).  hole_samples: number of surface samples for the holes figure;
-    None chooses about one per (d/3)², kept between 200 000 and 2 000 000.
+    None chooses about 30 per point, kept between 20 000 and 2 000 000.  tri: optional
+    (N,) int64, the triangle of ``topology.mesh`` each point lies on; given, distances
+    between points (and from hole samples to points) on either side of a sharp edge are
+    measured along the surface (:mod:`.creases`), else in space.
 
     Keys: points, pitch_mm, area_mm2, layout, expected_points, coverage;
     nn_min, nn_p5, nn_median, nn_mean, nn_p95, nn_max (mm) and the same with
@@ -258,7 +280,8 @@ def measure(points, pitch, topology, layout="square", exact=None, seed=0, hole_s
     points, None when N < 2), duplicates (count of points within 1e-9 mm of
     another); holes (share, None when no surface lies 0.75 d from the
     boundary), holes_area_mm2, interior_area_mm2, hole_samples,
-    interior_samples, surface_samples, hole_sample_spacing_mm; with ``exact``:
+    interior_samples, surface_samples, hole_sample_spacing_mm; distance ("surface" when
+    some distance crossed a crease along the surface, else "space"); with ``exact``:
     deviation_max, deviation_mean, normal_error_max_deg, normal_error_mean_deg.
     """
     if layout not in CELL_AREA:
@@ -281,7 +304,16 @@ def measure(points, pitch, topology, layout="square", exact=None, seed=0, hole_s
     }
 
     tree = point_tree(points) if n else None
-    nn = nearest_neighbour_distances(points, tree) if n >= 2 else None
+    found = creases.find(topology, d) if tri is not None and n else None
+    regions = None
+    nn = None
+    if n >= 2:
+        nn, near = nearest_other(points, tree)
+        if found is not None:
+            regions = found.region[np.asarray(tri, dtype=np.int64).reshape(-1)]
+            nn = creases.nearest(found, points, regions, points, regions, tree, nn, near,
+                                 skip_self=True)
+    out["distance"] = "surface" if found is not None else "space"
     for name, fn in (("min", np.min), ("p5", lambda v: np.percentile(v, 5)),
                      ("median", np.median), ("mean", np.mean),
                      ("p95", lambda v: np.percentile(v, 95)), ("max", np.max)):
@@ -289,10 +321,11 @@ def measure(points, pitch, topology, layout="square", exact=None, seed=0, hole_s
         out["nn_" + name] = value
         out["nn_%s_rel" % name] = None if value is None else value / d
     out["within5"] = _stat(nn, lambda v: np.mean(np.abs(v - d) <= 0.05 * d))
-    out["crowded"] = _stat(nn, lambda v: np.mean(v < 0.9 * d))
+    out["crowded"] = _stat(nn, lambda v: np.mean(v < CROWDED_BELOW * d))
     out["duplicates"] = 0 if nn is None else int(np.count_nonzero(nn < DUPLICATE_DISTANCE))
 
-    out.update(_holes(tree, d, topology, area, seed, hole_samples))
+    out.update(_holes(tree, d, topology, area, seed, hole_samples,
+                      None if regions is None else (found, points, regions)))
 
     if exact:
         for key, prefix, unit in (("deviation", "deviation", ""),
@@ -305,16 +338,18 @@ def measure(points, pitch, topology, layout="square", exact=None, seed=0, hole_s
     return out
 
 
-def _holes(tree, d, topology, area, seed, hole_samples):
-    """The holes figure and its sample counts (see :func:`measure`); tree: of the points or None."""
+def _holes(tree, d, topology, area, seed, hole_samples, along=None):
+    """The holes figure and its sample counts (see :func:`measure`); tree: of the points or
+    None; along: None, or (creases, points, their regions) to measure across creases along
+    the surface."""
     if hole_samples is None:
         target = hole_sample_target(area, d)
     else:
         target = max(1, int(hole_samples))
     spacing = math.sqrt(area / target) if area > 0 else d / 3.0
-    samples, _ = sample_surface(topology.mesh, spacing, max_samples=int(math.ceil(target)),
-                                seed=seed)
-    margin = 0.75 * d
+    samples, sample_tri = sample_surface(topology.mesh, spacing,
+                                         max_samples=int(math.ceil(target)), seed=seed)
+    margin = HOLE_MARGIN * d
     interior = distance_to_boundary(samples, topology, resolution=0.5 * d,
                                     max_distance=margin) > margin
     inner = samples[interior]
@@ -323,7 +358,11 @@ def _holes(tree, d, topology, area, seed, hole_samples):
     elif len(inner) == 0:
         hole = np.zeros(0, dtype=bool)
     else:
-        gap, _ = tree.query(inner, k=1, distance_upper_bound=0.8 * d, workers=-1)
+        gap, near = tree.query(inner, k=1, distance_upper_bound=HOLE_RADIUS * d, workers=-1)
+        if along is not None:
+            found, points, regions = along
+            gap = creases.nearest(found, inner, found.region[sample_tri[interior]], points,
+                                  regions, tree, gap, near, upper=HOLE_RADIUS * d)
         hole = ~np.isfinite(gap)
     n_s, n_i, n_h = len(samples), int(len(inner)), int(np.count_nonzero(hole))
     interior_area = area * n_i / n_s if n_s else 0.0

@@ -33,6 +33,7 @@ from .placement import place_along_chains
 from .quality import distance_to_segments
 from .tolerances import LENGTH_FLOOR
 from .subdivision import barycentric, plane_normal, planar_faces, split_long_edges
+from .ridges import fill_holes, thin_crowded
 from .topology import build_topology
 
 SEEDS = ("plane", "boundary")
@@ -181,8 +182,12 @@ def _rows(topology, direction, pitch, margin, layout, seed, seed_vertices, cache
     placed = place_along_chains(segs, ch, pitch, margin, layout=lay)
     samples = samples_from_placed(topology, segs, placed)
     samples, n_edge = drop_near_boundary(samples, topology, margin)
+    # where rows meet (a ridge of the distance), the rows nearest the seed keep their points
+    samples, n_thin = thin_crowded(samples, topology, pitch, np.abs(levels[samples.row]))
+    samples, n_fill = fill_holes(samples, topology, pitch, margin)
     samples.info.update(ch.report)
     samples.info["dropped_near_boundary"] = n_edge
+    samples.info["where_rows_meet"] = {"removed": n_thin, "added": n_fill}
     dropped = (ch.chain_length < pitch) & (ch.chain_length > 0)
     centres = np.zeros((ch.n_chains, 3))
     if np.any(dropped):
