@@ -1,6 +1,7 @@
 """Splitting the long edges of planar faces for the geodesic rows (engine/subdivision.py)."""
 
 import numpy as np
+import pytest
 
 import meshes
 from freecad_micropattern.engine import Settings, TriMesh, build_topology, pattern
@@ -115,3 +116,52 @@ def test_the_top_of_a_box_gets_its_rows_from_the_sides():
     # the same mesh without face ids (as an STL is read) is patterned as before
     plain = pattern(TriMesh(mesh.vertices, mesh.triangles), Settings(pitch=2.03, direction="z"))
     assert "refined_mesh" not in plain.info
+
+
+def test_curved_slivers_become_strips_on_a_real_fillet():
+    """FreeCAD's tessellation of a fillet is a strip of triangles as long as the face (8 mm)
+    and a facet wide; split_slivers cuts it into pieces about L long without moving the
+    surface or its boundary, with a conforming, consistently wound mesh and about the
+    fewest triangles that do it (bisection made 46 656 of these 64); the product's pattern
+    on that face then has its rows spaced d along the arc (within ±5 %: 0.76 before)."""
+    import math
+
+    from cad_support import Part  # noqa: F401  (FreeCAD first)
+    from freecad_micropattern.cad import pattern_faces
+    from freecad_micropattern.cad.tessellate import default_deflection, tessellate_faces
+    from freecad_micropattern.engine.subdivision import split_slivers
+
+    block = Part.makeBox(40, 30, 8)
+    block = block.makeFillet(2.0, [e for e in block.Edges if abs(e.BoundBox.XMin) < 1e-6
+                                   and abs(e.BoundBox.XMax) < 1e-6 and e.BoundBox.ZLength > 7])
+    k, face = next((i, f) for i, f in enumerate(block.Faces)
+                   if type(f.Surface).__name__ == "Cylinder")
+    d = math.sqrt(face.Area / 3000)
+    tess = tessellate_faces([face], default_deflection(d, face.Area), 0.1, ["F"], False)
+    mesh = build_topology(tess.mesh).mesh
+    sides = np.linalg.norm(mesh.vertices[mesh.triangles[:, [1, 2, 0]]]
+                           - mesh.vertices[mesh.triangles], axis=2)
+    assert sides.max() > 7.9 and sides.min(axis=1).max() < 2 * d      # slivers
+    L = 2 * d
+    fine, parent = split_slivers(mesh, L, np.ones(mesh.n_triangles, dtype=bool))
+    topo = build_topology(fine, weld_tolerance=0.0)
+    assert topo.report["nonmanifold_edges"] == 0 and topo.report["inconsistent_edges_left"] == 0
+    assert topo.report["triangles_flipped"] == 0
+    assert fine.area() == pytest.approx(mesh.area(), rel=1e-12)
+    corners = mesh.vertices[mesh.triangles[parent]]
+    for j in range(3):                      # every new corner lies in its parent triangle
+        p = fine.vertices[fine.triangles[:, j]]
+        b = barycentric(p, corners)
+        assert np.abs(np.einsum("ij,ijk->ik", b, corners) - p).max() < 1e-9
+    def rim(t):
+        seg = t.boundary_segments()
+        return np.linalg.norm(seg[:, 1] - seg[:, 0], axis=1).sum()
+    assert rim(topo) == pytest.approx(rim(build_topology(mesh)), rel=1e-12)
+    fs = np.linalg.norm(fine.vertices[fine.triangles[:, [1, 2, 0]]]
+                        - fine.vertices[fine.triangles], axis=2)
+    assert fs.max() <= math.hypot(L, sides.min(axis=1).max()) + 1e-9
+    pieces = np.ceil(sides / L).sum()
+    assert fine.n_triangles <= pieces
+    r = pattern_faces([("Face%d" % (k + 1), face)], Settings(pitch=d))
+    assert r.quality["within5"] > 0.95 and r.quality["crowded"] < 0.005, r.quality
+    assert r.quality["holes"] < 0.005

@@ -144,9 +144,16 @@ def nearest(creases, queries, q_region, points, p_region, tree, dist, idx, upper
     if skip_self:
         valid &= ii != redo[:, None]
     safe = np.where(valid, ii, 0)
-    rows = np.repeat(redo, k)
-    along = surface_distances(creases, queries[rows], q_region[rows],
-                              points[safe.ravel()], p_region[safe.ravel()]).reshape(len(redo), k)
-    along = np.where(valid & (along <= upper), along, np.inf)
-    out[redo] = along.min(axis=1)
+    same = valid & (p_region[safe] == q_region[redo][:, None])
+    # a point of the query's own region bounds the answer; a point across a crease is
+    # never nearer along the surface than in space, so only those nearer in space count
+    best = np.where(same, dd, np.inf).min(axis=1)
+    test = valid & ~same & (dd < best[:, None])
+    r, c = np.nonzero(test)
+    if len(r):
+        rows = redo[r]
+        along = surface_distances(creases, queries[rows], q_region[rows], points[safe[r, c]],
+                                  p_region[safe[r, c]])
+        np.minimum.at(best, r, along)
+    out[redo] = np.where(best <= upper, best, np.inf)
     return out

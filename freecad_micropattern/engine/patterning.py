@@ -129,11 +129,21 @@ def candidate_directions(topology):
 
 
 def direction_score(quality):
-    """Higher is better: coverage discounted by crowding and holes."""
+    """Higher is better: coverage × within5 × (1 − holes), the points that are a pitch from
+    their neighbour, less the holes.
+
+    Within ±5 % counts crowded points as misses, and also the ones a little too far or a
+    little too near (0.9–0.95 d) where rows meet: on a flat face, rows advancing along its
+    normal are nested loops from its boundary meeting in the middle, and they cover a little
+    more than straight rows (96 % against 94 % on a 60 × 5 side face) with 7.5 % of their
+    points off the pitch; coverage × (1 − crowded) chose them.  (1 − crowded) is used when
+    there is no within5 figure (fewer than two points).
+    """
     cov = quality.get("coverage") or 0.0
-    crowded = quality.get("crowded") or 0.0
+    within = quality.get("within5")
+    on_pitch = (1.0 - (quality.get("crowded") or 0.0)) if within is None else within
     holes = quality.get("holes") or 0.0
-    return cov * (1.0 - crowded) * (1.0 - holes)
+    return cov * on_pitch * (1.0 - holes)
 
 
 def _run_method(topology, settings, direction, method=None, pitch=None, cache=None):

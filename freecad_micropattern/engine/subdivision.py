@@ -7,8 +7,10 @@ a box seen from its sides).  Splitting the planar faces' edges longer than a
 length ``L`` (at their midpoints, on the triangle itself: the surface does
 not move) lets the field vary there; the pattern found on the finer mesh is
 mapped back to the original triangles (``barycentric``).  Curved faces'
-slivers are left alone: bisecting them makes ever thinner ones (a fillet of
-82 triangles became 60 000) on which the distance converges slowly.
+slivers (a fillet's strip of triangles as long as the face) are not bisected:
+that makes fans of ever thinner ones (a fillet of 64 triangles became 46 656)
+on which the distance converges slowly; :func:`split_slivers` cuts their long
+sides into equal pieces and each sliver into a strip of short triangles.
 """
 
 import numpy as np
@@ -156,3 +158,83 @@ def barycentric(points, corners):
     v = np.where(det > 0, (d11 * w2 - d12 * w1) / safe, 1.0 / 3.0)
     out = np.stack([1.0 - u - v, u, v], axis=1)
     return np.clip(out, 0.0, 1.0) / np.clip(out, 0.0, 1.0).sum(axis=1, keepdims=True)
+
+
+def _zipper(side_ab, side_ac, base):
+    """Triangles (list of (3,) vertex ids) filling a triangle A-B-C from the vertex lists of
+    its sides A..B and A..C (both starting at A) and its base B..C: a strip advancing on the
+    side that is behind by parameter (a fan when one side is whole), the last triangle (the
+    one on B-C) fanned over the base's points.  The winding is that of (A, B, C)."""
+    n, k = len(side_ab) - 1, len(side_ac) - 1
+    out = [(side_ab[0], side_ab[1], side_ac[1])]
+    i = j = 1
+    while i < n or j < k:
+        if j == k or (i < n and (i + 1) * k <= (j + 1) * n):
+            out.append((side_ab[i], side_ab[i + 1], side_ac[j]))
+            i += 1
+        else:
+            out.append((side_ab[i], side_ac[j + 1], side_ac[j]))
+            j += 1
+    if len(base) > 2:
+        last = out.pop()
+        apex = [v for v in last if v != base[0] and v != base[-1]][0]
+        out += [(apex, base[t], base[t + 1]) for t in range(len(base) - 1)]
+    return out
+
+
+def split_slivers(mesh, max_edge, drive):
+    """The mesh with its driving slivers cut into pieces no longer than ``max_edge`` mm.
+
+    A CAD tessellation of a fillet or a cylinder is a strip of triangles as long as the face
+    and a facet wide; longest-edge bisection halves them into fans of ever thinner ones (82
+    became 60 000).  Here every edge of a driving triangle (``drive`` (m,) bool) longer than
+    ``max_edge`` is cut into equal pieces (neighbours share them: the mesh stays
+    conforming), and each triangle with a cut side becomes a strip between the two sides
+    that meet opposite its shortest one (:func:`_zipper`): on a sliver, pieces about
+    ``max_edge`` long and as wide as the facet.  New vertices lie on the triangles: the
+    surface does not move.
+
+    Returns ``(TriMesh, parent (m',) int64)``, or None when nothing is cut.
+    """
+    verts, tris = mesh.vertices, mesh.triangles
+    drive = np.asarray(drive, dtype=bool)
+    tri_edges, edge_verts, _ = build_edges(tris)
+    length = np.linalg.norm(verts[edge_verts[:, 1]] - verts[edge_verts[:, 0]], axis=1)
+    touched = np.zeros(len(length), dtype=bool)
+    touched[tri_edges[drive].reshape(-1)] = True
+    count = np.where(touched, np.maximum(1, np.ceil(length / max_edge)), 1).astype(np.int64)
+    if (count == 1).all():
+        return None
+    extra = count - 1
+    first = len(verts) + np.concatenate([[0], np.cumsum(extra)[:-1]])
+    owner = np.repeat(np.arange(len(count)), extra)
+    step = np.arange(len(owner)) - np.repeat(first - len(verts), extra) + 1
+    t = (step / count[owner])[:, None]
+    ends = verts[edge_verts[owner]]
+    new_verts = np.concatenate([verts, ends[:, 0] + t * (ends[:, 1] - ends[:, 0])])
+
+    def side(e, start):
+        inner = list(range(first[e], first[e] + extra[e]))
+        a, b = int(edge_verts[e, 0]), int(edge_verts[e, 1])
+        chain = [a] + inner + [b]
+        return chain if start == a else chain[::-1]
+
+    out, parent = [], []
+    cut = np.flatnonzero((count[tri_edges] > 1).any(axis=1))
+    keep = np.ones(len(tris), dtype=bool)
+    keep[cut] = False
+    for ti in cut.tolist():
+        c = [int(v) for v in tris[ti]]
+        e = tri_edges[ti]
+        s = int(np.argmin(length[e]))                 # shortest side: corners s, s+1
+        a, b, cc = c[(s + 2) % 3], c[s], c[(s + 1) % 3]
+        ab, ac, bc = side(e[(s + 2) % 3], a), side(e[(s + 1) % 3], a), side(e[s], b)
+        made = _zipper(ab, ac, bc)
+        out += made
+        parent += [ti] * len(made)
+    tris_out = np.concatenate([tris[keep], np.array(out, dtype=np.int64).reshape(-1, 3)])
+    parent_out = np.concatenate([np.flatnonzero(keep), np.array(parent, dtype=np.int64)])
+    face_ids = None if mesh.face_ids is None else mesh.face_ids[parent_out]
+    return (TriMesh(new_verts, tris_out, face_ids=face_ids, source=mesh.source,
+                    meta=dict(mesh.meta)), parent_out)
+

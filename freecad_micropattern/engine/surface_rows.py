@@ -32,7 +32,8 @@ from .samples import Samples, drop_near_boundary, samples_from_placed
 from .placement import place_along_chains
 from .quality import distance_to_segments
 from .tolerances import LENGTH_FLOOR
-from .subdivision import barycentric, plane_normal, planar_faces, split_long_edges
+from .subdivision import (barycentric, plane_normal, planar_faces, split_long_edges,
+                          split_slivers)
 from .ridges import fill_holes, thin_crowded
 from .topology import build_topology
 
@@ -123,24 +124,50 @@ REFINED_TRIANGLES = 200_000
 
 
 def refined(topology, length, cache=None):
-    """``(fine Topology, parent (m',) int64)``: ``topology`` with its planar faces' edges
-    longer than ``length`` mm split (:mod:`.subdivision`; None when there is nothing to
-    split, or no face ids), cached per length in ``cache``."""
+    """``(fine Topology, parent (m',) int64)``: ``topology`` with no edge of a CAD face longer
+    than ``length`` mm where a distance would be linear over more (:mod:`.subdivision`):
+    planar faces' triangles and curved faces' large ones bisected, curved faces' slivers cut
+    into strips; None when there is nothing to split, or no face ids.  Cached per length in
+    ``cache``."""
     key = ("refined", round(float(length), 12))
     if cache is not None and key in cache:
         return cache[key]
     out = None
-    drive = planar_faces(topology.mesh)
-    if drive.any():
-        budget = max(REFINED_TRIANGLES, 2 * topology.mesh.n_triangles)
-        mesh, parent, rounds = split_long_edges(topology.mesh, length, budget, drive)
-        if rounds:
+    mesh = topology.mesh
+    planar = planar_faces(mesh)
+    if mesh.face_ids is not None and mesh.n_triangles:
+        budget = max(REFINED_TRIANGLES, 2 * mesh.n_triangles)
+        sides = _side_lengths(mesh)
+        drive = planar | (sides.min(axis=1) > length)
+        parent = np.arange(mesh.n_triangles, dtype=np.int64)
+        if drive.any():
+            mesh, parent, _ = split_long_edges(mesh, length, budget, drive)
+        slivers = ~planar_faces(mesh) & (_side_lengths(mesh).max(axis=1) > length)
+        cut = None
+        if slivers.any():
+            cut = split_slivers(mesh, _strip_length(mesh, slivers, length, budget), slivers)
+        if cut is not None:
+            mesh, parent = cut[0], parent[cut[1]]
+        if mesh is not topology.mesh:
             fine = build_topology(mesh, weld_tolerance=0.0)
             fine.report["refine_length_mm"] = float(length)
             out = (fine, parent[fine.kept_triangles])
     if cache is not None:
         cache[key] = out
     return out
+
+
+def _side_lengths(mesh):
+    """(m, 3) float64 mm, the length of each triangle's sides."""
+    c = mesh.vertices[mesh.triangles]
+    return np.linalg.norm(c[:, [1, 2, 0]] - c, axis=2)
+
+
+def _strip_length(mesh, slivers, length, budget):
+    """The piece length for :func:`split_slivers`: ``length``, or longer where the strips
+    would pass ``budget`` triangles (a sliver makes about one per piece of each long side)."""
+    pieces = np.ceil(_side_lengths(mesh)[slivers] / length).sum()
+    return length * max(1.0, float(pieces) / max(1, budget - mesh.n_triangles))
 
 
 def _to_coarse(samples, coarse, fine):
