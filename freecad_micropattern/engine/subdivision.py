@@ -227,7 +227,7 @@ def split_slivers(mesh, max_edge, drive):
         c = [int(v) for v in tris[ti]]
         e = tri_edges[ti]
         s = int(np.argmin(length[e]))                 # shortest side: corners s, s+1
-        a, b, cc = c[(s + 2) % 3], c[s], c[(s + 1) % 3]
+        a, b = c[(s + 2) % 3], c[s]
         ab, ac, bc = side(e[(s + 2) % 3], a), side(e[(s + 1) % 3], a), side(e[s], b)
         made = _zipper(ab, ac, bc)
         out += made
