@@ -250,3 +250,18 @@ def test_a_strip_narrower_than_two_rows_gets_one_along_its_middle(tmp_path):
     r = pattern_faces([("Face6", strip)], Settings(pitch=1.2, direction="x"))
     assert 22 <= r.count <= 25
     np.testing.assert_allclose(r.points[:, 0], 1.0, atol=1e-9)
+
+
+def test_micro_pitch_on_a_small_radius_follows_the_arc():
+    """A quarter cylinder of R = 1 mm at d = 0.021 mm with the default settings (issue 13:
+    within ±5 % was 0.524, 0.912 with --deflection 0.001): FreeCAD meshes it as 64 slivers
+    3 mm long, which are cut into strips, not fanned by bisection (140 032 triangles and a
+    minute; the strips are 9 216)."""
+    cyl = Part.makeCylinder(1.0, 3.0, FreeCAD.Vector(0, 0, 0), FreeCAD.Vector(0, 0, 1), 90)
+    face = next(f for f in cyl.Faces if type(f.Surface).__name__ == "Cylinder")
+    r = pattern_faces([("Face1", face)], Settings(pitch=0.021))
+    q = r.quality
+    assert q["within5"] > 0.98 and q["crowded"] == 0.0 and q["holes"] < 0.001, q
+    assert q["coverage"] > 0.95 and q["deviation_max"] < 1e-6
+    fine = r.engine.info["refined_mesh"]
+    assert fine["triangles"] < 20_000, fine

@@ -121,6 +121,9 @@ def geodesic_rows(topology, direction, pitch, margin, layout="square", seed="pla
 
 #: A refined copy has at most this many triangles, or twice the input's.
 REFINED_TRIANGLES = 200_000
+#: A triangle whose longest side is this many times its shortest is a sliver: cut into
+#: strips (bisection would fan it into ever thinner ones).
+SLIVER_ASPECT = 4.0
 
 
 def refined(topology, length, cache=None):
@@ -138,7 +141,9 @@ def refined(topology, length, cache=None):
     if mesh.face_ids is not None and mesh.n_triangles:
         budget = max(REFINED_TRIANGLES, 2 * mesh.n_triangles)
         sides = _side_lengths(mesh)
-        drive = planar | (sides.min(axis=1) > length)
+        # large curved triangles that are not slivers are bisected like planes
+        fat = (sides.min(axis=1) > length) & (sides.max(axis=1) < SLIVER_ASPECT * sides.min(axis=1))
+        drive = planar | fat
         parent = np.arange(mesh.n_triangles, dtype=np.int64)
         if drive.any():
             mesh, parent, _ = split_long_edges(mesh, length, budget, drive)
