@@ -55,6 +55,17 @@ def _radii(obj, centre=(40.0, 0.0)):
     return [math.hypot(p[0] - centre[0], p[1] - centre[1]) for p in on_cylinder]
 
 
+def _same_within(a, b, tol):
+    """True when two JSON values are equal, floats within ``tol`` (absolute)."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(_same_within(a[k], b[k], tol) for k in a)
+    if isinstance(a, list) and isinstance(b, list):
+        return len(a) == len(b) and all(_same_within(x, y, tol) for x, y in zip(a, b))
+    if isinstance(a, float) and isinstance(b, (int, float)) and not isinstance(b, bool):
+        return abs(a - b) <= tol
+    return a == b
+
+
 class MicroPatternFeatureTest(unittest.TestCase):
 
     def setUp(self):
@@ -300,8 +311,10 @@ class MicroPatternFeatureTest(unittest.TestCase):
         with open(ours_report, encoding="utf-8") as handle:
             mine_rep = json.load(handle)
         self.assertGreater(mine_rep["counts"]["excluded"], 0)
+        # the CLI reads the shapes back from the saved file, whose coordinates may differ
+        # from the live document's in their last bits: floats agree to 1e-9
         for key in ("counts", "excluded", "machine", "faces"):
-            self.assertEqual(mine_rep[key], rep[key], key)
+            self.assertTrue(_same_within(mine_rep[key], rep[key], 1e-9), key)
         self.assertEqual(mine_rep["settings"]["pitch"], rep["settings"]["pitch"])
 
 

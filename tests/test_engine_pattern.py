@@ -118,8 +118,12 @@ def test_direction_vector_and_auto():
     z = pattern(m, Settings(pitch=0.35, direction="z", method="slicing-chain"))
     assert auto.count == z.count
     np.testing.assert_allclose(auto.direction, [0, 0, 1])
-    assert {tuple(np.round(c["direction"], 6)) for c in auto.info["candidates"]} >= {
-        (1, 0, 0), (0, 1, 0), (0, 0, 1)}
+    # the candidates are the surface's own axes (its extrusion axis is exactly z; the arc's
+    # chord and sagitta directions are oblique in x-y), not the world's x and y
+    cands = np.array([c["direction"] for c in auto.info["candidates"]])
+    assert (0.0, 0.0, 1.0) in {tuple(np.round(c, 12)) for c in cands}
+    assert np.allclose(np.linalg.norm(cands, axis=1), 1.0)
+    assert np.allclose(np.abs(cands @ cands.T), np.eye(len(cands)), atol=0.02)  # z snapped
     tilted = pattern(m, Settings(pitch=0.35, direction=(0.0, 0.2, 1.0), method="slicing-chain"),
                      quality=False)
     np.testing.assert_allclose(tilted.direction, np.array([0, 0.2, 1.0]) / np.hypot(0.2, 1.0))

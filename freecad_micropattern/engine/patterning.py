@@ -104,28 +104,91 @@ def estimate_points(area, settings):
     return float(area) / (settings.pitch ** 2)
 
 
-def candidate_directions(topology):
-    """Directions tried by ``direction="auto"``: x, y, z and the principal axes.
+#: Two candidate directions closer than this (degrees) make the same pattern.
+SAME_DIRECTION_DEG = 1.0
+#: Two principal axes whose variances differ by less than this share of the largest are
+#: the same (their directions are arbitrary in their plane).
+EQUAL_AXES = 1e-3
 
-    The principal axes of the area-weighted triangle centroids are added when
-    they differ from every world axis (and each other) by more than 10°: a
-    surface of revolution's two equal axes are arbitrary, and a nearly
-    axis-aligned principal axis adds cost without a different pattern.
-    (k, 3) float64.
+
+def candidate_directions(topology):
+    """Directions tried by ``direction="auto"``: the surface's own axes, (k, 3) float64.
+
+    The directions of the straight parts of its boundary (:func:`_boundary_lines`) and the
+    principal axes of the area-weighted triangle centroids, each snapped to the world
+    axis within :data:`SAME_DIRECTION_DEG` of it (an axis-aligned part gets exact x, y, z
+    rows) and signed so its largest component is positive.  Where two axes are the same
+    (within :data:`EQUAL_AXES` of each other's spread: a surface of revolution, a square)
+    any pair in their plane is one, so the world axes nearest that plane are used there.
+    The candidates so turn with the part: the same part in any orientation gets the same
+    pattern (with world x, y, z among the candidates, a part turned 30° about x got
+    straight rows along a world axis that crossed its top obliquely, 1.4 % fewer points).
     """
     mesh = topology.mesh
-    cands = [np.eye(3)[i] for i in range(3)]
     w = mesh.triangle_areas()
-    if w.sum() > 0:
-        cen = mesh.corners().mean(axis=1)
-        mu = (cen * w[:, None]).sum(axis=0) / w.sum()
-        x = cen - mu
-        cov = (x * w[:, None]).T @ x / w.sum()
-        _, vecs = np.linalg.eigh(cov)
-        for v in vecs.T:
-            if all(abs(v @ c) < np.cos(np.radians(10.0)) for c in cands):
-                cands.append(v / np.linalg.norm(v))
-    return np.array(cands)
+    if not w.sum() > 0:
+        return np.eye(3)
+    cen = mesh.corners().mean(axis=1)
+    mu = (cen * w[:, None]).sum(axis=0) / w.sum()
+    x = cen - mu
+    cov = (x * w[:, None]).T @ x / w.sum()
+    vals, vecs = np.linalg.eigh(cov)
+    axes = [vecs[:, i] for i in range(3)]
+    scale = max(float(vals.max()), 1e-300)
+    for i, j in ((0, 1), (1, 2), (0, 2)):
+        if abs(vals[i] - vals[j]) <= EQUAL_AXES * scale:
+            k = 3 - i - j                          # the distinct axis, normal to the pair
+            axes = _pair_from_world(axes[k], k)
+            break
+    out = []
+    for v in axes + _boundary_lines(topology):
+        v = v / np.linalg.norm(v)
+        world = int(np.argmax(np.abs(v)))
+        if abs(v[world]) >= np.cos(np.radians(SAME_DIRECTION_DEG)):
+            v = np.eye(3)[world]
+        v = v if v[int(np.argmax(np.abs(v)))] > 0 else -v
+        if all(abs(v @ c) < np.cos(np.radians(SAME_DIRECTION_DEG)) for c in out):
+            out.append(v)
+    return np.array(out)
+
+
+def _boundary_lines(topology, count=2, share=0.1):
+    """Up to ``count`` unit directions of the straight parts of the surface's boundary: the
+    1° bins of boundary segment directions holding at least ``share`` of its length, largest
+    first (a block top's edges; none on a round face)."""
+    seg = topology.boundary_segments()
+    if len(seg) == 0:
+        return []
+    vec = seg[:, 1] - seg[:, 0]
+    length = np.linalg.norm(vec, axis=1)
+    ok = length > 0
+    vec, length = vec[ok] / length[ok, None], length[ok]
+    vec = np.where((vec[np.arange(len(vec)), np.argmax(np.abs(vec), axis=1)] < 0)[:, None],
+                   -vec, vec)
+    theta = np.degrees(np.arccos(np.clip(vec[:, 2], -1.0, 1.0)))
+    phi = np.degrees(np.arctan2(vec[:, 1], vec[:, 0])) % 360.0
+    key = np.floor(theta).astype(np.int64) * 360 + np.floor(phi).astype(np.int64)
+    keys, inverse = np.unique(key, return_inverse=True)
+    weight = np.bincount(inverse, weights=length)
+    out = []
+    for b in np.argsort(-weight)[:count]:
+        if weight[b] < share * length.sum():
+            break
+        mean = (vec[inverse == b] * length[inverse == b, None]).sum(axis=0)
+        out.append(mean / np.linalg.norm(mean))
+    return out
+
+
+def _pair_from_world(normal, k):
+    """Three axes: ``normal`` (the k-th) and, in the plane normal to it, the world axis that
+    lies most in that plane, projected, and its perpendicular."""
+    normal = normal / np.linalg.norm(normal)
+    world = np.eye(3)[int(np.argmin(np.abs(normal)))]
+    a = world - (world @ normal) * normal
+    a /= np.linalg.norm(a)
+    b = np.cross(normal, a)
+    pair = [a, b]
+    return [normal if i == k else pair.pop(0) for i in range(3)]
 
 
 def direction_score(quality):

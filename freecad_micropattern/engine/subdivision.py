@@ -16,6 +16,7 @@ sides into equal pieces and each sliver into a strip of short triangles.
 import numpy as np
 
 from .mesh import TriMesh
+from .tolerances import RELATIVE_EPS
 from .topology import build_edges
 
 
@@ -40,7 +41,7 @@ def _split_round(verts, tris, parent, drive, max_edge):
     longest = tri_edges[np.arange(len(tris)), np.argmax(rank[tri_edges], axis=1)]
     driving = np.bincount(tri_edges[drive].reshape(-1), minlength=n_edges)
     terminal = ((driving > 0) & (np.bincount(longest[drive], minlength=n_edges) == driving)
-                & (length > max_edge))
+                & (length > max_edge * (1.0 + RELATIVE_EPS)))
     if not terminal.any():
         return None
     mid = np.full(n_edges, -1, dtype=np.int64)
@@ -202,7 +203,10 @@ def split_slivers(mesh, max_edge, drive):
     length = np.linalg.norm(verts[edge_verts[:, 1]] - verts[edge_verts[:, 0]], axis=1)
     touched = np.zeros(len(length), dtype=bool)
     touched[tri_edges[drive].reshape(-1)] = True
-    count = np.where(touched, np.maximum(1, np.ceil(length / max_edge)), 1).astype(np.int64)
+    # a side of exactly k pieces stays k pieces whatever its last bits (a 10 mm edge at 1 mm
+    # made 10 or 11 by how the part was placed, and the pattern differed in its last digits)
+    count = np.where(touched, np.maximum(1, np.ceil(length / max_edge * (1.0 - RELATIVE_EPS))),
+                     1).astype(np.int64)
     if (count == 1).all():
         return None
     extra = count - 1

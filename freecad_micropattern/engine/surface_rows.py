@@ -31,7 +31,7 @@ from .layouts import anchor_plane
 from .samples import Samples, drop_near_boundary, samples_from_placed
 from .placement import place_along_chains
 from .quality import distance_to_segments
-from .tolerances import LENGTH_FLOOR
+from .tolerances import LENGTH_FLOOR, RELATIVE_EPS
 from .subdivision import (barycentric, plane_normal, planar_faces, split_long_edges,
                           split_slivers)
 from .ridges import fill_holes, thin_crowded
@@ -72,8 +72,11 @@ def boundary_seeds(topology, field):
     """Vertices of the boundary loop lowest along ``field`` (distance 0).
 
     Boundary edges are grouped into loops (connected components); the loop
-    with the smallest mean field value is the seed.  Returns ``(vertices,
-    zeros)`` or empty arrays for a closed surface.
+    with the smallest mean field value is the seed, the longest of those
+    within :data:`~.tolerances.RELATIVE_EPS` of the mesh's size of it (on a
+    flat face seen along its normal every loop is at one height, and rounding
+    picked the inner or the outer ring of an annulus by how the part was
+    turned).  Returns ``(vertices, zeros)`` or empty arrays for a closed surface.
     """
     from scipy import sparse
     from scipy.sparse import csgraph
@@ -88,7 +91,12 @@ def boundary_seeds(topology, field):
     lab = labels[verts]
     mean = np.bincount(lab, weights=field[verts]) / np.maximum(np.bincount(lab), 1)
     present = np.unique(lab)
-    pick = present[np.argmin(mean[present])]
+    span = float(np.ptp(topology.mesh.vertices, axis=0).max()) + LENGTH_FLOOR
+    low = present[mean[present] <= mean[present].min() + RELATIVE_EPS * span]
+    ends = topology.mesh.vertices[be]
+    length = np.bincount(labels[be[:, 0]], weights=np.linalg.norm(ends[:, 1] - ends[:, 0], axis=1),
+                         minlength=labels.max() + 1)
+    pick = low[np.argmax(length[low])]
     sel = verts[lab == pick]
     return sel, np.zeros(len(sel))
 
