@@ -22,8 +22,11 @@ KNOWN_TEXTURE_PROBLEMS = {
     # the closed-form volume of a dimple 0.4 x the tube radius on a torus misses by 1.8e-3
     # (tolerance 1e-3); issue 13
     "torus": "texture check failed",
-    # rebuilding the closed B-spline face on one surface object changes its area by 0.09 %
-    "ellipsoid": "changed while rebuilding",
+    # the closed B-spline face is now rebuilt whole (it was "changed while rebuilding it")
+    # and the texture is one valid solid, but its volume change misses the features' sum by
+    # 4-40 %; OpenCASCADE's Booleans with a ball on this solid fail too (a ball of 1 mm at
+    # one of its points has no common part with it), so the local volume cannot be checked
+    "ellipsoid": "texture check failed: the volume changed by",
 }
 
 
@@ -70,3 +73,36 @@ def test_the_solid_is_textured_from_its_own_pattern(parts, name):
     assert rep["valid"] and rep["solids"] == 1 and rep["volume"]["ok"] is True, rep["volume"]
     assert rep["features"]["total"] == t["points"] > 0
     assert np.isfinite(rep["volume"]["change"]) and rep["volume"]["change"] > 0
+
+
+def test_a_dimple_on_a_cone_seam_is_cut(parts):
+    """The revolved profile's cone at ~1 000 dimples has one exactly on the seam (u = 0):
+    the tool's own seam lay in that plane too and OpenCASCADE's cut dropped the dimple
+    without a word ("982 feature faces for 983 features"); tools of revolution are turned
+    about their axis now, and every dimple has its face."""
+    t = C.texture_part(C.read(parts["revolved_profile"]), 1000)
+    rep = t["report"]
+    assert rep["features"]["seam"] > 0 and rep["features"]["boolean"] > 0
+    assert rep["feature_faces"] == rep["features"]["total"] == t["points"]
+    assert rep["valid"] and rep["solids"] == 1 and rep["volume"]["ok"] is True, rep["volume"]
+
+
+def test_a_closed_bspline_face_is_rebuilt_whole(parts):
+    """The ellipsoid's one face (a B-spline closed on itself: a seam and two poles) rebuilt
+    from its wire had no area ("face 1 changed while rebuilding it", an internal error); it
+    is rebuilt from its surface's whole range now, the same face."""
+    import Part  # noqa: F401
+
+    from freecad_micropattern.cad.texture import build as texture_build
+
+    solid = C.read(parts["ellipsoid"]).Solids[0]
+    face = solid.Faces[0]
+
+    class Info:
+        planar = False
+        index = 0
+        surface = face.Surface
+    Info.face = face
+    rebuilt, faces = texture_build.rebuild_on_surfaces(solid, [Info])
+    assert rebuilt.isValid() and faces[0].Area == pytest.approx(face.Area, rel=1e-9)
+    assert rebuilt.Volume == pytest.approx(solid.Volume, rel=1e-9)

@@ -115,7 +115,7 @@ def candidate_directions(topology):
     """Directions tried by ``direction="auto"``: the surface's own axes, (k, 3) float64.
 
     The directions of the straight parts of its boundary (:func:`_boundary_lines`) and the
-    principal axes of the area-weighted triangle centroids, each snapped to the world
+    principal axes of its area (:func:`_area_covariance`), each snapped to the world
     axis within :data:`SAME_DIRECTION_DEG` of it (an axis-aligned part gets exact x, y, z
     rows) and signed so its largest component is positive.  Where two axes are the same
     (within :data:`EQUAL_AXES` of each other's spread: a surface of revolution, a square)
@@ -124,15 +124,9 @@ def candidate_directions(topology):
     pattern (with world x, y, z among the candidates, a part turned 30° about x got
     straight rows along a world axis that crossed its top obliquely, 1.4 % fewer points).
     """
-    mesh = topology.mesh
-    w = mesh.triangle_areas()
-    if not w.sum() > 0:
+    vals, vecs = np.linalg.eigh(_area_covariance(topology.mesh))
+    if not np.all(np.isfinite(vals)):
         return np.eye(3)
-    cen = mesh.corners().mean(axis=1)
-    mu = (cen * w[:, None]).sum(axis=0) / w.sum()
-    x = cen - mu
-    cov = (x * w[:, None]).T @ x / w.sum()
-    vals, vecs = np.linalg.eigh(cov)
     axes = [vecs[:, i] for i in range(3)]
     scale = max(float(vals.max()), 1e-300)
     for i, j in ((0, 1), (1, 2), (0, 2)):
@@ -150,6 +144,23 @@ def candidate_directions(topology):
         if all(abs(v @ c) < np.cos(np.radians(SAME_DIRECTION_DEG)) for c in out):
             out.append(v)
     return np.array(out)
+
+
+def _area_covariance(mesh):
+    """(3, 3) covariance of the surface's area (mm²), exact over each triangle: ∫ x xᵀ dA
+    over a triangle is A/12 · (Σ vᵢ vᵢᵀ + s sᵀ) with s the sum of its corners.  (The
+    triangles' centroids weighted by area gave a 50 × 20 plane meshed as eight triangles
+    principal axes 22° off its edges.)  NaN when the area is zero."""
+    c = mesh.corners()
+    w = mesh.triangle_areas()
+    total = w.sum()
+    if not total > 0:
+        return np.full((3, 3), np.nan)
+    mu = (c.sum(axis=1) * w[:, None]).sum(axis=0) / (3.0 * total)
+    x = c - mu                                            # (m, 3 corners, 3)
+    s = x.sum(axis=1)
+    second = (np.einsum("m,mki,mkj->ij", w, x, x) + np.einsum("m,mi,mj->ij", w, s, s)) / 12.0
+    return second / total
 
 
 def _boundary_lines(topology, count=2, share=0.1):

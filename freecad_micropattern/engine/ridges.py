@@ -100,12 +100,6 @@ def fill_holes(samples, topology, pitch, margin=0.0, limit=CROWDED_BELOW, seed=1
     target = FILL_SAMPLE_SHARE * hole_sample_target(area, pitch)
     spacing = math.sqrt(area / target)
     cand, cand_tri = sample_surface(mesh, spacing, max_samples=int(math.ceil(target)), seed=seed)
-    keep_out = max(HOLE_MARGIN * pitch, margin)
-    inner = distance_to_boundary(cand, topology, resolution=0.5 * pitch,
-                                 max_distance=keep_out) > keep_out
-    cand, cand_tri = cand[inner], cand_tri[inner]
-    if len(cand) == 0:
-        return samples, 0
     found = creases_mod.find(topology, pitch)
     tree = point_tree(samples.points)
     upper = limit * pitch
@@ -115,6 +109,13 @@ def fill_holes(samples, topology, pitch, margin=0.0, limit=CROWDED_BELOW, seed=1
         gap = creases_mod.nearest(found, cand, found.region[cand_tri], samples.points, regions,
                                   tree, gap, near, upper=upper)
     free = np.flatnonzero(~np.isfinite(gap))
+    # the boundary distance only of the few samples far from every point (it costs more
+    # than the query: a fine pattern has almost none)
+    keep_out = max(HOLE_MARGIN * pitch, margin)
+    if len(free):
+        inner = distance_to_boundary(cand[free], topology, resolution=0.5 * pitch,
+                                     max_distance=keep_out) > keep_out
+        free = free[inner]
     if len(free) == 0:
         return samples, 0
     cand, cand_tri = cand[free], cand_tri[free]

@@ -90,10 +90,15 @@ def rebuild_on_surfaces(solid, infos):
         if info.planar:
             continue
         old = info.face
-        new = Part.Face(info.surface, old.OuterWire)
-        inner = [w for w in old.Wires if not w.isSame(old.OuterWire)]
-        if inner:
-            new.cutHoles(inner)
+        if _closed_on_itself(solid, old):
+            # a closed face (an ellipsoid's one B-spline face: its wire is a seam and two
+            # poles) rebuilt from its wire has no area; it is its surface's whole range
+            new = info.surface.toShape(*old.ParameterRange)
+        else:
+            new = Part.Face(info.surface, old.OuterWire)
+            inner = [w for w in old.Wires if not w.isSame(old.OuterWire)]
+            if inner:
+                new.cutHoles(inner)
         if old.Orientation == "Reversed":
             new = new.reversed()
         pairs.append((old, new))
@@ -108,8 +113,26 @@ def rebuild_on_surfaces(solid, infos):
         faces.append(rebuilt.Faces[info.index])
     for info, face in zip(infos, faces):
         if abs(face.Area - info.face.Area) > SAME_FACE_EPS * max(1.0, info.face.Area):
-            raise TextureError("internal: face %d changed while rebuilding it" % (info.index + 1))
+            raise FaceRebuildError(info.index, face.Area, info.face.Area)
     return rebuilt, faces
+
+
+def _closed_on_itself(solid, face):
+    """True when no edge of ``face`` borders another face of ``solid`` (its edges are seams
+    and poles: a whole sphere-like face)."""
+    return all(e.Degenerated or len(solid.ancestorsOfType(e, Part.Face)) == 1
+               for e in face.Edges)
+
+
+class FaceRebuildError(TextureError):
+    """A face rebuilt on its surface object from its own wires is not the same face (a
+    closed B-spline face, whose one wire is a seam and two poles: its area came out 0.09 %
+    off).  ``index``: the face's 0-based index in the solid."""
+
+    def __init__(self, index, area, before):
+        super().__init__("internal: face %d changed while rebuilding it (area %.9g mm² for "
+                         "%.9g)" % (index + 1, area, before))
+        self.index = index
 
 
 # ---------------------------------------------------------------- tiles

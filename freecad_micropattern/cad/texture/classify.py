@@ -7,7 +7,7 @@ the wall (refused).  :func:`plan_direct` then picks the features whose
 faces are built directly (:mod:`.build`); the rest are cut by Booleans.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -226,12 +226,14 @@ def warnings_of(spec, cls):
 class Plan:
     """How each feature is made: direct (N,) bool, built directly; crossing (N,) bool, a tile
     border or the face boundary is too near for a direct build; tiles (N,) int64 tile ids;
-    tiled: the strategy tiles the faces."""
+    tiled: the strategy tiles the faces; untiled: 0-based indices of the faces that could not
+    be tiled (their features went to the Booleans)."""
 
     direct: np.ndarray
     crossing: np.ndarray
     tiles: np.ndarray
     tiled: bool
+    untiled: list = field(default_factory=list)
 
     def boolean(self, cls):
         """(N,) bool: the features cut (or fused) by Booleans."""

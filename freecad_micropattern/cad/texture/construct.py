@@ -166,7 +166,9 @@ def cut_booleans(shape, spec, loc, boolean, above, steps, plain=None):
     if spec.feature == "hole" and spec.tip > 0 and plain is not None:
         flat = plain[idx]
         flat_proto = local_tool(dataclasses.replace(spec, drill_point=False), above)
-    tools = [placed(flat_proto if f else proto, p[i], nrm[i]) for i, f in zip(idx, flat)]
+    round_tool = spec.feature != "tool"
+    tools = [placed(flat_proto if f else proto, p[i], nrm[i], round_tool)
+             for i, f in zip(idx, flat)]
     mode = {"single": "single", "onebyone": "onebyone"}.get(spec.strategy, "tiled")
     shape = build.boolean_features(shape, tools, spec.fuse, spec.chunk_size, steps, mode)
     if not flat.any():
@@ -174,7 +176,7 @@ def cut_booleans(shape, spec, loc, boolean, above, steps, plain=None):
     ends = idx[flat]
     shape, found = drill_points(shape, p[ends] - spec.sign * spec.depth * nrm[ends], nrm[ends],
                                 spec)
-    again = [placed(proto, p[i], nrm[i]) for i in ends[~found]]   # not one intact disc
+    again = [placed(proto, p[i], nrm[i], round_tool) for i in ends[~found]]  # no intact disc
     return build.boolean_features(shape, again, spec.fuse, spec.chunk_size, steps, mode)
 
 

@@ -161,12 +161,21 @@ def _build_direct_features(solid, spec, infos, loc, rims, cls, plan, steps, timi
     built_direct = np.zeros(len(loc.points), dtype=bool)
     edges, faces, tiles = {}, {}, None
     rebuild = tiled_faces(infos, loc, cls, plan)
-    if rebuild:
+    while rebuild:
         steps.stage(0.05, 0.15)
         steps.tick(0.0, "tiles")
-        with build.timed(timings, "tiles"):
-            tiles = split_tiles(solid, infos, loc, rims, cls, plan, rebuild)
+        try:
+            with build.timed(timings, "tiles"):
+                tiles = split_tiles(solid, infos, loc, rims, cls, plan, rebuild)
+        except build.FaceRebuildError as exc:
+            # that face cannot be tiled: its features are cut by Booleans instead
+            k = next(k for k in rebuild if infos[k].index == exc.index)
+            rebuild = [j for j in rebuild if j != k]
+            plan.direct[loc.face == k] = False
+            plan.untiled.append(infos[k].index)
+            continue
         shape = tiles.split
+        break
     if plan.direct.any():
         steps.stage(0.15, 0.55)
         with build.timed(timings, "features"):
@@ -248,6 +257,10 @@ def texture_solid(solid, points, normals, spec, faces=None, face_ids=None, progr
         raise _occ_failure(spec, infos, exc) from None
     steps.stage(0.9, 1.0)
     steps.tick(0.0, "checking the result")
+    for index in plan.untiled:
+        warnings.append("Face%d could not be cut into tiles on its own surface (rebuilt from "
+                        "its wires it was another face); its features were cut by Booleans"
+                        % (index + 1))
     report = make_report(spec, infos, loc, cls, plan, warnings)
     with build.timed(timings, "check"):
         solid_out = _checked_result(shape, solid, spec, infos, loc, rims, cls, plan, built_direct,

@@ -190,6 +190,20 @@ def cap_face_index(tool_local):
     return None
 
 
-def placed(tool_local, p, n):
-    """A copy of a local tool placed at p with z along n."""
-    return tool_local.transformed(placement(p, n).toMatrix(), True)
+#: Degrees a tool of revolution is turned about its own axis before it is placed.  The
+#: shortest rotation from +Z to a normal n keeps the tool's seam (its local x-z half-plane)
+#: in the plane of n and the world z axis: on a cone or cylinder whose seam lies in that
+#: plane (u = 0 at +x: the usual one) the two seams coincided and OpenCASCADE's cut left
+#: that dimple out without a word.  Turning a sphere, a cone or a hole about its axis does
+#: not change it.
+SEAM_SPIN_DEG = 37.0
+
+
+def placed(tool_local, p, n, symmetric=False):
+    """A copy of a local tool placed at p with z along n; ``symmetric``: the tool is one of
+    revolution about its z axis, turned by :data:`SEAM_SPIN_DEG` about it first."""
+    where = placement(p, n)
+    if symmetric:
+        where = where.multiply(FreeCAD.Placement(FreeCAD.Vector(), FreeCAD.Rotation(
+            FreeCAD.Vector(0, 0, 1), SEAM_SPIN_DEG)))
+    return tool_local.transformed(where.toMatrix(), True)
