@@ -3,8 +3,8 @@ and a texture on each solid; shared by tests/test_corpus.py and ``make bench`` (
 
 A selection is ``single`` (one face), ``tangent`` (a face and its neighbours, every shared
 edge smooth: normals within 2°) or ``sharp``.  The spacing targets of issue 13: within ±5 %
-≥ 0.95, crowded ≤ 0.5 %, holes ≤ 0.5 % (quality report figures, nearest neighbours in
-space).
+≥ 0.95, crowded ≤ 0.5 %, holes ≤ 0.5 % (quality report figures, nearest neighbours along
+the surface across sharp edges).
 """
 
 import math

@@ -671,7 +671,8 @@ def bench_corpus(quick=False):
           "The parts of `tests/data/corpus.py` read back from STEP; each selection patterned "
           "with the default settings at the pitch that gives about %d points. Targets "
           "(issue 13): within ±5 %% ≥ 95 %%, crowded ≤ 0.5 %%, holes ≤ 0.5 %% (quality report; "
-          "nearest neighbours in space, not along the surface). *tangent*: a face and its "
+          "nearest neighbours along the surface across sharp edges, `engine/creases.py`). "
+          "*tangent*: a face and its "
           "neighbours, all joins smooth (normals within 2°); *sharp*: some join is an edge."
           % points, "",
           "| selection | runs | targets met | share | faces left empty | max deviation mm "

@@ -70,17 +70,25 @@ def make_report(spec, infos, loc, cls, plan, warnings):
     return report
 
 
+def feature_faces(shape, solid, spec):
+    """Faces of the feature's own kind (sphere, cone, cylinder) that ``shape`` has more than
+    ``solid``, or None for a feature without one kind (a tool)."""
+    kinds = {"sphere": ("Sphere",), "cone": ("Cone",), "hole": ("Cylinder",)}.get(spec.feature)
+    if not kinds:
+        return None
+    own = sum(1 for f in shape.Faces if type(f.Surface).__name__ in kinds)
+    return own - sum(1 for f in solid.Faces if type(f.Surface).__name__ in kinds)
+
+
 def check_shape(shape, solid, spec, report):
     """The one solid of ``shape`` (the textured result); adds ``feature_faces``, ``solids`` and
     ``valid`` to ``report``."""
     solid_out = shape
     if solid_out.ShapeType != "Solid" and len(solid_out.Solids) == 1:
         solid_out = solid_out.Solids[0]
-    kinds = {"sphere": ("Sphere",), "cone": ("Cone",), "hole": ("Cylinder",)}.get(spec.feature)
-    if kinds:
-        own = sum(1 for f in solid_out.Faces if type(f.Surface).__name__ in kinds)
-        before_own = sum(1 for f in solid.Faces if type(f.Surface).__name__ in kinds)
-        report["feature_faces"] = own - before_own
+    count = feature_faces(solid_out, solid, spec)
+    if count is not None:
+        report["feature_faces"] = count
     report["solids"] = len(shape.Solids)
     report["valid"] = bool(solid_out.isValid()) if spec.check else None
     return solid_out

@@ -150,13 +150,14 @@ def tool_reach(spec, p, nrm, rim_pts, which):
     return max(0.25 * spec.reach, 2.0 * max(top, 0.0) + 0.05 * spec.radius)
 
 
-def cut_booleans(shape, spec, loc, boolean, above, steps, plain=None):
+def cut_booleans(shape, spec, loc, boolean, above, steps, plain=None, across=None):
     """``shape`` with the features ``boolean`` ((N,) bool) cut (or fused) by Booleans.
 
     The tools are placed in a spatial order (chunks of neighbours) and reach
     ``above`` mm past the surface.  Drilled holes (pointed pins) among the
     ``plain`` ones ((N,) bool: clear of the boundary and of other features)
-    are cut flat and get their points from :func:`drill_points`.
+    are cut flat and get their points from :func:`drill_points`.  across: optional (N, 3)
+    direction each tool's seam is turned to (:func:`.surface.seam_clear_directions`).
     """
     p, nrm = loc.points, loc.normals
     idx = np.flatnonzero(boolean)
@@ -166,9 +167,9 @@ def cut_booleans(shape, spec, loc, boolean, above, steps, plain=None):
     if spec.feature == "hole" and spec.tip > 0 and plain is not None:
         flat = plain[idx]
         flat_proto = local_tool(dataclasses.replace(spec, drill_point=False), above)
-    round_tool = spec.feature != "tool"
-    tools = [placed(flat_proto if f else proto, p[i], nrm[i], round_tool)
-             for i, f in zip(idx, flat)]
+    def turn(i):
+        return None if across is None or spec.feature == "tool" else across[i]
+    tools = [placed(flat_proto if f else proto, p[i], nrm[i], turn(i)) for i, f in zip(idx, flat)]
     mode = {"single": "single", "onebyone": "onebyone"}.get(spec.strategy, "tiled")
     shape = build.boolean_features(shape, tools, spec.fuse, spec.chunk_size, steps, mode)
     if not flat.any():
@@ -176,7 +177,7 @@ def cut_booleans(shape, spec, loc, boolean, above, steps, plain=None):
     ends = idx[flat]
     shape, found = drill_points(shape, p[ends] - spec.sign * spec.depth * nrm[ends], nrm[ends],
                                 spec)
-    again = [placed(proto, p[i], nrm[i], round_tool) for i in ends[~found]]  # no intact disc
+    again = [placed(proto, p[i], nrm[i], turn(i)) for i in ends[~found]]   # no intact disc
     return build.boolean_features(shape, again, spec.fuse, spec.chunk_size, steps, mode)
 
 

@@ -25,6 +25,7 @@ Example::
     result.shape.exportStep("textured.step"); result.report["volume"]
 """
 
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -33,14 +34,14 @@ import numpy as np
 from ...engine.tolerances import FACE_LOOKUP_AREA_EPS, FACE_LOOKUP_CENTRE_EPS, ON_FACE_TOLERANCE
 from ..freecad_env import import_freecad
 from . import build
-from .checks import (boolean_volumes, check_shape, lens_volumes, make_report, raise_problems,
-                     volume_check)
+from .checks import (boolean_volumes, check_shape, feature_faces, lens_volumes, make_report,
+                     raise_problems, volume_check)
 from .classify import classify, plan_direct, solve_all_rims, warnings_of
 from .construct import (assemble, build_direct, cut_booleans, split_tiles, tiled_faces,
                         tool_reach)
 from .errors import TextureError
 from .spec import TextureSpec
-from .surface import FaceInfo, locate
+from .surface import FaceInfo, locate, seam_clear_directions
 
 FreeCAD, Part, Mesh, MeshPart = import_freecad()
 
@@ -155,6 +156,36 @@ def _occ_failure(spec, infos, exc):
                         "the face boundary" % (spec.feature, faces, str(exc) or type(exc).__name__))
 
 
+#: Turns tried for the Boolean tools until every feature has its face: None is the shortest
+#: rotation from +Z to the normal (it keeps the tool's seam in the plane of the normal and
+#: world z); numbers are degrees about each normal from halfway between the face's u and v
+#: directions (:func:`.surface.seam_clear_directions`).  OpenCASCADE's cut leaves a tool
+#: out without a word when the seams meet badly, and where that happens differs between
+#: 7.6 and 7.8: a revolved cone lost its dimple on the seam with the first, a cylinder with
+#: its seam turned lost three with a fixed 37° turn.
+SEAM_TURNS_DEG = (None, 0.0, 37.0, 71.0)
+
+
+def _cut_checked(shape, solid, spec, infos, loc, boolean, above, steps, plain, expected):
+    """:func:`cut_booleans` with the tools' seams turned away from the faces' (see
+    :data:`SEAM_TURNS_DEG`): the first turn that leaves ``expected`` feature faces."""
+    idx = np.flatnonzero(boolean)
+    clear = seam_clear_directions(infos, loc, idx)
+    n = loc.normals[idx]
+    out = None
+    for deg in SEAM_TURNS_DEG:
+        across = None
+        if deg is not None:
+            t = math.radians(deg)
+            across = np.zeros((len(loc.points), 3))
+            across[idx] = clear * math.cos(t) + np.cross(n, clear) * math.sin(t)
+        out = cut_booleans(shape, spec, loc, boolean, above, steps, plain, across)
+        count = feature_faces(out, solid, spec)
+        if count is None or count >= expected:
+            break
+    return out
+
+
 def _build_direct_features(solid, spec, infos, loc, rims, cls, plan, steps, timings):
     """``(shape, built_direct (N,) bool, edges, faces)`` after tiling and the direct build."""
     shape = solid
@@ -251,8 +282,9 @@ def texture_solid(solid, points, normals, spec, faces=None, face_ids=None, progr
         if boolean.any():
             steps.stage(0.65, 0.9)
             with build.timed(timings, "boolean"):
-                shape = cut_booleans(shape, spec, loc, boolean, above, steps,
-                                     ~(cls.boundary | cls.overlapping | cls.too_close))
+                shape = _cut_checked(shape, solid, spec, infos, loc, boolean, above, steps,
+                                     ~(cls.boundary | cls.overlapping | cls.too_close),
+                                     int(np.count_nonzero(built_direct | boolean)))
     except Part.OCCError as exc:
         raise _occ_failure(spec, infos, exc) from None
     steps.stage(0.9, 1.0)

@@ -389,3 +389,25 @@ def solve_rims(info, spec, uv, points, normals, frames, iterations=40,
             break
     converged = np.all(done, axis=1) & np.all(np.isfinite(q), axis=(1, 2))
     return quv, q, converged, np.any(out, axis=1)
+
+
+def seam_clear_directions(infos, loc, idx):
+    """(k, 3) unit tangent directions at the features ``idx``, halfway between the face's u
+    and v directions: where a tool of revolution turns its own seam (its local x-z
+    half-plane).  A face's seams are u or v iso-lines; the shortest rotation from +Z to the
+    normal kept the tool's seam in the plane of the normal and the world z axis, which is a
+    cone's or cylinder's seam plane in the usual placement, and OpenCASCADE's cut silently
+    left out the dimple on that seam (a fixed turn of 37° then met a seam turned by the part).
+    Zero rows where the face has no tangent frame there (the tool is placed as before)."""
+    out = np.zeros((len(idx), 3))
+    for k in np.unique(loc.face[idx]):
+        sel = np.flatnonzero(loc.face[idx] == k)
+        uv = loc.uv[idx[sel]]
+        su = occ_dn(infos[k].surface, uv, 1, 0)
+        sv = occ_dn(infos[k].surface, uv, 0, 1)
+        lu = np.linalg.norm(su, axis=1, keepdims=True)
+        lv = np.linalg.norm(sv, axis=1, keepdims=True)
+        d = su / np.maximum(lu, DIVISION_GUARD) + sv / np.maximum(lv, DIVISION_GUARD)
+        ok = (lu[:, 0] > UNIT_NORM_EPS) & (lv[:, 0] > UNIT_NORM_EPS)
+        out[sel] = np.where(ok[:, None], d, 0.0)
+    return out

@@ -33,7 +33,7 @@ import math
 
 import numpy as np
 
-from ...engine.tolerances import GEOMETRIC_EPS, ROUNDING_EPS
+from ...engine.tolerances import GEOMETRIC_EPS, ROUNDING_EPS, UNIT_NORM_EPS
 from ..freecad_env import import_freecad
 from .spec import tool_radius
 
@@ -190,20 +190,20 @@ def cap_face_index(tool_local):
     return None
 
 
-#: Degrees a tool of revolution is turned about its own axis before it is placed.  The
-#: shortest rotation from +Z to a normal n keeps the tool's seam (its local x-z half-plane)
-#: in the plane of n and the world z axis: on a cone or cylinder whose seam lies in that
-#: plane (u = 0 at +x: the usual one) the two seams coincided and OpenCASCADE's cut left
-#: that dimple out without a word.  Turning a sphere, a cone or a hole about its axis does
-#: not change it.
-SEAM_SPIN_DEG = 37.0
-
-
-def placed(tool_local, p, n, symmetric=False):
-    """A copy of a local tool placed at p with z along n; ``symmetric``: the tool is one of
-    revolution about its z axis, turned by :data:`SEAM_SPIN_DEG` about it first."""
+def placed(tool_local, p, n, across=None):
+    """A copy of a local tool placed at p with z along n; ``across``: optional (3,) direction
+    its local x axis is turned to (see :func:`seam_clear_directions`), for a tool of
+    revolution about z (it does not change it)."""
     where = placement(p, n)
-    if symmetric:
-        where = where.multiply(FreeCAD.Placement(FreeCAD.Vector(), FreeCAD.Rotation(
-            FreeCAD.Vector(0, 0, 1), SEAM_SPIN_DEG)))
+    if across is not None:
+        z = np.asarray(n, dtype=float) / np.linalg.norm(n)
+        x = np.asarray(across, dtype=float)
+        x = x - (x @ z) * z
+        if np.linalg.norm(x) > UNIT_NORM_EPS:
+            x /= np.linalg.norm(x)
+            y = np.cross(z, x)
+            m = FreeCAD.Matrix(x[0], y[0], z[0], 0, x[1], y[1], z[1], 0, x[2], y[2], z[2], 0,
+                               0, 0, 0, 1)
+            where = FreeCAD.Placement(FreeCAD.Vector(*[float(c) for c in p]),
+                                      FreeCAD.Rotation(m))
     return tool_local.transformed(where.toMatrix(), True)
