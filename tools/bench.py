@@ -693,8 +693,8 @@ def bench_corpus(quick=False):
     for r in rows:
         if not r["ok"]:
             missed.setdefault(r["part"], []).append(r["kind"])
-    md += ["", "Selections missing a target, by part: " + ", ".join(
-        "%s %d" % (k, len(v)) for k, v in sorted(missed.items())), ""]
+    md += ["", "Selections missing a target, by part: " + (", ".join(
+        "%s %d" % (k, len(v)) for k, v in sorted(missed.items())) or "none"), ""]
     return "\n".join(md), rows
 
 
