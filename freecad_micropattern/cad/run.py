@@ -15,6 +15,7 @@ import numpy as np
 
 from .. import engine
 from ..engine.errors import MicroPatternError, SettingsError
+from ..engine.layouts import coverage_layout
 from ..engine.patterning import estimate_points
 from .faces import select_faces
 from .freecad_env import import_freecad
@@ -175,8 +176,6 @@ def pattern_faces(faces, settings, check=CHECK_POINTS,
     from ..engine import quality as quality_mod
 
     exact = {"deviation": ref.deviation, "normal_error_deg": ref.normal_error_deg}
-    from ..engine.layouts import coverage_layout
-
     q = quality_mod.measure(ref.points, settings.pitch, res.topology, exact=exact, tri=res.tri,
                             layout=coverage_layout(settings.layout_used))
     if (check is None or check > 0) and len(ref.points):

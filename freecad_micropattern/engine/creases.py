@@ -46,7 +46,17 @@ class Creases:
 
 
 def find(topology, pitch, angle_deg=CREASE_DEG):
-    """The :class:`Creases` of ``topology`` for pitch ``pitch`` mm, or None when it has none."""
+    """The :class:`Creases` of ``topology`` for pitch ``pitch`` mm, or None when it has none;
+    kept on the topology per (pitch, angle): the thinning, the filling and the quality report
+    of every candidate ask for the same ones."""
+    cache = topology.__dict__.setdefault("_creases", {})
+    key = (round(float(pitch), 12), float(angle_deg))
+    if key not in cache:
+        cache[key] = _find(topology, pitch, angle_deg)
+    return cache[key]
+
+
+def _find(topology, pitch, angle_deg):
     mesh = topology.mesh
     t0, t1 = topology.edge_tris[:, 0], topology.edge_tris[:, 1]
     inner = (topology.edge_count == 2) & (t0 >= 0) & (t1 >= 0)
@@ -119,6 +129,17 @@ def surface_distances(creases, p, rp, q, rq):
     best = np.where(np.isfinite(best_join), best_join, via.min(axis=1))
     out[cross] = np.maximum(out[cross], best)
     return out
+
+
+def nearest_within(creases, queries, q_tri, points, p_tri, tree, upper):
+    """(s,) distance from each query to its nearest point, inf beyond ``upper`` mm: in space,
+    or along the surface where ``creases`` (None: in space) and the nearest lies across one.
+    q_tri, p_tri: the triangle of each query and point."""
+    dist, idx = tree.query(queries, k=1, distance_upper_bound=upper, workers=-1)
+    if creases is None:
+        return dist
+    return nearest(creases, queries, creases.region[q_tri], points, creases.region[p_tri], tree,
+                   dist, idx, upper=upper)
 
 
 def nearest(creases, queries, q_region, points, p_region, tree, dist, idx, upper=np.inf,

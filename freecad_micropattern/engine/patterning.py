@@ -120,9 +120,10 @@ def candidate_directions(topology):
     rows) and signed so its largest component is positive.  Where two axes are the same
     (within :data:`EQUAL_AXES` of each other's spread: a surface of revolution, a square)
     any pair in their plane is one, so the world axes nearest that plane are used there.
-    The candidates so turn with the part: the same part in any orientation gets the same
-    pattern (with world x, y, z among the candidates, a part turned 30° about x got
-    straight rows along a world axis that crossed its top obliquely, 1.4 % fewer points).
+    The candidates so turn with the part, and so does its pattern (tests/test_orientation.py
+    turns parts by odd angles about odd axes; with world x, y, z among the candidates, a
+    part turned 30° about x got straight rows along a world axis that crossed its top
+    obliquely, 1.4 % fewer points).
     """
     vals, vecs = np.linalg.eigh(_area_covariance(topology.mesh))
     if not np.all(np.isfinite(vals)):

@@ -305,12 +305,12 @@ def measure(points, pitch, topology, layout="square", exact=None, seed=0, hole_s
 
     tree = point_tree(points) if n else None
     found = creases.find(topology, d) if tri is not None and n else None
-    regions = None
+    tri = None if found is None else np.asarray(tri, dtype=np.int64).reshape(-1)
     nn = None
     if n >= 2:
         nn, near = nearest_other(points, tree)
         if found is not None:
-            regions = found.region[np.asarray(tri, dtype=np.int64).reshape(-1)]
+            regions = found.region[tri]
             nn = creases.nearest(found, points, regions, points, regions, tree, nn, near,
                                  skip_self=True)
     out["distance"] = "surface" if found is not None else "space"
@@ -324,8 +324,7 @@ def measure(points, pitch, topology, layout="square", exact=None, seed=0, hole_s
     out["crowded"] = _stat(nn, lambda v: np.mean(v < CROWDED_BELOW * d))
     out["duplicates"] = 0 if nn is None else int(np.count_nonzero(nn < DUPLICATE_DISTANCE))
 
-    out.update(_holes(tree, d, topology, area, seed, hole_samples,
-                      None if regions is None else (found, points, regions)))
+    out.update(_holes(tree, d, topology, area, seed, hole_samples, found, points, tri))
 
     if exact:
         for key, prefix, unit in (("deviation", "deviation", ""),
@@ -338,10 +337,10 @@ def measure(points, pitch, topology, layout="square", exact=None, seed=0, hole_s
     return out
 
 
-def _holes(tree, d, topology, area, seed, hole_samples, along=None):
+def _holes(tree, d, topology, area, seed, hole_samples, found=None, points=None, tri=None):
     """The holes figure and its sample counts (see :func:`measure`); tree: of the points or
-    None; along: None, or (creases, points, their regions) to measure across creases along
-    the surface."""
+    None; found: the :class:`~.creases.Creases` to measure across along the surface (the
+    points and their triangles ``tri`` given with it), or None."""
     if hole_samples is None:
         target = hole_sample_target(area, d)
     else:
@@ -358,11 +357,8 @@ def _holes(tree, d, topology, area, seed, hole_samples, along=None):
     elif len(inner) == 0:
         hole = np.zeros(0, dtype=bool)
     else:
-        gap, near = tree.query(inner, k=1, distance_upper_bound=HOLE_RADIUS * d, workers=-1)
-        if along is not None:
-            found, points, regions = along
-            gap = creases.nearest(found, inner, found.region[sample_tri[interior]], points,
-                                  regions, tree, gap, near, upper=HOLE_RADIUS * d)
+        gap = creases.nearest_within(found, inner, sample_tri[interior], points, tri, tree,
+                                     HOLE_RADIUS * d)
         hole = ~np.isfinite(gap)
     n_s, n_i, n_h = len(samples), int(len(inner)), int(np.count_nonzero(hole))
     interior_area = area * n_i / n_s if n_s else 0.0

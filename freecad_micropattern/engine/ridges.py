@@ -103,11 +103,8 @@ def fill_holes(samples, topology, pitch, margin=0.0, limit=CROWDED_BELOW, seed=1
     found = creases_mod.find(topology, pitch)
     tree = point_tree(samples.points)
     upper = limit * pitch
-    gap, near = tree.query(cand, k=1, distance_upper_bound=upper, workers=-1)
-    if found is not None:
-        regions = found.region[samples.tri]
-        gap = creases_mod.nearest(found, cand, found.region[cand_tri], samples.points, regions,
-                                  tree, gap, near, upper=upper)
+    gap = creases_mod.nearest_within(found, cand, cand_tri, samples.points, samples.tri, tree,
+                                     upper)
     free = np.flatnonzero(~np.isfinite(gap))
     # the boundary distance only of the few samples far from every point (it costs more
     # than the query: a fine pattern has almost none)

@@ -187,10 +187,10 @@ def split_slivers(mesh, max_edge, drive):
     """The mesh with its driving slivers cut into pieces no longer than ``max_edge`` mm.
 
     A CAD tessellation of a fillet or a cylinder is a strip of triangles as long as the face
-    and a facet wide; longest-edge bisection halves them into fans of ever thinner ones (82
-    became 60 000).  Here every edge of a driving triangle (``drive`` (m,) bool) longer than
-    ``max_edge`` is cut into equal pieces (neighbours share them: the mesh stays
-    conforming), and each triangle with a cut side becomes a strip between the two sides
+    and a facet wide; longest-edge bisection halves them into fans of ever thinner ones (a
+    fillet's 64 became 46 656).  Here every edge of a driving triangle (``drive`` (m,)
+    bool) longer than ``max_edge`` is cut into equal pieces (neighbours share them: the mesh
+    stays conforming), and each triangle with a cut side becomes a strip between the two sides
     that meet opposite its shortest one (:func:`_zipper`): on a sliver, pieces about
     ``max_edge`` long and as wide as the facet.  New vertices lie on the triangles: the
     surface does not move.

@@ -155,7 +155,7 @@ def refined(topology, length, cache=None):
         parent = np.arange(mesh.n_triangles, dtype=np.int64)
         if drive.any():
             mesh, parent, _ = split_long_edges(mesh, length, budget, drive)
-        slivers = ~planar_faces(mesh) & (_side_lengths(mesh).max(axis=1) > length)
+        slivers = ~planar[parent] & (_side_lengths(mesh).max(axis=1) > length)
         cut = None
         if slivers.any():
             cut = split_slivers(mesh, _strip_length(mesh, slivers, length, budget), slivers)

@@ -170,12 +170,13 @@ def _cut_checked(shape, solid, spec, infos, loc, boolean, above, steps, plain, e
     """:func:`cut_booleans` with the tools' seams turned away from the faces' (see
     :data:`SEAM_TURNS_DEG`): the first turn that leaves ``expected`` feature faces."""
     idx = np.flatnonzero(boolean)
-    clear = seam_clear_directions(infos, loc, idx)
     n = loc.normals[idx]
-    out = None
+    out = clear = None
     for deg in SEAM_TURNS_DEG:
         across = None
         if deg is not None:
+            if clear is None:                # only when the first cut lost a feature
+                clear = seam_clear_directions(infos, loc, idx)
             t = math.radians(deg)
             across = np.zeros((len(loc.points), 3))
             across[idx] = clear * math.cos(t) + np.cross(n, clear) * math.sin(t)
