@@ -168,6 +168,7 @@ def test_output_cannot_overwrite_the_input(tmp_path):
     (["--plot", "o.csv", "--out", "o.csv"], "the CSV and the plot would both be written to"),
     (["--out", "o.csv", "--report", "o.csv"], "the CSV and the report would both be written"),
     (["--plot", "o.json", "--out", "o.csv"], "the report and the plot would both be written"),
+    (["--plot", "o.txt", "--out", "o.csv"], "the map {dir}/o.txt must end in .png, .svg or .pdf"),
     (["--out", "o.csv", "--report", "o.machine.json", "--machine", "linuxcnc-xyzbc-trt"],
      "the report and the machine sidecar would both be written to"),
     (["--out", "o.csv", "--gcode", "o.json", "--machine", "linuxcnc-xyzbc-trt"],
@@ -509,7 +510,8 @@ if given is not None:
             tmp_path_factory, out, report, plot, gcode):
         """Random output paths (some the same file through a symlink or '..', some an input):
         refused with exit 2 and no file changed exactly when two outputs, or an output and an
-        input, are one file; otherwise every output is written."""
+        input, are one file, or the map is not named .png/.svg/.pdf; otherwise every output
+        is written."""
         folder = _fresh(tmp_path_factory)
         before = _snapshot(folder)
         args = ["pattern", "part.stl", "--pitch", "2", "--quiet"]
@@ -528,9 +530,13 @@ if given is not None:
             outputs += [real(gcode), stem(csv) + ".machine.json"]
             inputs.append(real("m.json"))
         collide = len(set(outputs)) < len(outputs) or bool(set(outputs) & set(inputs))
+        not_a_map = bool(plot) and not plot.endswith((".png", ".svg", ".pdf"))
         proc = run_cli(*args, cwd=folder, timeout=300)
         if collide:
             bad(proc, "would")
+            assert _snapshot(folder) == before
+        elif not_a_map:
+            bad(proc, "must end in .png, .svg or .pdf")
             assert _snapshot(folder) == before
         else:
             ok(proc)

@@ -41,10 +41,25 @@ def hex_grid(nx, ny, d):
     return np.stack([x.ravel(), y.ravel(), np.zeros(x.size)], axis=1)
 
 
+#: The report's entries that name places (dicts and lists of plain values).
+NESTED = ("worst_region", "hole_regions_largest")
+
+
+def _plain(value):
+    if isinstance(value, dict):
+        return all(isinstance(k, str) and _plain(v) for k, v in value.items())
+    if isinstance(value, list):
+        return all(_plain(v) for v in value)
+    return value is None or type(value) in (int, float, str)
+
+
 def assert_plain_json(result):
     json.dumps(result)
     for key, value in result.items():
-        assert value is None or type(value) in (int, float, str), (key, type(value))
+        if key in NESTED:
+            assert _plain(value), (key, value)
+        else:
+            assert value is None or type(value) in (int, float, str), (key, type(value))
 
 
 # --- nearest neighbours ------------------------------------------------------

@@ -30,7 +30,7 @@ import time
 
 import numpy as np
 
-from ..engine import machine_export
+from ..engine import hole_regions, machine_export
 from ..engine.errors import MicroPatternError
 from ..engine.settings import Settings
 from .face_links import face_spec, global_shape, normalise_links, resolve_faces  # noqa: F401
@@ -82,6 +82,26 @@ def vertex_compound(points):
 
 # ---------------------------------------------------------------- the proxy
 
+#: Hole samples kept in a feature's HoleSamples.
+HOLE_SAMPLES_KEPT = 20_000
+
+
+def _spacing(result):
+    """(the Spacing list: nn / d per point, 0 where undefined; the HoleSamples vectors; the
+    WorstRegion text) of a pattern result (empty without its quality detail)."""
+    detail = getattr(result, "quality_detail", None)
+    if detail is None or detail.nn is None:
+        spacing = []
+    else:
+        rel = np.asarray(detail.nn, dtype=np.float64) / float(detail.pitch)
+        spacing = np.where(np.isfinite(rel), rel, 0.0).tolist()
+    holes = []
+    if detail is not None and len(detail.holes):
+        keep = hole_regions.thinned(detail.holes, detail.regions.label, HOLE_SAMPLES_KEPT)
+        holes = _vectors(detail.holes[keep])
+    return spacing, holes, hole_regions.describe(result.quality.get("worst_region"))
+
+
 def _warn_empty_faces(obj, result):
     """Say in the Report view which faces of the selection got no points but should have."""
     from ..engine.report import empty_face_message, face_summary, faces_without_points
@@ -119,7 +139,7 @@ class MicroPatternFeature(ProxyState):
 
     def onChanged(self, obj, prop):
         # Undo, redo and restore set the results without execute: drop the copies.
-        if prop in ("Points", "Normals", "UnreachableIndices") and \
+        if prop in ("Points", "Normals", "UnreachableIndices", "Spacing", "HoleSamples") and \
                 not getattr(self, "_storing", False):
             self._arrays = None
         if prop == "Placement" and not obj.Placement.isIdentity():
@@ -175,6 +195,10 @@ class MicroPatternFeature(ProxyState):
             rows = getattr(result, "row", None)
             obj.Rows = [] if rows is None or len(rows) != len(points) else \
                 np.asarray(rows, dtype=np.int64).tolist()
+            spacing, holes, worst = _spacing(result)
+            obj.Spacing = spacing if len(spacing) == len(points) else []
+            obj.HoleSamples = holes
+            obj.WorstRegion = worst
         finally:
             self._storing = False
         obj.Unreachable = int(np.count_nonzero(~reachable))
@@ -208,6 +232,9 @@ class MicroPatternFeature(ProxyState):
             obj.Normals = []
             obj.UnreachableIndices = []
             obj.Rows = []
+            obj.Spacing = []
+            obj.HoleSamples = []
+            obj.WorstRegion = ""
         finally:
             self._storing = False
         obj.Unreachable = 0
@@ -239,6 +266,18 @@ class MicroPatternFeature(ProxyState):
         reachable[idx] = False
         self._arrays = (points, normals, reachable)
         return self._arrays
+
+    def spacing(self, obj):
+        """(N,) float64 nearest-neighbour distance / pitch of each point (0: undefined), or
+        None (a file from before it was stored, or a failed run)."""
+        values = getattr(obj, "Spacing", None)
+        if values is None or len(values) != int(obj.Count) or not len(values):
+            return None
+        return np.asarray(values, dtype=np.float64)
+
+    def hole_samples(self, obj):
+        """(h, 3) float64 mm: the stored hole samples (empty when there are none)."""
+        return _array(getattr(obj, "HoleSamples", []) or [])
 
     def rows(self, obj):
         """(N,) int64 row of each point, or None (a file from before rows were stored)."""

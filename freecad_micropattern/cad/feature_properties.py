@@ -138,6 +138,15 @@ RESULT_PROPERTIES = (
         "App::Property", "indices of the unreachable points")),
     ("Rows", "App::PropertyIntegerList", QT_TRANSLATE_NOOP(
         "App::Property", "slicing row of each point (machining order by rows)")),
+    ("Spacing", "App::PropertyFloatList", QT_TRANSLATE_NOOP(
+        "App::Property", "nearest-neighbour distance of each point / pitch, along the "
+                         "surface across sharp edges (0: a lone point); the view's Color By "
+                         "Spacing draws it")),
+    ("HoleSamples", "App::PropertyVectorList", QT_TRANSLATE_NOOP(
+        "App::Property", "surface samples farther than 0.8 pitch from every point (what Holes "
+                         "counts; at most 20 000, every hole region kept) [mm]")),
+    ("WorstRegion", "App::PropertyString", QT_TRANSLATE_NOOP(
+        "App::Property", "the largest hole region: face, area and box along the face")),
     ("DeviationMax", "App::PropertyFloat", QT_TRANSLATE_NOOP(
         "App::Property", "largest distance of a point to the exact surface [mm]")),
     ("NormalErrorMax", "App::PropertyFloat", QT_TRANSLATE_NOOP(

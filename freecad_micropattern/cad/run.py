@@ -18,6 +18,7 @@ from ..engine.errors import MicroPatternError, SettingsError
 from ..engine.layouts import coverage_layout
 from ..engine.patterning import estimate_points
 from .faces import select_faces
+from .flat_faces import ArcLength, name_regions
 from .freecad_env import import_freecad
 from .loading import file_kind, final_objects, load_cad
 from .refine import refine_points
@@ -42,7 +43,9 @@ class CadPatternResult:
     tessellate, pattern, refine, quality, total).  tessellation: deflection_mm,
     triangles, vertices, deflection_source (default/user).  engine: the
     engine's PatternResult; refinement: dict of refinement counts (None for
-    meshes); source: the file path or None.
+    meshes); source: the file path or None; quality_detail: the
+    :class:`~..engine.quality.QualityDetail` of the figures; flatten: the faces' arc-length
+    map (:class:`~.flat_faces.ArcLength`, None for meshes); face_areas: {face: mm²}.
     """
 
     points: np.ndarray
@@ -59,6 +62,9 @@ class CadPatternResult:
     refinement: dict = None
     source: str = None
     info: dict = field(default_factory=dict)
+    quality_detail: object = None
+    flatten: object = None
+    face_areas: dict = None
 
     @property
     def count(self):
@@ -84,6 +90,18 @@ class CadPatternResult:
         if area is None and self.engine is not None:
             return self.engine.area
         return None if area is None else float(area)
+
+    def map_panels(self):
+        """The faces laid flat for the uniformity map: unrolled by arc length along (u, v),
+        a mesh projected face by face (:func:`~..engine.flat_map.panels`)."""
+        from ..engine import flat_map
+
+        if self.quality_detail is None:
+            raise SettingsError("the uniformity map needs the quality report of the run")
+        labels = None if self.flatten is None else self.face_labels
+        return flat_map.panels(self.engine.topology, self.settings.pitch, self.points,
+                               self.engine.tri, self.quality_detail, labels, self.flatten,
+                               self.face_areas)
 
 
 def _as_faces(faces):
@@ -176,8 +194,11 @@ def pattern_faces(faces, settings, check=CHECK_POINTS,
     from ..engine import quality as quality_mod
 
     exact = {"deviation": ref.deviation, "normal_error_deg": ref.normal_error_deg}
-    q = quality_mod.measure(ref.points, settings.pitch, res.topology, exact=exact, tri=res.tri,
-                            layout=coverage_layout(settings.layout_used))
+    q, detail = quality_mod.measure_detailed(ref.points, settings.pitch, res.topology,
+                                             exact=exact, tri=res.tri,
+                                             layout=coverage_layout(settings.layout_used))
+    flatten = ArcLength(tess, res.topology)
+    name_regions(flatten, q, detail, labels)
     if (check is None or check > 0) and len(ref.points):
         summary, _ = check_points(ref.points, ref.normals, ref.face, ref.orientation, tess.faces,
                                   count=check, face_count=min(check or CHECK_FACE_POINTS,
@@ -201,7 +222,9 @@ def pattern_faces(faces, settings, check=CHECK_POINTS,
                             np.asarray(res.face_ids if res.face_ids is not None else ref.face),
                             list(labels), res.row, res.chain, q, timings, tess_info, res, settings,
                             refinement=ref.info,
-                            info={"engine": res.info, "engine_timings": res.timings})
+                            info={"engine": res.info, "engine_timings": res.timings},
+                            quality_detail=detail, flatten=flatten,
+                            face_areas={k: float(f.Area) for k, f in enumerate(face_list)})
 
 
 def pattern_mesh(mesh, settings, source=None, _timings=None, progress=None):
@@ -226,7 +249,8 @@ def pattern_mesh(mesh, settings, source=None, _timings=None, progress=None):
                  "vertices": int(res.topology.mesh.n_vertices), "faces": 1}
     return CadPatternResult(res.points, res.normals, np.zeros(n, dtype=np.int64), ["mesh"],
                             res.row, res.chain, q, timings, tess_info, res, settings,
-                            refinement=None, source=source, info={"engine": res.info})
+                            refinement=None, source=source, info={"engine": res.info},
+                            quality_detail=res.quality_detail)
 
 
 def pattern_file(path, settings, faces="all", check=CHECK_POINTS, progress=None):

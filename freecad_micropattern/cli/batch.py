@@ -43,11 +43,55 @@ def _combined_report_path(name, spec):
     return writers.check_writable(report_path)
 
 
+def _summary_path(name, spec, prepared, report_path):
+    """The batch summary's path: the job file's "summary", else ``<job file>_summary.png``
+    when a job draws a map, else None (checked: format, writable, no other output's)."""
+    from freecad_micropattern.engine import writers
+    from freecad_micropattern.engine.plot import plot_format
+
+    path = spec.get("summary")
+    if path is None:
+        if not any(job is not None and job.plot for job in prepared):
+            return None
+        path = os.path.splitext(name)[0] + "_summary.png"
+    elif not isinstance(path, str):
+        raise MicroPatternError("job file %s: \"summary\" must be a path (.png, .svg, .pdf), "
+                                "got %r" % (name, path))
+    elif not os.path.isabs(path):
+        path = os.path.join(os.path.dirname(name), path)
+    for what, other in [("the job file", name), ("the combined report", report_path)] + [
+            (w, p) for job in prepared if job is not None
+            for w, p in _job_outputs(job) + [("the input", job.input)]]:
+        if same_file(path, other):
+            raise MicroPatternError("the batch summary %s would overwrite %s; set \"summary\" "
+                                    "to another name" % (path, what))
+    if not path.lower().endswith((".png", ".svg", ".pdf")):
+        raise MicroPatternError("the batch summary %s must end in .png, .svg or .pdf; set "
+                                "\"summary\" to such a name" % path)
+    plot_format(path)
+    return writers.check_writable(path)
+
+
+def _write_summary(path, records, prepared, name):
+    """The one-page summary: every job's figures and its map's thumbnail."""
+    from freecad_micropattern.engine.plot_summary import write_summary
+
+    rows = []
+    for record, job in zip(records, prepared):
+        detail = record.get("detail") or {}
+        rows.append({"index": record["index"], "input": record.get("input"),
+                     "status": record.get("status"), "error": record.get("error"),
+                     "points": record.get("points"), "figures": detail.get("quality"),
+                     "thumbnail": job.thumbnail if job is not None and job.thumbnail is not True
+                     else None})
+    return write_summary(path, rows, os.path.basename(name))
+
+
 def _job_outputs(job):
     """``(what, path)`` of every file a prepared job writes."""
     from freecad_micropattern.engine import machining
 
-    out = [("the CSV", job.out), ("the report", job.report)]
+    out = [("the CSV", job.out), ("the report", job.report), ("the map", job.plot)]
     if job.machine is not None:
         out += [("the G-code file", job.machine.gcode),
                 ("the machine sidecar", machining.default_sidecar_path(job.out))]
@@ -165,10 +209,17 @@ def run_batch(job_file, quiet=False, debug=False):
         raise MicroPatternError("the combined report %s would overwrite the job file; set "
                                 "\"report\" to another name" % report_path)
     records, prepared = _prepare_jobs(spec, os.path.dirname(name), report_path, name)
+    summary = _summary_path(name, spec, prepared, report_path)
+    for job in prepared:
+        if job is not None and summary is not None:
+            job.thumbnail = True
     t0 = time.perf_counter()
     internal = _run_jobs(records, prepared, progress, quiet, debug)
     combined = _combined_report(name, records, time.perf_counter() - t0)
-    writers.write_json(report_path, combined)
+    with writers.transaction():
+        if summary is not None:
+            combined["summary"] = _write_summary(summary, records, prepared, name)
+        writers.write_json(report_path, combined)
     totals = combined["totals"]
     if not quiet:
         print("batch: %d of %d jobs ok, %d points -> %s"

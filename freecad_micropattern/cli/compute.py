@@ -17,12 +17,15 @@ class Outcome:
 
     ``points`` and ``normals`` are (n, 3) float64 (mm, unit vectors);
     ``face_ids`` (n,) ints or None; ``bounds`` [[xmin, ymin, zmin],
-    [xmax, ymax, zmax]] in mm or None; ``pipeline`` "cad" or "engine".
+    [xmax, ymax, zmax]] in mm or None; ``pipeline`` "cad" or "engine"; ``detail`` the
+    quality computation's :class:`QualityDetail` (or None) and ``map_panels()`` the faces
+    laid flat for the uniformity map (or None).
     """
 
     def __init__(self, points, normals, face_ids=None, face_labels=None, row=None, chain=None,
                  quality=None, timings=None, tessellation=None, info=None, settings=None,
-                 direction=None, area=None, bounds=None, pipeline="engine"):
+                 direction=None, area=None, bounds=None, pipeline="engine", detail=None,
+                 map_panels=None):
         self.points = points
         self.normals = normals
         self.face_ids = face_ids
@@ -38,6 +41,8 @@ class Outcome:
         self.area = area
         self.bounds = bounds
         self.pipeline = pipeline
+        self.detail = detail
+        self.map_panels = map_panels
 
 
 def _outcome(result, job, pipeline, extra_timings=None):
@@ -58,7 +63,8 @@ def _outcome(result, job, pipeline, extra_timings=None):
                    dict(result.quality), timings, dict(result.tessellation), dict(result.info),
                    result.settings or job.settings,
                    None if direction is None else np.asarray(direction, float).tolist(),
-                   result.area, result.bounds, pipeline)
+                   result.area, result.bounds, pipeline,
+                   getattr(result, "quality_detail", None), getattr(result, "map_panels", None))
 
 
 def across(bounds):

@@ -1,8 +1,11 @@
 """Job files of ``batch``: read one, and turn each of its entries into a checked Job.
 
 A job file is ``{"defaults": {settings...}, "jobs": [{"input": "...",
-"faces": "...", "out": "...", settings...}, ...], "report": "combined.json"}``
-(or just the list of jobs); relative paths resolve against its folder.
+"faces": "...", "out": "...", "plot": "map.png", settings...}, ...], "report":
+"combined.json", "summary": "summary.png"}`` (or just the list of jobs); relative paths
+resolve against its folder.  ``"plot": true`` draws a job's uniformity map beside its CSV
+(``<csv stem>_map.png``); a one-page summary of every job (figures and a thumbnail of its map)
+is written to ``"summary"``, by default ``<job file stem>_summary.png`` when a job draws a map.
 """
 
 import json
@@ -14,7 +17,7 @@ from .jobs import check_input, prepare_job
 
 #: Job keys that are not settings.
 JOB_KEYS = ("input", "faces", "out", "report", "header", "signs", "offset",
-            "machine", "order", "tolerance", "extended", "gcode", "gcode_options")
+            "machine", "order", "tolerance", "extended", "gcode", "gcode_options", "plot")
 
 
 def load_job_file(path):
@@ -35,10 +38,10 @@ def load_job_file(path):
         spec = {"jobs": spec}
     if not isinstance(spec, dict):
         raise MicroPatternError("job file %s must hold an object with a \"jobs\" list" % name)
-    unknown = set(spec) - {"defaults", "jobs", "report", "comment", "description"}
+    unknown = set(spec) - {"defaults", "jobs", "report", "summary", "comment", "description"}
     if unknown:
-        raise MicroPatternError("job file %s: unknown key(s) %s; expected defaults, jobs, report"
-                                % (name, ", ".join(sorted(unknown))))
+        raise MicroPatternError("job file %s: unknown key(s) %s; expected defaults, jobs, "
+                                "report, summary" % (name, ", ".join(sorted(unknown))))
     jobs = spec.get("jobs")
     if not isinstance(jobs, list) or not jobs:
         raise MicroPatternError("job file %s: \"jobs\" must be a non-empty list" % name)
@@ -83,6 +86,10 @@ def job_from_entry(entry, defaults, base, index):
     machine = merged.get("machine")
     if isinstance(machine, str) and machine.lower().endswith((".json", ".toml")):
         machine = resolve(machine, "machine")       # a profile file, not a built-in name
+    plot = merged.get("plot")
+    if not (plot is None or isinstance(plot, (bool, str))):
+        raise MicroPatternError("job %d: plot must be a path (.png, .svg, .pdf) or true, got %r"
+                                % (index, plot))
     if merged.get("input") is None:
         raise MicroPatternError("job %d: input must be the path of a mesh or CAD file, got null"
                                 % index)
@@ -97,4 +104,5 @@ def job_from_entry(entry, defaults, base, index):
                            "order": merged.get("order"), "tolerance": merged.get("tolerance"),
                            "extended": bool(merged.get("extended", False)),
                            "gcode": resolve(merged.get("gcode"), "gcode"),
-                           "gcode_options": merged.get("gcode_options") or {}})
+                           "gcode_options": merged.get("gcode_options") or {}},
+                       plot=resolve(plot, "plot") if isinstance(plot, str) else plot)

@@ -10,7 +10,8 @@ class Job:
     """One validated pattern run: input, faces, outputs, settings, machine.
 
     ``signs`` and ``offset`` are 3-tuples (axis signs +-1, offset in mm);
-    ``plot`` is the uniformity picture to write (a path) or None.
+    ``plot`` is the uniformity map to write (a path) or None; ``thumbnail``: set True to
+    keep a small PNG of the map (bytes, in ``thumbnail`` after the run) for a batch summary.
     """
 
     def __init__(self, input, settings, faces="all", out=None, report=None, header=True,
@@ -26,6 +27,7 @@ class Job:
         #: engine.machining.MachineJob (profile, order, G-code...) or None: thesis CSV only
         self.machine = machine
         self.plot = plot
+        self.thumbnail = False
 
 
 def default_outputs(input_path, out=None, report=None):
@@ -104,8 +106,9 @@ def prepare_job(input, settings_values, faces="all", out=None, report=None, head
     """Validate everything that can be checked before the heavy work.
 
     machine_options: dict of :func:`engine.machining.machine_job` arguments (machine,
-    order, tolerance, extended, gcode, gcode_options) or None; plot: the picture's
-    path or None; inputs: more ``(what, path)`` the run reads (a batch's job file).
+    order, tolerance, extended, gcode, gcode_options) or None; plot: the uniformity map's
+    path, True for ``<csv stem>_map.png`` beside the CSV, or None; inputs: more
+    ``(what, path)`` the run reads (a batch's job file).
     Every output must differ from every other and from every file the run reads.
     Raises MicroPatternError (or SettingsError) with the first problem.
     """
@@ -125,6 +128,8 @@ def prepare_job(input, settings_values, faces="all", out=None, report=None, head
         from freecad_micropattern.engine import machining
 
         mjob = machining.machine_job(signs=signs, offset=offset, **machine_options)
+    if plot is True:
+        plot = (out_path[:-4] if out_path.lower().endswith(".csv") else out_path) + "_map.png"
     plot = os.path.abspath(plot) if plot else None
     _check_run_paths(input_path, out_path, report_path, mjob, machine_options, plot, inputs)
     return Job(input_path, settings, faces.strip(), out_path, report_path, bool(header),
@@ -145,6 +150,8 @@ def _check_run_paths(input_path, out_path, report_path, mjob, machine_options, p
                    ("the machine sidecar", machining.default_sidecar_path(out_path))]
     check_paths(reads, writes)
     if plot:
+        from freecad_micropattern.engine.plot import plot_format
         from freecad_micropattern.engine.writers import check_writable
 
+        plot_format(plot)
         check_writable(plot)

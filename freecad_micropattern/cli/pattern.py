@@ -26,8 +26,10 @@ def add_pattern_parser(sub, common):
     out.add_argument("--no-header", action="store_true",
                      help="write the thesis' bare CSV layout, without the column-name row")
     out.add_argument("--plot", metavar="FILE.png",
-                     help="write a uniformity picture: points coloured by nearest-neighbour "
-                          "spacing, and the spacing histogram")
+                     help="write the uniformity map (.png, .svg or .pdf): every face unrolled "
+                          "flat along the surface, points coloured by nearest-neighbour "
+                          "spacing, holes and crowded points marked, the worst hole region "
+                          "boxed, and the spacing histogram")
     mach = p.add_argument_group("machine (default: thesis kinematics)")
     mach.add_argument("--signs", type=triple("of +1 or -1"), default=(1.0, 1.0, 1.0),
                       metavar="SX,SY,SZ",

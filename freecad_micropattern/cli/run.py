@@ -105,14 +105,24 @@ def _add_machine_report(report, machine_report):
 
 
 def _plot(job, outcome, report, progress):
-    """Write the uniformity picture of ``job.plot``, named in the report's outputs."""
-    from freecad_micropattern.engine.plot import write_uniformity_plot
+    """Write the uniformity map of ``job.plot``, named in the report's outputs; keep its
+    thumbnail (PNG bytes) in ``job.thumbnail`` when that is asked for."""
+    from freecad_micropattern.engine import plot
 
     settings = outcome.settings or job.settings
-    with progress.stage("plotting %s" % os.path.basename(job.plot)):
-        write_uniformity_plot(job.plot, outcome.points, settings.pitch,
-                              os.path.basename(job.input), outcome.quality)
-    report["outputs"]["plot"] = job.plot
+    if outcome.map_panels is None or outcome.detail is None:
+        raise MicroPatternError("%s: the uniformity map needs the quality report of the run"
+                                % (job.plot or job.input))
+    what = os.path.basename(job.plot) if job.plot else "thumbnail"
+    with progress.stage("drawing the uniformity map %s" % what):
+        fig = plot.uniformity_map(outcome.map_panels(), settings.pitch, outcome.quality,
+                                  outcome.detail.nn, os.path.basename(job.input),
+                                  outcome.detail.spacing)
+        if job.plot:
+            plot.write_figure(job.plot, fig)
+            report["outputs"]["plot"] = job.plot
+        if job.thumbnail:
+            job.thumbnail = plot.render(fig, "png", dpi=plot.THUMBNAIL_DPI)
 
 
 def run_job(job, progress, command="pattern"):
@@ -138,7 +148,7 @@ def _write_outputs(job, outcome, progress, command, t0):
     report = _report(job, outcome, solved, machine, timings, command)
     _warn_empty_faces(report, progress)
     _add_machine_report(report, machine_report)
-    if job.plot:
+    if job.plot or job.thumbnail:
         _plot(job, outcome, report, progress)
     with progress.stage("writing %s" % os.path.basename(job.report)):
         writers.write_json(job.report, report)

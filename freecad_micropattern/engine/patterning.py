@@ -34,6 +34,8 @@ class PatternResult:
     info:      dict of counts (levels, chains, topology report, candidates tried).
     settings:  the :class:`Settings` used.
     topology:  the :class:`Topology` the points lie on.
+    quality_detail: the :class:`~.quality.QualityDetail` the figures came from (per-point
+               spacing, hole samples and regions), None without the quality report.
     """
 
     points: np.ndarray
@@ -49,6 +51,7 @@ class PatternResult:
     info: dict
     settings: Settings
     topology: Topology = field(repr=False, default=None)
+    quality_detail: object = field(repr=False, default=None)
 
     @property
     def bary(self):
@@ -79,6 +82,16 @@ class PatternResult:
         """Area (mm²) of the patterned surface."""
         area = self.quality.get("area_mm2")
         return float(self.topology.mesh.area()) if area is None else float(area)
+
+    def map_panels(self):
+        """The faces laid flat for the uniformity map (:func:`.flat_map.panels`; a mesh is
+        projected face by face); needs the quality report."""
+        from . import flat_map
+
+        if self.quality_detail is None:
+            raise SettingsError("the uniformity map needs the quality report of the run")
+        return flat_map.panels(self.topology, self.settings.pitch, self.points, self.tri,
+                               self.quality_detail)
 
 
 def topology_vertex_normals(topology):
@@ -316,7 +329,8 @@ def pattern(mesh: Union[TriMesh, Topology], settings: Settings, quality: bool = 
     layout_q = layouts.coverage_layout(settings.layout_used)
     cache = {}
     best, candidates = _choose(topology, settings, area, layout_q, cache, tell)
-    _, method_used, direction, samples, q = best
+    _, method_used, direction, samples, measured = best
+    q, detail = measured if measured is not None else (None, None)
     tell(0.7)
     if samples is None:
         samples = _run_method(topology, settings, direction, method_used, None, cache)
@@ -332,8 +346,8 @@ def pattern(mesh: Union[TriMesh, Topology], settings: Settings, quality: bool = 
     if quality and q is None:
         from . import quality as quality_mod
 
-        q = quality_mod.measure(samples.points, settings.pitch, topology, layout=layout_q,
-                                tri=samples.tri)
+        q, detail = quality_mod.measure_detailed(samples.points, settings.pitch, topology,
+                                                 layout=layout_q, tri=samples.tri)
     timings["quality"] = time.perf_counter() - t3 if quality else 0.0
     face_ids = topology.mesh.face_ids[samples.tri] if topology.mesh.face_ids is not None else None
     info = dict(samples.info)
@@ -347,7 +361,8 @@ def pattern(mesh: Union[TriMesh, Topology], settings: Settings, quality: bool = 
     return PatternResult(samples.points, normals, samples.tri, samples, face_ids,
                          samples.row, samples.chain,
                          None if direction is None else np.asarray(direction, float),
-                         q if quality else {}, timings, info, settings, topology)
+                         q if quality else {}, timings, info, settings, topology,
+                         detail if quality else None)
 
 
 def _teller(progress):
@@ -379,7 +394,7 @@ def _tried(topology, settings):
 
 
 def _choose(topology, settings, area, layout_q, cache, tell):
-    """(best, candidates): the best (score, method, direction, samples, quality) and the
+    """(best, candidates): the best (score, method, direction, samples, (quality, detail)) and the
     report of every candidate tried (samples/quality None unless made at the real pitch)."""
     from . import quality as quality_mod
 
@@ -393,9 +408,11 @@ def _choose(topology, settings, area, layout_q, cache, tell):
         tell(0.7 * i / len(tried))
         samples = _run_method(topology, settings, u, meth, d_eval, cache)
         # ranking candidates needs fewer samples than the report (at most 100 000)
-        q = quality_mod.measure(samples.points, d_eval, topology, layout=layout_q,
-                                hole_samples=min(100_000, quality_mod.hole_sample_target(
-                                    area, d_eval)), tri=samples.tri)
+        measured = quality_mod.measure_detailed(
+            samples.points, d_eval, topology, layout=layout_q,
+            hole_samples=min(100_000, quality_mod.hole_sample_target(area, d_eval)),
+            tri=samples.tri)
+        q = measured[0]
         score = direction_score(q)
         candidates.append({"method": meth,
                            "direction": None if u is None else [float(c) for c in u],
@@ -404,7 +421,7 @@ def _choose(topology, settings, area, layout_q, cache, tell):
                            "holes": q["holes"], "crowded": q["crowded"], "score": score})
         if best is None or score > best[0]:
             best = (score, meth, u, samples if d_eval == settings.pitch else None,
-                    q if d_eval == settings.pitch else None)
+                    measured if d_eval == settings.pitch else None)
     return best, candidates
 
 

@@ -14,11 +14,12 @@ over chunks and over a few rounds of widening a k-d tree query.
 """
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.spatial import cKDTree
 
-from . import creases
+from . import creases, hole_regions
 from .errors import SettingsError
 from .tolerances import DUPLICATE_DISTANCE, ROUNDING_EPS
 
@@ -47,6 +48,31 @@ HOLE_RADIUS = 0.8
 CELL_AREA = {"square": 1.0, "hex": math.sqrt(3.0) / 2.0}
 
 _CHUNK = 262_144
+#: Margin samples kept for the map (every k-th beyond this many).
+MAX_MARGIN_KEPT = 200_000
+
+
+@dataclass
+class QualityDetail:
+    """What the figures were computed from, for the uniformity map.
+
+    nn: (N,) float64 mm, each point's nearest-neighbour distance (along the surface across
+    creases where the figures measured so), None when N < 2; near: (N,) int64 its index;
+    holes: (h, 3) mm the hole samples, hole_tri (h,) int64 their triangles of the
+    topology's mesh; regions: their :class:`~.hole_regions.HoleRegions`; margin: (k, 3) mm
+    samples of the excluded boundary band (at most :data:`MAX_MARGIN_KEPT`, evenly thinned),
+    margin_tri (k,); spacing: the samples' spacing, mm; pitch: d, mm.
+    """
+
+    nn: object
+    near: object
+    holes: np.ndarray
+    hole_tri: np.ndarray
+    regions: object
+    margin: np.ndarray
+    margin_tri: np.ndarray
+    spacing: float
+    pitch: float
 
 
 def point_tree(points):
@@ -262,7 +288,14 @@ def _stat(values, fn):
 
 def measure(points, pitch, topology, layout="square", exact=None, seed=0, hole_samples=None,
             tri=None):
-    """The uniformity figures of a pattern, as a JSON-serialisable dict.
+    """The figures of :func:`measure_detailed` (the dict alone)."""
+    return measure_detailed(points, pitch, topology, layout, exact, seed, hole_samples, tri)[0]
+
+
+def measure_detailed(points, pitch, topology, layout="square", exact=None, seed=0,
+                     hole_samples=None, tri=None):
+    """(figures, :class:`QualityDetail`): the uniformity figures of a pattern (a
+    JSON-serialisable dict) and what they were computed from.
 
     points: (N, 3) float64 mm; pitch: d, mm; topology: :class:`Topology` of
     the patterned surface; layout: "square" or "hex" (the lattice cell is d²
@@ -280,8 +313,10 @@ def measure(points, pitch, topology, layout="square", exact=None, seed=0, hole_s
     points, None when N < 2), duplicates (count of points within 1e-9 mm of
     another); holes (share, None when no surface lies 0.75 d from the
     boundary), holes_area_mm2, interior_area_mm2, hole_samples,
-    interior_samples, surface_samples, hole_sample_spacing_mm; distance ("surface" when
-    some distance crossed a crease along the surface, else "space"); with ``exact``:
+    interior_samples, surface_samples, hole_sample_spacing_mm; hole_regions, worst_region,
+    hole_regions_largest (where the holes are, :func:`.hole_regions.summary`); distance
+    ("surface" when some distance crossed a crease along the surface, else "space"); with
+    ``exact``:
     deviation_max, deviation_mean, normal_error_max_deg, normal_error_mean_deg.
     """
     if layout not in CELL_AREA:
@@ -306,7 +341,7 @@ def measure(points, pitch, topology, layout="square", exact=None, seed=0, hole_s
     tree = point_tree(points) if n else None
     found = creases.find(topology, d) if tri is not None and n else None
     tri = None if found is None else np.asarray(tri, dtype=np.int64).reshape(-1)
-    nn = None
+    nn = near = None
     if n >= 2:
         nn, near = nearest_other(points, tree)
         if found is not None:
@@ -324,7 +359,9 @@ def measure(points, pitch, topology, layout="square", exact=None, seed=0, hole_s
     out["crowded"] = _stat(nn, lambda v: np.mean(v < CROWDED_BELOW * d))
     out["duplicates"] = 0 if nn is None else int(np.count_nonzero(nn < DUPLICATE_DISTANCE))
 
-    out.update(_holes(tree, d, topology, area, seed, hole_samples, found, points, tri))
+    figures, detail = _holes(tree, d, topology, area, seed, hole_samples, found, points, tri)
+    out.update(figures)
+    detail.nn, detail.near = nn, near
 
     if exact:
         for key, prefix, unit in (("deviation", "deviation", ""),
@@ -334,13 +371,14 @@ def measure(points, pitch, topology, layout="square", exact=None, seed=0, hole_s
             v = np.abs(np.asarray(exact[key], dtype=np.float64).reshape(-1))
             out[prefix + "_max" + unit] = _stat(v, np.max)
             out[prefix + "_mean" + unit] = _stat(v, np.mean)
-    return out
+    return out, detail
 
 
 def _holes(tree, d, topology, area, seed, hole_samples, found=None, points=None, tri=None):
-    """The holes figure and its sample counts (see :func:`measure`); tree: of the points or
-    None; found: the :class:`~.creases.Creases` to measure across along the surface (the
-    points and their triangles ``tri`` given with it), or None."""
+    """(the holes figures and sample counts (see :func:`measure_detailed`), a
+    :class:`QualityDetail` without nn); tree: of the points or None; found: the
+    :class:`~.creases.Creases` to measure across along the surface (the points and their
+    triangles ``tri`` given with it), or None."""
     if hole_samples is None:
         target = hole_sample_target(area, d)
     else:
@@ -363,12 +401,21 @@ def _holes(tree, d, topology, area, seed, hole_samples, found=None, points=None,
     n_s, n_i, n_h = len(samples), int(len(inner)), int(np.count_nonzero(hole))
     interior_area = area * n_i / n_s if n_s else 0.0
     holes = n_h / n_i if n_i else None
-    return {
+    holes_area = interior_area * holes if holes is not None else 0.0
+    hole_tri = sample_tri[interior][hole]
+    regions = hole_regions.group(inner[hole], hole_tri, topology.mesh.face_ids, spacing,
+                                 area / n_s if n_s else 0.0)
+    figures = {
         "holes": holes,
-        "holes_area_mm2": interior_area * holes if holes is not None else 0.0,
+        "holes_area_mm2": holes_area,
         "interior_area_mm2": interior_area,
         "hole_samples": n_h,
         "interior_samples": n_i,
         "surface_samples": int(n_s),
         "hole_sample_spacing_mm": spacing,
     }
+    figures.update(hole_regions.summary(regions, holes_area))
+    margin = np.flatnonzero(~interior)
+    margin = margin[::max(1, -(-len(margin) // MAX_MARGIN_KEPT))]
+    return figures, QualityDetail(None, None, inner[hole], hole_tri, regions, samples[margin],
+                                  sample_tri[margin], spacing, d)

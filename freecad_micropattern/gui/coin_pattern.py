@@ -11,8 +11,10 @@ Layout::
     root (SoSeparator)
       switch (SoSwitch: hidden while the feature is edited)
         light model BASE_COLOR (exact colours, no shading)
-        points:      SoBaseColor, SoDrawStyle(pointSize), SoCoordinate3, SoPointSet
+        points:      SoBaseColor, SoMaterialBinding, SoDrawStyle(pointSize), SoCoordinate3,
+                     SoPointSet (one colour, or one per point: coloured by spacing)
         unreachable: SoBaseColor, SoDrawStyle(pointSize), SoCoordinate3, SoPointSet
+        holes (SoSwitch): SoBaseColor, SoDrawStyle(pointSize), SoCoordinate3, SoPointSet
         normals (SoSwitch): SoBaseColor, SoDrawStyle(lineWidth), SoCoordinate3, SoLineSet
 """
 
@@ -56,10 +58,20 @@ class PatternNodes:
 
         sep, self.point_color, self.point_style, self.point_coords, self.point_set = group(
             coin.SoPointSet)
+        self.point_binding = coin.SoMaterialBinding()
+        self.point_binding.value = coin.SoMaterialBinding.OVERALL
+        sep.insertChild(self.point_binding, 1)
         self.switch.addChild(sep)
         sep, self.unreachable_color, self.unreachable_style, self.unreachable_coords, \
             self.unreachable_set = group(coin.SoPointSet)
         self.switch.addChild(sep)
+        self.hole_switch = coin.SoSwitch()
+        self.hole_switch.whichChild = coin.SO_SWITCH_NONE
+        sep, self.hole_color, self.hole_style, self.hole_coords, self.hole_set = group(
+            coin.SoPointSet)
+        self.hole_color.rgb.setValue(0.07, 0.07, 0.07)
+        self.hole_switch.addChild(sep)
+        self.switch.addChild(self.hole_switch)
         self.normal_switch = coin.SoSwitch()
         self.normal_switch.whichChild = coin.SO_SWITCH_ALL
         sep, self.normal_color, self.normal_style, self.normal_coords, self.normal_lines = group(
@@ -69,17 +81,56 @@ class PatternNodes:
         self.switch.addChild(self.normal_switch)
         self._data = (np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, dtype=bool))
         self._length = 1.0
+        self._point_rgb = (0.0, 0.33, 0.86)
+        self._colours = None
         self.set_style()
 
     # -- appearance
     def set_style(self, point_color=(0.0, 0.33, 0.86), normal_color=(0.86, 0.16, 0.10),
                   unreachable_color=(1.0, 0.55, 0.0), point_size=4.0, line_width=1.0):
-        self.point_color.rgb.setValue(*point_color[:3])
+        self._point_rgb = tuple(point_color[:3])
+        self._apply_point_colours()
         self.unreachable_color.rgb.setValue(*unreachable_color[:3])
         self.normal_color.rgb.setValue(*normal_color[:3])
         self.point_style.pointSize = float(point_size)
         self.unreachable_style.pointSize = float(point_size)
+        self.hole_style.pointSize = max(1.0, 0.5 * float(point_size))
         self.normal_style.lineWidth = float(line_width)
+
+    def _apply_point_colours(self):
+        """One colour for all points, or the per-point colours of :meth:`set_colours`."""
+        points, _, reachable = self._data
+        colours = self._colours
+        if colours is not None and len(colours) == len(points) and np.any(reachable):
+            rgb = np.ascontiguousarray(colours[reachable], dtype=np.float32)
+            self.point_color.rgb.setValues(0, len(rgb), rgb)
+            self.point_color.rgb.setNum(len(rgb))
+            self.point_binding.value = coin.SoMaterialBinding.PER_VERTEX
+        else:
+            self.point_color.rgb.setNum(1)
+            self.point_color.rgb.setValue(*self._point_rgb)
+            self.point_binding.value = coin.SoMaterialBinding.OVERALL
+
+    def set_colours(self, colours):
+        """(N, 3) RGB 0-1 per point (the spacing colours), or None for the one point colour."""
+        self._colours = None if colours is None else np.asarray(colours, dtype=np.float32)
+        self._apply_point_colours()
+
+    def coloured(self):
+        """True when the points are drawn in colours of their own."""
+        return self.point_binding.value.getValue() == coin.SoMaterialBinding.PER_VERTEX
+
+    def set_holes(self, samples):
+        """Draw (h, 3) hole samples (mm), shown by :meth:`show_holes`."""
+        _set_points(self.hole_coords, np.asarray(samples, dtype=np.float64).reshape(-1, 3))
+
+    def show_holes(self, shown):
+        self.hole_switch.whichChild = coin.SO_SWITCH_ALL if shown else coin.SO_SWITCH_NONE
+
+    def hole_count(self):
+        """Hole samples drawn (0 when hidden)."""
+        shown = self.hole_switch.whichChild.getValue() == coin.SO_SWITCH_ALL
+        return self.hole_coords.point.getNum() if shown else 0
 
     def show_normals(self, shown):
         self.normal_switch.whichChild = coin.SO_SWITCH_ALL if shown else coin.SO_SWITCH_NONE
@@ -103,6 +154,7 @@ class PatternNodes:
         reachable = np.asarray(reachable, dtype=bool)
         self._data = (points, normals, reachable)
         _set_points(self.point_coords, points[reachable])
+        self._apply_point_colours()
         _set_points(self.unreachable_coords, points[~reachable])
         self.set_glyph_length(glyph_length)
 
@@ -119,7 +171,9 @@ class PatternNodes:
         self.normal_lines.numVertices.setNum(n)
 
     def clear(self):
+        self._colours = None
         self.set_data(np.zeros((0, 3)), np.zeros((0, 3)))
+        self.set_holes(np.zeros((0, 3)))
 
     # -- what is drawn (tests, benchmarks)
     def point_count(self):

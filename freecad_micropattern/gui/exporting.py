@@ -33,8 +33,9 @@ def _last_folder():
     return os.path.expanduser("~")
 
 
-def ask_save_path(title, default_name, file_filter, suffix):
-    """A file name from a save dialog (``suffix`` added when missing), or None."""
+def ask_save_path(title, default_name, file_filter, suffix, accepted=()):
+    """A file name from a save dialog (``suffix`` added unless it ends in it or in one of
+    ``accepted``), or None."""
     dialog = QtGui.QFileDialog(Gui.getMainWindow(), title, _last_folder(), file_filter)
     dialog.setAcceptMode(QtGui.QFileDialog.AcceptSave)
     dialog.setOption(QtGui.QFileDialog.DontUseNativeDialog, not _native_dialogs())
@@ -46,7 +47,7 @@ def ask_save_path(title, default_name, file_filter, suffix):
     if not files or not files[0]:
         return None
     path = files[0]
-    if not path.lower().endswith(suffix.lower()):
+    if not path.lower().endswith(tuple(x.lower() for x in (suffix,) + tuple(accepted))):
         path += suffix
     FreeCAD.ParamGet("User parameter:BaseApp/Preferences/Mod/MicroPattern").SetString(
         "LastExportFolder", os.path.dirname(os.path.abspath(path)))
@@ -130,4 +131,25 @@ def export_gcode(obj=None, path=None, job=None, label="pattern"):
     if written is None:
         return None
     FreeCAD.Console.PrintMessage("MicroPattern: G-code written to %s\n" % written)
+    return written
+
+
+def export_map(result, path=None, label="pattern"):
+    """Ask for a file (unless ``path``) and write the uniformity map of a pattern result
+    (PNG, SVG or PDF by the extension); the path or None."""
+    from ..engine import plot
+
+    if path is None:
+        path = ask_save_path("Save uniformity map", safe_name(label) + "_map.png",
+                             "Uniformity map (*.png *.svg *.pdf)", ".png", (".svg", ".pdf"))
+        if path is None:
+            return None
+
+    def write():
+        plot.plot_format(path)
+        return plot.write_figure(path, plot.result_map(result, title=label))
+
+    written = _write("Save uniformity map", write)
+    if written is not None:
+        FreeCAD.Console.PrintMessage("MicroPattern: uniformity map written to %s\n" % written)
     return written

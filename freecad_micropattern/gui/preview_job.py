@@ -25,6 +25,20 @@ PREVIEW_LIMIT = 1_500_000
 POLL_MS = 40
 
 
+#: Resolution of the panel's map picture (5.4 in wide: 540 pixels, shown scaled to the panel).
+MAP_DPI = 100
+
+
+def _map_picture(result):
+    """(PNG bytes of the compact uniformity map, None) or (None, why it was not drawn)."""
+    from ..engine import plot
+
+    try:
+        return plot.render(plot.result_map(result, compact=True, dpi=MAP_DPI), "png"), None
+    except Exception as exc:  # noqa: BLE001 - no map is no reason to lose the preview
+        return None, "%s: %s" % (type(exc).__name__, exc)
+
+
 class PreviewJob(threading.Thread):
     """One pattern computation off the main thread (on copies of the faces).
 
@@ -43,7 +57,9 @@ class PreviewJob(threading.Thread):
     Once ``finished`` is set: ``result`` (the pattern: ``points`` (n, 3)
     float64 mm, ``normals`` (n, 3) unit vectors) and ``solved`` (its
     ``engine.machine_export.MachineOutput``), or ``error`` (the message; ``trace`` too
-    for a bug); ``caught`` (warnings' texts) and ``seconds`` (wall time).
+    for a bug); ``map_png`` (PNG bytes of the compact uniformity map, None if it could not
+    be drawn: ``map_error`` says why); ``caught`` (warnings' texts) and ``seconds`` (wall
+    time).
     """
 
     def __init__(self, generation, faces, settings, machine):
@@ -57,6 +73,8 @@ class PreviewJob(threading.Thread):
         self.error = None
         self.trace = None
         self.caught = []
+        self.map_png = None
+        self.map_error = None
         self.seconds = 0.0
         self.finished = threading.Event()
 
@@ -68,6 +86,7 @@ class PreviewJob(threading.Thread):
                 warnings.simplefilter("always")
                 result, solved = solve.pattern_and_solve(self.faces, self.settings,
                                                          self.machine)
+                self.map_png, self.map_error = _map_picture(result)
                 self.caught = [str(w.message) for w in caught]
             self.result, self.solved = result, solved
         except MicroPatternError as exc:

@@ -149,7 +149,8 @@ class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
         form = QtGui.QFormLayout()
         self.figures = {}
         for key, text in (("points", "Points"), ("coverage", "Coverage"),
-                          ("within5", "Spacing within ±5 %"), ("holes", "Holes"),
+                          ("within5", "Spacing within ±5 %"), ("crowded", "Crowded (< 0.9 d)"),
+                          ("holes", "Holes"),
                           ("unreachable", "Unreachable (beyond max A)"), ("time", "Time")):
             label = QtGui.QLabel("–")
             label.setObjectName("figure_" + key)
@@ -157,6 +158,16 @@ class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
             form.addRow(text, label)
             self.figures[key] = label
         layout.addLayout(form)
+        self.map_label = QtGui.QLabel("")
+        self.map_label.setObjectName("uniformity_map")
+        self.map_label.setAlignment(QtCore.Qt.AlignCenter)
+        self.map_label.setToolTip("Uniformity map: every face unrolled flat, points coloured by "
+                                  "nearest-neighbour distance / pitch (blue 0.8, grey 1, red "
+                                  "1.2), crowded points ringed magenta, holes black, the worst "
+                                  "hole region boxed green")
+        self.map_label.setMinimumHeight(0)
+        layout.addWidget(self.map_label)
+        self.map_png = None
         self.status = QtGui.QLabel("")
         self.status.setWordWrap(True)
         self.status.setObjectName("status")
@@ -172,7 +183,28 @@ class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
         row.addWidget(self.csv_button)
         row.addWidget(self.gcode_button)
         layout.addLayout(row)
+        self.map_button = QtGui.QPushButton("Save map…")
+        self.map_button.setToolTip("Write the full uniformity map (PNG, SVG or PDF) with the "
+                                   "spacing histogram, as the command line's --plot")
+        self.map_button.clicked.connect(lambda checked=False: self.export_map())
+        layout.addWidget(self.map_button)
         return w
+
+    def show_map(self, png):
+        """Show the compact uniformity map (PNG bytes) scaled to the panel, or nothing."""
+        self.map_png = png
+        if not png:
+            self.map_label.clear()
+            return
+        pixmap = QtGui.QPixmap()
+        pixmap.loadFromData(png, "PNG")
+        width = max(120, self.map_label.width() - 4, self.form_width() - 24)
+        self.map_label.setPixmap(pixmap.scaledToWidth(width, QtCore.Qt.SmoothTransformation))
+
+    def form_width(self):
+        """The width the panel's boxes have (px), for the map picture."""
+        parent = self.map_label.parentWidget()
+        return parent.width() if parent is not None else 0
 
     def _style_preview(self):
         self.nodes.set_style(point_color=preferences.get("PointColor"),
@@ -324,8 +356,12 @@ class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
         self.figures["coverage"].setText(share("coverage"))
         self.figures["within5"].setText(share("within5"))
         self.figures["holes"].setText(share("holes"))
+        self.figures["crowded"].setText(share("crowded"))
         self.figures["unreachable"].setText("%d" % solved.n_excluded)
         self.figures["time"].setText("%.2f s" % job.seconds)
+        self.show_map(job.map_png)
+        if job.map_error:
+            FreeCAD.Console.PrintLog("MicroPattern preview map: %s\n" % job.map_error)
         self.set_status("%d points at a pitch of %g mm on %d face%s."
                         % (result.count, job.settings.pitch, len(job.faces),
                            "" if len(job.faces) == 1 else "s"))
@@ -335,6 +371,7 @@ class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
         self.nodes.clear()
         for label in self.figures.values():
             label.setText("–")
+        self.show_map(None)
         self.set_status(message, error=error)
 
     def set_status(self, text, error=False):
@@ -376,6 +413,12 @@ class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
             return None
         header = self.machine_values()["header"]
         return exporting.export_output_csv(job.solved, header, path, label)
+
+    def export_map(self, path=None):
+        job, label = self._export_job("Save uniformity map")
+        if job is None:
+            return None
+        return exporting.export_map(job.result, path, label)
 
     def export_gcode(self, path=None):
         job, label = self._export_job("Export G-code")

@@ -5,7 +5,10 @@ written into every document that holds a pattern: never rename it.
 
 View properties: ``PointColor`` and ``PointSize`` (Part's own, reused),
 ``UnreachableColor``, ``ShowNormals``, ``NormalColor``, ``NormalWidth`` and
-``GlyphLength`` (0: 1.5 × the pitch).  Redrawing is coalesced: a recompute
+``GlyphLength`` (0: 1.5 × the pitch), ``ColorBy`` (*Uniform*: PointColor; *Spacing*: each
+point by its nearest-neighbour distance / pitch on the uniformity map's scale, crowded points
+magenta, unreachable ones in UnreachableColor) and ``ShowHoles`` (the samples the Holes
+figure counts, drawn black on the faces).  Redrawing is coalesced: a recompute
 sets several result properties in a row, and each ``updateData`` only asks
 for one redraw at the next turn of the event loop, except ``Count`` (set
 last by the feature), which redraws at once.
@@ -21,15 +24,34 @@ from .edit_view import EditableViewProxy
 from .icons import icon_path
 
 #: Result properties whose change means "draw again".
-DATA_PROPERTIES = ("Points", "Normals", "UnreachableIndices")
+DATA_PROPERTIES = ("Points", "Normals", "UnreachableIndices", "Spacing", "HoleSamples")
 STYLE_PROPERTIES = ("PointColor", "PointSize", "UnreachableColor", "NormalColor", "NormalWidth",
-                    "ShowNormals", "GlyphLength")
+                    "ShowNormals", "GlyphLength", "ColorBy", "ShowHoles")
+#: ColorBy's choices.
+COLOR_MODES = ["Uniform", "Spacing"]
 DISPLAY_MODE = "Pattern"
 QT_TRANSLATE_NOOP = FreeCAD.Qt.QT_TRANSLATE_NOOP
 
 
 def _rgb(color):
     return tuple(color[:3])
+
+
+def add_map_properties(vobj):
+    """Add ColorBy and ShowHoles when missing (also to patterns saved before they existed)."""
+    props = vobj.PropertiesList
+    if "ColorBy" not in props:
+        vobj.addProperty("App::PropertyEnumeration", "ColorBy", "Pattern", QT_TRANSLATE_NOOP(
+            "App::Property", "Uniform: every point in PointColor; Spacing: each point by its "
+                             "nearest-neighbour distance / pitch (blue 0.8, grey 1, red 1.2; "
+                             "crowded below 0.9 magenta)"))
+        vobj.ColorBy = COLOR_MODES
+        vobj.ColorBy = "Uniform"
+    if "ShowHoles" not in props:
+        vobj.addProperty("App::PropertyBool", "ShowHoles", "Pattern", QT_TRANSLATE_NOOP(
+            "App::Property", "draw the holes on the faces: the surface farther than 0.8 pitch "
+                             "from every point (black)"))
+        vobj.ShowHoles = False
 
 
 def add_view_properties(vobj):
@@ -52,6 +74,7 @@ def add_view_properties(vobj):
         preferences.get("ShowNormals"))
     add("App::PropertyFloat", "NormalWidth",
         QT_TRANSLATE_NOOP("App::Property", "line width of the normal glyphs (px)"), 1.0)
+    add_map_properties(vobj)
     add("App::PropertyLength", "GlyphLength",
         QT_TRANSLATE_NOOP("App::Property", "length of the normal glyphs; 0: 1.5 × the pitch"),
         preferences.get("GlyphLength"))
@@ -77,6 +100,7 @@ class ViewProviderMicroPattern(EditableViewProxy):
     # -- Coin
     def attach(self, vobj):
         self.ViewObject = vobj
+        add_map_properties(vobj)
         self.nodes = PatternNodes()
         self._scheduled = False
         self._drawn = None
@@ -111,6 +135,9 @@ class ViewProviderMicroPattern(EditableViewProxy):
         if prop in ("PointColor", "PointSize", "UnreachableColor", "NormalColor", "NormalWidth",
                     "ShowNormals"):
             self._apply_style(vobj)
+        elif prop in ("ColorBy", "ShowHoles"):
+            self._drawn = None
+            self.schedule()
         elif prop == "GlyphLength":
             self.nodes.set_glyph_length(self.glyph_length())
 
@@ -166,6 +193,23 @@ class ViewProviderMicroPattern(EditableViewProxy):
         self._drawn = arrays
         points, normals, reachable = arrays
         self.nodes.set_data(points, normals, reachable, self.glyph_length())
+        self._draw_spacing(obj, proxy)
+
+    def _draw_spacing(self, obj, proxy):
+        """Colour by spacing and draw the holes, as ColorBy and ShowHoles ask."""
+        vobj = self.ViewObject
+        props = vobj.PropertiesList
+        by_spacing = "ColorBy" in props and vobj.ColorBy == "Spacing"
+        spacing = proxy.spacing(obj) if by_spacing and hasattr(proxy, "spacing") else None
+        if spacing is not None:
+            from ..engine.plot import spacing_colours
+
+            self.nodes.set_colours(spacing_colours(spacing))
+        else:
+            self.nodes.set_colours(None)
+        show = "ShowHoles" in props and bool(vobj.ShowHoles) and hasattr(proxy, "hole_samples")
+        self.nodes.set_holes(proxy.hole_samples(obj) if show else [])
+        self.nodes.show_holes(show)
 
     def set_editing(self, editing):
         """Hide the feature's drawing while the task panel previews its new state."""
