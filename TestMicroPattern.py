@@ -250,6 +250,12 @@ class MicroPatternFeatureTest(unittest.TestCase):
         points = [tuple(v) for v in obj.Points]
         normals = [tuple(v) for v in obj.Normals]
         unreachable = list(obj.UnreachableIndices)
+        spacing, holes, worst = list(obj.Spacing), [tuple(v) for v in obj.HoleSamples], \
+            obj.WorstRegion
+        # the uniformity map's figures: one spacing per point, as the report measures it
+        self.assertEqual(len(spacing), obj.Count)
+        self.assertAlmostEqual(sum(abs(v - 1.0) <= 0.05 for v in spacing) / len(spacing),
+                               obj.Within5, places=12)
         state = obj.Proxy.__getstate__()
         json.dumps(state)
         self.assertEqual(state, obj.Proxy.dumps())
@@ -265,6 +271,9 @@ class MicroPatternFeatureTest(unittest.TestCase):
         self.assertEqual([tuple(v) for v in again.Points], points)     # bit for bit
         self.assertEqual([tuple(v) for v in again.Normals], normals)
         self.assertEqual(list(again.UnreachableIndices), unreachable)
+        self.assertEqual(list(again.Spacing), spacing)
+        self.assertEqual([tuple(v) for v in again.HoleSamples], holes)
+        self.assertEqual(again.WorstRegion, worst)
         self.assertEqual(again.Count, len(points))
         self.assertEqual(again.Direction, "y")
         self.assertEqual(len(again.Shape.Vertexes), len(points))

@@ -230,6 +230,17 @@ class MicroPatternGuiTest(unittest.TestCase):
         testing.click(panel.gcode_button)
         with open(panel_ngc, "rb") as a, open(clicked_ngc, "rb") as b:
             self.assertEqual(a.read(), b.read())
+        # The uniformity map is shown under the figures, as wide as the panel, and a click on
+        # Save map… writes the full map through the file dialog.
+        pixmap = panel.map_label.pixmap()
+        self.assertTrue(pixmap is not None and not pixmap.isNull(), panel.preview.map_error)
+        self.assertGreater(pixmap.width(), 100)
+        self.assertLessEqual(pixmap.width(), panel.map_label.parentWidget().width())
+        clicked_map = os.path.join(State.tmp, "panel_map.svg")
+        State.watchdog.expect("file", clicked_map)
+        testing.click(panel.map_button)
+        with open(clicked_map, "rb") as handle:
+            self.assertTrue(handle.read(5).startswith(b"<?xml"))
         # OK creates the feature in one undoable step.
         self.assertTrue(panel.accept())
         testing.process(0.05)
@@ -590,6 +601,68 @@ class MicroPatternGuiTest(unittest.TestCase):
         self.assertGreater(point, 0.002, "the point colour is missing from the screenshot")
         self.assertGreater(normal, 0.002, "the normal colour is missing from the screenshot")
         self.assertLess(white, 0.995, "the screenshot is blank")
+
+    def test_13b_points_coloured_by_spacing_and_the_holes_drawn(self):
+        """The top of a filleted block by slicing-chain across x (a strip of holes on the
+        fillets along y): ColorBy Spacing draws each point in the map's colour of its stored
+        spacing, ShowHoles draws the stored hole samples black on the faces, both seen in a
+        screenshot; Uniform and hiding the holes go back."""
+        import numpy as np
+        from freecad_micropattern.engine.plot import COLOURS, spacing_colours
+        from freecad_micropattern.gui.view_provider import ViewProviderMicroPattern
+
+        doc = State.doc
+        box = FreeCAD.ActiveDocument.addObject("Part::Feature", "FilletBlock")
+        solid = __import__("Part").makeBox(40, 30, 10)
+        solid = solid.makeFillet(3, [e for e in solid.Edges if e.BoundBox.ZMin > 9.99])
+        box.Shape = solid
+        names = tuple("Face%d" % (i + 1) for i, f in enumerate(solid.Faces)
+                      if f.BoundBox.ZMin > 6.99)
+        obj = feature.make_pattern([(box, names)], doc, name="Strip",
+                                   view_provider=ViewProviderMicroPattern, pitch=0.5,
+                                   method="slicing-chain", direction="x")
+        testing.process(0.1)
+        self.assertEqual(len(obj.Spacing), obj.Count)
+        self.assertGreater(len(obj.HoleSamples), 100)
+        self.assertIn("mm²", obj.WorstRegion)
+        vp = obj.ViewObject
+        nodes = vp.Proxy.nodes
+        self.assertFalse(nodes.coloured())
+        vp.ColorBy = "Spacing"
+        testing.process(0.1)
+        self.assertTrue(nodes.coloured())
+        want = spacing_colours(np.asarray(obj.Spacing))
+        drawn = np.array([c.getValue() for c in nodes.point_color.rgb])
+        self.assertEqual(len(drawn), obj.Count)
+        self.assertLess(float(np.abs(drawn - want).max()), 1e-6)
+        vp.ShowHoles = True
+        testing.process(0.1)
+        self.assertEqual(nodes.hole_count(), len(obj.HoleSamples))
+        shown = {o.Name: o.ViewObject.Visibility for o in doc.Objects}
+        for o in doc.Objects:
+            o.ViewObject.Visibility = o is obj      # the points alone: edges are dark too
+        view = Gui.ActiveDocument.ActiveView
+        view.viewTop()
+        view.fitAll()
+        testing.process(0.2)
+        shot = os.path.join(State.tmp, "spacing.png")
+        view.saveImage(shot, 800, 600, "White")
+        pixels = testing.image_pixels(shot)
+        hole = tuple(int(COLOURS["hole"][i:i + 2], 16) / 255.0 for i in (1, 3, 5))
+        typical = tuple(float(c) for c in want[int(np.argmin(np.abs(np.asarray(obj.Spacing)
+                                                                      - 1.0)))])
+        self.assertGreater(testing.colour_share(pixels, hole, 8), 0.0005)
+        self.assertGreater(testing.colour_share(pixels, typical, 8), 0.002)
+        vp.ColorBy = "Uniform"
+        vp.ShowHoles = False
+        testing.process(0.1)
+        self.assertFalse(nodes.coloured())
+        self.assertEqual(nodes.hole_count(), 0)
+        for o in doc.Objects:
+            o.ViewObject.Visibility = shown[o.Name]
+        doc.removeObject(obj.Name)
+        doc.removeObject(box.Name)
+        testing.process(0.05)
 
     def test_14_200k_points_draw(self):
         """200 k points recompute and draw completely (every point and glyph in Coin).
