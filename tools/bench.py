@@ -698,6 +698,62 @@ def bench_corpus(quick=False):
     return "\n".join(md), rows
 
 
+def bench_map(quick=False):
+    """Issue 17: the uniformity map's cost against the quality report's, at a million points,
+    as the CLI writes it; and the README's map of the bundled seal ring."""
+    import json
+    import subprocess
+    import tempfile
+
+    from freecad_micropattern.cad import pattern_faces
+    from freecad_micropattern.engine import plot
+
+    rows = []
+    out = tempfile.mkdtemp(prefix="mp_bench_map_")
+    for inp, pitch in (("glass.step", 0.1), ("glass.stl", 0.1), ("seal.step", 0.35)):
+        png = os.path.join(out, "m.png")
+        cmd = [sys.executable, "-m", "freecad_micropattern", "pattern", os.path.join(SAMPLES, inp),
+               "--pitch", str(pitch), "--out", os.path.join(out, "m.csv"), "--plot", png,
+               "--quiet"]
+        subprocess.run(cmd, cwd=ROOT, check=True)
+        with open(os.path.join(out, "m.json")) as fh:
+            rep = json.load(fh)
+        t = rep["timings"]
+        worst = rep["quality"].get("worst_region")
+        rows.append(dict(input=inp, pitch=pitch, points=rep["counts"]["points"],
+                         quality=t["quality"], map=t["map"], size=os.path.getsize(png),
+                         worst=worst, regions=rep["quality"].get("hole_regions")))
+        print("map: %s d=%g: %d points, quality %.2f s, map %.2f s, %d bytes" % (
+            inp, pitch, rows[-1]["points"], t["quality"], t["map"], rows[-1]["size"]), flush=True)
+        if inp == "seal.step":
+            image = os.path.join(ROOT, "docs", "images", "uniformity_map.png")
+            os.replace(png, image)
+    # the other formats, in process, on the million points of the glass
+    r = pattern_faces([Part.read(os.path.join(SAMPLES, "glass.step")).Faces[0]],
+                      Settings(pitch=0.1))
+    formats = {}
+    for fmt in ("png", "svg", "pdf"):
+        t0 = time.perf_counter()
+        data = plot.render(plot.result_map(r, title="glass.step"), fmt)
+        formats[fmt] = (time.perf_counter() - t0, len(data))
+    md = ["## Uniformity map", "",
+          "`pattern … --plot FILE` as a new process; the map's seconds (faces laid flat, drawn, "
+          "written) against the quality report's, which it reuses (issue 17: under 3 s at a "
+          "million points, no more than the report). The seal ring's map is the README's "
+          "(`docs/images/uniformity_map.png`).", "",
+          "| input | d mm | points | quality report s | map s | PNG bytes | hole regions | "
+          "worst region |", "|---|---:|---:|---:|---:|---:|---:|---|"]
+    from freecad_micropattern.engine.hole_regions import describe
+
+    for r_ in rows:
+        md.append("| %s | %g | %d | %.2f | %.2f | %d | %s | %s |" % (
+            r_["input"], r_["pitch"], r_["points"], r_["quality"], r_["map"], r_["size"],
+            r_["regions"], describe(r_["worst"])))
+    md += ["", "The glass at d = 0.1 mm (%d points), in process: %s." % (r.count, ", ".join(
+        "%s %.2f s (%d kB)" % (k, v[0], v[1] // 1000) for k, v in formats.items())), ""]
+    return "\n".join(md), rows
+
+
 def bench_versions(quick=False):
     """Issue 12: the texture and end-to-end cases on FreeCAD 0.20.2 and on 1.0."""
     sys.path.insert(0, os.path.join(ROOT, "tools"))
@@ -708,7 +764,8 @@ def bench_versions(quick=False):
 
 SECTIONS = {"engine": bench_engine, "refine": bench_refine, "uniformity": bench_uniformity,
             "speed": bench_speed_revolution, "machine": bench_machine, "gui": bench_gui,
-            "texture": bench_texture, "versions": bench_versions, "corpus": bench_corpus}
+            "texture": bench_texture, "versions": bench_versions, "corpus": bench_corpus,
+            "map": bench_map}
 
 
 MARK = "<!-- bench section: %s -->"

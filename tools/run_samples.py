@@ -2,8 +2,8 @@
 """``make run``: pattern the bundled sample parts headless with the CLI and print a table.
 
 Each sample (the thesis' three surface kinds, as STEP) is patterned by
-``python3 -m freecad_micropattern pattern``; the machine CSVs and reports go to
-``build/run/``.  Then the seal ring's sealing face is textured with
+``python3 -m freecad_micropattern pattern``; the machine CSVs, reports and uniformity maps
+(``--plot``) go to ``build/run/``.  Then the seal ring's sealing face is textured with
 micro-dimples (``texture``), written as a STEP file that is read back.  The
 tables are read back from the reports, so they show what the CLI wrote.
 """
@@ -39,7 +39,8 @@ def main():
         report = os.path.join(OUT, stem + "_Results.json")
         cmd = [sys.executable, "-m", "freecad_micropattern", "pattern",
                os.path.join(ROOT, "resources", "samples", sample), "--pitch", str(pitch),
-               "--out", csv, "--report", report, "--quiet"] + extra
+               "--out", csv, "--report", report, "--plot",
+               os.path.join(OUT, stem + "_map.png"), "--quiet"] + extra
         done = subprocess.run(cmd, cwd=ROOT)
         if done.returncode != 0:
             print("make run: %s failed (exit %d): %s" % (sample, done.returncode, " ".join(cmd)),
@@ -52,7 +53,7 @@ def main():
                      q.get("holes"), q.get("deviation_max"), rep["timings"]["run_total"], csv))
     print("%-11s %6s %8s %9s %9s %7s %12s %7s  %s" % (
         "part", "d mm", "points", "coverage", "within5%", "holes", "deviation", "time s",
-        "machine CSV"))
+        "machine CSV (report .json, uniformity map _map.png beside it)"))
     for sample, pitch, n, cov, w5, holes, dev, t, csv in rows:
         print("%-11s %6g %8d %8.1f%% %8.1f%% %6.2f%% %9.1e mm %7.2f  %s" % (
             sample, pitch, n, 100 * cov, 100 * (w5 or 0), 100 * (holes or 0), dev or 0.0, t,

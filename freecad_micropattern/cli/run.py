@@ -114,6 +114,7 @@ def _plot(job, outcome, report, progress):
         raise MicroPatternError("%s: the uniformity map needs the quality report of the run"
                                 % (job.plot or job.input))
     what = os.path.basename(job.plot) if job.plot else "thumbnail"
+    t = time.perf_counter()
     with progress.stage("drawing the uniformity map %s" % what):
         fig = plot.uniformity_map(outcome.map_panels(), settings.pitch, outcome.quality,
                                   outcome.detail.nn, os.path.basename(job.input),
@@ -123,6 +124,7 @@ def _plot(job, outcome, report, progress):
             report["outputs"]["plot"] = job.plot
         if job.thumbnail:
             job.thumbnail = plot.render(fig, "png", dpi=plot.THUMBNAIL_DPI)
+    report["timings"]["map"] = time.perf_counter() - t
 
 
 def run_job(job, progress, command="pattern"):

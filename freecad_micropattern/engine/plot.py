@@ -197,7 +197,8 @@ def _draw_panel(ax, panel, rel, pitch, spacing, px_per_mm, worst):
                                          zorder=5))
     mine = panel.holes[panel.hole_region == 0]
     if worst and len(mine):
-        a, b = mine.min(axis=0) - pitch, mine.max(axis=0) + pitch
+        pad = max(pitch, 6.0 / px_per_mm)               # at least 6 pixels around it
+        a, b = mine.min(axis=0) - pad, mine.max(axis=0) + pad
         ax.add_patch(Rectangle(a, *(b - a), fill=False, edgecolor=COLOURS["worst"], lw=1.4,
                                zorder=6))
         ax.annotate("worst hole region", (a[0], b[1]), color=COLOURS["worst"], fontsize=7,
