@@ -316,9 +316,14 @@ def add_properties(obj):
     return added
 
 
+#: What an optional setting left off means (its property's tooltip, the panel's placeholder).
+DEFAULT_TEXT = {"pitch": "from dimple diameter and density", "margin": "pitch / 2",
+                "deflection": "tied to the pitch",
+                "angular_deflection": "5.7°, coarser on wavy faces", "max_a": "no limit"}
+
+
 def _default_text(p):
-    return {"pitch": "from dimple_diameter and density", "margin": "pitch / 2",
-            "deflection": "tied to the pitch", "max_a": "no limit"}.get(p.field, "the default")
+    return DEFAULT_TEXT.get(p.field, "the default")
 
 
 # ---------------------------------------------------------------- machine

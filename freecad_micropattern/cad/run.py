@@ -6,6 +6,7 @@ reads a STEP/IGES/BREP/FCStd file (or an STL/VRML mesh) first;
 ``describe_file(path)`` is what the ``info`` command prints.
 """
 
+import math
 import os
 import time
 from dataclasses import dataclass, field
@@ -22,7 +23,8 @@ from .flat_faces import ArcLength, name_regions
 from .freecad_env import import_freecad
 from .loading import file_kind, final_objects, load_cad
 from .refine import refine_points
-from .tessellate import DEFAULT_ANGULAR_DEFLECTION, default_deflection, tessellate_faces
+from . import mesh_budget
+from .tessellate import default_deflection, tessellate_faces
 from .verify import check_points
 
 FreeCAD, Part, Mesh, MeshPart = import_freecad()
@@ -145,14 +147,16 @@ def _report(progress, stage, fraction=0.0):
         pass
 
 
-def pattern_faces(faces, settings, check=CHECK_POINTS,
-                  angular_deflection=DEFAULT_ANGULAR_DEFLECTION, _timings=None, progress=None):
+def pattern_faces(faces, settings, check=CHECK_POINTS, _timings=None, progress=None):
     """Pattern faces as one surface.
 
     faces:    list of ``(label, Part.Face)`` or ``Part.Face`` (a solid or shell
               stands for all its faces).
     settings: :class:`engine.Settings`; ``deflection`` None means the default
-              (:func:`~.tessellate.default_deflection`).
+              (:func:`~.tessellate.default_deflection`), ``angular_deflection`` None
+              0.1 rad, coarsened when the mesh would pass its budget
+              (:func:`~.mesh_budget.choose`: the run stops with an estimate when even the
+              coarsest would).
     check:    number of points checked independently with OCC (0: none,
               None: every point; about 0.4 ms a point on B-spline faces).
     progress: optional callable ``progress(stage, fraction)`` (fraction of the
@@ -170,11 +174,8 @@ def pattern_faces(faces, settings, check=CHECK_POINTS,
             "pitch %g mm on %.6g mm² would make about %.3g points, more than the limit of %d; "
             "use a larger pitch or raise max_points"
             % (settings.pitch, area, est, settings.max_points))
-    user_set = settings.deflection is not None
-    deflection = (float(settings.deflection) if user_set
-                  else default_deflection(settings.pitch, area))
     _report(progress, "tessellate")
-    tess = tessellate_faces(face_list, deflection, angular_deflection, labels, user_set)
+    tess = _tessellate(face_list, labels, settings, area, est)
     timings["tessellate"] = time.perf_counter() - t0
 
     t1 = time.perf_counter()
@@ -191,6 +192,41 @@ def pattern_faces(faces, settings, check=CHECK_POINTS,
 
     t3 = time.perf_counter()
     _report(progress, "quality")
+    q, detail, flatten = _measure(tess, res, ref, settings, labels, check)
+    timings["quality"] = time.perf_counter() - t3
+    timings["total"] = sum(timings[k]
+                           for k in ("load", "tessellate", "pattern", "refine", "quality"))
+
+    tess_info = tess.summary()
+    tess_info["area_mm2"] = area
+    tess_info["per_face"] = tess.report["per_face"]
+    return CadPatternResult(ref.points, ref.normals,
+                            np.asarray(res.face_ids if res.face_ids is not None else ref.face),
+                            list(labels), res.row, res.chain, q, timings, tess_info, res, settings,
+                            refinement=ref.info,
+                            info={"engine": res.info, "engine_timings": res.timings},
+                            quality_detail=detail, flatten=flatten,
+                            face_areas={k: float(f.Area) for k, f in enumerate(face_list)})
+
+
+def _tessellate(face_list, labels, settings, area, points):
+    """The :class:`Tessellation` of the faces: the settings' deflections or the defaults, the
+    angular one kept within the triangle budget of about ``points`` points
+    (:func:`.mesh_budget.choose`, which stops a run that cannot fit, before meshing)."""
+    user_set = settings.deflection is not None
+    deflection = (float(settings.deflection) if user_set
+                  else default_deflection(settings.pitch, area))
+    user_angle = settings.angular_deflection
+    angle, budget_info = mesh_budget.choose(
+        face_list, deflection, points, None if user_angle is None else math.radians(user_angle))
+    tess = tessellate_faces(face_list, deflection, angle, labels, user_set)
+    tess.report.update(budget_info)
+    return tess
+
+
+def _measure(tess, res, ref, settings, labels, check):
+    """(figures, QualityDetail, ArcLength) of refined points: the uniformity figures, the
+    hole regions named on their faces, OCC's independent check of ``check`` points."""
     from ..engine import quality as quality_mod
 
     exact = {"deviation": ref.deviation, "normal_error_deg": ref.normal_error_deg}
@@ -211,20 +247,7 @@ def pattern_faces(faces, settings, check=CHECK_POINTS,
                 q[key] = max(q.get(key) or 0.0, summary[ck])
     q["offset_max_mm"] = ref.info["offset_max_mm"]
     q["normal_mode"] = settings.normals
-    timings["quality"] = time.perf_counter() - t3
-    timings["total"] = sum(timings[k]
-                           for k in ("load", "tessellate", "pattern", "refine", "quality"))
-
-    tess_info = tess.summary()
-    tess_info["area_mm2"] = area
-    tess_info["per_face"] = tess.report["per_face"]
-    return CadPatternResult(ref.points, ref.normals,
-                            np.asarray(res.face_ids if res.face_ids is not None else ref.face),
-                            list(labels), res.row, res.chain, q, timings, tess_info, res, settings,
-                            refinement=ref.info,
-                            info={"engine": res.info, "engine_timings": res.timings},
-                            quality_detail=detail, flatten=flatten,
-                            face_areas={k: float(f.Area) for k, f in enumerate(face_list)})
+    return q, detail, flatten
 
 
 def pattern_mesh(mesh, settings, source=None, _timings=None, progress=None):

@@ -73,6 +73,9 @@ class Settings:
         None, "slicing-chain-modified: normal of the plane that cuts the direction curve"))
     deflection: Optional[float] = field(default=None, metadata=_meta(
         "mm", "tessellation deflection for CAD faces (default tied to the pitch)"))
+    angular_deflection: Optional[float] = field(default=None, metadata=_meta(
+        "deg", "tessellation angular deflection for CAD faces (default 5.73° = 0.1 rad, "
+               "coarsened on very wavy faces so the mesh stays within what the pattern needs)"))
     max_a: Optional[float] = field(default=None, metadata=_meta(
         "deg", "exclude points whose A (tilt) angle exceeds this"))
     max_points: int = field(default=20_000_000, metadata=_meta(
@@ -234,6 +237,11 @@ def validate(s):
         if defl < MIN_DEFLECTION:
             raise SettingsError("deflection must be at least %g mm (OpenCASCADE works to 1e-7 "
                                 "mm), got %g" % (MIN_DEFLECTION, defl), setting="deflection")
+    if s.angular_deflection is not None:
+        ang = _number("angular_deflection", s.angular_deflection, "deg")
+        if not 0.01 <= ang <= 60:
+            raise SettingsError("angular_deflection must be between 0.01 and 60 deg, got %g"
+                                % ang, setting="angular_deflection")
     if s.max_a is not None:
         a = _number("max_a", s.max_a, "deg")
         if not 0 <= a <= 180:

@@ -15,6 +15,7 @@ import FreeCAD
 import FreeCADGui as Gui
 from PySide import QtGui
 
+from ..cad.feature_properties import DEFAULT_TEXT as _DEFAULT_TEXT
 from ..engine.errors import SettingsError
 from ..engine.settings import DIRECTIONS
 
@@ -23,13 +24,14 @@ LABELS = {
     "seed": "Rows start from", "dimple_diameter": "Dimple diameter", "density": "Dimple density",
     "margin": "Margin", "placement": "Placement", "normals": "Normals",
     "invert_normals": "Invert normals", "cut_direction": "Cut direction",
-    "deflection": "Tessellation deflection", "max_a": "Maximum A", "max_points": "Maximum points",
+    "deflection": "Tessellation deflection", "angular_deflection": "Angular deflection",
+    "max_a": "Maximum A", "max_points": "Maximum points",
 }
 #: Fields shown in the "Advanced" box.
-ADVANCED = ("seed", "dimple_diameter", "density", "placement", "cut_direction", "max_points")
-#: What an unchecked optional field means.
-DEFAULT_TEXT = {"pitch": "from dimple diameter and density", "margin": "pitch / 2",
-                "deflection": "tied to the pitch", "max_a": "no limit"}
+ADVANCED = ("seed", "dimple_diameter", "density", "placement", "cut_direction",
+            "angular_deflection", "max_points")
+#: What an unchecked optional field means (the feature's tooltips say the same).
+DEFAULT_TEXT = _DEFAULT_TEXT
 
 
 def field_label(name):

@@ -242,7 +242,7 @@ class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
     def _placeholder(self, name, values):
         pitch = values.get("pitch") or preferences.get("DefaultPitch")
         return {"margin": pitch / 2.0, "deflection": pitch / 20.0, "max_a": 90.0,
-                "pitch": pitch}.get(name, 0.0)
+                "angular_deflection": 5.73, "pitch": pitch}.get(name, 0.0)
 
     # -- settings (the faces: FaceSelection)
     def read_values(self):
