@@ -124,6 +124,24 @@ def test_check_points_catches_a_point_off_the_face():
     assert summary["deviation_max_mm"] == pytest.approx(0.001)
 
 
+def test_check_points_keeps_to_its_time_budget():
+    """A spent budget: the first MIN_CHECKED points of a random order are still measured
+    (and a quarter as many by distToShape), the report says the check stopped; without a
+    budget every sampled point is measured."""
+    from freecad_micropattern.cad.verify import MIN_CHECKED
+
+    face = Part.makeCylinder(3, 5).Faces[0]
+    r = pattern_faces([face], Settings(pitch=0.2), check=0)
+    args = (r.points, r.normals, np.zeros(r.count, int), np.ones(r.count), [face])
+    summary, (idx, dev, _) = check_points(*args, count=300, face_count=40, seconds=0.0)
+    assert summary["stopped_by_time"] and summary["points"] == len(idx) == MIN_CHECKED
+    assert summary["face_distance_points"] == MIN_CHECKED // 4
+    assert set(idx) <= set(range(r.count)) and dev.max() < 1e-9
+    summary, (idx, _, _) = check_points(*args, count=300, face_count=40)
+    assert not summary["stopped_by_time"] and summary["points"] == 300
+    assert summary["face_distance_points"] == 40
+
+
 def test_refinement_speed_50k_points_on_a_bspline_face():
     """Measured and printed; only a generous sanity bound is asserted (target: < 3 s)."""
     face = MAKE.wavy_face()

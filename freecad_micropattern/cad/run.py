@@ -32,6 +32,8 @@ FreeCAD, Part, Mesh, MeshPart = import_freecad()
 #: Points checked independently with OCC's projection / distToShape per run.
 CHECK_POINTS = 500
 CHECK_FACE_POINTS = 50
+#: Seconds each of the independent checks may take (a huge B-spline projects in 0.4 s a point).
+CHECK_SECONDS = 2.0
 
 
 @dataclass
@@ -238,7 +240,8 @@ def _measure(tess, res, ref, settings, labels, check):
     if (check is None or check > 0) and len(ref.points):
         summary, _ = check_points(ref.points, ref.normals, ref.face, ref.orientation, tess.faces,
                                   count=check, face_count=min(check or CHECK_FACE_POINTS,
-                                                              CHECK_FACE_POINTS))
+                                                              CHECK_FACE_POINTS),
+                                  seconds=None if check is None else CHECK_SECONDS)
         q["exact_check"] = summary
         # The figures a designer reads: the worse of the per-point measure and OCC's check.
         for key, ck in (("deviation_max", "deviation_max_mm"),
