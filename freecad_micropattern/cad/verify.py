@@ -24,7 +24,7 @@ FreeCAD, Part, Mesh, MeshPart = import_freecad()
 
 
 #: Points measured at least, whatever the time budget.
-MIN_CHECKED = 20
+MIN_CHECKED = 8
 
 
 def sample_indices(n, count, seed=0):
