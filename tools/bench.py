@@ -754,6 +754,95 @@ def bench_map(quick=False):
     return "\n".join(md), rows
 
 
+def _end_to_end_with_memory(args):
+    """(seconds, peak resident MB, report dict) of one CLI run as a new process."""
+    import json
+    import subprocess
+    import tempfile
+
+    out = tempfile.mkdtemp(prefix="mp_bench_call_")
+    cmd = [sys.executable, "-m", "freecad_micropattern", "pattern"] + args + [
+        "--out", os.path.join(out, "g.csv"), "--quiet"]
+    t = time.perf_counter()
+    proc = subprocess.Popen(cmd, cwd=ROOT)
+    _, status, usage = os.wait4(proc.pid, 0)
+    dt = time.perf_counter() - t
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    if proc.returncode:
+        raise RuntimeError("%s exited %d" % (" ".join(cmd), proc.returncode))
+    with open(os.path.join(out, "g.json")) as fh:
+        return dt, usage.ru_maxrss / 1024.0, json.load(fh)
+
+
+def bench_whole_call(quick=False):
+    """Issue 16: what a user waits for, from the mesh or file they have, with the defaults."""
+    def verdict(ok):
+        return "met" if ok else "**not met**"
+
+    rows = []
+    cases = [(0.012, 0.5)] if quick else [(0.012, 0.5), (0.001, 0.1)]
+    for deflection, pitch in cases:
+        fc, path, _ = glass_mesh(deflection)
+        raw = to_trimesh(fc, path)
+        t_prep, topo = best_of(lambda: build_topology(raw), 1 if pitch < 0.5 else 3)
+        t_vn, _ = best_of(lambda: topology_vertex_normals(build_topology(raw)), 1)
+        sc = Settings(pitch=pitch, direction="y", method="slicing-chain")
+        levels = plane_levels(topo.mesh.vertices[:, 1], pitch, sc.margin_mm)
+        planes = [(FreeCAD.Vector(0, float(y), 0), FreeCAD.Vector(0, 1, 0)) for y in levels]
+        t_cs, _ = best_of(lambda: fc.crossSections(planes, 1e-6), 1 if len(levels) > 400 else 3)
+        t_sc, _ = best_of(lambda: pattern(raw, sc, quality=False), 1 if pitch < 0.5 else 3)
+        t_scq, res_q = best_of(lambda: pattern(raw, sc), 1)
+        t_def, res = best_of(lambda: pattern(raw, Settings(pitch=pitch)), 1)
+        rows.append(dict(triangles=raw.n_triangles, pitch=pitch, planes=len(levels),
+                         cs=t_cs, sc=t_sc, sc_quality=res_q.timings["quality"],
+                         sc_engine=t_scq - res_q.timings["quality"], default=t_def,
+                         default_timings=res.timings, default_points=res.count,
+                         default_method=res.info.get("method"), prep=t_prep, prep_vn=t_vn,
+                         candidates=len(res.info.get("candidates") or [])))
+        print("whole call: %d triangles d=%g: crossSections %.2f s, slicing-chain %.2f s "
+              "(%.1fx), default %.2f s (%.2fx), prep %.2f s (+ vertex normals %.2f s)"
+              % (raw.n_triangles, pitch, t_cs, t_sc, t_cs / t_sc, t_def, t_cs / t_def, t_prep,
+                 t_vn), flush=True)
+    e2e = None if quick else _end_to_end_with_memory(
+        [os.path.join(SAMPLES, "glass.step"), "--pitch", "0.1"])
+    md = ["## Whole call: what a user waits for", "",
+          "From a raw `TriMesh` (the glass sample meshed by MeshPart, as read from its STL) with "
+          "the default settings unless named: the whole `pattern()` call (topology, direction "
+          "choice, placement, normals and, where said, the quality report), against FreeCAD's "
+          "`Mesh.crossSections` alone on the same mesh and the same planes, in the same run "
+          "(issue 16's targets; *met* or **not met**).", "",
+          "| triangles | d mm | what | seconds | target | |", "|---:|---:|---|---:|---|---|"]
+    for r in rows:
+        big = r["pitch"] < 0.5
+        t = r["default_timings"]
+        stages = ", ".join("%s %.2f" % (k, v) for k, v in t.items() if k != "total")
+        md.append("| %d | %g | crossSections alone (%d planes) | %.2f | the yardstick | |"
+                  % (r["triangles"], r["pitch"], r["planes"], r["cs"]))
+        target = ("≥ 3× crossSections (%.2f×)" % (r["cs"] / r["default"])) if big else "< 0.5 s"
+        met = r["cs"] / r["default"] >= 3 if big else r["default"] < 0.5
+        md.append("| | | default (%s, %d candidates tried), with quality: %d points; %s | %.2f "
+                  "| %s | %s |" % (r["default_method"], r["candidates"], r["default_points"],
+                                   stages, r["default"], target, verdict(met)))
+        md.append("| | | slicing-chain, no quality | %.2f | %s | %s |" % (
+            r["sc"], "≥ 10× crossSections (%.1f×)" % (r["cs"] / r["sc"]) if big else "< 0.15 s",
+            verdict(r["cs"] / r["sc"] >= 10 if big else r["sc"] < 0.15)))
+        md.append("| | | slicing-chain: its quality report against its engine | %.2f vs %.2f | "
+                  "report ≤ engine | %s |" % (r["sc_quality"], r["sc_engine"],
+                                             verdict(r["sc_quality"] <= r["sc_engine"])))
+        md.append("| | | topology prep (weld, edges, orientation; + vertex normals) | %.2f (%.2f) "
+                  "| %s | %s |" % (r["prep"], r["prep_vn"], "< 0.5 s" if big else "",
+                                   verdict(r["prep_vn"] < 0.5) if big else ""))
+    if e2e is not None:
+        dt, peak, rep = e2e
+        stages = ", ".join("%s %.1f" % (k, v) for k, v in rep["timings"].items()
+                           if k not in ("read", "cad_total", "run_total", "total"))
+        md.append("| glass.step | 0.1 | CLI end to end, CSV and report written: %d points; %s "
+                  "| %.1f | < 8 s, < 2 GB (peak %.0f MB) | %s |" % (
+                      rep["counts"]["points"], stages, dt, peak, verdict(dt < 8 and peak < 2048)))
+    md += ["", "Row spacing and the uniformity targets of the default: section *uniformity*.", ""]
+    return "\n".join(md), rows
+
+
 def bench_versions(quick=False):
     """Issue 12: the texture and end-to-end cases on FreeCAD 0.20.2 and on 1.0."""
     sys.path.insert(0, os.path.join(ROOT, "tools"))
@@ -765,7 +854,7 @@ def bench_versions(quick=False):
 SECTIONS = {"engine": bench_engine, "refine": bench_refine, "uniformity": bench_uniformity,
             "speed": bench_speed_revolution, "machine": bench_machine, "gui": bench_gui,
             "texture": bench_texture, "versions": bench_versions, "corpus": bench_corpus,
-            "map": bench_map}
+            "map": bench_map, "whole call": bench_whole_call}
 
 
 MARK = "<!-- bench section: %s -->"

@@ -139,11 +139,15 @@ def _band_pass(upd, phi, order_by, fixed, h, tol, passes=4):
         if bands[cuts[i]] < 0:
             continue
         sel = order[cuts[i]:cuts[i + 1]]
-        vt, local = np.unique(upd.target[sel], return_inverse=True)
+        # the band's slots grouped by their vertex once: each pass is then one reduceat
+        # (np.minimum.at and np.unique per band cost more than the updates themselves)
+        sel = sel[np.argsort(upd.target[sel], kind="stable")]
+        tgt = upd.target[sel]
+        starts = np.flatnonzero(np.r_[True, tgt[1:] != tgt[:-1]])
+        vt = tgt[starts]
         keep = fixed[vt]
         for _ in range(passes):
-            best = np.full(len(vt), np.inf)
-            np.minimum.at(best, local, upd.candidates(phi, sel))
+            best = np.minimum.reduceat(upd.candidates(phi, sel), starts)
             new = np.where(keep, phi[vt], np.minimum(phi[vt], best))
             with np.errstate(invalid="ignore"):
                 done = not np.any((phi[vt] - new) > tol)
