@@ -202,11 +202,16 @@ class MicroPatternGuiTest(unittest.TestCase):
         _wait_preview(panel)
         heart.stop()
         self.assertEqual(panel.last_error, "")
+        # unchecked fields show what this pitch gives (they kept the opening pitch's values)
+        margin = panel.fields["margin"]
+        self.assertIsNone(margin.value())
+        self.assertAlmostEqual(float(margin.editor.property("rawValue")), PITCH / 2, places=9)
         self.assertIsNotNone(panel.preview)
         count = panel.preview.result.count
         self.assertGreater(count, 500)
         self.assertEqual(panel.figures["points"].text(), str(count))
         self.assertTrue(panel.figures["coverage"].text().endswith("%"))
+        self.assertIn("√3/2·d² for hex", panel.figures["coverage"].toolTip())
         self.assertEqual(panel.nodes.point_count(), count)
         self.assertEqual(panel.nodes.glyph_count(), count)
         longest = max(gaps) if gaps else 0.0
@@ -556,6 +561,24 @@ class MicroPatternGuiTest(unittest.TestCase):
         group = doc.getObject("MicroPatternDatums")
         self.assertEqual(len(group.Group), 2 * n)
         self.assertEqual(doc.UndoNames[0], "Create datums")
+        # The pattern changes (a new pitch): its datums are marked stale, not left as if right.
+        self.assertFalse(small.DatumsStale)
+        doc.openTransaction("Pitch")
+        pitch = small.Pitch.Value
+        small.Pitch = pitch * 0.8
+        doc.commitTransaction()
+        doc.recompute()
+        testing.process(0.1)
+        self.assertNotEqual(small.Count, n)
+        self.assertTrue(small.DatumsStale)
+        self.assertTrue(group.Label.endswith("(stale)"), group.Label)
+        self.assertIn("make the datums again", testing.report_view_text())
+        doc.undo()
+        doc.recompute()
+        testing.process(0.1)
+        self.assertEqual(small.Count, n)
+        self.assertFalse(small.DatumsStale)
+        self.assertFalse(group.Label.endswith("(stale)"), group.Label)
         # In the active Body: PartDesign datums.
         preferences.set("DatumLimit", 500)
         body = doc.addObject("PartDesign::Body", "Body")

@@ -59,6 +59,27 @@ def run_key(faces, settings):
     return h.hexdigest()
 
 
+def points_digest(points):
+    """A fingerprint of (N, 3) points (the datums remember the one they were made from)."""
+    return hashlib.sha1(np.ascontiguousarray(points, dtype=np.float64).tobytes()).hexdigest()
+
+
+def _check_datums(obj, points):
+    """Mark the pattern's datums stale (``DatumsStale``, a warning) when its points are no
+    longer the ones they were made from; the datums themselves are not touched."""
+    names = [n for n in getattr(obj, "DatumNames", []) if obj.Document.getObject(n)]
+    if not names:
+        return
+    stale = points_digest(points) != obj.DatumsDigest
+    if stale and not obj.DatumsStale:
+        FreeCAD.Console.PrintWarning(
+            "MicroPattern %s: its %d datum objects show the points it had when they were made; "
+            "it has %d points now: make the datums again (Create datums)\n"
+            % (obj.Label, len(names), len(points)))
+    if bool(obj.DatumsStale) != stale:
+        obj.DatumsStale = stale
+
+
 def _vectors(array):
     """(N, 3) array -> list of FreeCAD.Vector (the fastest way found: one C call each)."""
     a = np.asarray(array, dtype=np.float64).reshape(-1, 3)
@@ -217,6 +238,7 @@ class MicroPatternFeature(ProxyState):
         obj.ComputeTime = float(result.timings.get("total", seconds))
         obj.FaceSpec = face_spec(obj.Faces)
         obj.Shape = vertex_compound(point_vectors)
+        _check_datums(obj, points)
         obj.Status = "ok"
         _warn_empty_faces(obj, result)
         obj.Count = len(points)       # last: the view provider redraws on it

@@ -125,7 +125,8 @@ RESULT_PROPERTIES = (
     ("Count", "App::PropertyInteger", QT_TRANSLATE_NOOP(
         "App::Property", "number of points")),
     ("Coverage", "App::PropertyFloat", QT_TRANSLATE_NOOP(
-        "App::Property", "N·d²/A: points obtained against an ideal lattice (0-1)")),
+        "App::Property", "points × cell area / area (cell d², hex √3/2·d²): points obtained "
+                         "against an ideal lattice of the layout, about 1 when perfect (0-1)")),
     ("Within5", "App::PropertyFloat", QT_TRANSLATE_NOOP(
         "App::Property", "share of points whose nearest neighbour is within ±5 % of d")),
     ("Crowded", "App::PropertyFloat", QT_TRANSLATE_NOOP(
@@ -165,6 +166,18 @@ RESULT_PROPERTIES = (
         "App::Property", "the faces as the command line's --faces")),
     ("Status", "App::PropertyString", QT_TRANSLATE_NOOP(
         "App::Property", "ok, or the error of the last recompute")),
+)
+
+#: What "Create datums" made of the pattern, to know when they no longer match it.
+DATUM_GROUP = "Datums"
+DATUM_PROPERTIES = (
+    ("DatumNames", "App::PropertyStringList", QT_TRANSLATE_NOOP(
+        "App::Property", "names of the datum objects Create datums made of this pattern")),
+    ("DatumsDigest", "App::PropertyString", QT_TRANSLATE_NOOP(
+        "App::Property", "fingerprint of the points the datums were made from")),
+    ("DatumsStale", "App::PropertyBool", QT_TRANSLATE_NOOP(
+        "App::Property", "true when the pattern changed after its datums were made: they "
+                         "show the old points (make them again)")),
 )
 
 #: Machine properties (not pattern settings: they only change the CSV).
@@ -308,6 +321,9 @@ def add_properties(obj):
                 obj.CsvHeader = True
     for name, type_id, doc in RESULT_PROPERTIES:
         if _add(obj, type_id, name, RESULTS_GROUP, doc, _READ_ONLY | _OUTPUT):
+            added.append(name)
+    for name, type_id, doc in DATUM_PROPERTIES:
+        if _add(obj, type_id, name, DATUM_GROUP, doc, _READ_ONLY | _OUTPUT):
             added.append(name)
     if "Placement" in obj.PropertiesList:
         # the points are in the part's coordinates: moving the pattern would move what is

@@ -5,7 +5,9 @@ and the normals ``PartDesign::Line`` (unattached, placed in the Body's own
 coordinates, lines of the glyph length); without an active Body they
 become ``Part::Vertex`` and ``Part::Line`` objects in a group.  Thousands
 of datums make a document slow, so the command asks before making more
-than the ``DatumLimit`` preference (500 by default).
+than the ``DatumLimit`` preference (500 by default).  The pattern remembers what it made
+(``DatumNames``, ``DatumsDigest``); when it recomputes to other points its ``DatumsStale``
+turns true with a warning, and the view shows "(stale)" after the datums' group's label.
 """
 
 import FreeCAD
@@ -67,5 +69,8 @@ def create_datums(obj, body=None, length=None):
             members += [vertex, line]
         group.addObjects(members)
         made = [group] + members
+    obj.DatumNames = [o.Name for o in made]
+    obj.DatumsDigest = feature.points_digest(points)
+    obj.DatumsStale = False
     doc.recompute()
     return made

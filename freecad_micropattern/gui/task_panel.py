@@ -38,6 +38,20 @@ from .preview_job import POLL_MS, PREVIEW_LIMIT, PreviewJob
 _ACTIVE = None
 
 
+#: What each figure of the Preview box means (its tooltip).
+FIGURE_TIPS = {
+    "coverage": "Points against the lattice cells the faces hold: points × cell area / faces' "
+                "area, the cell d² for square rows and √3/2·d² for hex, so a perfect pattern "
+                "reads about 100 % in either layout (less the strip left at the boundary)",
+    "within5": "Share of points whose nearest neighbour (along the surface across sharp "
+               "edges) is within ±5 % of the pitch",
+    "crowded": "Share of points whose nearest neighbour is closer than 0.9 × the pitch",
+    "holes": "Share of the surface (away from its boundary) farther than 0.8 × the pitch from "
+             "every point; the map below shows where",
+    "unreachable": "Points whose A (tilt) angle exceeds the maximum A: left out of the CSV",
+}
+
+
 def active_panel():
     """The open MicroPattern task panel, or None."""
     return _ACTIVE
@@ -154,6 +168,7 @@ class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
                           ("unreachable", "Unreachable (beyond max A)"), ("time", "Time")):
             label = QtGui.QLabel("–")
             label.setObjectName("figure_" + key)
+            label.setToolTip(FIGURE_TIPS.get(key, ""))
             label.setTextInteractionFlags(QtCore.Qt.TextSelectableByMouse)
             form.addRow(text, label)
             self.figures[key] = label
@@ -239,10 +254,23 @@ class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
             for sub in subs:
                 self._add_link(obj, sub, schedule=False)
 
-    def _placeholder(self, name, values):
+    def _placeholder(self, name, values, area=None):
+        """The greyed value of an unchecked field: what the run uses instead (area: mm² of
+        the faces, for the deflection's default)."""
+        from ..cad.tessellate import default_deflection
+
         pitch = values.get("pitch") or preferences.get("DefaultPitch")
-        return {"margin": pitch / 2.0, "deflection": pitch / 20.0, "max_a": 90.0,
+        deflection = pitch / 20.0 if not area else default_deflection(pitch, area)
+        return {"margin": pitch / 2.0, "deflection": deflection, "max_a": 90.0,
                 "angular_deflection": 5.73, "pitch": pitch}.get(name, 0.0)
+
+    def _refresh_placeholders(self, settings, area):
+        """Unchecked fields show what this pitch and these faces give (they kept the values
+        of the pitch the panel opened with)."""
+        values = {"pitch": settings.pitch}
+        for name, field in self.fields.items():
+            if isinstance(field, QuantityField) and field.value() is None and name != "pitch":
+                field.write(self._placeholder(name, values, area))
 
     # -- settings (the faces: FaceSelection)
     def read_values(self):
@@ -297,6 +325,7 @@ class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
             self._no_preview(str(exc), error=True)
             return
         area = sum(float(f.Area) for _, f in faces)
+        self._refresh_placeholders(settings, area)
         estimate = estimate_points(area, settings)
         if estimate > settings.max_points:
             self._no_preview("pitch %g mm on %.6g mm² would make about %.3g points, more than "

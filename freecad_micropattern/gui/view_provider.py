@@ -27,6 +27,8 @@ from .icons import icon_path
 DATA_PROPERTIES = ("Points", "Normals", "UnreachableIndices", "Spacing", "HoleSamples")
 STYLE_PROPERTIES = ("PointColor", "PointSize", "UnreachableColor", "NormalColor", "NormalWidth",
                     "ShowNormals", "GlyphLength", "ColorBy", "ShowHoles")
+#: What the datums' group label gets while the datums are stale.
+STALE = " (stale)"
 #: ColorBy's choices.
 COLOR_MODES = ["Uniform", "Spacing"]
 DISPLAY_MODE = "Pattern"
@@ -124,6 +126,8 @@ class ViewProviderMicroPattern(EditableViewProxy):
     def updateData(self, obj, prop):
         if not hasattr(self, "nodes"):
             return
+        if prop == "DatumsStale":
+            QtCore.QTimer.singleShot(0, lambda: self._label_datums(obj))
         if prop == "Count":
             self.redraw()
         elif prop in DATA_PROPERTIES:
@@ -210,6 +214,19 @@ class ViewProviderMicroPattern(EditableViewProxy):
         show = "ShowHoles" in props and bool(vobj.ShowHoles) and hasattr(proxy, "hole_samples")
         self.nodes.set_holes(proxy.hole_samples(obj) if show else [])
         self.nodes.show_holes(show)
+
+    def _label_datums(self, obj):
+        """"(stale)" after the label of the datum groups while the datums are stale."""
+        try:
+            stale = bool(obj.DatumsStale)
+            for name in obj.DatumNames:
+                o = obj.Document.getObject(name)
+                if o is None or o.TypeId != "App::DocumentObjectGroup":
+                    continue
+                base = o.Label[:-len(STALE)] if o.Label.endswith(STALE) else o.Label
+                o.Label = base + STALE if stale else base
+        except (ReferenceError, RuntimeError, AttributeError):
+            pass            # the pattern or its document went away before the timer fired
 
     def set_editing(self, editing):
         """Hide the feature's drawing while the task panel previews its new state."""
