@@ -411,13 +411,24 @@ class MicroPatternGuiTest(unittest.TestCase):
         self.assertEqual(obj.Count, count)
         self.assertEqual(testing.coin_counts(obj)["points"], count)
 
+    def refused(self, panel, text):
+        """OK on a panel that cannot make the pattern: False, and a message box naming why."""
+        State.watchdog.expect("message", testing.QtGui.QMessageBox.Ok)
+        self.assertFalse(panel.accept())
+        kind, shown = State.watchdog.seen[-1]
+        self.assertEqual(kind, "message")
+        self.assertIn(text, shown)
+
     def test_07_errors_are_messages(self):
         doc = State.doc
         names = [o.Name for o in doc.Objects]
         panel = _open_panel_on()
         _wait_preview(panel)
         self.assertIn("no faces selected", panel.last_error)
-        self.assertFalse(panel.accept())                    # stays open, nothing made
+        # the status is the panel's first box, as in PartDesign, and OK says why in a box
+        self.assertIs(panel.form[0], panel.status_box)
+        self.assertIn("no faces selected", panel.status.text())
+        self.refused(panel, "no faces selected")            # stays open, nothing made
         self.assertIs(task_panel.active_panel(), panel)
         Gui.Selection.addSelection(doc.Name, "Box", "Face6")  # picked while the panel is open
         testing.process(0.05)
@@ -429,7 +440,7 @@ class MicroPatternGuiTest(unittest.TestCase):
             testing.type_text(panel.fields["pitch"].editor, text)
             _wait_preview(panel)
             self.assertIn(expected, panel.last_error, text)
-            self.assertFalse(panel.accept())
+            self.refused(panel, expected)
         # A face OpenCASCADE cannot mesh.
         import Part
         wire = Part.makePolygon([FreeCAD.Vector(0, 0, 0), FreeCAD.Vector(1, 0, 0),
@@ -444,7 +455,7 @@ class MicroPatternGuiTest(unittest.TestCase):
         testing.type_text(panel.fields["pitch"].editor, "1 mm")
         _wait_preview(panel)
         self.assertIn("cannot be tessellated", panel.last_error)
-        self.assertFalse(panel.accept())
+        self.refused(panel, "cannot be tessellated")
         self.assertEqual([o.Name for o in doc.Objects], names)
         panel.reject()
         testing.process(0.05)

@@ -97,8 +97,8 @@ class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
         self.last_error = ""
 
         self.fields = {}
-        self.form = [self.faces_box(), self._settings_box(), self._results_box(),
-                     self._advanced_box()]
+        self.form = [self._status_box(), self.faces_box(), self._settings_box(),
+                     self._results_box(), self._advanced_box()]
         self._load(faces)
 
         self.debounce = QtCore.QTimer()
@@ -157,6 +157,16 @@ class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
         layout.addRow(field_label(p.field), f.widget)
         self.fields[p.field] = f
 
+    def _status_box(self):
+        """The panel's first box: what it is doing, or what is wrong (as PartDesign's)."""
+        self.status_box = w = task_box("Status")
+        layout = QtGui.QVBoxLayout(w)
+        self.status = QtGui.QLabel("Pick faces: click them in the 3D view.")
+        self.status.setWordWrap(True)
+        self.status.setObjectName("status")
+        layout.addWidget(self.status)
+        return w
+
     def _results_box(self):
         w = task_box("Preview")
         layout = QtGui.QVBoxLayout(w)
@@ -183,10 +193,6 @@ class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
         self.map_label.setMinimumHeight(0)
         layout.addWidget(self.map_label)
         self.map_png = None
-        self.status = QtGui.QLabel("")
-        self.status.setWordWrap(True)
-        self.status.setObjectName("status")
-        layout.addWidget(self.status)
         row = QtGui.QHBoxLayout()
         self.csv_button = QtGui.QPushButton(QtGui.QIcon(icon_path("MicroPattern_ExportCSV.svg")),
                                             "Export CSV…")
@@ -409,10 +415,13 @@ class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
         self.status.setStyleSheet("color: #c0392b;" if error else "")
 
     def report_error(self, message):
-        """An error the designer must act on: in the panel and the Report view."""
+        """An error that stops OK: in the panel's status, the Report view and a message box
+        (OK that only printed looked as if nothing happened)."""
         message = humane(message)
         self.set_status(message, error=True)
         FreeCAD.Console.PrintError("MicroPattern: %s\n" % message)
+        QtGui.QMessageBox.warning(Gui.getMainWindow(), "MicroPattern: the pattern was not made",
+                                  message)
 
     def current_preview(self):
         """The shown preview if it still matches the panel's settings and faces, else None."""
