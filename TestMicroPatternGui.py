@@ -250,6 +250,7 @@ class MicroPatternGuiTest(unittest.TestCase):
         self.assertTrue(panel.accept())
         testing.process(0.05)
         self.assertIsNone(task_panel.active_panel())
+        self.assertEqual(Gui.Selection.getSelectionEx(), [])             # the faces let go
         scene = Gui.ActiveDocument.ActiveView.getSceneGraph()
         self.assertEqual(scene.findChild(panel.nodes.root), -1)          # the preview is gone
         patterns = [o for o in doc.Objects if feature.is_pattern(o)]

@@ -523,6 +523,9 @@ class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
     def accepted(self, obj):
         QtGui.QApplication.restoreOverrideCursor()
         self.created = obj
+        # the faces picked for the pattern are not a selection the designer made: clear them
+        # (they stayed selected, and the next command took them as its input)
+        Gui.Selection.clearSelection()
 
     def close(self):
         self.finish()
