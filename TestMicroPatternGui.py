@@ -168,6 +168,10 @@ class MicroPatternGuiTest(unittest.TestCase):
         panel = _open_panel_on(("Box", "Face6"), ("Cylinder", "Face1"))
         self.assertEqual([panel.face_list.item(i).text() for i in range(panel.face_list.count())],
                          ["Box.Face6", "Cylinder.Face1"])
+        # every box fits FreeCAD's default task panel (~264 px; it needed ~350 and clipped
+        # Cancel, Remove, the pitch and From selection), labels above fields where needed
+        for box in panel.form:
+            self.assertLessEqual(box.minimumSizeHint().width(), 240, box.windowTitle())
         self.assertEqual(testing.scene_children(), scene_before + 1)      # the preview node
         # tooltips speak the panel's words ("dimple_diameter" was there, issue 15)
         import re

@@ -15,6 +15,7 @@ SCRIPT = textwrap.dedent('''
     out = {}
     try:
         import FreeCAD, FreeCADGui as Gui
+        from PySide import QtGui
         Gui.activateWorkbench("MicroPatternWorkbench")
         out["registered"] = "MicroPattern_Texture" in Gui.listCommands()
         from freecad_micropattern.gui import commands
@@ -54,6 +55,11 @@ SCRIPT = textwrap.dedent('''
                                              panel.depth.editor, panel.density, panel.fuse,
                                              panel.drill, panel.skip, panel.preview,
                                              panel.cancel_button)]
+        # fits FreeCAD's default task panel (the Combo View starts ~264 px wide)
+        combo = [d for d in Gui.getMainWindow().findChildren(QtGui.QDockWidget)
+                 if d.objectName() == "Combo View"]
+        out["widths"] = [panel.form.minimumSizeHint().width(),
+                         combo[0].width() if combo else None]
         panel.preview.setChecked(True)
         out["accepted"] = bool(panel.accept())
         tex = [o for o in doc.Objects if o.Name.startswith("Texture")][0]
@@ -90,6 +96,8 @@ def test_texture_command_in_the_gui(tmp_path):
     assert "4" not in text or "depth must be a length" in info, out["wrong_unit"]
     assert refused and refused.startswith("depth") and info == "<b>%s</b>" % refused
     assert all(len(tip) > 20 for tip in out["tips"]), out["tips"]
+    needed, combo_width = out["widths"]
+    assert needed <= 240 and (combo_width is None or needed <= combo_width - 20), out["widths"]
     assert out["preview"] == ["preview", 0, 1]                     # instanced shapes drawn
     assert out["hidden"] == -1 and out["shown"] == 0
     status, made, points, valid, which = out["built"]

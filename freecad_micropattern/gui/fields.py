@@ -18,6 +18,7 @@ from PySide import QtGui
 from ..cad.feature_properties import DEFAULT_TEXT as _DEFAULT_TEXT
 from ..engine.errors import SettingsError
 from ..engine.settings import DIRECTIONS
+from .panel_base import narrow_combo
 
 LABELS = {
     "pitch": "Pitch", "method": "Method", "direction": "Slicing direction", "layout": "Layout",
@@ -240,6 +241,7 @@ class ChoiceField(Field):
 
     def setup(self, box):
         box.addItems(list(self.prop.choices))
+        narrow_combo(box, 8)
 
     def read(self):
         return str(self.editor.currentText())
@@ -269,6 +271,7 @@ class DirectionField(Field):
         box.setEditable(True)
         box.addItems(list(DIRECTIONS))
         box.setInsertPolicy(QtGui.QComboBox.NoInsert)
+        narrow_combo(box, 5)
 
     def extra(self, layout):
         self.pick = QtGui.QToolButton()

@@ -25,6 +25,22 @@ def task_box(title, icon="MicroPattern_Create.svg"):
     return w
 
 
+def narrow_form(parent=None):
+    """A QFormLayout that fits FreeCAD's default task panel (~260 px): a row whose label and
+    field do not fit side by side puts the label above the field."""
+    form = QtGui.QFormLayout(parent) if parent is not None else QtGui.QFormLayout()
+    form.setRowWrapPolicy(QtGui.QFormLayout.WrapLongRows)
+    form.setFieldGrowthPolicy(QtGui.QFormLayout.AllNonFixedFieldsGrow)
+    return form
+
+
+def narrow_combo(combo, characters=10):
+    """Let a combo box shrink below its longest entry (its list still shows them whole)."""
+    combo.setSizeAdjustPolicy(QtGui.QComboBox.AdjustToMinimumContentsLengthWithIcon)
+    combo.setMinimumContentsLength(characters)
+    return combo
+
+
 def close_dialog(gui_doc, obj):
     """Leave the edit mode of ``obj`` (when it is the object in edit) and close the task dialog.
 

@@ -32,7 +32,7 @@ from .coin_pattern import PatternNodes
 from .face_selection import FaceSelection
 from .fields import ADVANCED, DirectionField, QuantityField, field_label, humane, make_field
 from .icons import icon_path
-from .panel_base import TaskPanelBase, close_dialog, task_box
+from .panel_base import TaskPanelBase, close_dialog, narrow_combo, narrow_form, task_box
 from .preview_job import POLL_MS, PREVIEW_LIMIT, PreviewJob
 
 _ACTIVE = None
@@ -129,12 +129,12 @@ class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
     # -- building
     def _settings_box(self):
         w = task_box("Pattern")
-        self.settings_layout = QtGui.QFormLayout(w)
+        self.settings_layout = narrow_form(w)
         for p in feature.SETTING_PROPERTIES:
             if p.field in ADVANCED:
                 continue
             self._add_field(p, self.settings_layout)
-        self.profile_box = QtGui.QComboBox()
+        self.profile_box = narrow_combo(QtGui.QComboBox())
         self.profile_box.addItems(machine_export.profile_names())
         self.profile_box.setToolTip("machine kinematics profile of the CSV (B/A angles, "
                                     "reachable points)")
@@ -144,7 +144,7 @@ class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
 
     def _advanced_box(self):
         w = task_box("Advanced")
-        layout = QtGui.QFormLayout(w)
+        layout = narrow_form(w)
         for p in feature.SETTING_PROPERTIES:
             if p.field in ADVANCED:
                 self._add_field(p, layout)
@@ -170,7 +170,7 @@ class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
     def _results_box(self):
         w = task_box("Preview")
         layout = QtGui.QVBoxLayout(w)
-        form = QtGui.QFormLayout()
+        form = narrow_form()
         self.figures = {}
         for key, text in (("points", "Points"), ("coverage", "Coverage"),
                           ("within5", "Spacing within ±5 %"), ("crowded", "Crowded (< 0.9 d)"),
@@ -193,7 +193,7 @@ class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
         self.map_label.setMinimumHeight(0)
         layout.addWidget(self.map_label)
         self.map_png = None
-        row = QtGui.QHBoxLayout()
+        row = QtGui.QVBoxLayout()     # one above the other: side by side they need 250 px
         self.csv_button = QtGui.QPushButton(QtGui.QIcon(icon_path("MicroPattern_ExportCSV.svg")),
                                             "Export CSV…")
         self.gcode_button = QtGui.QPushButton(
@@ -203,12 +203,12 @@ class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
         self.gcode_button.clicked.connect(lambda checked=False: self.export_gcode())
         row.addWidget(self.csv_button)
         row.addWidget(self.gcode_button)
-        layout.addLayout(row)
         self.map_button = QtGui.QPushButton("Save map…")
         self.map_button.setToolTip("Write the full uniformity map (PNG, SVG or PDF) with the "
                                    "spacing histogram, as the command line's --plot")
         self.map_button.clicked.connect(lambda checked=False: self.export_map())
-        layout.addWidget(self.map_button)
+        row.addWidget(self.map_button)
+        layout.addLayout(row)
         return w
 
     def show_map(self, png):

@@ -18,7 +18,7 @@ from ..cad.feature_properties import SettingProperty
 from ..cad.texture.spec import KINDS
 from ..engine.errors import MicroPatternError, SettingsError
 from .fields import QuantityField
-from .panel_base import TaskPanelBase
+from .panel_base import TaskPanelBase, narrow_combo, narrow_form
 
 #: Tooltips of the panel's rows (the feature's property documentation, in a sentence).
 TIPS = {
@@ -29,10 +29,11 @@ TIPS = {
              "('add material'), with its unit",
     "density": "Share of the surface the features cover; the pattern's pitch then follows "
                "from D (pitch = D·sqrt(π/4/density) on a square layout)",
-    "fuse": "Add material (bumps, pins) instead of cutting it away",
+    "fuse": "Add material (bumps, pins) instead of cutting it away (dimples, holes)",
     "drill": "Holes end in a 118° drill point; unchecked: flat bottom",
     "skip": "Leave out the features that cross the face boundary",
-    "preview": "Draw the features as instanced shapes without building the solid (fast)",
+    "preview": "Preview only: draw the features as instanced shapes without building the "
+               "solid (no Booleans; fast)",
     "cancel": "Stop the build; the document stays as it was",
 }
 
@@ -69,8 +70,8 @@ class TexturePanel(TaskPanelBase):
         self.running = False
         self.form = QtGui.QWidget()
         self.form.setWindowTitle("MicroPattern texture")
-        layout = QtGui.QFormLayout(self.form)
-        self.kind = QtGui.QComboBox()
+        layout = narrow_form(self.form)
+        self.kind = narrow_combo(QtGui.QComboBox())
         self.kind.addItems(list(KINDS))
         self.kind.setToolTip(TIPS["kind"])
         self.diameter = _length("diameter", 0.1, self._refresh)
@@ -79,10 +80,12 @@ class TexturePanel(TaskPanelBase):
         self.use_density.setToolTip(TIPS["density"])
         # (value, smallest, largest, decimals): the entry range, not a tolerance
         self.density = _spin(0.1, 0.001, 0.9, 3, TIPS["density"])
-        self.fuse = QtGui.QCheckBox("add material (bumps, pins)")
-        self.drill = QtGui.QCheckBox("holes end in a 118° drill point")
-        self.skip = QtGui.QCheckBox("skip features crossing the face boundary")
-        self.preview = QtGui.QCheckBox("preview only (instanced shapes, no Booleans)")
+        # short texts: a check box does not wrap, and the default panel is ~260 px wide
+        # (the tooltips say the rest)
+        self.fuse = QtGui.QCheckBox("add material")
+        self.drill = QtGui.QCheckBox("118° drill point")
+        self.skip = QtGui.QCheckBox("skip the face's edge")
+        self.preview = QtGui.QCheckBox("preview only")
         self.info = QtGui.QLabel()
         self.info.setWordWrap(True)
         self.bar = QtGui.QProgressBar()
