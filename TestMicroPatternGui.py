@@ -168,11 +168,27 @@ class MicroPatternGuiTest(unittest.TestCase):
         panel = _open_panel_on(("Box", "Face6"), ("Cylinder", "Face1"))
         self.assertEqual([panel.face_list.item(i).text() for i in range(panel.face_list.count())],
                          ["Box.Face6", "Cylinder.Face1"])
+        # the faces being edited are highlighted in the 3D view, and follow the list
+        both = panel.highlight.triangle_count()
+        self.assertGreater(both, 0)
+        self.assertEqual(testing.scene_children(), scene_before + 2)   # preview, highlight
+        panel.face_list.setCurrentRow(1)
+        panel.remove_selected_items()
+        one = panel.highlight.triangle_count()
+        self.assertTrue(0 < one < both, (one, both))
+        panel._add_link(State.doc.getObject("Cylinder"), "Face1")
+        self.assertEqual(panel.highlight.triangle_count(), both)
+        shot = os.path.join(State.tmp, "highlight.png")
+        Gui.Selection.clearSelection()             # not the selection's green: the overlay's
+        testing.process(0.1)
+        Gui.ActiveDocument.ActiveView.saveImage(shot, 400, 300, "White")
+        px = testing.image_pixels(shot).astype(int)
+        teal = (px[..., 1] > px[..., 0] + 60) & (px[..., 2] > px[..., 0] + 60)
+        self.assertGreater(teal.mean(), 0.005, "the faces are not highlighted")
         # every box fits FreeCAD's default task panel (~264 px; it needed ~350 and clipped
         # Cancel, Remove, the pitch and From selection), labels above fields where needed
         for box in panel.form:
             self.assertLessEqual(box.minimumSizeHint().width(), 240, box.windowTitle())
-        self.assertEqual(testing.scene_children(), scene_before + 1)      # the preview node
         # tooltips speak the panel's words ("dimple_diameter" was there, issue 15)
         import re
         from freecad_micropattern.gui.fields import humane
@@ -257,6 +273,7 @@ class MicroPatternGuiTest(unittest.TestCase):
         self.assertEqual(Gui.Selection.getSelectionEx(), [])             # the faces let go
         scene = Gui.ActiveDocument.ActiveView.getSceneGraph()
         self.assertEqual(scene.findChild(panel.nodes.root), -1)          # the preview is gone
+        self.assertEqual(scene.findChild(panel.highlight.root), -1)      # the highlight too
         patterns = [o for o in doc.Objects if feature.is_pattern(o)]
         self.assertEqual(len(patterns), 1)
         obj = patterns[0]

@@ -29,6 +29,7 @@ from ..engine.patterning import estimate_points
 from ..engine.settings import FIELDS
 from . import exporting, preferences
 from .coin_pattern import PatternNodes
+from .face_highlight import FaceHighlight
 from .face_selection import FaceSelection
 from .fields import ADVANCED, DirectionField, QuantityField, field_label, humane, make_field
 from .icons import icon_path
@@ -109,12 +110,15 @@ class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
         self.poll.timeout.connect(self.check_job)
 
         self.nodes = PatternNodes(pickable=False)
+        self.highlight = FaceHighlight()
         self._style_preview()
         self.scene = None
         view = getattr(self.gui_doc, "ActiveView", None)
         if view is not None and hasattr(view, "getSceneGraph"):
             self.scene = view.getSceneGraph()
             self.scene.addChild(self.nodes.root)
+            self.scene.addChild(self.highlight.root)
+        self._show_faces()
         if self.obj is not None:
             vp = getattr(self.obj.ViewObject, "Proxy", None)
             if hasattr(vp, "set_editing"):
@@ -298,9 +302,23 @@ class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
         return values
 
     # -- preview
+    def _show_faces(self):
+        """Highlight the listed faces in the 3D view (again only when the list changed)."""
+        if getattr(self, "highlight", None) is None:
+            return                      # still being built
+        key = tuple((o.Name, sub) for o, sub in self.links)
+        if key == self.highlight.key:
+            return
+        try:
+            faces = [f for _, f in feature.resolve_faces(self.link_list())] if key else []
+        except (MicroPatternError, ReferenceError, RuntimeError):
+            faces = []
+        self.highlight.set_faces(faces, key)
+
     def schedule(self, delay=None):
         if self.closed:
             return
+        self._show_faces()
         self.debounce.start(int(preferences.get("PreviewDelay") if delay is None else delay))
 
     def busy(self):
@@ -568,6 +586,7 @@ class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
         if self.scene is not None:
             if alive:
                 self.scene.removeChild(self.nodes.root)
+                self.scene.removeChild(self.highlight.root)
             self.scene = None
         if self.obj is not None and alive:
             vp = getattr(getattr(self.obj, "ViewObject", None), "Proxy", None)
