@@ -289,6 +289,19 @@ class MicroPatternGuiTest(unittest.TestCase):
         self.assertEqual(drawn["glyphs"], obj.Count)
         self.assertTrue(drawn["visible"])
         self.assertEqual(doc.UndoNames[:1], ["Create MicroPattern"])
+        # selected (a click in the tree), its points take FreeCAD's selection colour
+        from freecad_micropattern.gui.view_provider import selection_colour
+        nodes = obj.ViewObject.Proxy.nodes
+        self.assertFalse(nodes.highlighted())
+        Gui.Selection.addSelection(doc.Name, obj.Name)
+        testing.process(0.05)
+        self.assertTrue(nodes.highlighted())
+        drawn = nodes.point_color.rgb[0].getValue()
+        self.assertEqual(tuple(round(c, 3) for c in drawn),
+                         tuple(round(c, 3) for c in selection_colour()))
+        Gui.Selection.clearSelection()
+        testing.process(0.05)
+        self.assertFalse(nodes.highlighted())
         feature_csv = os.path.join(State.tmp, "feature.csv")
         feature.write_csv(obj, feature_csv)
         with open(panel_csv, "rb") as a, open(feature_csv, "rb") as b:

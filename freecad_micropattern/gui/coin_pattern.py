@@ -83,6 +83,7 @@ class PatternNodes:
         self._length = 1.0
         self._point_rgb = (0.0, 0.33, 0.86)
         self._colours = None
+        self._highlight = None          # the selection colour while the object is selected
         self.set_style()
 
     # -- appearance
@@ -101,7 +102,11 @@ class PatternNodes:
         """One colour for all points, or the per-point colours of :meth:`set_colours`."""
         points, _, reachable = self._data
         colours = self._colours
-        if colours is not None and len(colours) == len(points) and np.any(reachable):
+        if self._highlight is not None:
+            self.point_color.rgb.setNum(1)
+            self.point_color.rgb.setValue(*self._highlight)
+            self.point_binding.value = coin.SoMaterialBinding.OVERALL
+        elif colours is not None and len(colours) == len(points) and np.any(reachable):
             rgb = np.ascontiguousarray(colours[reachable], dtype=np.float32)
             self.point_color.rgb.setValues(0, len(rgb), rgb)
             self.point_color.rgb.setNum(len(rgb))
@@ -115,6 +120,14 @@ class PatternNodes:
         """(N, 3) RGB 0-1 per point (the spacing colours), or None for the one point colour."""
         self._colours = None if colours is None else np.asarray(colours, dtype=np.float32)
         self._apply_point_colours()
+
+    def set_highlight(self, rgb):
+        """Draw the points in ``rgb`` (the selection colour) while selected; None: as before."""
+        self._highlight = None if rgb is None else tuple(float(c) for c in rgb[:3])
+        self._apply_point_colours()
+
+    def highlighted(self):
+        return self._highlight is not None
 
     def coloured(self):
         """True when the points are drawn in colours of their own."""

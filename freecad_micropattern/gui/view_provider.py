@@ -39,6 +39,52 @@ def _rgb(color):
     return tuple(color[:3])
 
 
+def selection_colour():
+    """FreeCAD's selection colour (Preferences > Display > Colors), RGB 0-1."""
+    value = FreeCAD.ParamGet("User parameter:BaseApp/Preferences/View").GetUnsigned(
+        "SelectionColor", 0x1CAD1C00)
+    return tuple(((value >> shift) & 0xFF) / 255.0 for shift in (24, 16, 8))
+
+
+class _SelectionWatch:
+    """Draws a pattern's points in the selection colour while it is selected (Coin points
+    are not Part shapes: FreeCAD does not highlight them by itself).  One observer for all
+    patterns, registered with the first one drawn."""
+
+    def __init__(self):
+        import weakref
+
+        self.providers = weakref.WeakSet()
+
+    def _update(self, *args):
+        try:
+            chosen = {(o.Document.Name, o.Name) for o in Gui.Selection.getSelection()}
+        except Exception:  # noqa: BLE001 - during shutdown
+            return
+        colour = selection_colour()
+        for vp in list(self.providers):
+            try:
+                obj = vp.ViewObject.Object
+                on = (obj.Document.Name, obj.Name) in chosen
+            except (ReferenceError, RuntimeError, AttributeError):
+                continue
+            if vp.nodes.highlighted() != on:
+                vp.nodes.set_highlight(colour if on else None)
+
+    addSelection = removeSelection = setSelection = clearSelection = _update
+
+
+_WATCH = None
+
+
+def _watch(vp):
+    global _WATCH
+    if _WATCH is None:
+        _WATCH = _SelectionWatch()
+        Gui.Selection.addObserver(_WATCH)
+    _WATCH.providers.add(vp)
+
+
 def add_map_properties(vobj):
     """Add ColorBy and ShowHoles when missing (also to patterns saved before they existed)."""
     props = vobj.PropertiesList
@@ -109,6 +155,7 @@ class ViewProviderMicroPattern(EditableViewProxy):
         self.editing = False
         vobj.addDisplayMode(self.nodes.root, DISPLAY_MODE)
         self._apply_style(vobj)
+        _watch(self)
         self.schedule()
 
     def getDisplayModes(self, vobj):
