@@ -8,7 +8,7 @@ import pytest
 
 from freecad_micropattern.engine.mesh import TriMesh
 from freecad_micropattern.engine.quality import (
-    distance_to_boundary, hole_sample_target, measure, nearest_neighbour_distances,
+    boundary_resolution, distance_to_boundary, hole_sample_target, measure, nearest_neighbour_distances,
     sample_surface)
 from freecad_micropattern.engine.topology import build_topology
 
@@ -250,6 +250,16 @@ def test_distance_to_boundary_unit_square(resolution):
     got = distance_to_boundary(p, topo, resolution)
     assert np.allclose(got, square_border_distance(p), rtol=0, atol=1e-12)
     assert got[-2] == pytest.approx(0.5) and got[-1] == 0.0
+
+
+def test_boundary_resolution_is_never_coarser_than_the_boundary_edges():
+    """Half the pitch, or the boundary edges' median length when shorter (a coarse pitch
+    widened the exact query again and again); the distances are exact at any resolution
+    (the test above)."""
+    topo = build_topology(rect_mesh(1.0, 1.0, 4, 3))
+    edges = np.linalg.norm(np.diff(topo.boundary_segments(), axis=1)[:, 0], axis=1)
+    assert boundary_resolution(topo, 0.2) == pytest.approx(0.1)
+    assert boundary_resolution(topo, 5.0) == pytest.approx(float(np.median(edges)))
 
 
 def test_distance_to_boundary_max_distance():

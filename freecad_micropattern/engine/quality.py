@@ -206,6 +206,18 @@ def _segment_distances(p, a, b):
     return np.sqrt(np.einsum("ijk,ijk->ij", d, d))
 
 
+def boundary_resolution(topology, pitch):
+    """The boundary points' spacing for :func:`distance_to_boundary` near a pattern of pitch
+    ``pitch`` mm: half the pitch, or the boundary edges' median length when shorter (the
+    distances are exact either way; with points sparser than the edges the query widens
+    again and again: a 5 mm pitch on a 5 mm wide ring took twice as long as a 2 mm one)."""
+    seg = topology.boundary_segments()
+    if len(seg) == 0:
+        return 0.5 * float(pitch)
+    median = float(np.median(np.linalg.norm(seg[:, 1] - seg[:, 0], axis=1)))
+    return min(0.5 * float(pitch), median) if median > 0 else 0.5 * float(pitch)
+
+
 def distance_to_boundary(samples, topology, resolution, max_distance=None):
     """Euclidean distance from every sample to the nearest boundary edge.
 
@@ -387,7 +399,7 @@ def _holes(tree, d, topology, area, seed, hole_samples, found=None, points=None,
     samples, sample_tri = sample_surface(topology.mesh, spacing,
                                          max_samples=int(math.ceil(target)), seed=seed)
     margin = HOLE_MARGIN * d
-    interior = distance_to_boundary(samples, topology, resolution=0.5 * d,
+    interior = distance_to_boundary(samples, topology, resolution=boundary_resolution(topology, d),
                                     max_distance=margin) > margin
     inner = samples[interior]
     if tree is None:

@@ -19,8 +19,8 @@ import numpy as np
 from scipy.sparse import coo_matrix
 
 from . import creases as creases_mod
-from .quality import (CROWDED_BELOW, HOLE_MARGIN, distance_to_boundary, hole_sample_target,
-                      point_tree, sample_surface)
+from .quality import (CROWDED_BELOW, HOLE_MARGIN, boundary_resolution, distance_to_boundary,
+                      hole_sample_target, point_tree, sample_surface)
 from .samples import Samples, subset
 from .subdivision import barycentric
 
@@ -110,7 +110,8 @@ def fill_holes(samples, topology, pitch, margin=0.0, limit=CROWDED_BELOW, seed=1
     # than the query: a fine pattern has almost none)
     keep_out = max(HOLE_MARGIN * pitch, margin)
     if len(free):
-        inner = distance_to_boundary(cand[free], topology, resolution=0.5 * pitch,
+        inner = distance_to_boundary(cand[free], topology,
+                                     resolution=boundary_resolution(topology, pitch),
                                      max_distance=keep_out) > keep_out
         free = free[inner]
     if len(free) == 0:
