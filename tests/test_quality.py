@@ -8,8 +8,8 @@ import pytest
 
 from freecad_micropattern.engine.mesh import TriMesh
 from freecad_micropattern.engine.quality import (
-    boundary_resolution, distance_to_boundary, hole_sample_target, measure, nearest_neighbour_distances,
-    sample_surface)
+    boundary_resolution, distance_to_boundary, hole_sample_target, measure,
+    nearest_neighbour_distances, sample_surface)
 from freecad_micropattern.engine.topology import build_topology
 
 
