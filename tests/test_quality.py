@@ -239,7 +239,7 @@ def square_border_distance(p):
     return np.hypot(planar, z)
 
 
-@pytest.mark.parametrize("resolution", [0.01, 0.3, 5.0])
+@pytest.mark.parametrize("resolution", [1e-300, 0.01, 0.3, 5.0])
 def test_distance_to_boundary_unit_square(resolution):
     topo = build_topology(rect_mesh(1.0, 1.0, 4, 3))
     rng = np.random.default_rng(3)

@@ -48,6 +48,8 @@ HOLE_RADIUS = 0.8
 CELL_AREA = {"square": 1.0, "hex": math.sqrt(3.0) / 2.0}
 
 _CHUNK = 262_144
+#: Points put on the boundary edges by :func:`distance_to_segments`, at most about this many.
+MAX_BOUNDARY_POINTS = 2_000_000
 #: Margin samples kept for the map (every k-th beyond this many).
 MAX_MARGIN_KEPT = 200_000
 
@@ -246,8 +248,10 @@ def distance_to_segments(samples, seg, resolution, max_distance=None):
         return out
     if not resolution > 0:
         raise SettingsError("boundary resolution must be > 0 mm, got %r" % (resolution,))
-    h = float(resolution)
     length = np.linalg.norm(seg[:, 1] - seg[:, 0], axis=1)
+    # The distances are exact at any resolution; at most ~MAX_BOUNDARY_POINTS points (a margin
+    # of 1e-300 mm asked for more pieces than an int64 holds: an internal error).
+    h = max(float(resolution), float(length.sum()) / MAX_BOUNDARY_POINTS)
     pieces = np.maximum(1, np.ceil(length / h)).astype(np.int64)
     owner = np.repeat(np.arange(len(seg), dtype=np.int64), pieces + 1)
     first = np.repeat(np.cumsum(pieces + 1) - (pieces + 1), pieces + 1)
