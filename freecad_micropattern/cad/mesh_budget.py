@@ -14,8 +14,8 @@ plus two per boundary node, and the angular deflection is coarsened, in
 :data:`COARSER` steps, until the estimate fits the budget (a pattern's points need far fewer
 triangles than a terrain's waves: θ = 0.4 rad keeps the chord of an arc within 0.7 % of its
 length, θ²/24).  A run the budget cannot hold even so stops with the estimate, before any
-meshing.  The estimate is within a factor of about three of OCC's count on the faces tested
-(``tests/test_cad_tessellate.py``).
+meshing.  The estimate is within a factor of four (or a thousand triangles) of OCC's count on
+a terrain, the glass, the seal ring, a R 1 cylinder and a sphere (``tests/test_mesh_budget.py``).
 """
 
 import math

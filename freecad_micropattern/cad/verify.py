@@ -9,9 +9,10 @@ the trimmed faces is measured on a smaller sample, so a point that left its
 face's boundary shows up too.
 
 OCC's projection costs what the surface does: 0.4 ms a point on a small B-spline, 0.4 s on
-a 312 × 323-pole terrain (500 points: 200 s, for a pattern made in 20).  So a run can give the
-check a time budget: the sample is visited in random order and the check stops, after at least
-:data:`MIN_CHECKED` points, once the budget is spent; the report says how many were measured.
+a 312 × 323-pole terrain (measured once: 500 points took 200 s of a 212 s run).  So a run can
+give the check a time budget: the sample is visited in random order and the check stops,
+after at least :data:`MIN_CHECKED` points, once the budget is spent; the report says how many
+were measured.
 """
 
 import time

@@ -140,7 +140,7 @@ def _band_pass(upd, phi, order_by, fixed, h, tol, passes=4):
             continue
         sel = order[cuts[i]:cuts[i + 1]]
         # the band's slots grouped by their vertex once: each pass is then one reduceat
-        # (np.minimum.at and np.unique per band cost more than the updates themselves)
+        # (instead of np.unique and np.minimum.at in every pass; the same distances)
         sel = sel[np.argsort(upd.target[sel], kind="stable")]
         tgt = upd.target[sel]
         starts = np.flatnonzero(np.r_[True, tgt[1:] != tgt[:-1]])

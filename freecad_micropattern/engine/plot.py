@@ -18,7 +18,7 @@ import os
 import numpy as np
 
 from .errors import SettingsError
-from .quality import CROWDED_BELOW
+from .quality import CROWDED_BELOW, HOLE_RADIUS
 from .writers import atomic_write
 
 #: Crowded points ringed at most.
@@ -291,7 +291,7 @@ def uniformity_map(panels, pitch, figures, nn, title="", spacing=None, dpi=DPI, 
 def _legend_text(figures, panels, shown):
     """The text under the histogram: what the marks mean and where the worst hole is."""
     f = figures or {}
-    lines = ["black: holes (> %g d from every point)" % 0.8,
+    lines = ["black: holes (> %g d from every point)" % HOLE_RADIUS,
              "magenta rings: crowded (< %g d)" % CROWDED_BELOW,
              "grey: boundary margin (not counted)"]
     worst = f.get("worst_region")
