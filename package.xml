@@ -12,6 +12,9 @@
   <freecadmin>0.20.0</freecadmin>
   <depend>numpy</depend>
   <depend>scipy</depend>
+  <depend>matplotlib</depend>
+  <!-- optional: the surface distance compiled (numba); without it numpy solves it, slower -->
+  <depend optional="true">numba</depend>
 
   <content>
     <workbench>

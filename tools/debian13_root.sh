@@ -35,7 +35,7 @@ set -euo pipefail
 SUITE=trixie
 # Required packages; a trailing '?' means "only if trixie has it".
 PACKAGES=(freecad python3-numpy python3-scipy python3-pytest python3-hypothesis
-          python3-matplotlib xvfb xauth linuxcnc-uspace?)
+          python3-matplotlib python3-numba xvfb xauth linuxcnc-uspace?)
 # Installed by debootstrap itself (needed before the first apt-get update).
 BOOTSTRAP_INCLUDE=debian-archive-keyring
 

@@ -12,7 +12,7 @@
 set -euo pipefail
 
 packages=(freecad python3-numpy python3-scipy python3-pytest python3-hypothesis
-          python3-matplotlib xvfb xauth linuxcnc-uspace)
+          python3-matplotlib python3-numba xvfb xauth linuxcnc-uspace)
 check_only=0
 
 for arg in "$@"; do

@@ -26,11 +26,13 @@ Seeds are vertices with a known distance (0 on a boundary or a vertex set, or
 the exact distance to a cutting plane for vertices next to a plane cut).
 """
 
+import os
+
 import numpy as np
 from scipy import sparse
 
+from . import marching
 from .tolerances import CONVERGENCE_EPS, DIVISION_GUARD, RELATIVE_EPS
-
 
 
 def edge_graph_distance(mesh, seeds, seed_values):
@@ -67,9 +69,9 @@ class _Updater:
     def __init__(self, mesh):
         t = mesh.triangles
         c = mesh.corners()
-        self.target = t.reshape(-1)                             # corner k of triangle i: 3i + k
-        self.a = t[:, [1, 2, 0]].reshape(-1)
-        self.b = t[:, [2, 0, 1]].reshape(-1)
+        self.target = np.ascontiguousarray(t.reshape(-1), dtype=np.int64)  # corner k of i: 3i+k
+        self.a = np.ascontiguousarray(t[:, [1, 2, 0]].reshape(-1), dtype=np.int64)
+        self.b = np.ascontiguousarray(t[:, [2, 0, 1]].reshape(-1), dtype=np.int64)
         A = c[:, [1, 2, 0]].reshape(-1, 3)
         B = c[:, [2, 0, 1]].reshape(-1, 3)
         C = c.reshape(-1, 3)
@@ -87,6 +89,9 @@ class _Updater:
         self.starts = np.flatnonzero(np.r_[True, self.sorted_target[1:] != self.sorted_target[:-1]])
         self.vertices = self.sorted_target[self.starts]
         self.n = mesh.n_vertices
+        self.slot_starts = np.zeros(self.n + 1, dtype=np.int64)   # CSR of slots by vertex
+        np.cumsum(np.bincount(self.target, minlength=self.n), out=self.slot_starts[1:])
+        self.slots = order.astype(np.int64)
 
     def candidates(self, phi, sel=None):
         """(k,) candidate distances for the corner slots ``sel`` (all if None)."""
@@ -194,17 +199,37 @@ def eikonal_refine(mesh, phi0, seeds, seed_values, tol=None, max_passes=6, max_s
     return phi, used
 
 
+def compiled_solver():
+    """True when :func:`distance_from_seeds` uses the compiled march (:mod:`.marching`);
+    ``MICROPATTERN_SOLVER=vectorised`` in the environment forces the numpy solver."""
+    return marching.available() and os.environ.get("MICROPATTERN_SOLVER") != "vectorised"
+
+
 def distance_from_seeds(mesh, seeds, seed_values=None):
-    """Surface distance (mm) from seed vertices (fast-marching updates, vectorised).
+    """Surface distance (mm) from seed vertices: the discrete eikonal solution, by the
+    compiled fast march when numba is there, else by the vectorised band passes.
 
     Returns ``(phi (n,) float64, info dict)``.
     """
     seeds = np.asarray(seeds, dtype=np.int64)
     values = np.zeros(len(seeds)) if seed_values is None else np.asarray(seed_values, float)
+    if compiled_solver():
+        upd = _Updater(mesh)
+        phi = np.full(mesh.n_vertices, np.inf)
+        phi[seeds] = values
+        fixed = np.zeros(mesh.n_vertices, dtype=bool)
+        fixed[seeds] = True
+        h = float(np.mean(np.sqrt(upd.E))) if len(upd.E) else 0.0
+        handed_out = marching.march(upd, phi, fixed, RELATIVE_EPS * h)
+        unreached = ~np.isfinite(phi)
+        return phi, {"solver": "compiled fast march", "seeds": int(len(seeds)),
+                     "vertices_handed_out": handed_out,
+                     "unreached_vertices": int(unreached.sum())}
     phi0 = edge_graph_distance(mesh, seeds, values)
     phi, sweeps = eikonal_refine(mesh, phi0, seeds, values)
     unreached = ~np.isfinite(phi)
-    return phi, {"seeds": int(len(seeds)), "passes": int(sweeps),
-                 "unreached_vertices": int(unreached.sum()),
-                 "edge_path_minus_surface_max_mm":
-                     float(np.nanmax(np.abs(np.where(unreached, 0, phi - phi0))))}
+    with np.errstate(invalid="ignore"):         # inf - inf where the seeds do not reach
+        gap = np.where(unreached, 0.0, phi - phi0)
+    return phi, {"solver": "vectorised band passes", "seeds": int(len(seeds)),
+                 "passes": int(sweeps), "unreached_vertices": int(unreached.sum()),
+                 "edge_path_minus_surface_max_mm": float(np.nanmax(np.abs(gap)))}

@@ -1,0 +1,134 @@
+"""Compiled fast marching (numba): the surface distance of :mod:`.geodesic` in one pass.
+
+:func:`march` is a label-correcting fast march over the mesh's vertices: a binary heap
+hands out the vertex with the smallest tentative distance; every triangle around it
+updates its two other corners with the same planar triangle update as the vectorised
+solver (Kimmel & Sethian 1998, falling back to the two edge paths); a corner that
+improves by more than ``tol`` goes back on the heap, even one handed out before (on
+obtuse triangles the front can overtake itself).  It stops when the heap is empty, so
+every corner's update has been evaluated with its triangle's final values: the result is
+the fixed point the vectorised Jacobi sweeps converge to (within ``tol`` mm), in
+O(n log n) compiled steps instead of thousands of passes driven from Python.
+
+numba is optional: :func:`available` is False when it cannot be imported (an older
+FreeCAD bundle), and :mod:`.geodesic` then keeps its vectorised solver.  Compiled code
+is cached on disk (numba's ``cache=True``: next to this module, or in the user's cache
+directory when that is read-only), so only the first run on a machine compiles (~2 s).
+"""
+
+import numpy as np
+
+try:                                    # optional: the vectorised solver stands in
+    import numba as _nb
+except Exception:                       # ImportError, or a numba/numpy mismatch
+    _nb = None
+
+
+def available():
+    """True when the compiled march can run here (numba imports)."""
+    return _nb is not None
+
+
+if _nb is not None:
+    @_nb.njit(cache=True, nogil=True)
+    def _candidate(s, phi, a, b, E, W, WW, X, wa, wb):
+        """The planar update of corner slot ``s`` from its triangle's other two values."""
+        pa = phi[a[s]]
+        pb = phi[b[s]]
+        out = min(pa + wa[s], pb + wb[s])
+        if pa < np.inf and pb < np.inf:
+            d = pb - pa
+            e = E[s]
+            if d * d < e:
+                t = W[s] / e - d * X[s] / (e * np.sqrt(e - d * d))
+                if 0.0 < t < 1.0:
+                    q = np.sqrt(max(WW[s] - 2.0 * t * W[s] + t * t * e, 0.0))
+                    out = min(out, pa + t * d + q)
+        return out
+
+    @_nb.njit(cache=True, nogil=True)
+    def _push(keys, verts, size, key, v):
+        if size == len(keys):           # grow the heap (amortised doubling)
+            k2 = np.empty(2 * size, keys.dtype)
+            v2 = np.empty(2 * size, verts.dtype)
+            k2[:size] = keys
+            v2[:size] = verts
+            keys, verts = k2, v2
+        i = size
+        while i > 0:
+            p = (i - 1) >> 1
+            if keys[p] <= key:
+                break
+            keys[i] = keys[p]
+            verts[i] = verts[p]
+            i = p
+        keys[i] = key
+        verts[i] = v
+        return keys, verts, size + 1
+
+    @_nb.njit(cache=True, nogil=True)
+    def _pop(keys, verts, size):
+        key = keys[0]
+        v = verts[0]
+        size -= 1
+        lk = keys[size]
+        lv = verts[size]
+        i = 0
+        while True:
+            c = 2 * i + 1
+            if c >= size:
+                break
+            if c + 1 < size and keys[c + 1] < keys[c]:
+                c += 1
+            if keys[c] >= lk:
+                break
+            keys[i] = keys[c]
+            verts[i] = verts[c]
+            i = c
+        if size > 0:
+            keys[i] = lk
+            verts[i] = lv
+        return key, v, size
+
+    @_nb.njit(cache=True, nogil=True)
+    def _march(phi, fixed, starts, slots, target, a, b, E, W, WW, X, wa, wb, tol):
+        n = len(phi)
+        keys = np.empty(max(16, 2 * n), np.float64)
+        verts = np.empty(max(16, 2 * n), np.int64)
+        size = 0
+        for v in range(n):
+            if phi[v] < np.inf:
+                keys, verts, size = _push(keys, verts, size, phi[v], v)
+        pops = 0
+        while size > 0:
+            key, v, size = _pop(keys, verts, size)
+            if key > phi[v]:            # stale: v was lowered after this entry was pushed
+                continue
+            pops += 1
+            for j in range(starts[v], starts[v + 1]):
+                sl = slots[j]
+                base = sl - sl % 3
+                k = sl - base
+                for step in (1, 2):
+                    s = base + (k + step) % 3
+                    c = target[s]
+                    if fixed[c]:
+                        continue
+                    cand = _candidate(s, phi, a, b, E, W, WW, X, wa, wb)
+                    if cand < phi[c] - tol:
+                        phi[c] = cand
+                        keys, verts, size = _push(keys, verts, size, cand, c)
+        return pops
+
+
+def march(upd, phi, fixed, tol):
+    """Lower ``phi`` in place to the discrete eikonal solution; returns vertices handed out.
+
+    upd: the :class:`.geodesic._Updater` of the mesh (corner slots and their geometry);
+    phi: (n,) float64 mm, the seeds' values and ``inf`` elsewhere; fixed: (n,) bool, the
+    seeds (never changed); tol: mm, the smallest change that is propagated.
+    """
+    if _nb is None:
+        raise RuntimeError("numba is not available")
+    return int(_march(phi, fixed, upd.slot_starts, upd.slots, upd.target, upd.a, upd.b,
+                      upd.E, upd.W, upd.WW, upd.X, upd.wa, upd.wb, float(tol)))

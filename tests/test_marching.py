@@ -1,0 +1,111 @@
+"""The compiled fast march (engine/marching.py) against the vectorised solver it stands in for,
+on real tessellations (MeshPart meshes of STEP parts, the bundled STL) and through the whole
+default ``pattern()`` call; and the vectorised solver still there when numba is not."""
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from cad_support import FreeCAD, Part
+
+from freecad_micropattern.cad.tessellate import tessellate_faces
+from freecad_micropattern.engine import Settings, build_topology, geodesic, pattern, read_mesh
+from freecad_micropattern.engine import marching
+from freecad_micropattern.engine.surface_rows import plane_cut_seeds
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SAMPLES = os.path.join(ROOT, "resources", "samples")
+
+pytestmark = pytest.mark.skipif(not marching.available(), reason="numba is not installed")
+
+
+def _both(mesh, seeds, values, monkeypatch):
+    compiled = geodesic.distance_from_seeds(mesh, seeds, values)
+    with monkeypatch.context() as m:
+        m.setenv("MICROPATTERN_SOLVER", "vectorised")
+        vectorised = geodesic.distance_from_seeds(mesh, seeds, values)
+    return compiled, vectorised
+
+
+def _plane_seeds(topology, direction):
+    f = topology.mesh.vertices @ (np.asarray(direction, float) / np.linalg.norm(direction))
+    return plane_cut_seeds(topology, f, 0.5 * (f.min() + f.max()))
+
+
+def _step_topology(name, deflection, rotate=None):
+    shape = Part.read(os.path.join(SAMPLES, name))
+    if rotate is not None:
+        shape.rotate(*rotate)
+    return build_topology(tessellate_faces(shape.Faces, deflection).mesh)
+
+
+@pytest.mark.parametrize("name, deflection, direction", [
+    ("seal.step", 0.01, (0.3, 0.8, -0.52)),     # four faces: two full cylinders with seams
+    ("glass.step", 0.05, (1.0, 0.0, 0.0)),      # one freeform B-spline face
+    ("arc.step", 0.002, (0.6, 0.0, 0.8)),
+])
+def test_the_march_finds_the_vectorised_solution_on_real_tessellations(
+        name, deflection, direction, monkeypatch):
+    topo = _step_topology(name, deflection, rotate=((0, 0, 0), (1, 2, 3), 37.0))
+    seeds, values = _plane_seeds(topo, direction)
+    assert len(seeds) > 10
+    (phi, info), (ref, ref_info) = _both(topo.mesh, seeds, values, monkeypatch)
+    assert info["solver"] == "compiled fast march"
+    assert ref_info["solver"] == "vectorised band passes"
+    assert info["unreached_vertices"] == ref_info["unreached_vertices"]
+    finite = np.isfinite(ref)
+    np.testing.assert_array_equal(np.isfinite(phi), finite)
+    reach = ref[finite].max()
+    assert reach > 1.0
+    # both stop within 1e-9 of the mean edge of the discrete eikonal fixed point
+    assert np.abs(phi[finite] - ref[finite]).max() < 1e-7 * reach
+    np.testing.assert_array_equal(phi[seeds], values)
+    # every vertex handed out about once: a march, not a relaxation
+    assert info["vertices_handed_out"] < 1.5 * topo.mesh.n_vertices
+
+
+def test_parts_the_seeds_cannot_reach_stay_unreached(monkeypatch):
+    a = Part.makeBox(10, 10, 2)
+    b = Part.makeCylinder(3, 5, FreeCAD.Vector(30, 0, 0))
+    topo = build_topology(tessellate_faces(a.Faces + b.Faces, 0.05).mesh)
+    on_box = np.flatnonzero(topo.mesh.vertices[:, 0] < 0.5)
+    (phi, info), (ref, _) = _both(topo.mesh, on_box, np.zeros(len(on_box)), monkeypatch)
+    far = topo.mesh.vertices[:, 0] > 20
+    assert far.any() and np.all(np.isinf(phi[far])) and np.all(np.isinf(ref[far]))
+    assert info["unreached_vertices"] == int(far.sum())
+    ok = ~far
+    assert np.abs(phi[ok] - ref[ok]).max() < 1e-7
+
+
+def test_the_default_call_places_the_same_points_with_either_solver(monkeypatch):
+    """The bundled STL, the default settings (geodesic, every candidate direction): the same
+    winner, the same points, the same figures."""
+    mesh = read_mesh(os.path.join(SAMPLES, "arc.stl"))
+    fast = pattern(mesh, Settings(pitch=0.5))
+    with monkeypatch.context() as m:
+        m.setenv("MICROPATTERN_SOLVER", "vectorised")
+        slow = pattern(mesh, Settings(pitch=0.5))
+    assert fast.info["method"] == slow.info["method"] == "geodesic"
+    np.testing.assert_allclose(fast.direction, slow.direction)
+    assert fast.count == slow.count > 100
+    np.testing.assert_allclose(fast.points, slow.points, atol=1e-6)
+    assert fast.quality["within5"] == pytest.approx(slow.quality["within5"], abs=1e-3)
+
+
+def test_without_numba_the_vectorised_solver_runs():
+    """An interpreter where numba cannot be imported (a FreeCAD bundle without it): the
+    engine says so and patterns the bundled sample all the same."""
+    code = (
+        "import sys; sys.modules['numba'] = None\n"
+        "from freecad_micropattern.engine import marching, geodesic, pattern, read_mesh, "
+        "Settings\n"
+        "assert not marching.available() and not geodesic.compiled_solver()\n"
+        "r = pattern(read_mesh(%r), Settings(pitch=1.0))\n"
+        "assert r.count > 50, r.count\n"
+        "print(r.samples.info['distance']['solver'])\n" % os.path.join(SAMPLES, "arc.stl"))
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
+                         timeout=600)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "vectorised band passes"
