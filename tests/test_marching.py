@@ -109,3 +109,38 @@ def test_without_numba_the_vectorised_solver_runs():
                          timeout=600)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "vectorised band passes"
+
+
+def test_the_march_ends_where_slivers_would_lower_a_value_for_ever(monkeypatch):
+    """A B-spline face whose mid-height cut runs along one of its edges (test_cad_refine's
+    wavy face, rows along z): MeshPart leaves slivers 0.3 µm wide there, and the updates would
+    lower a vertex by 1e-8 mm a visit for ever (the first version of the march hung here).
+    The march stops, every vertex handed out at most MAX_VISITS times, says how many reached
+    that, takes the edge paths where they are shorter, and the face is patterned."""
+    from cad_support import MAKE
+
+    from freecad_micropattern.cad import pattern_faces
+    from freecad_micropattern.engine import surface_rows
+
+    calls = []
+
+    def spy(mesh, seeds, values=None, cache=None):
+        phi, info = geodesic.distance_from_seeds(mesh, seeds, values, cache)
+        calls.append((mesh, np.asarray(seeds), values, phi, info))
+        return phi, info
+
+    monkeypatch.setattr(surface_rows, "distance_from_seeds", spy)
+    r = pattern_faces([("wavy", MAKE.wavy_face())], Settings(pitch=1.0, direction="z"),
+                      check=None)
+    assert r.count > 200
+    assert calls
+    capped = [c for c in calls if c[4]["vertices_at_visit_limit"] > 0]
+    assert capped, [c[4] for c in calls]
+    for mesh, seeds, values, phi, info in calls:
+        assert info["vertices_handed_out"] <= marching.MAX_VISITS * mesh.n_vertices
+        assert info["unreached_vertices"] == 0 and np.all(phi >= 0)
+    mesh, seeds, values, phi, info = capped[0]
+    edges = geodesic.edge_graph_distance(mesh, seeds, values)
+    free = np.ones(mesh.n_vertices, dtype=bool)
+    free[seeds] = False
+    assert np.all(phi[free] <= edges[free] + 1e-9)

@@ -205,25 +205,34 @@ def compiled_solver():
     return marching.available() and os.environ.get("MICROPATTERN_SOLVER") != "vectorised"
 
 
-def distance_from_seeds(mesh, seeds, seed_values=None):
+def distance_from_seeds(mesh, seeds, seed_values=None, cache=None):
     """Surface distance (mm) from seed vertices: the discrete eikonal solution, by the
     compiled fast march when numba is there, else by the vectorised band passes.
 
+    cache: optional dict kept for one mesh: the triangle geometry the march reads is built
+    once for every seed set (candidate directions share it).
     Returns ``(phi (n,) float64, info dict)``.
     """
     seeds = np.asarray(seeds, dtype=np.int64)
     values = np.zeros(len(seeds)) if seed_values is None else np.asarray(seed_values, float)
     if compiled_solver():
-        upd = _Updater(mesh)
+        key = ("march geometry", mesh.n_vertices, mesh.n_triangles)
+        upd = cache.get(key) if cache is not None else None
+        if upd is None:
+            upd = _Updater(mesh)
+            if cache is not None:
+                cache[key] = upd
         phi = np.full(mesh.n_vertices, np.inf)
         phi[seeds] = values
         fixed = np.zeros(mesh.n_vertices, dtype=bool)
         fixed[seeds] = True
         h = float(np.mean(np.sqrt(upd.E))) if len(upd.E) else 0.0
-        handed_out = marching.march(upd, phi, fixed, RELATIVE_EPS * h)
+        handed_out, capped = marching.march(upd, phi, fixed, RELATIVE_EPS * h)
+        if capped:          # edge paths are paths on the surface: never longer than those
+            np.minimum(phi, edge_graph_distance(mesh, seeds, values), out=phi)
         unreached = ~np.isfinite(phi)
         return phi, {"solver": "compiled fast march", "seeds": int(len(seeds)),
-                     "vertices_handed_out": handed_out,
+                     "vertices_handed_out": handed_out, "vertices_at_visit_limit": capped,
                      "unreached_vertices": int(unreached.sum())}
     phi0 = edge_graph_distance(mesh, seeds, values)
     phi, sweeps = eikonal_refine(mesh, phi0, seeds, values)

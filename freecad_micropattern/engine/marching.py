@@ -91,8 +91,9 @@ if _nb is not None:
         return key, v, size
 
     @_nb.njit(cache=True, nogil=True)
-    def _march(phi, fixed, starts, slots, target, a, b, E, W, WW, X, wa, wb, tol):
+    def _march(phi, fixed, starts, slots, target, a, b, E, W, WW, X, wa, wb, tol, max_visits):
         n = len(phi)
+        visits = np.zeros(n, np.int64)
         keys = np.empty(max(16, 2 * n), np.float64)
         verts = np.empty(max(16, 2 * n), np.int64)
         size = 0
@@ -105,6 +106,7 @@ if _nb is not None:
             if key > phi[v]:            # stale: v was lowered after this entry was pushed
                 continue
             pops += 1
+            visits[v] += 1
             for j in range(starts[v], starts[v + 1]):
                 sl = slots[j]
                 base = sl - sl % 3
@@ -112,23 +114,33 @@ if _nb is not None:
                 for step in (1, 2):
                     s = base + (k + step) % 3
                     c = target[s]
-                    if fixed[c]:
+                    if fixed[c] or visits[c] >= max_visits:
                         continue
                     cand = _candidate(s, phi, a, b, E, W, WW, X, wa, wb)
                     if cand < phi[c] - tol:
                         phi[c] = cand
                         keys, verts, size = _push(keys, verts, size, cand, c)
-        return pops
+        return pops, int(np.count_nonzero(visits >= max_visits))
 
 
-def march(upd, phi, fixed, tol):
-    """Lower ``phi`` in place to the discrete eikonal solution; returns vertices handed out.
+#: A vertex is handed out at most this many times.  Around CAD slivers (a B-spline face's
+#: degenerate edge) the updates can lower a vertex by ever smaller steps for ever (2.18 mm
+#: to 2.0257 in 100 visits, then 1e-8 mm a visit for thousands more); the vectorised solver
+#: stops such creep with its sweep limit, this with a visit limit.
+MAX_VISITS = 64
+
+
+def march(upd, phi, fixed, tol, max_visits=MAX_VISITS):
+    """Lower ``phi`` in place to the discrete eikonal solution.
 
     upd: the :class:`.geodesic._Updater` of the mesh (corner slots and their geometry);
     phi: (n,) float64 mm, the seeds' values and ``inf`` elsewhere; fixed: (n,) bool, the
     seeds (never changed); tol: mm, the smallest change that is propagated.
+    Returns ``(vertices handed out, vertices that reached max_visits)``.
     """
     if _nb is None:
         raise RuntimeError("numba is not available")
-    return int(_march(phi, fixed, upd.slot_starts, upd.slots, upd.target, upd.a, upd.b,
-                      upd.E, upd.W, upd.WW, upd.X, upd.wa, upd.wb, float(tol)))
+    pops, capped = _march(phi, fixed, upd.slot_starts, upd.slots, upd.target, upd.a, upd.b,
+                          upd.E, upd.W, upd.WW, upd.X, upd.wa, upd.wb, float(tol),
+                          int(max_visits))
+    return int(pops), int(capped)

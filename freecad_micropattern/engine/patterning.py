@@ -1,6 +1,8 @@
 """``pattern(mesh, settings)``: the engine's one entry point."""
 
+import os
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Callable, Optional, Union
 
@@ -395,23 +397,42 @@ def _tried(topology, settings):
 
 def _choose(topology, settings, area, layout_q, cache, tell):
     """(best, candidates): the best (score, method, direction, samples, (quality, detail)) and the
-    report of every candidate tried (samples/quality None unless made at the real pitch)."""
+    report of every candidate tried (samples/quality None unless made at the real pitch).
+
+    Candidates are independent: with two cores or more they are evaluated two at a time in
+    threads (the surface distance, the k-d tree queries and numpy's large array operations
+    run without the GIL); the shared refined copy of the mesh is made first, once."""
     from . import quality as quality_mod
 
     tried = _tried(topology, settings)
     if len(tried) <= 1:
         return (0.0, tried[0][0], tried[0][1], None, None), []
-    best = None
-    candidates = []
     d_eval = evaluation_pitch(area, settings.pitch)
-    for i, (meth, u) in enumerate(tried):
-        tell(0.7 * i / len(tried))
+    done = []
+
+    def evaluate(candidate):
+        meth, u = candidate
         samples = _run_method(topology, settings, u, meth, d_eval, cache)
         # ranking candidates needs fewer samples than the report (at most 100 000)
         measured = quality_mod.measure_detailed(
             samples.points, d_eval, topology, layout=layout_q,
             hole_samples=min(100_000, quality_mod.hole_sample_target(area, d_eval)),
             tri=samples.tri)
+        done.append(candidate)
+        tell(0.7 * len(done) / len(tried))
+        return samples, measured
+
+    workers = min(len(tried), CANDIDATE_THREADS, os.cpu_count() or 1)
+    tell(0.0)
+    if workers > 1:
+        _shared_first(topology, settings, tried, cache)
+        with ThreadPoolExecutor(max_workers=workers) as pool:
+            results = list(pool.map(evaluate, tried))
+    else:
+        results = [evaluate(c) for c in tried]
+    best = None
+    candidates = []
+    for (meth, u), (samples, measured) in zip(tried, results):
         q = measured[0]
         score = direction_score(q)
         candidates.append({"method": meth,
@@ -423,6 +444,22 @@ def _choose(topology, settings, area, layout_q, cache, tell):
             best = (score, meth, u, samples if d_eval == settings.pitch else None,
                     measured if d_eval == settings.pitch else None)
     return best, candidates
+
+
+#: Candidates evaluated at once (threads; never more than the machine's cores).
+CANDIDATE_THREADS = 2
+
+
+def _shared_first(topology, settings, tried, cache):
+    """Make what every geodesic candidate reads before they run side by side: the refined
+    copy of the mesh (one, not one per thread)."""
+    from . import surface_rows
+
+    for meth, u in tried:
+        if meth == "geodesic":
+            surface_rows.shared_copy(topology, u, settings.seed,
+                                     refine_length(topology, settings), cache)
+            return
 
 
 def _normals(topology, samples, settings, mode):

@@ -116,15 +116,22 @@ def geodesic_rows(topology, direction, pitch, margin, layout="square", seed="pla
     Returns :class:`~.samples.Samples` on ``topology``'s triangles.
     """
     coarse = topology
-    flat = seed_vertices is None and seed == "plane" and _in_plane(topology, direction) is not None
-    # on one plane the distance from the seed line is linear on any triangulation: no copy
-    fine = refined(topology, refine_length, cache) if refine_length and not flat else None
+    fine = shared_copy(topology, direction, seed if seed_vertices is None else "vertices",
+                       refine_length, cache)
     if fine is not None:
         topology = fine[0]
     samples = _rows(topology, direction, pitch, margin, layout, seed, seed_vertices, cache)
     if fine is not None:
         samples = _to_coarse(samples, coarse, fine)
     return samples
+
+
+def shared_copy(topology, direction, seed, refine_length, cache=None):
+    """The refined copy (:func:`refined`) the rows along ``direction`` are found on, or None
+    (no ``refine_length``, or nothing to split, or a plane seeded by a plane: on one plane the
+    distance from the seed line is linear on any triangulation)."""
+    flat = seed == "plane" and _in_plane(topology, direction) is not None
+    return refined(topology, refine_length, cache) if refine_length and not flat else None
 
 
 #: A refined copy has at most this many triangles, or twice the input's.
@@ -274,10 +281,19 @@ def _distance_field(topology, u, f, level0, seed, seed_vertices, cache):
                     else plane_cut_seeds(topology, f, level0))
         seed_used = "boundary" if seed_used == "plane" else "plane"
     flat = _from_loop_on_one_plane(topology, sv) if seed_used == "boundary" else None
-    phi, dinfo = flat if flat is not None else distance_from_seeds(topology.mesh, sv, vals)
+    phi, dinfo = (flat if flat is not None else
+                  distance_from_seeds(topology.mesh, sv, vals, cache=_mesh_cache(cache, topology)))
     if cache is not None:
         cache[key] = (phi, dinfo, seed_used)
     return phi, dinfo, seed_used
+
+
+def _mesh_cache(cache, topology):
+    """The part of ``cache`` kept for ``topology``'s mesh (a refined copy has its own), or
+    None."""
+    if cache is None:
+        return None
+    return cache.setdefault(("mesh", id(topology.mesh)), {})
 
 
 def _from_loop_on_one_plane(topology, loop):
