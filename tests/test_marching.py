@@ -111,12 +111,13 @@ def test_without_numba_the_vectorised_solver_runs():
     assert out.stdout.strip() == "vectorised band passes"
 
 
-def test_the_march_ends_where_slivers_would_lower_a_value_for_ever(monkeypatch):
+def test_where_slivers_slow_the_heap_the_rounds_settle_the_same_fixed_point(monkeypatch):
     """A B-spline face whose mid-height cut runs along one of its edges (test_cad_refine's
-    wavy face, rows along z): MeshPart leaves slivers 0.3 µm wide there, and the updates would
-    lower a vertex by 1e-8 mm a visit for ever (the first version of the march hung here).
-    The march stops, every vertex handed out at most MAX_VISITS times, says how many reached
-    that, takes the edge paths where they are shorter, and the face is patterned."""
+    wavy face, rows along z): MeshPart leaves slivers 0.3 µm wide there, and the updates lower
+    a vertex by small steps thousands of times over (the first version of the march hung
+    there; capped at 64 visits it stopped mm short).  The heap stops at MAX_VISITS, the
+    settling rounds finish, and the result is the vectorised solver's fixed point run to
+    convergence (thousands of sweeps, not its usual 200)."""
     from cad_support import MAKE
 
     from freecad_micropattern.cad import pattern_faces
@@ -133,14 +134,15 @@ def test_the_march_ends_where_slivers_would_lower_a_value_for_ever(monkeypatch):
     r = pattern_faces([("wavy", MAKE.wavy_face())], Settings(pitch=1.0, direction="z"),
                       check=None)
     assert r.count > 200
-    assert calls
     capped = [c for c in calls if c[4]["vertices_at_visit_limit"] > 0]
     assert capped, [c[4] for c in calls]
     for mesh, seeds, values, phi, info in calls:
         assert info["vertices_handed_out"] <= marching.MAX_VISITS * mesh.n_vertices
-        assert info["unreached_vertices"] == 0 and np.all(phi >= 0)
+        assert info["unsettled_vertices"] == 0 and info["unreached_vertices"] == 0
     mesh, seeds, values, phi, info = capped[0]
-    edges = geodesic.edge_graph_distance(mesh, seeds, values)
-    free = np.ones(mesh.n_vertices, dtype=bool)
-    free[seeds] = False
-    assert np.all(phi[free] <= edges[free] + 1e-9)
+    assert info["settling_rounds"] > 100
+    start = geodesic.edge_graph_distance(mesh, seeds, values)
+    ref, sweeps = geodesic.eikonal_refine(mesh, start, seeds, values, max_sweeps=50_000)
+    assert sweeps > 1000
+    reach = ref.max()
+    assert np.abs(phi - ref).max() < 1e-7 * reach

@@ -337,3 +337,25 @@ def test_sample_surface_deterministic_and_capped():
     assert len(a) == round(mesh.area() / 0.01)
     capped, _ = sample_surface(mesh, 0.001, max_samples=12_345, seed=0)
     assert len(capped) == 12_345
+
+
+def test_distance_to_segments_is_exact_far_from_a_finely_divided_boundary(monkeypatch):
+    """Samples far from a boundary divided much finer than their distance (the k-nearest
+    query certifies none of them: the ball query does): the exact distances, by brute force."""
+    from freecad_micropattern.engine import quality as q
+
+    rng = np.random.default_rng(11)
+    corners = np.cumsum(rng.normal(0, 1, (40, 3)), axis=0)          # a skew polyline
+    seg = np.stack([corners[:-1], corners[1:]], axis=1)
+    samples = corners.mean(axis=0) + rng.normal(0, 3, (3000, 3))
+    got = q.distance_to_segments(samples, seg, 1e-300)
+    ab = seg[:, 1] - seg[:, 0]
+    ap = samples[:, None, :] - seg[None, :, 0]
+    t = np.clip(np.einsum("ijk,jk->ij", ap, ab) / np.einsum("jk,jk->j", ab, ab), 0, 1)
+    exact = np.linalg.norm(ap - t[..., None] * ab[None], axis=2).min(axis=1)
+    np.testing.assert_allclose(got, exact, rtol=0, atol=1e-12)
+    calls = []
+    real = q._by_ball
+    monkeypatch.setattr(q, "_by_ball", lambda *a: (calls.append(len(a[1])), real(*a)))
+    q.distance_to_segments(samples, seg, 1e-300)
+    assert calls and calls[0] > 100             # the ball query certified those

@@ -227,13 +227,10 @@ def distance_from_seeds(mesh, seeds, seed_values=None, cache=None):
         fixed = np.zeros(mesh.n_vertices, dtype=bool)
         fixed[seeds] = True
         h = float(np.mean(np.sqrt(upd.E))) if len(upd.E) else 0.0
-        handed_out, capped = marching.march(upd, phi, fixed, RELATIVE_EPS * h)
-        if capped:          # edge paths are paths on the surface: never longer than those
-            np.minimum(phi, edge_graph_distance(mesh, seeds, values), out=phi)
+        work = marching.march(upd, phi, fixed, RELATIVE_EPS * h)
         unreached = ~np.isfinite(phi)
-        return phi, {"solver": "compiled fast march", "seeds": int(len(seeds)),
-                     "vertices_handed_out": handed_out, "vertices_at_visit_limit": capped,
-                     "unreached_vertices": int(unreached.sum())}
+        return phi, dict({"solver": "compiled fast march", "seeds": int(len(seeds))}, **work,
+                         unreached_vertices=int(unreached.sum()))
     phi0 = edge_graph_distance(mesh, seeds, values)
     phi, sweeps = eikonal_refine(mesh, phi0, seeds, values)
     unreached = ~np.isfinite(phi)

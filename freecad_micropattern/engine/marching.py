@@ -123,24 +123,75 @@ if _nb is not None:
         return pops, int(np.count_nonzero(visits >= max_visits))
 
 
-#: A vertex is handed out at most this many times.  Around CAD slivers (a B-spline face's
-#: degenerate edge) the updates can lower a vertex by ever smaller steps for ever (2.18 mm
-#: to 2.0257 in 100 visits, then 1e-8 mm a visit for thousands more); the vectorised solver
-#: stops such creep with its sweep limit, this with a visit limit.
+    @_nb.njit(cache=True, nogil=True)
+    def _settle(phi, fixed, starts, slots, a, b, E, W, WW, X, wa, wb, tol, max_rounds):
+        """Gauss-Seidel rounds over a work list: each vertex takes the best update of its
+        corners; a vertex that improves by more than ``tol`` puts its neighbours on the next
+        round's list.  The first round holds every vertex (it checks the fixed point)."""
+        n = len(phi)
+        cur = np.empty(n, np.int64)
+        nxt = np.empty(n, np.int64)
+        mark = np.zeros(n, np.bool_)
+        ncur = 0
+        for v in range(n):
+            if not fixed[v]:
+                cur[ncur] = v
+                ncur += 1
+        rounds = 0
+        while ncur > 0 and rounds < max_rounds:
+            rounds += 1
+            nn = 0
+            for i in range(ncur):
+                v = cur[i]
+                best = phi[v]
+                for j in range(starts[v], starts[v + 1]):
+                    c = _candidate(slots[j], phi, a, b, E, W, WW, X, wa, wb)
+                    if c < best:
+                        best = c
+                if best < phi[v] - tol:
+                    phi[v] = best
+                    for j in range(starts[v], starts[v + 1]):
+                        s = slots[j]
+                        for w in (a[s], b[s]):
+                            if not fixed[w] and not mark[w]:
+                                mark[w] = True
+                                nxt[nn] = w
+                                nn += 1
+            for i in range(nn):
+                mark[nxt[i]] = False
+            cur, nxt = nxt, cur
+            ncur = nn
+        return rounds, ncur
+
+
+#: A vertex is handed out at most this many times by the heap ...  Around CAD slivers (a
+#: B-spline face's degenerate edge, fillets cut into strips) the updates lower a vertex by
+#: small steps many times over, and in the heap's order by value that converges slowly (a
+#: filleted plate: still 3 mm off after 20 000 visits a vertex); what the heap leaves is
+#: settled by work-list rounds, which converge there like the Jacobi sweeps.
 MAX_VISITS = 64
+#: ... and the settling rounds stop after this many (each visits only vertices whose
+#: neighbour changed; the filleted plate needs ~1 000).
+MAX_ROUNDS = 20_000
 
 
-def march(upd, phi, fixed, tol, max_visits=MAX_VISITS):
-    """Lower ``phi`` in place to the discrete eikonal solution.
+def march(upd, phi, fixed, tol, max_visits=MAX_VISITS, max_rounds=MAX_ROUNDS):
+    """Lower ``phi`` in place to the discrete eikonal solution: the heap march, then the
+    settling rounds (the first of which checks every vertex).
 
     upd: the :class:`.geodesic._Updater` of the mesh (corner slots and their geometry);
     phi: (n,) float64 mm, the seeds' values and ``inf`` elsewhere; fixed: (n,) bool, the
     seeds (never changed); tol: mm, the smallest change that is propagated.
-    Returns ``(vertices handed out, vertices that reached max_visits)``.
+    Returns a dict: ``vertices_handed_out``, ``vertices_at_visit_limit`` (by the heap),
+    ``settling_rounds``, ``unsettled_vertices`` (still changing when the rounds stopped: 0
+    unless ``max_rounds`` was reached).
     """
     if _nb is None:
         raise RuntimeError("numba is not available")
+    geometry = (upd.E, upd.W, upd.WW, upd.X, upd.wa, upd.wb)
     pops, capped = _march(phi, fixed, upd.slot_starts, upd.slots, upd.target, upd.a, upd.b,
-                          upd.E, upd.W, upd.WW, upd.X, upd.wa, upd.wb, float(tol),
-                          int(max_visits))
-    return int(pops), int(capped)
+                          *geometry, float(tol), int(max_visits))
+    rounds, left = _settle(phi, fixed, upd.slot_starts, upd.slots, upd.a, upd.b, *geometry,
+                           float(tol), int(max_rounds))
+    return {"vertices_handed_out": int(pops), "vertices_at_visit_limit": int(capped),
+            "settling_rounds": int(rounds), "unsettled_vertices": int(left)}

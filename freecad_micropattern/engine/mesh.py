@@ -36,6 +36,7 @@ class TriMesh:
     face_ids: Optional[NDArray[np.int64]] = None
     source: str = ""
     meta: dict = field(default_factory=dict)
+    _memo: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __post_init__(self):
         self.vertices = np.ascontiguousarray(self.vertices, dtype=np.float64).reshape(-1, 3)
@@ -45,6 +46,22 @@ class TriMesh:
             if len(self.face_ids) != len(self.triangles):
                 raise ValueError("face_ids has %d entries for %d triangles"
                                  % (len(self.face_ids), len(self.triangles)))
+
+    def memo(self, name, make):
+        """``make()``, computed once for these vertex and triangle arrays and kept (read-only
+        when it is an array): the triangle areas, the sampling order, read many times by one
+        run.  A new array assigned to ``vertices`` or ``triangles`` starts afresh; the
+        arrays are not changed in place anywhere in MicroPattern."""
+        key = (name, id(self.vertices), id(self.triangles), self.vertices.shape,
+               self.triangles.shape)
+        hit = self._memo.get(name)
+        if hit is not None and hit[0] == key:
+            return hit[1]
+        value = make()
+        if isinstance(value, np.ndarray):
+            value.setflags(write=False)
+        self._memo[name] = (key, value)
+        return value
 
     @property
     def n_vertices(self):
@@ -69,9 +86,11 @@ class TriMesh:
         return out
 
     def triangle_areas(self):
-        """(m,) float64 triangle areas, mm²."""
-        c = self.corners()
-        return 0.5 * np.linalg.norm(np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0]), axis=1)
+        """(m,) float64 triangle areas, mm² (read-only, computed once: :meth:`memo`)."""
+        def make():
+            c = self.corners()
+            return 0.5 * np.linalg.norm(np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0]), axis=1)
+        return self.memo("areas", make)
 
     def area(self):
         """Total surface area, mm²."""

@@ -50,6 +50,8 @@ CELL_AREA = {"square": 1.0, "hex": math.sqrt(3.0) / 2.0}
 _CHUNK = 262_144
 #: Points put on the boundary edges by :func:`distance_to_segments`, at most about this many.
 MAX_BOUNDARY_POINTS = 2_000_000
+#: ... and no boundary edge in more than about this many pieces (of the median edge's length).
+MAX_PIECES_PER_EDGE = 1024
 #: Margin samples kept for the map (every k-th beyond this many).
 MAX_MARGIN_KEPT = 200_000
 
@@ -149,12 +151,12 @@ def sample_surface(mesh, spacing, max_samples=MAX_HOLE_SAMPLES, seed=0):
     rng = np.random.default_rng(seed)
     v = mesh.vertices[mesh.triangles]
     origin, edge1, edge2 = v[:, 0], v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]
-    areas = 0.5 * np.linalg.norm(np.cross(edge1, edge2), axis=1)   # = mesh.triangle_areas()
+    areas = mesh.triangle_areas()
     total = float(areas.sum())
     if total <= 0 or max_samples < 1:
         return np.zeros((0, 3)), np.zeros(0, dtype=np.int64)
     target = int(min(max_samples, max(1, round(total / (spacing * spacing)))))
-    visit = point_tree(v.mean(axis=1)).indices
+    visit = mesh.memo("centroid order", lambda: point_tree(v.mean(axis=1)).indices.copy())
     counts = _allocate(areas[visit] * (target / total), rng)
 
     # Stratified part: sub-triangle j of a k x k subdivision, row r = ⌊√j⌋
@@ -250,8 +252,12 @@ def distance_to_segments(samples, seg, resolution, max_distance=None):
         raise SettingsError("boundary resolution must be > 0 mm, got %r" % (resolution,))
     length = np.linalg.norm(seg[:, 1] - seg[:, 0], axis=1)
     # The distances are exact at any resolution; at most ~MAX_BOUNDARY_POINTS points (a margin
-    # of 1e-300 mm asked for more pieces than an int64 holds: an internal error).
-    h = max(float(resolution), float(length.sum()) / MAX_BOUNDARY_POINTS)
+    # of 1e-300 mm asked for more pieces than an int64 holds: an internal error), and no edge
+    # in more than ~MAX_PIECES_PER_EDGE pieces (finer only slows the k-d tree: a unit
+    # square's boundary in 2 M points took 40 s for 4 500 samples; the same distances).
+    positive = length[length > 0]
+    h = max(float(resolution), float(length.sum()) / MAX_BOUNDARY_POINTS,
+            float(np.median(positive)) / MAX_PIECES_PER_EDGE if len(positive) else 0.0)
     pieces = np.maximum(1, np.ceil(length / h)).astype(np.int64)
     owner = np.repeat(np.arange(len(seg), dtype=np.int64), pieces + 1)
     first = np.repeat(np.cumsum(pieces + 1) - (pieces + 1), pieces + 1)
@@ -293,9 +299,34 @@ def distance_to_segments(samples, seg, resolution, max_distance=None):
             still.append(idx[~ok])
         pending = np.concatenate(still) if still else np.zeros(0, dtype=np.int64)
         k = min(2 * k, n_pts)
+        if k > MAX_NEIGHBOURS_ASKED and len(pending):
+            _by_ball(samples, pending, tree, owner, seg, half, out)
+            break
     if max_distance is not None:
         out[out > max_distance] = np.inf
     return out
+
+
+#: Past this many nearest boundary points a sample's distance is certified by a ball query.
+MAX_NEIGHBOURS_ASKED = 64
+
+
+def _by_ball(samples, pending, tree, owner, seg, half, out):
+    """``out[pending]``: each sample's exact distance to the segments owning any boundary
+    point within its first estimate + h/2 (a sample far from a finely divided boundary has
+    thousands of such points but only a few segments: doubling k to reach past them all took
+    a minute on a unit square divided at 2e-6 mm)."""
+    p = samples[pending]
+    first, nb = tree.query(p, k=1, workers=-1)
+    s0 = owner[nb]
+    start = _segment_distances(p, seg[s0, 0][:, None, :], seg[s0, 1][:, None, :])
+    radius = start[:, 0] + half
+    balls = tree.query_ball_point(p, radius, workers=-1, return_sorted=False)
+    for i, (row, ball) in enumerate(zip(pending, balls)):
+        s = np.unique(owner[np.asarray(ball, dtype=np.int64)])
+        s = s[s >= 0]
+        d = _segment_distances(p[i][None, :], seg[s, 0][None], seg[s, 1][None])
+        out[row] = min(float(d.min()) if d.size else np.inf, float(start[i, 0]))
 
 
 def _stat(values, fn):
