@@ -430,7 +430,7 @@ def test_readme_example_textures_the_bundled_seal_ring(tmp_path):
 def test_cli_textures_its_own_pattern_on_a_full_cylinder_from_step(tmp_path, pitch, turn, feature):
     """The pattern the CLI makes on a full cylinder read from STEP, points at the seam included
     (the seam turned by an odd angle too), is textured: every point is found on its face."""
-    cyl = Part.makeCylinder(5, 20)
+    cyl = Part.makeCylinder(5, 8)       # 11+ rows, each with a point at or near the seam
     cyl.rotate(FreeCAD.Vector(0, 0, 0), FreeCAD.Vector(0.2, 0.1, 1), turn)
     step = str(tmp_path / "cylinder.step")
     cyl.exportStep(step)
@@ -491,7 +491,7 @@ def test_cli_textures_its_own_pattern_on_periodic_faces_turned_by_an_odd_angle(t
     """The pattern the CLI makes on a full sphere (poles), torus (two seams), cone and a
     revolved profile, the part turned 23° about a skew axis and read from STEP, is textured
     on that same face: every point found, a valid solid, the STEP read back."""
-    make = {"sphere": lambda: Part.makeSphere(5), "torus": lambda: Part.makeTorus(10, 3),
+    make = {"sphere": lambda: Part.makeSphere(5), "torus": lambda: Part.makeTorus(7, 2.5),
             "cone": lambda: Part.makeCone(6, 2, 10), "revolved": _revolved_profile}
     solid = make[name]()
     solid.rotate(FreeCAD.Vector(0, 0, 0), FreeCAD.Vector(0.3, 0.2, 1), 23.0)

@@ -145,6 +145,8 @@ def test_the_child_builds_exactly_what_the_in_process_build_makes(seal_doc):
     the same pattern: the same solid, volume and report figures; the pattern's faces and face
     ids reach the child."""
     doc, part, pattern = seal_doc
+    pattern.Pitch = 0.8                 # a few hundred features: the comparison, not the count
+    doc.recompute()
     tex = texture_feature.make_texture(pattern, feature="cone", diameter=0.2, depth=0.02)
     assert tex.Status == "ok" and tex.Valid and tex.FeatureCount == pattern.Count
     points, normals, faces, face_ids = texture_feature.pattern_input(tex)
@@ -161,7 +163,7 @@ def test_the_child_builds_exactly_what_the_in_process_build_makes(seal_doc):
     assert child.report["volume"]["expected"] == pytest.approx(here.report["volume"]["expected"],
                                                                rel=1e-13)
     # a second recompute (pattern changed) runs the child again
-    pattern.Pitch = 0.8
+    pattern.Pitch = 1.2
     doc.recompute()
     assert tex.Status == "ok" and tex.FeatureCount == pattern.Count < len(points)
 
@@ -170,6 +172,8 @@ def test_a_prebuilt_result_is_used_only_for_the_same_inputs(seal_doc):
     """The task panel builds before the recompute (so its Cancel can be clicked); the
     recompute takes that result only while the inputs are the ones it was built for."""
     doc, _, pattern = seal_doc
+    pattern.Pitch = 0.8                 # a few hundred features: which result, not the count
+    doc.recompute()
     tex = texture_feature.create(pattern, feature="sphere", diameter=0.2, depth=0.01)
     tex.Proxy.prebuild(tex)
     built = tex.Proxy.prebuilt[1]
