@@ -763,15 +763,24 @@ def _end_to_end_with_memory(args):
     out = tempfile.mkdtemp(prefix="mp_bench_call_")
     cmd = [sys.executable, "-m", "freecad_micropattern", "pattern"] + args + [
         "--out", os.path.join(out, "g.csv"), "--quiet"]
-    t = time.perf_counter()
-    proc = subprocess.Popen(cmd, cwd=ROOT)
-    _, status, usage = os.wait4(proc.pid, 0)
-    dt = time.perf_counter() - t
-    proc.returncode = os.waitstatus_to_exitcode(status)
-    if proc.returncode:
-        raise RuntimeError("%s exited %d" % (" ".join(cmd), proc.returncode))
+    # A small launcher forks the run: Linux keeps a process's peak resident size across
+    # exec, so a run forked from this bench (gigabytes of meshes by now) would report the
+    # bench's own size as its peak (2.3 GB where the run alone peaks at 1.5).
+    launcher = ("import os, sys, time\n"
+                "t = time.perf_counter()\n"
+                "pid = os.fork()\n"
+                "if pid == 0:\n"
+                "    os.execv(sys.argv[1], sys.argv[1:])\n"
+                "_, status, usage = os.wait4(pid, 0)\n"
+                "print(os.waitstatus_to_exitcode(status), time.perf_counter() - t,"
+                " usage.ru_maxrss)\n")
+    done = subprocess.run([sys.executable, "-c", launcher] + cmd, cwd=ROOT, check=True,
+                          stdout=subprocess.PIPE, text=True)
+    code, dt, peak_kb = done.stdout.split()
+    if int(code):
+        raise RuntimeError("%s exited %s" % (" ".join(cmd), code))
     with open(os.path.join(out, "g.json")) as fh:
-        return dt, usage.ru_maxrss / 1024.0, json.load(fh)
+        return float(dt), float(peak_kb) / 1024.0, json.load(fh)
 
 
 def bench_whole_call(quick=False):
@@ -793,11 +802,19 @@ def bench_whole_call(quick=False):
         t_sc, _ = best_of(lambda: pattern(raw, sc, quality=False), 1 if pitch < 0.5 else 3)
         t_scq, res_q = best_of(lambda: pattern(raw, sc), 1)
         t_def, res = best_of(lambda: pattern(raw, Settings(pitch=pitch)), 1)
+        # the same call with the distance solved by the vectorised numpy passes (the solver
+        # before the compiled march, and the one used where numba cannot be imported)
+        os.environ["MICROPATTERN_SOLVER"] = "vectorised"
+        try:
+            t_vec, res_vec = best_of(lambda: pattern(raw, Settings(pitch=pitch)), 1)
+        finally:
+            del os.environ["MICROPATTERN_SOLVER"]
         rows.append(dict(triangles=raw.n_triangles, pitch=pitch, planes=len(levels),
                          cs=t_cs, sc=t_sc, sc_quality=res_q.timings["quality"],
                          sc_engine=t_scq - res_q.timings["quality"], default=t_def,
                          default_timings=res.timings, default_points=res.count,
                          default_method=res.info.get("method"), prep=t_prep, prep_vn=t_vn,
+                         vectorised=t_vec, same_points=bool(res_vec.count == res.count),
                          candidates=len(res.info.get("candidates") or [])))
         print("whole call: %d triangles d=%g: crossSections %.2f s, slicing-chain %.2f s "
               "(%.1fx), default %.2f s (%.2fx), prep %.2f s (+ vertex normals %.2f s)"
@@ -823,6 +840,11 @@ def bench_whole_call(quick=False):
         md.append("| | | default (%s, %d candidates tried), with quality: %d points; %s | %.2f "
                   "| %s | %s |" % (r["default_method"], r["candidates"], r["default_points"],
                                    stages, r["default"], target, verdict(met)))
+        md.append("| | | the same default call, the distance by the vectorised numpy solver (before "
+                  "the compiled march; where numba is missing) | %.2f | %s | |" % (
+                      r["vectorised"], "compiled march %.1f× faster%s" % (
+                          r["vectorised"] / r["default"],
+                          "" if r["same_points"] else " (point counts differ)")))
         md.append("| | | slicing-chain, no quality | %.2f | %s | %s |" % (
             r["sc"], "≥ 10× crossSections (%.1f×)" % (r["cs"] / r["sc"]) if big else "< 0.15 s",
             verdict(r["cs"] / r["sc"] >= 10 if big else r["sc"] < 0.15)))
