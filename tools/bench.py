@@ -840,8 +840,8 @@ def bench_whole_call(quick=False):
         md.append("| | | default (%s, %d candidates tried), with quality: %d points; %s | %.2f "
                   "| %s | %s |" % (r["default_method"], r["candidates"], r["default_points"],
                                    stages, r["default"], target, verdict(met)))
-        md.append("| | | the same default call, the distance by the vectorised numpy solver (before "
-                  "the compiled march; where numba is missing) | %.2f | %s | |" % (
+        md.append("| | | the same default call, the distance by the vectorised numpy solver "
+                  "(before the compiled march; where numba is missing) | %.2f | %s | |" % (
                       r["vectorised"], "compiled march %.1f× faster%s" % (
                           r["vectorised"] / r["default"],
                           "" if r["same_points"] else " (point counts differ)")))
