@@ -205,6 +205,18 @@ def compiled_solver():
     return marching.available() and os.environ.get("MICROPATTERN_SOLVER") != "vectorised"
 
 
+def march_geometry(mesh, cache=None):
+    """The corner-slot geometry the march reads (an ``_Updater``), made once per mesh and
+    kept in ``cache`` (a dict kept for this mesh) when given."""
+    key = ("march geometry", mesh.n_vertices, mesh.n_triangles)
+    upd = cache.get(key) if cache is not None else None
+    if upd is None:
+        upd = _Updater(mesh)
+        if cache is not None:
+            cache[key] = upd
+    return upd
+
+
 def distance_from_seeds(mesh, seeds, seed_values=None, cache=None):
     """Surface distance (mm) from seed vertices: the discrete eikonal solution, by the
     compiled fast march when numba is there, else by the vectorised band passes.
@@ -216,12 +228,7 @@ def distance_from_seeds(mesh, seeds, seed_values=None, cache=None):
     seeds = np.asarray(seeds, dtype=np.int64)
     values = np.zeros(len(seeds)) if seed_values is None else np.asarray(seed_values, float)
     if compiled_solver():
-        key = ("march geometry", mesh.n_vertices, mesh.n_triangles)
-        upd = cache.get(key) if cache is not None else None
-        if upd is None:
-            upd = _Updater(mesh)
-            if cache is not None:
-                cache[key] = upd
+        upd = march_geometry(mesh, cache)
         phi = np.full(mesh.n_vertices, np.inf)
         phi[seeds] = values
         fixed = np.zeros(mesh.n_vertices, dtype=bool)

@@ -452,13 +452,13 @@ CANDIDATE_THREADS = 2
 
 def _shared_first(topology, settings, tried, cache):
     """Make what every geodesic candidate reads before they run side by side: the refined
-    copy of the mesh (one, not one per thread)."""
+    copy of the mesh and the march's corner geometry on it (one each, not one per thread)."""
     from . import surface_rows
 
     for meth, u in tried:
         if meth == "geodesic":
-            surface_rows.shared_copy(topology, u, settings.seed,
-                                     refine_length(topology, settings), cache)
+            surface_rows.prepare_march(topology, u, settings.seed,
+                                       refine_length(topology, settings), cache)
             return
 
 

@@ -25,7 +25,7 @@ reported in ``info["farthest_point"]``.
 import numpy as np
 
 from . import chains as chains_mod
-from . import layouts, levelset
+from . import geodesic, layouts, levelset
 from .geodesic import distance_from_seeds
 from .layouts import anchor_plane
 from .samples import Samples, drop_near_boundary, samples_from_placed
@@ -132,6 +132,15 @@ def shared_copy(topology, direction, seed, refine_length, cache=None):
     distance from the seed line is linear on any triangulation)."""
     flat = seed == "plane" and _in_plane(topology, direction) is not None
     return refined(topology, refine_length, cache) if refine_length and not flat else None
+
+
+def prepare_march(topology, direction, seed, refine_length, cache):
+    """Make, in ``cache``, the refined copy and the march geometry of the mesh the rows along
+    ``direction`` are found on (nothing for one plane: its distance is not marched)."""
+    fine = shared_copy(topology, direction, seed, refine_length, cache)
+    work = fine[0] if fine is not None else topology
+    if geodesic.compiled_solver() and _plane(work) is None and work.mesh.n_triangles:
+        geodesic.march_geometry(work.mesh, _mesh_cache(cache, work))
 
 
 #: A refined copy has at most this many triangles, or twice the input's.
