@@ -430,20 +430,38 @@ def _choose(topology, settings, area, layout_q, cache, tell):
             results = list(pool.map(evaluate, tried))
     else:
         results = [evaluate(c) for c in tried]
-    best = None
     candidates = []
     for (meth, u), (samples, measured) in zip(tried, results):
         q = measured[0]
-        score = direction_score(q)
         candidates.append({"method": meth,
                            "direction": None if u is None else [float(c) for c in u],
                            "pitch_mm": d_eval, "points": int(len(samples.points)),
                            "coverage": q["coverage"], "within5": q["within5"],
-                           "holes": q["holes"], "crowded": q["crowded"], "score": score})
-        if best is None or score > best[0]:
-            best = (score, meth, u, samples if d_eval == settings.pitch else None,
-                    measured if d_eval == settings.pitch else None)
+                           "holes": q["holes"], "crowded": q["crowded"],
+                           "score": direction_score(q)})
+    i = _winner(candidates)
+    meth, u = tried[i]
+    samples, measured = results[i]
+    best = (candidates[i]["score"], meth, u, samples if d_eval == settings.pitch else None,
+            measured if d_eval == settings.pitch else None)
     return best, candidates
+
+
+#: Candidates scoring within this share of the best are a tie ...
+SCORE_TIE = 0.01
+
+
+def _winner(candidates):
+    """Index of the chosen candidate: the highest score, except that among the candidates
+    within ``SCORE_TIE`` of it the one leaving the least surface in holes wins (the highest
+    score among those).  Scores that close differ with the tessellation: a filleted plate's
+    two best directions were 0.24 % apart as built and 0.8 % the other way round turned by
+    23.7° on OpenCASCADE 7.8, and the pattern changed with the turn; the holes told them
+    apart both times (0.05 % against 0.24 %)."""
+    top = max(c["score"] for c in candidates)
+    ties = [i for i, c in enumerate(candidates) if c["score"] >= (1.0 - SCORE_TIE) * top]
+    return min(ties, key=lambda i: (round(candidates[i]["holes"] or 0.0, 4),
+                                    -candidates[i]["score"], i))
 
 
 #: Candidates evaluated at once (threads; never more than the machine's cores).
