@@ -5,10 +5,12 @@ hands out the vertex with the smallest tentative distance; every triangle around
 updates its two other corners with the same planar triangle update as the vectorised
 solver (Kimmel & Sethian 1998, falling back to the two edge paths); a corner that
 improves by more than ``tol`` goes back on the heap, even one handed out before (on
-obtuse triangles the front can overtake itself).  It stops when the heap is empty, so
-every corner's update has been evaluated with its triangle's final values: the result is
-the fixed point the vectorised Jacobi sweeps converge to (within ``tol`` mm), in
-O(n log n) compiled steps instead of thousands of passes driven from Python.
+obtuse triangles the front can overtake itself).  Around slivers that re-visiting can go on
+and on in tiny steps, so a vertex is handed out at most ``MAX_VISITS`` times; work-list
+Gauss-Seidel rounds (``_settle``: every vertex once, then only those whose neighbour
+changed) finish from there.  The result is the fixed point the vectorised Jacobi sweeps
+converge to (within ``tol`` mm of an update), in about n log n compiled steps on ordinary
+meshes instead of thousands of passes driven from Python.
 
 numba is optional: :func:`available` is False when it cannot be imported (an older
 FreeCAD bundle), and :mod:`.geodesic` then keeps its vectorised solver.  Compiled code

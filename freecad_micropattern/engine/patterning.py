@@ -453,15 +453,22 @@ SCORE_TIE = 0.01
 
 def _winner(candidates):
     """Index of the chosen candidate: the highest score, except that among the candidates
-    within ``SCORE_TIE`` of it the one leaving the least surface in holes wins (the highest
-    score among those).  Scores that close differ with the tessellation: a filleted plate's
-    two best directions were 0.24 % apart as built and 0.8 % the other way round turned by
-    23.7° on OpenCASCADE 7.8, and the pattern changed with the turn; the holes told them
-    apart both times (0.05 % against 0.24 %)."""
+    within ``SCORE_TIE`` of it the one leaving the least surface in holes (counted in steps
+    of ``HOLES_STEP``) wins, the highest score among those.  Scores that close differ with
+    the tessellation: a filleted plate's two best directions were 0.24 % apart as built and
+    0.8 % the other way round turned by 23.7° on OpenCASCADE 7.8, and the pattern changed
+    with the turn; the holes told them apart both times (0.05 % against 0.24 %).  Holes
+    closer than a step are no reason to give up points (the seal ring's 0.018 % against
+    0.004 % would have cost 11 of 2 431)."""
     top = max(c["score"] for c in candidates)
     ties = [i for i, c in enumerate(candidates) if c["score"] >= (1.0 - SCORE_TIE) * top]
-    return min(ties, key=lambda i: (round(candidates[i]["holes"] or 0.0, 4),
+    return min(ties, key=lambda i: (round((candidates[i]["holes"] or 0.0) / HOLES_STEP),
                                     -candidates[i]["score"], i))
+
+
+#: ... and their holes are compared in steps of this share of the surface (the holes
+#: target is 0.5 %).
+HOLES_STEP = 0.001
 
 
 #: Candidates evaluated at once (threads; never more than the machine's cores).
