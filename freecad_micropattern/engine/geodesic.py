@@ -89,9 +89,9 @@ class _Updater:
         self.starts = np.flatnonzero(np.r_[True, self.sorted_target[1:] != self.sorted_target[:-1]])
         self.vertices = self.sorted_target[self.starts]
         self.n = mesh.n_vertices
-        self.slot_starts = np.zeros(self.n + 1, dtype=np.int64)   # CSR of slots by vertex
+        # CSR of the corner slots by vertex for the march: self.order[slot_starts[v]:...[v+1]]
+        self.slot_starts = np.zeros(self.n + 1, dtype=np.int64)
         np.cumsum(np.bincount(self.target, minlength=self.n), out=self.slot_starts[1:])
-        self.slots = order.astype(np.int64)
 
     def candidates(self, phi, sel=None):
         """(k,) candidate distances for the corner slots ``sel`` (all if None)."""

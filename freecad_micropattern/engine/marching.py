@@ -191,9 +191,9 @@ def march(upd, phi, fixed, tol, max_visits=MAX_VISITS, max_rounds=MAX_ROUNDS):
     if _nb is None:
         raise RuntimeError("numba is not available")
     geometry = (upd.E, upd.W, upd.WW, upd.X, upd.wa, upd.wb)
-    pops, capped = _march(phi, fixed, upd.slot_starts, upd.slots, upd.target, upd.a, upd.b,
+    pops, capped = _march(phi, fixed, upd.slot_starts, upd.order, upd.target, upd.a, upd.b,
                           *geometry, float(tol), int(max_visits))
-    rounds, left = _settle(phi, fixed, upd.slot_starts, upd.slots, upd.a, upd.b, *geometry,
+    rounds, left = _settle(phi, fixed, upd.slot_starts, upd.order, upd.a, upd.b, *geometry,
                            float(tol), int(max_rounds))
     return {"vertices_handed_out": int(pops), "vertices_at_visit_limit": int(capped),
             "settling_rounds": int(rounds), "unsettled_vertices": int(left)}
