@@ -177,7 +177,7 @@ class MicroPatternFeatureTest(unittest.TestCase):
         obj.Pitch = 2 * PITCH
         self.doc.recompute()
         self.assertLess(obj.Count, count / 2.5)
-        self.assertAlmostEqual(obj.PitchUsed, 2 * PITCH)
+        self.assertAlmostEqual(obj.PitchUsed.Value, 2 * PITCH)
 
     def test_a_broken_recompute_empties_the_results_without_a_traceback(self):
         obj = self.make()
@@ -346,6 +346,85 @@ class MicroPatternFeatureTest(unittest.TestCase):
         self.assertEqual(proc.returncode, 0, proc.stderr.decode("utf-8", "replace"))
         with open(ours, "rb") as a, open(theirs, "rb") as b:
             self.assertEqual(a.read(), b.read())
+
+    def test_results_have_units_and_off_settings_are_hidden(self):
+        """The property editor shows "Area 1 806 mm²", "Coverage Percent 98.9" (the panel's
+        figure), and no "Margin 0.00 mm" for a margin that is off (pitch / 2)."""
+        obj = self.make(method="slicing-chain", direction="x", pitch=1.0)
+        self.assertEqual(str(obj.Area.Unit), str(FreeCAD.Units.Area))
+        self.assertAlmostEqual(obj.Area.Value, self.box.Shape.Faces[5].Area
+                               + self.cyl.Shape.Faces[0].Area, delta=1e-3 * obj.Area.Value)
+        self.assertEqual(str(obj.PitchUsed.Unit), str(FreeCAD.Units.Length))
+        self.assertEqual(str(obj.NormalErrorMax.Unit), str(FreeCAD.Units.Angle))
+        for name in ("Coverage", "Within5", "Crowded", "Holes"):
+            self.assertAlmostEqual(getattr(obj, name + "Percent"), 100.0 * getattr(obj, name),
+                                   places=9)
+            self.assertIn("Hidden", obj.getEditorMode(name))         # the fraction, for scripts
+            self.assertNotIn("Hidden", obj.getEditorMode(name + "Percent"))
+        self.assertGreater(obj.CoveragePercent, 50.0)
+        self.assertFalse(obj.UseMargin)
+        self.assertIn("Hidden", obj.getEditorMode("Margin"))
+        self.assertIn("Hidden", obj.getEditorMode("MaxA"))
+        self.assertIn("Hidden", obj.getEditorMode("GcodeFeed"))
+        obj.UseMargin = True
+        self.assertNotIn("Hidden", obj.getEditorMode("Margin"))
+        obj.UseGcodeFeed = True
+        self.assertNotIn("Hidden", obj.getEditorMode("GcodeFeed"))
+        path = os.path.join(self.tmp, "units.FCStd")
+        self.doc.saveAs(path)
+        name = obj.Name
+        FreeCAD.closeDocument(self.doc.Name)
+        self.doc = FreeCAD.openDocument(path)
+        again = self.doc.getObject(name)
+        self.assertNotIn("Hidden", again.getEditorMode("Margin"))
+        self.assertIn("Hidden", again.getEditorMode("MaxA"))
+        self.assertIn("Hidden", again.getEditorMode("Coverage"))
+
+    def test_gcode_properties_are_the_cli_flags(self):
+        """The feature's G-code group drills as the command line's flags do, byte for byte;
+        editing it does not recompute the pattern; a value the CLI refuses is refused."""
+        from freecad_micropattern.cad import gcode_properties as gp
+        obj = self.make(method="slicing-chain", direction="x", pitch=2.0)
+        self.assertEqual(gp.program_of(obj), gp.DEFAULT_PROGRAM)
+        self.assertEqual(obj.getGroupOfProperty("GcodeCycle"), "G-code")
+        gp.apply_fields(obj, {"gcode_order": "zigzag", "gcode_cycle": "G83",
+                              "gcode_depth": 0.02, "gcode_clearance": 0.5, "gcode_feed": 120.0,
+                              "gcode_peck": 0.1, "gcode_tool": 3, "gcode_spindle": 24000.0,
+                              "gcode_dialect": "linuxcnc-tcp"})
+        self.assertNotIn("Touched", obj.State)         # a program option, not a pattern one
+        self.assertTrue(obj.UseGcodeFeed)
+        self.assertFalse(obj.UseGcodeDwell)
+        path = os.path.join(self.tmp, "parts.FCStd")
+        self.doc.saveAs(path)
+        ours = os.path.join(self.tmp, "feature.ngc")
+        feature.write_gcode(obj, ours)
+        theirs = os.path.join(self.tmp, "cli.ngc")
+        args = command_line(obj, path, os.path.join(self.tmp, "cli.csv"), gcode=theirs)
+        for flag in ("--cycle=G83", "--feed=120.0", "--order=zigzag", "--tool=3",
+                     "--dialect=linuxcnc-tcp"):
+            self.assertIn(flag, args)
+        self.assertFalse(any(a.startswith("--dwell") for a in args), args)
+        proc = run_cli(args + ["--quiet"])
+        self.assertEqual(proc.returncode, 0, proc.stderr.decode("utf-8", "replace"))
+        with open(ours, "rb") as a, open(theirs, "rb") as b:
+            mine, cli = a.read(), b.read()
+        self.assertIn(b"G83", mine)
+        self.assertIn(b"F120", mine)
+        self.assertIn(b"T3", mine)
+        self.assertEqual(mine, cli)
+        # reopened, the properties are the same
+        name = obj.Name
+        FreeCAD.closeDocument(self.doc.Name)
+        self.doc = FreeCAD.openDocument(path)
+        reopened = self.doc.getObject(name)
+        self.assertEqual(gp.program_of(reopened)["gcode_options"]["cycle"], "G83")
+        # G83 with a zero peck is refused by name, as the command line refuses it
+        reopened.GcodePeck = 0.0
+        with self.assertRaisesRegex(MicroPatternError, "peck"):
+            feature.write_gcode(reopened, os.path.join(self.tmp, "bad.ngc"))
+        self.assertFalse(os.path.exists(os.path.join(self.tmp, "bad.ngc")))
+        with self.assertRaisesRegex(MicroPatternError, "head|3\\+2|dialect"):
+            gp.check_program(dict(gp.DEFAULT_PROGRAM), "head-bc")
 
 
 if __name__ == "__main__":  # pragma: no cover - FreeCAD's runner imports it

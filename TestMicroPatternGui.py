@@ -249,6 +249,28 @@ class MicroPatternGuiTest(unittest.TestCase):
         self.assertEqual([k for k, _ in State.watchdog.seen][-1:], ["file"])
         with open(panel_csv, "rb") as a, open(clicked_csv, "rb") as b:
             self.assertEqual(a.read(), b.read())
+        # The G-code box: what Export G-code drills, typed key by key and checked as the
+        # command line checks it (the command line's defaults were the only program before).
+        g = panel.gcode_fields
+        testing.choose_by_keys(g["gcode_cycle"].editor, "G83")
+        self.assertEqual(g["gcode_cycle"].value(), "G83")
+        testing.click(g["gcode_peck"].use)
+        self.assertTrue(g["gcode_peck"].used())
+        testing.press_keys(g["gcode_peck"].editor, "0 mm")
+        self.assertIn("peck", panel.gcode_status.text())            # G83 needs a peck
+        State.watchdog.expect("message", testing.QtGui.QMessageBox.Ok)
+        self.assertIsNone(panel.export_gcode(os.path.join(State.tmp, "refused.ngc")))
+        self.assertFalse(os.path.exists(os.path.join(State.tmp, "refused.ngc")))
+        testing.press_keys(g["gcode_peck"].editor, "10 µm")
+        self.assertAlmostEqual(g["gcode_peck"].value(), 0.01, places=12)
+        testing.press_keys(g["gcode_depth"].editor, "20 µm")
+        self.assertAlmostEqual(g["gcode_depth"].value(), 0.02, places=12)
+        testing.click(g["gcode_feed"].use)
+        testing.press_keys(g["gcode_feed"].editor, "150")
+        self.assertEqual(g["gcode_feed"].value(), 150.0)
+        testing.choose_by_keys(g["gcode_order"].editor, "zigzag")
+        self.assertEqual(g["gcode_order"].value(), "zigzag")
+        self.assertEqual(panel.gcode_status.text(), "")
         panel_ngc, clicked_ngc = (os.path.join(State.tmp, n) for n in ("panel.ngc", "click.ngc"))
         self.assertEqual(panel.export_gcode(panel_ngc), panel_ngc)
         State.watchdog.expect("file", clicked_ngc)
@@ -306,6 +328,18 @@ class MicroPatternGuiTest(unittest.TestCase):
         feature.write_csv(obj, feature_csv)
         with open(panel_csv, "rb") as a, open(feature_csv, "rb") as b:
             self.assertEqual(a.read(), b.read())
+        # OK stored the G-code box in the feature: its program is the panel's, byte for byte
+        # (tests/TestMicroPattern checks the feature's against the command line's flags)
+        self.assertEqual((obj.GcodeCycle, obj.GcodeOrder), ("G83", "zigzag"))
+        self.assertAlmostEqual(obj.GcodeDepth.Value, 0.02, places=12)
+        self.assertTrue(obj.UseGcodeFeed and obj.UseGcodePeck and not obj.UseGcodeDwell)
+        feature_ngc = os.path.join(State.tmp, "feature.ngc")
+        feature.write_gcode(obj, feature_ngc, title="pattern")
+        with open(panel_ngc, "rb") as a, open(feature_ngc, "rb") as b:
+            mine = a.read()
+            self.assertIn(b"G83", mine)
+            self.assertIn(b"F150", mine)
+            self.assertEqual(mine, b.read())
 
     def test_03_recompute_after_the_radius_changes(self):
         doc, obj = State.doc, State.pattern

@@ -51,11 +51,19 @@ def test_headless_document_opens_and_recomputes_unchanged(tmp_path):
         assert type(pat.Proxy).__name__ == "MicroPatternFeature"
         assert type(tex.Proxy).__name__ == "MicroPatternTextureFeature"
         assert saved["pattern"] == (60, 60) and saved["cyl"] == (100, 100)
+        # 0.1.0 stored the area and the pitch used as plain floats: now quantities, same values
+        assert pat.getTypeIdOfProperty("Area") == "App::PropertyArea"
+        assert pat.getTypeIdOfProperty("PitchUsed") == "App::PropertyLength"
+        assert pat.Area.Value > 0 and str(pat.Area.Unit) == str(FreeCAD.Units.Area)
+        assert "CoveragePercent" in pat.PropertiesList and "GcodeCycle" in pat.PropertiesList
+        area = pat.Area.Value
         for obj in (pat, cyl, tex):
             obj.touch()
         doc.recompute()
         assert (pat.Count, cyl.Count) == (60, 100)
         assert abs(pat.Coverage - 1.0) < 1e-12
+        assert abs(pat.CoveragePercent - 100.0) < 1e-9
+        assert abs(pat.Area.Value - area) < 1e-9 * area
         assert tex.Status == "ok" and tex.Shape.isValid()
         assert abs(tex.Shape.Volume - saved["volume"]) < 1e-9 * saved["volume"]
         assert [o for o in doc.Objects if "Invalid" in o.State] == []

@@ -10,19 +10,23 @@ shipped package; import it as ``tools.feature_cli`` with the repository on
 
 import dataclasses
 
+from freecad_micropattern.cli.arguments import GCODE_FLAG
 from freecad_micropattern.engine import machine_export
+from freecad_micropattern.cad.gcode_properties import program_of
 from freecad_micropattern.cad.face_links import face_spec
 from freecad_micropattern.cad.feature_properties import (SETTING_PROPERTIES, machine_values,
                                                          settings_values)
 from freecad_micropattern.engine.settings import FIELDS
 
 
-def command_line(obj, input_path="part.FCStd", out=None):
+def command_line(obj, input_path="part.FCStd", out=None, gcode=None):
     """The command line that patterns the same faces with the same settings.
 
     Returns a list of arguments for ``python3 -m freecad_micropattern``
     (``pattern INPUT --faces ... --pitch=0.35 ...``): the same CSV as the
-    feature's export when INPUT is the saved document.
+    feature's export when INPUT is the saved document; with ``gcode`` (a path)
+    also ``--gcode`` and the feature's G-code properties as flags, the same program
+    as the feature's G-code export.
     """
     args = ["pattern", str(input_path), "--faces", face_spec(obj.Faces)]
     values = settings_values(obj)
@@ -49,4 +53,15 @@ def command_line(obj, input_path="part.FCStd", out=None):
         args.append("--no-header")
     if out:
         args += ["--out", str(out)]
+    if gcode:
+        args += ["--gcode", str(gcode)] + gcode_flags(program_of(obj))
     return args
+
+
+def gcode_flags(program):
+    """The command line's flags of a G-code program dict (:mod:`cad.gcode_properties`)."""
+    flags = ["--order=%s" % program["order"], "--tolerance=%r" % float(program["tolerance"])]
+    for option, value in sorted(program["gcode_options"].items()):
+        flags.append("%s=%s" % (GCODE_FLAG[option], repr(value) if isinstance(value, float)
+                                else value))
+    return flags

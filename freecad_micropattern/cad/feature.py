@@ -37,13 +37,19 @@ from .face_links import face_spec, global_shape, normalise_links, resolve_faces 
 from .feature_properties import (TYPE, BY_FIELD, MACHINE_PROPERTIES, RENAMES,  # noqa: F401
                                  RESULT_PROPERTIES, SETTING_PROPERTIES, SettingProperty,
                                  add_properties, apply_machine, apply_settings, machine_values,
-                                 settings_from_object, settings_values)
+                                 settings_from_object, settings_values, FRACTIONS,
+                                 show_used_values)
+from .gcode_properties import GCODE_PROPERTIES, show_used_options
 from .feature_export import report_of, write_csv, write_gcode  # noqa: F401
 from .freecad_env import import_freecad
 from .proxy_state import ProxyState
 from .solve import compute, no_points_message, pattern_and_solve  # noqa: F401
 
 FreeCAD, Part, Mesh, MeshPart = import_freecad()
+
+#: The ``Use...`` Bools that show or hide their value in the property editor.
+USE_PROPERTIES = frozenset(p.use_name for p in SETTING_PROPERTIES + list(GCODE_PROPERTIES)
+                           if p.use_name)
 
 #: Version of the property set; :meth:`MicroPatternFeature.onDocumentRestored` upgrades older ones.
 VERSION = 1
@@ -159,6 +165,9 @@ class MicroPatternFeature(ProxyState):
         self.Version = VERSION
 
     def onChanged(self, obj, prop):
+        if prop.startswith("Use") and prop in USE_PROPERTIES:
+            show_used_values(obj)
+            show_used_options(obj)
         # Undo, redo and restore set the results without execute: drop the copies.
         if prop in ("Points", "Normals", "UnreachableIndices", "Spacing", "HoleSamples") and \
                 not getattr(self, "_storing", False):
@@ -223,10 +232,10 @@ class MicroPatternFeature(ProxyState):
         finally:
             self._storing = False
         obj.Unreachable = int(np.count_nonzero(~reachable))
-        obj.Coverage = figure("coverage")
-        obj.Within5 = figure("within5")
-        obj.Crowded = figure("crowded")
-        obj.Holes = figure("holes")
+        for name in FRACTIONS:             # Coverage = CoveragePercent / 100 ...
+            value = figure(name.lower())
+            setattr(obj, name, value)
+            setattr(obj, name + "Percent", 100.0 * value)
         obj.DeviationMax = figure("deviation_max")
         obj.NormalErrorMax = figure("normal_error_max_deg")
         obj.Area = float(result.tessellation.get("area_mm2") or 0.0)
@@ -260,8 +269,8 @@ class MicroPatternFeature(ProxyState):
         finally:
             self._storing = False
         obj.Unreachable = 0
-        for name in ("Coverage", "Within5", "Crowded", "Holes", "DeviationMax", "NormalErrorMax",
-                     "ComputeTime"):
+        for name in FRACTIONS + tuple(n + "Percent" for n in FRACTIONS) + (
+                "DeviationMax", "NormalErrorMax", "ComputeTime"):
             setattr(obj, name, 0.0)
         try:
             obj.FaceSpec = face_spec(obj.Faces)

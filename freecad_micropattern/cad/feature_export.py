@@ -12,6 +12,7 @@ from ..engine.errors import MicroPatternError
 from ..engine.report import pattern_report
 from ..engine.writers import write_json
 from .feature_properties import TYPE, machine_values, settings_values
+from .gcode_properties import program_of
 
 
 def _export_input(obj):
@@ -60,10 +61,15 @@ def report_of(obj, output, csv_path=None, report_path=None):
                           deflection_used_mm=float(obj.DeflectionUsed), status=obj.Status)
 
 
-def write_gcode(obj, path, title=None):
-    """Write a G-code program of the feature (the command line's ``--machine P --gcode``)."""
+def write_gcode(obj, path, title=None, program=None):
+    """Write a G-code program of the feature: the command line's ``--machine P --gcode``
+    with the feature's G-code properties as its G-code options (or ``program``: a dict
+    of ``order``, ``tolerance``, ``gcode_options``; see :mod:`.gcode_properties`)."""
     points, normals, m = _export_input(obj)
     if title is None:
         title = os.path.basename(obj.Document.FileName) if obj.Document.FileName else obj.Label
+    if program is None:
+        program = program_of(obj)
     return machine_export.write_gcode(path, points, normals, m["max_a"], m["signs"],
-                                      m["offset"], m["profile"], obj.Proxy.rows(obj), title)
+                                      m["offset"], m["profile"], obj.Proxy.rows(obj), title,
+                                      **program)

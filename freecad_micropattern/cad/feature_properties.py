@@ -124,15 +124,25 @@ RESULT_PROPERTIES = (
         "App::Property", "unit normal at each point")),
     ("Count", "App::PropertyInteger", QT_TRANSLATE_NOOP(
         "App::Property", "number of points")),
-    ("Coverage", "App::PropertyFloat", QT_TRANSLATE_NOOP(
+    ("CoveragePercent", "App::PropertyFloat", QT_TRANSLATE_NOOP(
         "App::Property", "points × cell area / area (cell d², hex √3/2·d²): points obtained "
-                         "against an ideal lattice of the layout, about 1 when perfect (0-1)")),
+                         "against an ideal lattice of the layout, about 100 when perfect, in "
+                         "either layout [%]")),
+    ("Within5Percent", "App::PropertyFloat", QT_TRANSLATE_NOOP(
+        "App::Property", "share of points whose nearest neighbour is within ±5 % of d [%]")),
+    ("CrowdedPercent", "App::PropertyFloat", QT_TRANSLATE_NOOP(
+        "App::Property", "share of points whose nearest neighbour is closer than 0.9 d [%]")),
+    ("HolesPercent", "App::PropertyFloat", QT_TRANSLATE_NOOP(
+        "App::Property", "share of the interior farther than 0.8 d from every point [%]")),
+    # the same four as fractions 0-1, as the JSON report has them (hidden: for scripts)
+    ("Coverage", "App::PropertyFloat", QT_TRANSLATE_NOOP(
+        "App::Property", "CoveragePercent / 100")),
     ("Within5", "App::PropertyFloat", QT_TRANSLATE_NOOP(
-        "App::Property", "share of points whose nearest neighbour is within ±5 % of d")),
+        "App::Property", "Within5Percent / 100")),
     ("Crowded", "App::PropertyFloat", QT_TRANSLATE_NOOP(
-        "App::Property", "share of points whose nearest neighbour is closer than 0.9 d")),
+        "App::Property", "CrowdedPercent / 100")),
     ("Holes", "App::PropertyFloat", QT_TRANSLATE_NOOP(
-        "App::Property", "share of the interior farther than 0.8 d from every point")),
+        "App::Property", "HolesPercent / 100")),
     ("Unreachable", "App::PropertyInteger", QT_TRANSLATE_NOOP(
         "App::Property", "points whose A angle exceeds the maximum A")),
     ("UnreachableIndices", "App::PropertyIntegerList", QT_TRANSLATE_NOOP(
@@ -148,18 +158,18 @@ RESULT_PROPERTIES = (
                          "counts; at most 20 000, every hole region kept) [mm]")),
     ("WorstRegion", "App::PropertyString", QT_TRANSLATE_NOOP(
         "App::Property", "the largest hole region: face, area and box along the face")),
-    ("DeviationMax", "App::PropertyFloat", QT_TRANSLATE_NOOP(
-        "App::Property", "largest distance of a point to the exact surface [mm]")),
-    ("NormalErrorMax", "App::PropertyFloat", QT_TRANSLATE_NOOP(
-        "App::Property", "largest angle between a normal and the exact one [deg]")),
-    ("Area", "App::PropertyFloat", QT_TRANSLATE_NOOP(
-        "App::Property", "total area of the faces [mm²]")),
-    ("PitchUsed", "App::PropertyFloat", QT_TRANSLATE_NOOP(
-        "App::Property", "pitch of the last run [mm]")),
+    ("DeviationMax", "App::PropertyLength", QT_TRANSLATE_NOOP(
+        "App::Property", "largest distance of a point to the exact surface")),
+    ("NormalErrorMax", "App::PropertyAngle", QT_TRANSLATE_NOOP(
+        "App::Property", "largest angle between a normal and the exact one")),
+    ("Area", "App::PropertyArea", QT_TRANSLATE_NOOP(
+        "App::Property", "total area of the faces")),
+    ("PitchUsed", "App::PropertyLength", QT_TRANSLATE_NOOP(
+        "App::Property", "pitch of the last run")),
     ("DirectionUsed", "App::PropertyVector", QT_TRANSLATE_NOOP(
         "App::Property", "slicing direction of the last run")),
-    ("DeflectionUsed", "App::PropertyFloat", QT_TRANSLATE_NOOP(
-        "App::Property", "tessellation deflection of the last run [mm]")),
+    ("DeflectionUsed", "App::PropertyLength", QT_TRANSLATE_NOOP(
+        "App::Property", "tessellation deflection of the last run")),
     ("ComputeTime", "App::PropertyFloat", QT_TRANSLATE_NOOP(
         "App::Property", "seconds the last run took")),
     ("FaceSpec", "App::PropertyString", QT_TRANSLATE_NOOP(
@@ -193,8 +203,12 @@ MACHINE_PROPERTIES = (
 )
 
 
-def _quantity_value(value):
-    return float(value.Value) if hasattr(value, "Value") else float(value)
+def quantity_value(value):
+    """A property's value as a float (a Quantity's in its internal unit: mm, mm², deg)."""
+    return float(value.Value) if hasattr(value, "Value") else float(value or 0.0)
+
+
+_quantity_value = quantity_value
 
 
 def settings_values(obj):
@@ -320,16 +334,48 @@ def add_properties(obj):
             elif name == "CsvHeader":
                 obj.CsvHeader = True
     for name, type_id, doc in RESULT_PROPERTIES:
+        if name in obj.PropertiesList and obj.getTypeIdOfProperty(name) != type_id:
+            _retype(obj, name, type_id, doc)
         if _add(obj, type_id, name, RESULTS_GROUP, doc, _READ_ONLY | _OUTPUT):
             added.append(name)
+        if name in FRACTIONS:
+            obj.setEditorMode(name, ["ReadOnly", "Hidden"])
     for name, type_id, doc in DATUM_PROPERTIES:
         if _add(obj, type_id, name, DATUM_GROUP, doc, _READ_ONLY | _OUTPUT):
             added.append(name)
+    from .gcode_properties import add_gcode_properties   # it builds on this module
+
+    added += add_gcode_properties(obj)
     if "Placement" in obj.PropertiesList:
         # the points are in the part's coordinates: moving the pattern would move what is
         # drawn but not Points, the CSV or the G-code (see MicroPatternFeature.onChanged)
         obj.setEditorMode("Placement", ["ReadOnly", "Hidden"])
+    show_used_values(obj)
     return added
+
+
+#: The results kept as fractions for scripts (hidden in the editor: the ...Percent ones show).
+FRACTIONS = ("Coverage", "Within5", "Crowded", "Holes")
+
+
+def _retype(obj, name, type_id, doc):
+    """A result property saved with another type by an older version (Area was a plain float,
+    now an area in mm²): the same value in the new type."""
+    value = getattr(obj, name)
+    obj.removeProperty(name)
+    obj.addProperty(type_id, name, RESULTS_GROUP, doc, _READ_ONLY | _OUTPUT)
+    try:
+        setattr(obj, name, float(value.Value) if hasattr(value, "Value") else float(value))
+    except (TypeError, ValueError):
+        pass
+
+
+def show_used_values(obj):
+    """Hide an optional setting's value while its ``Use...`` is off: the editor showed
+    "Margin 0.00 mm" and "Max A 0.00°" for "pitch / 2" and "no limit"."""
+    for p in SETTING_PROPERTIES:
+        if p.use_name and p.use_name in obj.PropertiesList and p.name in obj.PropertiesList:
+            obj.setEditorMode(p.name, [] if getattr(obj, p.use_name) else ["Hidden"])
 
 
 #: What an optional setting left off means (its property's tooltip, the panel's placeholder).

@@ -11,6 +11,7 @@ import os
 import typing
 
 from freecad_micropattern.engine.settings import FIELDS
+from freecad_micropattern.engine import gcode
 
 _LENGTH_UNITS = {"mm": 1.0, "um": 1e-3, "µm": 1e-3, "μm": 1e-3, "cm": 10.0, "m": 1000.0}
 _ANGLE_UNITS = {"deg": 1.0, "°": 1.0}
@@ -171,34 +172,20 @@ def common_parser():
 
 #: G-code options of the pattern command: (flag, GcodeOptions field, argparse kwargs).
 _GCODE_FLAGS = (
-    ("--dialect", "dialect", {"choices": ["linuxcnc", "linuxcnc-tcp", "tcp"],
-                              "help": "linuxcnc: pre-computed 3+2 with canned cycles (table "
-                                      "machines); linuxcnc-tcp: TCP kinematics switched on with "
-                                      "M68 E3 Q1; tcp: Fanuc-style G43.4 (default: linuxcnc)"}),
-    ("--cycle", "cycle", {"choices": ["G81", "G82", "G83", "laser"],
-                          "help": "drilling cycle, or laser shots with M64/M65 and a dwell "
-                                  "(default: G81)"}),
-    ("--drill-depth", "depth", {"type": quantity("mm"), "metavar": "MM",
-                                "help": "depth below the surface [mm] (default: 0.05)"}),
-    ("--clearance", "clearance", {"type": quantity("mm"), "metavar": "MM",
-                                  "help": "R plane above the surface [mm] (default: 1)"}),
-    ("--feed", "feed", {"type": float, "metavar": "MM/MIN",
-                        "help": "drilling feed [mm/min] (default: the profile's)"}),
-    ("--dwell", "dwell", {"type": float, "metavar": "S",
-                          "help": "dwell at the bottom / laser shot [s] (default: 0.5 for G82, "
-                                  "0.05 for laser, else 0)"}),
-    ("--peck", "peck", {"type": quantity("mm"), "metavar": "MM",
-                        "help": "G83 peck from the R plane [mm] (default: (clearance + depth)/3)"}),
-    ("--tool", "tool", {"type": int, "metavar": "N",
-                        "help": "tool and offset number (default: 1)"}),
-    ("--spindle", "spindle", {"type": float, "metavar": "RPM",
-                              "help": "spindle speed, 0 for none (default: 10000)"}),
-    ("--laser-output", "laser_output", {"type": int, "metavar": "N",
-                                        "help": "digital output of the laser (default: 0)"}),
-    ("--laser-mode", "laser_mode", {"choices": ["M64", "M62"],
-                                    "help": "M64: immediate on/off around a dwell; M62: switched "
-                                            "with the motion onto the hole (default: M64)"}),
+    ("--dialect", "dialect", {"choices": list(gcode.DIALECTS)}),
+    ("--cycle", "cycle", {"choices": list(gcode.CYCLES)}),
+    ("--drill-depth", "depth", {"type": quantity("mm"), "metavar": "MM"}),
+    ("--clearance", "clearance", {"type": quantity("mm"), "metavar": "MM"}),
+    ("--feed", "feed", {"type": float, "metavar": "MM/MIN"}),
+    ("--dwell", "dwell", {"type": float, "metavar": "S"}),
+    ("--peck", "peck", {"type": quantity("mm"), "metavar": "MM"}),
+    ("--tool", "tool", {"type": int, "metavar": "N"}),
+    ("--spindle", "spindle", {"type": float, "metavar": "RPM"}),
+    ("--laser-output", "laser_output", {"type": int, "metavar": "N"}),
+    ("--laser-mode", "laser_mode", {"choices": list(gcode.LASER_MODES)}),
 )
+#: The flag of each G-code option (``tools/feature_cli`` writes a feature's as flags).
+GCODE_FLAG = {dest: flag for flag, dest, _ in _GCODE_FLAGS}
 
 
 def add_machine_arguments(parser, group):
@@ -222,7 +209,8 @@ def add_machine_arguments(parser, group):
     gc.add_argument("--gcode", metavar="FILE.ngc", default=None,
                     help="write a program for the machine profile (mm, degrees)")
     for flag, dest, kwargs in _GCODE_FLAGS:
-        gc.add_argument(flag, dest="gcode_" + dest, default=None, **kwargs)
+        gc.add_argument(flag, dest="gcode_" + dest, default=None, help=gcode.OPTION_HELP[dest],
+                        **kwargs)
 
 
 def machine_options_of(args):

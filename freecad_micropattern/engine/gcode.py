@@ -42,12 +42,33 @@ from .gcode_post import comment as _comment
 
 #: Public names; ``round_words``, ``TCP_SWITCH`` and the number format ``_Fmt`` (the tests
 #: format numbers as the program does) live in gcode_moves / gcode_post.
-__all__ = ["CYCLES", "DIALECTS", "LASER_MODES", "TCP_SWITCH", "GcodeOptions", "Program",
+__all__ = ["CYCLES", "DIALECTS", "LASER_MODES", "OPTION_HELP", "TCP_SWITCH", "GcodeOptions",
+           "Program",
            "make_program", "round_words", "write_program", "_Fmt", "_comment"]
 
 DIALECTS = ("linuxcnc", "linuxcnc-tcp", "tcp")
 CYCLES = ("G81", "G82", "G83", "laser")
 LASER_MODES = ("M64", "M62")
+
+#: What each option a user sets does, with its default: the command line's ``--help``, the
+#: feature's property tooltips and the task panel's G-code fields all read this.
+OPTION_HELP = {
+    "dialect": "linuxcnc: pre-computed 3+2 with canned cycles (table machines); linuxcnc-tcp: "
+               "TCP kinematics switched on with M68 E3 Q1; tcp: Fanuc-style G43.4 "
+               "(default: linuxcnc)",
+    "cycle": "drilling cycle, or laser shots with M64/M65 and a dwell (default: G81)",
+    "depth": "depth below the surface [mm] (default: 0.05)",
+    "clearance": "R plane above the surface [mm] (default: 1)",
+    "feed": "drilling feed [mm/min] (default: the profile's)",
+    "dwell": "dwell at the bottom / laser shot [s] (default: 0.5 for G82, 0.05 for laser, "
+             "else 0)",
+    "peck": "G83 peck from the R plane [mm] (default: (clearance + depth)/3)",
+    "tool": "tool and offset number (default: 1)",
+    "spindle": "spindle speed, 0 for none [rpm] (default: 10000)",
+    "laser_output": "digital output of the laser, 0-63 (default: 0)",
+    "laser_mode": "M64: immediate on/off around a dwell; M62: switched with the motion onto "
+                  "the hole (default: M64)",
+}
 
 def _number(name, value, unit, positive=False, integer=False, why=""):
     """``value`` as a float checked to be a finite real number >= 0 (> 0 when ``positive``;

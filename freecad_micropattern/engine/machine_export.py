@@ -239,9 +239,11 @@ def machine_output(points: ArrayLike, normals: ArrayLike, max_tilt: Optional[flo
 
 def write_gcode(path, points: ArrayLike, normals: ArrayLike, max_tilt: Optional[float] = None,
                 signs: Sequence[float] = _ONES, offset: Sequence[float] = _ZEROS,
-                profile: Optional[str] = DEFAULT_PROFILE, rows=None, title: str = "") -> str:
-    """Write a G-code program with the command line's defaults (LinuxCNC 3+2, G81,
-    optimised order) for ``profile``.
+                profile: Optional[str] = DEFAULT_PROFILE, rows=None, title: str = "",
+                order: Optional[str] = None, tolerance: Optional[float] = None,
+                gcode_options: Optional[dict] = None) -> str:
+    """Write a G-code program for ``profile``, by default with the command line's defaults
+    (LinuxCNC 3+2, G81, optimised order).
 
     Parameters
     ----------
@@ -249,6 +251,9 @@ def write_gcode(path, points: ArrayLike, normals: ArrayLike, max_tilt: Optional[
     points, normals, max_tilt, signs, offset, profile, rows : see :func:`machine_output`.
     title : str
         The program's title comment.
+    order, tolerance, gcode_options
+        As the command line's ``--order``, ``--tolerance`` (deg) and G-code options
+        (a dict of :class:`~.gcode.GcodeOptions` fields); None: its defaults.
 
     Returns
     -------
@@ -258,7 +263,8 @@ def write_gcode(path, points: ArrayLike, normals: ArrayLike, max_tilt: Optional[
     from . import machining
 
     mjob = machining.machine_job(machine=profile or DEFAULT_PROFILE, gcode=path, signs=signs,
-                                 offset=offset)
+                                 offset=offset, order=order, tolerance=tolerance,
+                                 gcode_options=gcode_options)
     plan = machining.make_plan(np.asarray(points, dtype=np.float64).reshape(-1, 3),
                                np.asarray(normals, dtype=np.float64).reshape(-1, 3),
                                mjob.profile, mjob.order, mjob.tolerance, rows, max_tilt,

@@ -186,13 +186,28 @@ def machine_job(machine=None, order=None, tolerance=None, extended=False, gcode=
     except TypeError as exc:
         raise MicroPatternError("bad G-code option: %s" % exc) from None
     if gcode is not None:
-        if not opt.is_tcp and prof.is_head:
-            raise MicroPatternError(
-                "machine %s is a %s machine: the linuxcnc 3+2 dialect cannot drill with it; "
-                "use --dialect linuxcnc-tcp or tcp" % (prof.name, prof.topology),
-                setting="dialect")
+        check_dialect(prof, opt)
         gcode = writers.check_writable(gcode)
     return MachineJob(prof, order, tol, bool(extended), gcode, opt)
+
+
+def check_dialect(prof, options):
+    """Refuse a dialect that cannot drill on the machine ``prof`` (MicroPatternError)."""
+    if not options.is_tcp and prof.is_head:
+        raise MicroPatternError(
+            "machine %s is a %s machine: the linuxcnc 3+2 dialect cannot drill with it; "
+            "use --dialect linuxcnc-tcp or tcp" % (prof.name, prof.topology),
+            setting="dialect")
+
+
+def check_program(machine=None, order=None, tolerance=None, gcode_options=None):
+    """The checks a G-code program's options get before a file is named (the task panel's
+    G-code fields): unknown or out-of-range options and a dialect the machine cannot run
+    raise MicroPatternError naming the option, as the command line's."""
+    mjob = machine_job(machine=machine or "thesis", order=order or "optimise",
+                       tolerance=tolerance, gcode_options=gcode_options)
+    check_dialect(mjob.profile, mjob.gcode_options)
+    return mjob
 
 
 def run(mjob, points, normals, rows, max_tilt, csv_path, header=True, sidecar_path=None,

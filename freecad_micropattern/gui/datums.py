@@ -13,6 +13,7 @@ turns true with a warning, and the view shows "(stale)" after the datums' group'
 import FreeCAD
 
 from ..cad import feature
+from ..cad.feature_properties import quantity_value
 from ..engine.errors import MicroPatternError
 
 
@@ -21,7 +22,7 @@ def datum_length(obj):
     vp = getattr(getattr(obj, "ViewObject", None), "Proxy", None)
     if vp is not None and hasattr(vp, "glyph_length"):
         return float(vp.glyph_length())
-    return 1.5 * float(obj.PitchUsed or 1.0)
+    return 1.5 * (quantity_value(obj.PitchUsed) or 1.0)
 
 
 def create_datums(obj, body=None, length=None):

@@ -108,8 +108,11 @@ def export_output_csv(output, header, path=None, label="pattern"):
     return written
 
 
-def export_gcode(obj=None, path=None, job=None, label="pattern"):
-    """Ask for a file (unless ``path``) and write G-code for a feature or a preview job."""
+def export_gcode(obj=None, path=None, job=None, label="pattern", program=None):
+    """Ask for a file (unless ``path``) and write G-code for a feature or a preview job.
+
+    program: the G-code options (``cad.gcode_properties``); None: the feature's own, or the
+    command line's defaults for a job."""
     if obj is not None:
         label = obj.Label
     if path is None:
@@ -120,12 +123,12 @@ def export_gcode(obj=None, path=None, job=None, label="pattern"):
 
     def write():
         if obj is not None:
-            return feature.write_gcode(obj, path)
+            return feature.write_gcode(obj, path, program=program)
         m = job.machine
         result = job.result
         return machine_export.write_gcode(path, result.points, result.normals, m["max_a"],
                                           m["signs"], m["offset"], m["profile"], result.row,
-                                          title=label)
+                                          title=label, **(program or {}))
 
     written = _write("Export G-code", write)
     if written is None:

@@ -16,6 +16,7 @@ import FreeCADGui as Gui
 from PySide import QtGui
 
 from ..cad.feature_properties import DEFAULT_TEXT as _DEFAULT_TEXT
+from ..cad.gcode_properties import DEFAULT_TEXT as _GCODE_DEFAULT_TEXT
 from ..engine.errors import SettingsError
 from ..engine.settings import DIRECTIONS
 from .panel_base import narrow_combo
@@ -27,12 +28,18 @@ LABELS = {
     "invert_normals": "Invert normals", "cut_direction": "Cut direction",
     "deflection": "Tessellation deflection", "angular_deflection": "Angular deflection",
     "max_a": "Maximum A", "max_points": "Maximum points",
+    # the G-code box (cad.gcode_properties)
+    "gcode_order": "Order", "gcode_tolerance": "Share a setting within",
+    "gcode_dialect": "Dialect", "gcode_cycle": "Cycle", "gcode_depth": "Drill depth",
+    "gcode_clearance": "Clearance", "gcode_feed": "Feed", "gcode_dwell": "Dwell",
+    "gcode_peck": "Peck", "gcode_tool": "Tool", "gcode_spindle": "Spindle",
+    "gcode_laser_output": "Laser output", "gcode_laser_mode": "Laser mode",
 }
 #: Fields shown in the "Advanced" box.
 ADVANCED = ("seed", "dimple_diameter", "density", "placement", "cut_direction",
             "angular_deflection", "max_points")
 #: What an unchecked optional field means (the feature's tooltips say the same).
-DEFAULT_TEXT = _DEFAULT_TEXT
+DEFAULT_TEXT = dict(_DEFAULT_TEXT, **_GCODE_DEFAULT_TEXT)
 
 
 def field_label(name):
@@ -205,17 +212,23 @@ class QuantityField(Field):
 
 
 class NumberField(Field):
-    """A plain number: an int setting in a QSpinBox (1 and up), a float one in a QDoubleSpinBox."""
+    """A plain number: an int setting in a QSpinBox (1 and up), a float one in a QDoubleSpinBox;
+    a G-code option's field has its own range, decimals and unit suffix (mm/min, s, rpm)."""
 
     def make_editor(self):
+        low = getattr(self.prop, "minimum", None)
+        high = getattr(self.prop, "maximum", None)
         if self.prop.kind is int:
             box = QtGui.QSpinBox()
-            box.setRange(1, 2 ** 31 - 1)
+            box.setRange(1 if low is None else int(low), 2 ** 31 - 1 if high is None
+                         else int(high))
         else:
             box = QtGui.QDoubleSpinBox()
-            box.setDecimals(6)
-            box.setRange(-1.0e12, 1.0e12)
-            box.setSingleStep(0.01)
+            box.setDecimals(getattr(self.prop, "decimals", 6))
+            box.setRange(-1.0e12 if low is None else low, 1.0e12 if high is None else high)
+            box.setSingleStep(0.01 if low is None else 10.0 ** -min(box.decimals(), 2))
+        if self.prop.unit:
+            box.setSuffix(" " + self.prop.unit)
         box.valueChanged.connect(self.changed)
         return box
 

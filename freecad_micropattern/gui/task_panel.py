@@ -23,6 +23,7 @@ import FreeCADGui as Gui
 from PySide import QtCore, QtGui
 
 from ..cad import feature
+from ..cad import gcode_properties as gcode_props
 from ..engine import machine_export
 from ..engine.errors import MicroPatternError
 from ..engine.patterning import estimate_points
@@ -98,8 +99,9 @@ class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
         self.last_error = ""
 
         self.fields = {}
+        self.gcode_fields = {}
         self.form = [self._status_box(), self.faces_box(), self._settings_box(),
-                     self._results_box(), self._advanced_box()]
+                     self._results_box(), self._advanced_box(), self._gcode_box()]
         self._load(faces)
 
         self.debounce = QtCore.QTimer()
@@ -142,7 +144,7 @@ class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
         self.profile_box.addItems(machine_export.profile_names())
         self.profile_box.setToolTip("machine kinematics profile of the CSV (B/A angles, "
                                     "reachable points)")
-        self.profile_box.currentIndexChanged.connect(lambda *_: self.schedule())
+        self.profile_box.currentIndexChanged.connect(lambda *_: self._profile_changed())
         self.settings_layout.addRow("Machine profile", self.profile_box)
         return w
 
@@ -152,6 +154,24 @@ class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
         for p in feature.SETTING_PROPERTIES:
             if p.field in ADVANCED:
                 self._add_field(p, layout)
+        return w
+
+    def _gcode_box(self):
+        """How Export G-code drills: the command line's G-code options, checked as it checks
+        them (OK stores them in the feature's G-code properties)."""
+        w = task_box("G-code", "MicroPattern_ExportGCode.svg")
+        layout = QtGui.QVBoxLayout(w)
+        form = narrow_form()
+        for p in gcode_props.GCODE_PROPERTIES:
+            f = make_field(p, self._gcode_changed)
+            form.addRow(field_label(p.field), f.widget)
+            self.gcode_fields[p.field] = f
+        layout.addLayout(form)
+        self.gcode_status = QtGui.QLabel("")
+        self.gcode_status.setObjectName("gcode_status")
+        self.gcode_status.setWordWrap(True)
+        self.gcode_status.setStyleSheet("color: #c0392b;")
+        layout.addWidget(self.gcode_status)
         return w
 
     def _add_field(self, p, layout):
@@ -259,10 +279,24 @@ class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
                 field.write(self._placeholder(name, values))
                 field.set_value(None)
         index = self.profile_box.findText(profile)
+        self.profile_box.blockSignals(True)
         self.profile_box.setCurrentIndex(max(0, index))
+        self.profile_box.blockSignals(False)
+        self._load_gcode(gcode_props.field_values(self.obj) if self.obj is not None else
+                         {p.field: p.default for p in gcode_props.GCODE_PROPERTIES})
         for obj, subs in feature.normalise_links(links) if links else []:
             for sub in subs:
                 self._add_link(obj, sub, schedule=False)
+
+    def _load_gcode(self, values):
+        for name, field in self.gcode_fields.items():
+            value = values.get(name)
+            field.set_value(value)
+            if value is None and name == "gcode_peck":          # what the program uses
+                depth = values.get("gcode_depth") or 0.0
+                field.write(((values.get("gcode_clearance") or 0.0) + depth) / 3.0)
+                field.set_value(None)
+        self._gcode_changed()
 
     def _placeholder(self, name, values, area=None):
         """The greyed value of an unchecked field: what the run uses instead (area: mm² of
@@ -291,6 +325,32 @@ class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
 
     def read_settings(self):
         return feature.check_settings(self.read_values())
+
+    def gcode_values(self):
+        """``{field: value}`` of the G-code box (None: an option left to its default)."""
+        return {name: field.value() for name, field in self.gcode_fields.items()}
+
+    def gcode_program(self):
+        """The G-code box's program dict, checked with the chosen machine profile as the
+        command line checks it (MicroPatternError naming the option)."""
+        program = gcode_props.program_of_fields(self.gcode_values())
+        gcode_props.check_program(program, self.machine_values()["profile"])
+        return program
+
+    def _gcode_changed(self):
+        """Say at once what the command line would refuse in the G-code box."""
+        if getattr(self, "gcode_status", None) is None:
+            return
+        try:
+            self.gcode_program()
+        except MicroPatternError as exc:
+            self.gcode_status.setText(humane(str(exc)))
+            return
+        self.gcode_status.setText("")
+
+    def _profile_changed(self):
+        self._gcode_changed()
+        self.schedule()
 
     def machine_values(self):
         values = {"profile": str(self.profile_box.currentText()) or machine_export.DEFAULT_PROFILE}
@@ -477,10 +537,15 @@ class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
         return exporting.export_map(job.result, path, label)
 
     def export_gcode(self, path=None):
+        try:
+            program = self.gcode_program()
+        except MicroPatternError as exc:
+            exporting.show_error("Export G-code", "the G-code settings: %s" % humane(str(exc)))
+            return None
         job, label = self._export_job("Export G-code")
         if job is None:
             return None
-        return exporting.export_gcode(None, path, job=job, label=label)
+        return exporting.export_gcode(None, path, job=job, label=label, program=program)
 
     # -- OK (the transaction itself: TaskPanelBase.accept)
     def document(self):
@@ -499,6 +564,11 @@ class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
         except MicroPatternError as exc:
             self.report_error(str(exc))
             return False
+        try:
+            self.gcode_program()
+        except MicroPatternError as exc:
+            self.report_error("the G-code settings: %s" % exc)
+            return False
         self._inputs = (settings, links, faces, self.current_preview())
         self._before = None if self.obj is None else self._snapshot(self.obj)
         self._made = None
@@ -514,12 +584,14 @@ class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
             self._made = feature.create(links, settings, doc, view_provider=self.view_provider(),
                                         machine=self.machine_values())
             obj = self._made
+            gcode_props.apply_fields(obj, self.gcode_values())
         else:
             obj = self.obj
             feature.apply_settings(obj, settings)
             if feature.face_spec(obj.Faces) != feature.face_spec(links):
                 obj.Faces = links
             feature.apply_machine(obj, self.machine_values())
+            gcode_props.apply_fields(obj, self.gcode_values())
         if job is not None and job.result is not None:
             obj.Proxy.set_precomputed(faces, settings, job.result)
         doc.recompute()
@@ -550,7 +622,8 @@ class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
 
     def _snapshot(self, obj):
         return {"values": feature.settings_values(obj), "faces": list(obj.Faces),
-                "machine": feature.machine_values(obj)}
+                "machine": feature.machine_values(obj),
+                "gcode": gcode_props.field_values(obj)}
 
     def _undo_partial(self, created, before):
         """After an abort: remove / restore by hand when undo is off (UndoMode 0)."""
@@ -568,6 +641,7 @@ class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
                 self.obj.Faces = before["faces"]
                 feature.apply_machine(self.obj, before["machine"])
                 doc.recompute()
+            gcode_props.apply_fields(self.obj, before["gcode"])
 
     def finish(self, close=True):
         """Stop the preview, restore the view and selection, close the dialog."""

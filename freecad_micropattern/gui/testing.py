@@ -38,15 +38,46 @@ def wait_until(predicate, timeout=30.0, what="condition"):
 
 
 def type_text(widget, text):
-    """Type ``text`` into a line edit, or into the line edit inside a spin box."""
-    line = widget if isinstance(widget, QtGui.QLineEdit) else widget.findChild(QtGui.QLineEdit)
-    if line is None:
+    """Type ``text`` into a line edit, or into the line edit inside a spin box, replacing what
+    it held: key presses through Qt's dispatch (:func:`press_keys`)."""
+    if not isinstance(widget, QtGui.QLineEdit) and widget.findChild(QtGui.QLineEdit) is None:
         raise AssertionError("%r has no line edit" % widget)
-    line.selectAll()
-    line.clear()
-    line.insert(text)          # emits textEdited/textChanged like typing does
-    line.textEdited.emit(text)
-    QtGui.QApplication.processEvents()
+    press_keys(widget, text)
+
+
+def press_keys(widget, text, replace=True):
+    """Type ``text`` with key presses, as a user does: the events go through Qt's dispatch to
+    the widget's line edit (a spin box's, an editable combo's) or to the widget itself
+    (:func:`choose_by_keys` picks a combo box's item).  ``replace``: Ctrl+A first."""
+    target = widget if isinstance(widget, QtGui.QLineEdit) else (
+        widget.findChild(QtGui.QLineEdit) or widget)
+    target.setFocus()
+
+    def key(code, chars="", modifiers=QtCore.Qt.NoModifier):
+        for kind in (QtCore.QEvent.KeyPress, QtCore.QEvent.KeyRelease):
+            QtGui.QApplication.sendEvent(target, QtGui.QKeyEvent(kind, code, modifiers, chars))
+
+    if replace and isinstance(target, QtGui.QLineEdit):
+        key(QtCore.Qt.Key_A, "a", QtCore.Qt.ControlModifier)
+    for char in text:
+        code = ord(char.upper()) if char.isascii() and char.isalnum() else (
+            QtCore.Qt.Key_Space if char == " " else QtCore.Qt.Key_unknown)
+        key(code, char)
+    process()
+
+
+def choose_by_keys(combo, text):
+    """Pick ``text`` in a (not editable) combo box with Home and Down key presses, as a user
+    does from the keyboard; AssertionError when it is not an item."""
+    index = combo.findText(text)
+    if index < 0:
+        raise AssertionError("%r is not an item of the combo box" % text)
+    combo.setFocus()
+    for code in [QtCore.Qt.Key_Home] + [QtCore.Qt.Key_Down] * index:
+        for kind in (QtCore.QEvent.KeyPress, QtCore.QEvent.KeyRelease):
+            QtGui.QApplication.sendEvent(combo, QtGui.QKeyEvent(kind, code,
+                                                                QtCore.Qt.NoModifier))
+    process()
 
 
 def click(widget, button=None):

@@ -14,7 +14,7 @@ import FreeCADGui as Gui
 from PySide import QtCore, QtGui
 
 from ..cad import texture_feature
-from ..cad.feature_properties import SettingProperty
+from ..cad.feature_properties import SettingProperty, quantity_value
 from ..cad.texture.spec import KINDS
 from ..engine.errors import MicroPatternError, SettingsError
 from .fields import QuantityField
@@ -138,7 +138,7 @@ class TexturePanel(TaskPanelBase):
         pattern = self.pattern
         if pattern is None:
             return None
-        used = float(getattr(pattern, "PitchUsed", 0.0) or 0.0)
+        used = quantity_value(getattr(pattern, "PitchUsed", 0.0))
         if used > 0:
             return used
         pitch = getattr(pattern, "Pitch", None)

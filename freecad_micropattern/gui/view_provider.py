@@ -18,6 +18,7 @@ import FreeCAD
 import FreeCADGui as Gui
 from PySide import QtCore, QtGui
 
+from ..cad.feature_properties import quantity_value
 from . import preferences
 from .coin_pattern import PatternNodes
 from .edit_view import EditableViewProxy
@@ -213,7 +214,7 @@ class ViewProviderMicroPattern(EditableViewProxy):
             length = float(vobj.GlyphLength.Value)
         if length <= 0.0:
             obj = vobj.Object
-            pitch = float(getattr(obj, "PitchUsed", 0.0) or 0.0)
+            pitch = quantity_value(getattr(obj, "PitchUsed", 0.0))
             if pitch <= 0.0 and hasattr(obj, "Pitch"):
                 pitch = float(obj.Pitch.Value)
             length = 1.5 * pitch if pitch > 0 else 1.0
