@@ -820,6 +820,68 @@ class MicroPatternGuiTest(unittest.TestCase):
         doc.removeObject(big.Name)
         doc.removeObject(plate.Name)
 
+    def test_15_a_mesh_feature_is_patterned(self):
+        """A Mesh feature (the bundled arc STL imported) selected in the tree is patterned
+        through the panel by the engine, as the command line patterns the STL file: the
+        same CSV bytes.  CAD faces and a mesh in one pattern are refused by name."""
+        import Mesh
+        stl = os.path.join(REPO, "resources", "samples", "arc.stl")
+        doc = FreeCAD.newDocument("MicroPatternMesh")
+        try:
+            Mesh.insert(stl, doc.Name)
+            mesh = doc.Objects[-1]
+            box = doc.addObject("Part::Box", "MeshBox")
+            doc.recompute()
+            Gui.Selection.clearSelection()
+            Gui.Selection.addSelection(doc.Name, mesh.Name)        # a click in the tree
+            Gui.runCommand("MicroPattern_Create", 0)
+            testing.process(0.05)
+            panel = task_panel.active_panel()
+            self.assertIsNotNone(panel, "Create pattern ignored the mesh")
+            self.assertEqual([panel.face_list.item(i).text()
+                              for i in range(panel.face_list.count())],
+                             ["%s.Mesh" % mesh.Label])
+            self.assertEqual(panel.highlight.triangle_count(), mesh.Mesh.CountFacets)
+            testing.type_text(panel.fields["pitch"].editor, "500 µm")
+            _wait_preview(panel)
+            self.assertEqual(panel.last_error, "")
+            count = panel.preview.result.count
+            self.assertGreater(count, 1000)
+            # a CAD face picked beside the mesh: refused with a message, nothing computed
+            panel._add_link(box, "Face6")
+            _wait_preview(panel)
+            self.assertIn("not on both", panel.last_error)
+            panel.face_list.setCurrentRow(1)
+            panel.remove_selected_items()
+            _wait_preview(panel)
+            self.assertEqual(panel.last_error, "")
+            self.assertTrue(panel.accept())
+            testing.process(0.05)
+            obj = [o for o in doc.Objects if feature.is_pattern(o)][0]
+            self.assertEqual((obj.Status, obj.Count, obj.FaceSpec),
+                             ("ok", count, "%s.Mesh" % mesh.Name))
+            self.assertGreater(obj.Area.Value, 500.0)
+            self.assertEqual(testing.coin_counts(obj)["points"], count)
+            ours = os.path.join(State.tmp, "mesh_feature.csv")
+            feature.write_csv(obj, ours)
+            theirs = os.path.join(State.tmp, "mesh_cli.csv")
+            proc = run_cli(["pattern", stl, "--pitch=0.5", "--out", theirs, "--quiet"])
+            self.assertEqual(proc.returncode, 0, proc.stderr.decode("utf-8", "replace"))
+            with open(ours, "rb") as a, open(theirs, "rb") as b:
+                self.assertEqual(a.read(), b.read())
+            # the mesh moved: the pattern follows on recompute
+            mesh.Placement.Base = FreeCAD.Vector(0, 0, 5)
+            doc.recompute()
+            self.assertEqual(obj.Count, count)
+            self.assertAlmostEqual(min(p.z for p in obj.Points) - 5.0,
+                                   min(p.z for p in Mesh.Mesh(stl).Points), delta=0.5)
+        finally:
+            if Gui.Control.activeDialog():
+                Gui.Control.closeDialog()
+            FreeCAD.closeDocument(doc.Name)
+            testing.process(0.05)
+            FreeCAD.setActiveDocument(State.doc.Name)
+
     def test_99_no_traceback(self):
         report = testing.report_view_text()
         self.assertNotIn("Traceback", report, report[-4000:])

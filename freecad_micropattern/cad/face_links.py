@@ -12,6 +12,7 @@ import re
 
 from ..engine.errors import MicroPatternError
 from .freecad_env import import_freecad
+from .mesh_input import MESH_SUB, is_mesh_object, merged_input, split_inputs
 
 FreeCAD, Part, Mesh, MeshPart = import_freecad()
 
@@ -58,7 +59,8 @@ def _as_list(faces):
         return []
     if not isinstance(faces, (list, tuple)):
         return [faces]
-    if len(faces) == 2 and isinstance(faces[1], (str, tuple)) and hasattr(faces[0], "Shape"):
+    if len(faces) == 2 and isinstance(faces[1], (str, tuple)) and (
+            hasattr(faces[0], "Shape") or is_mesh_object(faces[0])):
         return [faces]
     return faces
 
@@ -76,6 +78,12 @@ def normalise_links(faces):
     order = []
     for item in _as_list(faces):
         obj, subs = _object_and_subs(item)
+        if is_mesh_object(obj):             # a Mesh feature is patterned whole
+            key = (obj.Document.Name, obj.Name)
+            if key not in merged:
+                merged[key] = (obj, {MESH_SUB: None})
+                order.append(key)
+            continue
         if obj is None or not hasattr(obj, "Shape") or not hasattr(obj, "Document"):
             raise MicroPatternError("%r is not a FreeCAD shape object; pass faces as "
                                     "[(obj, (\"Face1\", ...))]" % (obj,))
@@ -104,12 +112,18 @@ def normalise_links(faces):
     out = []
     for key in sorted(order, key=doc_index):
         obj, numbers = merged[key]
+        if MESH_SUB in numbers:
+            out.append((obj, (MESH_SUB,)))
+            continue
         out.append((obj, tuple("Face%d" % k for k in sorted(numbers))))
     return out
 
 
 def resolve_faces(links):
     """The faces of a ``Faces`` link list as ``[(label, Part.Face)]`` in global coordinates.
+
+    Mesh features become one :class:`.mesh_input.MeshInput` entry (labelled
+    ``Name.Mesh``), patterned as a mesh file is.
 
     Labels are ``Name.FaceN`` (as the CLI labels FCStd faces).  Raises
     :class:`MicroPatternError` naming the object and face when a link is
@@ -118,7 +132,11 @@ def resolve_faces(links):
     out = []
     if not links:
         raise MicroPatternError("no faces selected: select at least one face to pattern")
+    meshes = []
     for obj, subs in normalise_links(list(links)):
+        if is_mesh_object(obj):
+            meshes.append(obj)
+            continue
         try:
             shape = global_shape(obj)
         except Exception as exc:  # noqa: BLE001 - a broken base feature
@@ -132,6 +150,10 @@ def resolve_faces(links):
                                         % (obj.Label, len(faces), "" if len(faces) == 1 else "s",
                                            sub))
             out.append(("%s.Face%d" % (obj.Name, k), faces[k - 1]))
+    if meshes:
+        mesh = merged_input(meshes)
+        out.append((",".join(mesh.labels), mesh))
+        split_inputs(out)                  # refuses CAD faces and meshes together
     return out
 
 

@@ -61,7 +61,8 @@ def run_key(faces, settings):
     h.update(json.dumps(settings.as_dict(), sort_keys=True, default=str).encode())
     for label, face in faces:
         h.update(label.encode())
-        h.update(face.exportBrepToString().encode())
+        h.update((face.digest() if hasattr(face, "digest") else
+                  face.exportBrepToString()).encode())
     return h.hexdigest()
 
 

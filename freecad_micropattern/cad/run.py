@@ -271,6 +271,7 @@ def pattern_mesh(mesh, settings, source=None, _timings=None, progress=None):
     q["normal_mode"] = res.info.get("normal_mode")
     n = len(res.points)
     tess_info = {"deflection_mm": None, "deflection_source": "mesh file",
+                 "area_mm2": float(mesh.area()),
                  "triangles": int(res.topology.mesh.n_triangles),
                  "vertices": int(res.topology.mesh.n_vertices), "faces": 1}
     return CadPatternResult(res.points, res.normals, np.zeros(n, dtype=np.int64), ["mesh"],

@@ -17,8 +17,12 @@ def compute(faces, settings):
     :class:`MicroPatternError` naming the face.  Any other failure is a bug
     and propagates unchanged.
     """
-    from .run import pattern_faces
+    from .mesh_input import split_inputs
+    from .run import pattern_faces, pattern_mesh
 
+    mesh, _ = split_inputs(faces)
+    if mesh is not None:                      # a Mesh feature: as the CLI patterns a mesh file
+        return pattern_mesh(mesh.mesh, settings, source=",".join(mesh.labels))
     try:
         return pattern_faces(faces, settings)
     except MicroPatternError:

@@ -17,6 +17,7 @@ from PySide import QtGui
 
 from ..cad import feature
 from ..engine.errors import MicroPatternError
+from ..cad.mesh_input import MESH_SUB, is_mesh_object
 from . import datums, exporting, preferences, texture_command
 from .icons import icon_path
 from .toolbar import MENU, TOOLBAR  # noqa: F401  (scripts and tests read commands.TOOLBAR)
@@ -27,12 +28,16 @@ QT_TRANSLATE_NOOP = FreeCAD.Qt.QT_TRANSLATE_NOOP
 def selected_faces():
     """Faces picked in the 3D view or the tree, as ``[(obj, ("Face1", ...))]``.
 
-    A whole shape object (tree selection) stands for all its faces; edges,
-    vertices and MicroPattern features are left out.
+    A whole shape object (tree selection) stands for all its faces, a Mesh feature
+    (picked anywhere) for its whole mesh (``(obj, ("Mesh",))``); edges, vertices and
+    MicroPattern features are left out.
     """
     out = []
     for sel in Gui.Selection.getSelectionEx():
         obj = sel.Object
+        if is_mesh_object(obj):
+            out.append((obj, (MESH_SUB,)))
+            continue
         if feature.is_pattern(obj) or not hasattr(obj, "Shape"):
             continue
         subs = [s for s in sel.SubElementNames if s.startswith("Face")]

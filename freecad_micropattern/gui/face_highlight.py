@@ -49,7 +49,7 @@ class FaceHighlight:
                 pts, tris = face.tessellate(0.005 * size)
             except Exception:  # noqa: BLE001 - a face OCC cannot mesh: nothing to show
                 continue
-            if not tris:
+            if len(tris) == 0:
                 continue
             points.append(np.array([tuple(p) for p in pts], dtype=np.float64))
             t = np.asarray(tris, dtype=np.int64).reshape(-1, 3) + offset

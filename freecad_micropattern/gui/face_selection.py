@@ -12,6 +12,7 @@ import FreeCADGui as Gui
 from PySide import QtCore, QtGui
 
 from ..cad import feature
+from ..cad.mesh_input import MESH_SUB, is_mesh_object
 from ..engine.errors import MicroPatternError
 from ..engine.tolerances import UNIT_NORM_EPS
 from .fields import field_label
@@ -28,7 +29,11 @@ class _Gate:
         panel = self.panel
         if panel.closed or doc is None or doc.Name != panel.doc.Name:
             return False
-        if obj is None or feature.is_pattern(obj) or not sub:
+        if obj is None or feature.is_pattern(obj):
+            return False
+        if is_mesh_object(obj):                   # a mesh is picked whole, by any facet
+            return panel.mode in ("add", "remove")
+        if not sub:
             return False
         if panel.mode == "direction":
             if sub.startswith("Edge"):
@@ -85,8 +90,8 @@ class FaceSelection:
         """The "Faces" box: hint, Add / Remove, the list of picked faces."""
         w = task_box("Faces")
         layout = QtGui.QVBoxLayout(w)
-        hint = QtGui.QLabel("Click faces in the 3D view to add them. Remove: select entries "
-                            "and press Remove, or press Remove and click faces.")
+        hint = QtGui.QLabel("Click faces (or a mesh) in the 3D view to add them. Remove: "
+                            "select entries and press Remove, or press Remove and click faces.")
         hint.setWordWrap(True)
         layout.addWidget(hint)
         row = QtGui.QHBoxLayout()
@@ -183,10 +188,14 @@ class FaceSelection:
 
     def picked(self, doc, obj_name, sub):
         """Selection observer: a click in the 3D view (or a scripted addSelection)."""
-        if self.closed or doc != self.doc.Name or not sub:
+        if self.closed or doc != self.doc.Name:
             return
         obj = self.doc.getObject(obj_name)
         if obj is None:
+            return
+        if is_mesh_object(obj) and self.mode in ("add", "remove"):
+            sub = MESH_SUB                        # the whole mesh, whichever facet was hit
+        if not sub:
             return
         if self.mode == "direction" and getattr(self, "_picking", None) is not None:
             field = self._picking
@@ -201,7 +210,7 @@ class FaceSelection:
                 self.schedule()
             QtCore.QTimer.singleShot(0, lambda: self._unselect(obj_name, sub))
             return
-        if not sub.startswith("Face"):
+        if not (sub.startswith("Face") or sub == MESH_SUB):
             return
         if self.mode == "add":
             self._add_link(obj, sub)
