@@ -380,6 +380,23 @@ class MicroPatternFeatureTest(unittest.TestCase):
         self.assertIn("Hidden", again.getEditorMode("MaxA"))
         self.assertIn("Hidden", again.getEditorMode("Coverage"))
 
+    def test_a_mesh_feature_is_patterned_and_not_textured(self):
+        """A Mesh feature (the bundled arc STL) is patterned as the command line patterns the
+        file; texturing it is refused by name (a mesh is not a solid), nothing crashes."""
+        import Mesh
+        from freecad_micropattern.cad.texture.feature import create
+        mesh = self.doc.addObject("Mesh::Feature", "Arc")
+        mesh.Mesh = Mesh.Mesh(os.path.join(REPO, "resources", "samples", "arc.stl"))
+        self.doc.recompute()
+        obj = freecad_micropattern.make_pattern([mesh], pitch=1.0)
+        self.assertEqual((obj.Status, obj.FaceSpec), ("ok", "Arc.Mesh"))
+        self.assertGreater(obj.Count, 400)
+        with self.assertRaisesRegex(MicroPatternError, "not on both"):
+            freecad_micropattern.make_pattern([mesh, (self.box, ("Face6",))], pitch=1.0)
+        tex = create(pattern=obj, doc=self.doc, feature="sphere", diameter=0.4, depth=0.05)
+        self.doc.recompute()
+        self.assertTrue(tex.Status.startswith("error: Arc has no solid to texture"), tex.Status)
+
     def test_gcode_properties_are_the_cli_flags(self):
         """The feature's G-code group drills as the command line's flags do, byte for byte;
         editing it does not recompute the pattern; a value the CLI refuses is refused."""

@@ -59,7 +59,9 @@ def _as_list(faces):
         return []
     if not isinstance(faces, (list, tuple)):
         return [faces]
-    if len(faces) == 2 and isinstance(faces[1], (str, tuple)) and (
+    names = faces[1] if len(faces) == 2 else None
+    if (isinstance(names, str) or (isinstance(names, tuple) and
+                                   all(isinstance(n, str) for n in names))) and (
             hasattr(faces[0], "Shape") or is_mesh_object(faces[0])):
         return [faces]
     return faces

@@ -219,6 +219,14 @@ def pattern_input(obj):
     from ..face_links import resolve_faces
 
     faces = resolve_faces(pattern.Faces)
+    from ..mesh_input import split_inputs
+
+    mesh, _ = split_inputs(faces)
+    if mesh is not None:
+        raise MicroPatternError(
+            "the pattern %s is on the mesh %s: a texture cuts a solid, and a mesh is not one; "
+            "make a solid of it (Part > Create shape from mesh, then Part > Convert to solid) "
+            "and pattern the solid's faces" % (pattern.Label, mesh.labels[0]))
     last = getattr(proxy, "last_result", None)
     face_ids = None
     if last is not None and len(getattr(last, "face_ids", ())) == len(points):
@@ -358,6 +366,9 @@ def _solid(obj):
     base = base_object(obj)
     if base is None:
         raise MicroPatternError("no solid to texture: link a Pattern or set Base")
+    if not hasattr(base, "Shape"):
+        raise MicroPatternError("%s has no solid to texture (a mesh or another non-shape "
+                                "object): pattern and texture a solid's faces" % base.Label)
     return one_solid(global_shape(base), base.Label)
 
 
