@@ -165,7 +165,14 @@ class MicroPatternGuiTest(unittest.TestCase):
     def test_02_create_pattern_in_the_panel(self):
         doc = State.doc
         scene_before = testing.scene_children()
-        panel = _open_panel_on(("Box", "Face6"), ("Cylinder", "Face1"))
+        panel = _open_panel_on()
+        # the box's top is added by a mouse click on it in the 3D view, the cylinder's side as
+        # FreeCAD's selection reports a pick (a scripted one: the view looks from the top)
+        under = testing.click_in_view(doc.getObject("Box").Shape.Faces[5].CenterOfMass)
+        self.assertEqual(((under or {}).get("Object"), (under or {}).get("Component")),
+                         ("Box", "Face6"), under)
+        Gui.Selection.addSelection(doc.Name, "Cylinder", "Face1")
+        testing.process(0.05)
         self.assertEqual([panel.face_list.item(i).text() for i in range(panel.face_list.count())],
                          ["Box.Face6", "Cylinder.Face1"])
         # the faces being edited are highlighted in the 3D view, and follow the list
@@ -479,6 +486,46 @@ class MicroPatternGuiTest(unittest.TestCase):
         self.assertAlmostEqual(obj.Pitch.Value, PITCH)
         self.assertEqual(obj.Count, count)
         self.assertEqual(testing.coin_counts(obj)["points"], count)
+
+    def test_06b_edit_mode_left_by_freecad(self):
+        """FreeCAD leaves the edit mode itself (a reset edit: Edit > Toggle edit mode, a
+        double-click on another object) and closes the dialog without our Cancel: the panel
+        lets go of the selection and the 3D view, and the next Create works without
+        "Internal C++ object already deleted" in the Report view (issue 15)."""
+        doc, obj = State.doc, State.pattern
+        before = testing.report_view_text()
+        scene = testing.scene_children()
+        vobj = obj.ViewObject
+        self.assertTrue(vobj.Proxy.doubleClicked(vobj))
+        testing.process(0.05)
+        panel = task_panel.active_panel()
+        self.assertIsNotNone(panel)
+        testing.type_text(panel.fields["pitch"].editor, "2 mm")    # a preview is due
+        Gui.ActiveDocument.resetEdit()
+        testing.process(0.3)
+        self.assertFalse(Gui.Control.activeDialog())
+        self.assertIsNone(task_panel.active_panel())
+        self.assertTrue(panel.closed)
+        self.assertTrue(testing.coin_counts(obj)["visible"])
+        self.assertAlmostEqual(obj.Pitch.Value, PITCH)                 # nothing was applied
+        # a macro or another workbench closes the dialog under the Create panel
+        other = _open_panel_on(("Box", "Face6"))
+        testing.type_text(other.fields["pitch"].editor, "2 mm")
+        Gui.Control.closeDialog()
+        testing.process(0.3)
+        self.assertTrue(other.closed)
+        self.assertIsNone(task_panel.active_panel())
+        self.assertEqual(testing.scene_children(), scene)               # preview, highlight gone
+        Gui.Selection.clearSelection()
+        Gui.Selection.addSelection(doc.Name, "Box", "Face6")
+        testing.process(0.6)                                           # past the preview delay
+        fresh = _open_panel_on(("Box", "Face6"))
+        _wait_preview(fresh)
+        fresh.reject()
+        testing.process(0.05)
+        after = testing.report_view_text()[len(before):]
+        self.assertNotIn("already deleted", after)
+        self.assertNotIn("Traceback", after)
 
     def refused(self, panel, text):
         """OK on a panel that cannot make the pattern: False, and a message box naming why."""

@@ -102,6 +102,10 @@ class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
         self.gcode_fields = {}
         self.form = [self._status_box(), self.faces_box(), self._settings_box(),
                      self._results_box(), self._advanced_box(), self._gcode_box()]
+        # FreeCAD deletes the boxes when it closes the dialog by itself (not through OK or
+        # Cancel): the panel must then let go of the selection, the timers and the 3D view, or
+        # its handlers reach deleted widgets ("Internal C++ object already deleted")
+        self.form[0].destroyed.connect(self._boxes_deleted)
         self._load(faces)
 
         self.debounce = QtCore.QTimer()
@@ -131,6 +135,10 @@ class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
         FreeCAD.addDocumentObserver(self.doc_watch)
         _ACTIVE = self
         self.schedule(0)
+
+    def _boxes_deleted(self, *args):
+        if not self.closed:
+            self.finish(close=False)
 
     # -- building
     def _settings_box(self):

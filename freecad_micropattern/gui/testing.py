@@ -67,13 +67,14 @@ def press_keys(widget, text, replace=True):
 
 
 def choose_by_keys(combo, text):
-    """Pick ``text`` in a (not editable) combo box with Home and Down key presses, as a user
-    does from the keyboard; AssertionError when it is not an item."""
+    """Pick ``text`` in a (not editable) combo box with Up and Down key presses, as a user
+    does from the keyboard (up to the first item, then down to it: Home is not a key every
+    Qt's combo box takes); AssertionError when it is not an item."""
     index = combo.findText(text)
     if index < 0:
         raise AssertionError("%r is not an item of the combo box" % text)
     combo.setFocus()
-    for code in [QtCore.Qt.Key_Home] + [QtCore.Qt.Key_Down] * index:
+    for code in [QtCore.Qt.Key_Up] * combo.currentIndex() + [QtCore.Qt.Key_Down] * index:
         for kind in (QtCore.QEvent.KeyPress, QtCore.QEvent.KeyRelease):
             QtGui.QApplication.sendEvent(combo, QtGui.QKeyEvent(kind, code,
                                                                 QtCore.Qt.NoModifier))
@@ -96,6 +97,36 @@ def click(widget, button=None):
                                   buttons, QtCore.Qt.NoModifier)
         QtGui.QApplication.sendEvent(widget, event)
     process()
+
+
+def click_in_view(point, gui_doc=None):
+    """Move the mouse onto the 3D point ``point`` (a FreeCAD.Vector) in the active 3D view
+    and click it with the left button, as a user picks a face: the Qt mouse events go to the
+    view's OpenGL viewport, and FreeCAD's own selection handles them.  Returns what the view
+    says is under that pixel (``getObjectInfo``: Object, Component), or None."""
+    gui_doc = gui_doc or Gui.ActiveDocument
+    view = gui_doc.ActiveView
+    x, y = view.getPointOnScreen(point)
+    info = view.getObjectInfo((x, y))
+    viewers = [w for w in view.graphicsView().findChildren(QtGui.QWidget)
+               if w.metaObject().className() in ("QOpenGLWidget", "QGLWidget")] \
+        if hasattr(view, "graphicsView") else []
+    if not viewers:
+        viewers = [w for w in Gui.getMainWindow().findChildren(QtGui.QWidget)
+                   if w.metaObject().className() in ("QOpenGLWidget", "QGLWidget")
+                   and w.isVisible()]
+    widget = viewers[0]
+    width, height = view.getSize()               # device pixels, origin bottom left
+    pos = QtCore.QPointF(x * widget.width() / width, widget.height() - y * widget.height() / height)
+    for kind, button, buttons in (
+            (QtCore.QEvent.MouseMove, QtCore.Qt.NoButton, QtCore.Qt.NoButton),
+            (QtCore.QEvent.MouseButtonPress, QtCore.Qt.LeftButton, QtCore.Qt.LeftButton),
+            (QtCore.QEvent.MouseButtonRelease, QtCore.Qt.LeftButton, QtCore.Qt.NoButton)):
+        event = QtGui.QMouseEvent(kind, pos, widget.mapToGlobal(pos.toPoint()), button, buttons,
+                                  QtCore.Qt.NoModifier)
+        QtGui.QApplication.sendEvent(widget, event)
+        process(0.02)
+    return info
 
 
 class ModalWatchdog:
