@@ -70,6 +70,16 @@ def _open_panel_on(*faces):
     return panel
 
 
+def _tour(test, name):
+    """One picture of the README's tour (``tour_<name>.png`` beside the screenshot): the whole
+    FreeCAD window, its 3D view not blank."""
+    path = os.path.join(os.path.dirname(SCREENSHOT), "tour_%s.png" % name)
+    testing.window_shot(path)
+    pixels = testing.image_pixels(path)
+    test.assertGreater(float(pixels.std()), 10.0, "the tour picture %s is blank" % path)
+    return path
+
+
 def _wait_preview(panel, timeout=60.0):
     testing.wait_until(lambda: not panel.busy(), timeout, "the preview")
 
@@ -192,6 +202,9 @@ class MicroPatternGuiTest(unittest.TestCase):
         px = testing.image_pixels(shot).astype(int)
         teal = (px[..., 1] > px[..., 0] + 60) & (px[..., 2] > px[..., 0] + 60)
         self.assertGreater(teal.mean(), 0.005, "the faces are not highlighted")
+        Gui.ActiveDocument.ActiveView.viewIsometric()
+        Gui.ActiveDocument.ActiveView.fitAll()
+        _tour(self, "1_create")
         # every box fits FreeCAD's default task panel (~264 px; it needed ~350 and clipped
         # Cancel, Remove, the pitch and From selection), labels above fields where needed
         for box in panel.form:
@@ -228,6 +241,7 @@ class MicroPatternGuiTest(unittest.TestCase):
         heart.start()
         _wait_preview(panel)
         heart.stop()
+        _tour(self, "2_preview")
         self.assertEqual(panel.last_error, "")
         # unchecked fields show what this pitch gives (they kept the opening pitch's values)
         margin = panel.fields["margin"]
@@ -324,6 +338,7 @@ class MicroPatternGuiTest(unittest.TestCase):
         self.assertFalse(nodes.highlighted())
         Gui.Selection.addSelection(doc.Name, obj.Name)
         testing.process(0.05)
+        _tour(self, "3_result")
         self.assertTrue(nodes.highlighted())
         drawn = nodes.point_color.rgb[0].getValue()
         self.assertEqual(tuple(round(c, 3) for c in drawn),
@@ -928,6 +943,38 @@ class MicroPatternGuiTest(unittest.TestCase):
             FreeCAD.closeDocument(doc.Name)
             testing.process(0.05)
             FreeCAD.setActiveDocument(State.doc.Name)
+
+    def test_16_texture_tour(self):
+        """The tour's last picture: the small pattern's box textured with spherical dimples
+        through the Texture panel (values typed with keys, OK pressed)."""
+        from freecad_micropattern.gui.texture_panel import TexturePanel
+        import gc
+        doc, small = State.doc, State.small
+        for o in doc.Objects:
+            if o.ViewObject is not None and o.Name not in ("Box", small.Name):
+                o.ViewObject.Visibility = False
+        Gui.Selection.clearSelection()
+        Gui.Selection.addSelection(doc.Name, small.Name)
+        Gui.runCommand("MicroPattern_Texture", 0)
+        testing.process(0.05)
+        panel = [o for o in gc.get_objects() if isinstance(o, TexturePanel)][-1]
+        testing.type_text(panel.diameter.editor, "2 mm")
+        testing.type_text(panel.depth.editor, "400 µm")
+        self.assertEqual((panel.values()["diameter"], panel.values()["depth"]), (2.0, 0.4))
+        self.assertTrue(panel.accept())
+        testing.process(0.1)
+        tex = [o for o in doc.Objects if o.Name.startswith("Texture")][-1]
+        self.assertEqual(tex.Status, "ok")
+        self.assertEqual(tex.FeatureCount, small.Count)
+        Gui.Selection.clearSelection()
+        Gui.ActiveDocument.ActiveView.viewIsometric()
+        Gui.ActiveDocument.ActiveView.fitAll()
+        Gui.Selection.addSelection(doc.Name, tex.Name)
+        _tour(self, "4_texture")
+        Gui.Selection.clearSelection()
+        doc.removeObject(tex.Name)
+        doc.getObject("Box").ViewObject.Visibility = True
+        doc.recompute()
 
     def test_99_no_traceback(self):
         report = testing.report_view_text()

@@ -102,6 +102,9 @@ def test_gui_suite(tmp_path):
     text = report.read_text(encoding="utf-8", errors="replace")
     assert "Traceback" not in text, "the Report view shows a traceback:\n" + text[-8000:]
     assert os.path.exists(SCREENSHOT), "no screenshot at %s" % SCREENSHOT
+    for name in ("1_create", "2_preview", "3_result", "4_texture"):     # the README's tour
+        tour = os.path.join(os.path.dirname(SCREENSHOT), "tour_%s.png" % name)
+        assert os.path.getsize(tour) > 20000, tour
     if before is not None:
         assert os.path.getmtime(SCREENSHOT) >= before
     print("TestMicroPatternGui: %.1f s; %s" % (seconds, "; ".join(_timings(output))))

@@ -39,7 +39,7 @@ from .feature_properties import (TYPE, BY_FIELD, MACHINE_PROPERTIES, RENAMES,  #
                                  add_properties, apply_machine, apply_settings, machine_values,
                                  settings_from_object, settings_values, FRACTIONS,
                                  show_used_values)
-from .gcode_properties import GCODE_PROPERTIES, show_used_options
+from .gcode_properties import GCODE_PROPERTIES, add_gcode_properties, show_used_options
 from .feature_export import report_of, write_csv, write_gcode  # noqa: F401
 from .freecad_env import import_freecad
 from .proxy_state import ProxyState
@@ -53,6 +53,12 @@ USE_PROPERTIES = frozenset(p.use_name for p in SETTING_PROPERTIES + list(GCODE_P
 
 #: Version of the property set; :meth:`MicroPatternFeature.onDocumentRestored` upgrades older ones.
 VERSION = 1
+
+
+def add_all_properties(obj):
+    """Every property of the feature ``obj`` lacks (the settings, machine, results, datums and
+    G-code groups); the names added."""
+    return add_properties(obj) + add_gcode_properties(obj)
 
 
 def run_key(faces, settings):
@@ -149,12 +155,12 @@ class MicroPatternFeature(ProxyState):
 
     TYPE = TYPE
     VERSION = VERSION
-    add_properties = staticmethod(add_properties)
+    add_properties = staticmethod(add_all_properties)
 
     # -- document events
     def onDocumentRestored(self, obj):
         self.Type = TYPE
-        added = add_properties(obj)
+        added = self.add_properties(obj)
         if "MachineProfile" not in added and hasattr(obj, "MachineProfile"):
             current = obj.MachineProfile
             names = machine_export.profile_names()

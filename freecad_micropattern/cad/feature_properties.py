@@ -343,9 +343,6 @@ def add_properties(obj):
     for name, type_id, doc in DATUM_PROPERTIES:
         if _add(obj, type_id, name, DATUM_GROUP, doc, _READ_ONLY | _OUTPUT):
             added.append(name)
-    from .gcode_properties import add_gcode_properties   # it builds on this module
-
-    added += add_gcode_properties(obj)
     if "Placement" in obj.PropertiesList:
         # the points are in the part's coordinates: moving the pattern would move what is
         # drawn but not Points, the CSV or the G-code (see MicroPatternFeature.onChanged)

@@ -12,14 +12,13 @@ default), ``set_value()`` shows one without signalling a change.
 import re
 
 import FreeCAD
-import FreeCADGui as Gui
 from PySide import QtGui
 
 from ..cad.feature_properties import DEFAULT_TEXT as _DEFAULT_TEXT
 from ..cad.gcode_properties import DEFAULT_TEXT as _GCODE_DEFAULT_TEXT
 from ..engine.errors import SettingsError
 from ..engine.settings import DIRECTIONS
-from .panel_base import narrow_combo
+from .panel_base import freecad_widget, narrow_combo
 
 LABELS = {
     "pitch": "Pitch", "method": "Method", "direction": "Slicing direction", "layout": "Layout",
@@ -137,7 +136,7 @@ class QuantityField(Field):
     UNIT_TYPES = {"mm": ("Length",), "deg": ("Angle",)}
 
     def make_editor(self):
-        box = Gui.UiLoader().createWidget("Gui::QuantitySpinBox")
+        box = freecad_widget("Gui::QuantitySpinBox", self.widget)
         box.setProperty("unit", self.prop.unit)
         box.setProperty("minimum", 0.0)
         box.setProperty("maximum", 180.0 if self.prop.unit == "deg" else 1.0e9)

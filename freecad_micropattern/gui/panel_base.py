@@ -10,11 +10,24 @@ import the view provider modules (which import the panels to edit).
 """
 
 import FreeCADGui as Gui
-from PySide import QtGui
+from PySide import QtCore, QtGui
 
 from ..engine.errors import MicroPatternError
 from . import restore
 from .icons import icon_path
+
+
+_LOADER = []
+
+
+def freecad_widget(class_name, parent):
+    """A new FreeCAD widget (``Gui::QuantitySpinBox``, ``Gui::ColorButton``) made a child of
+    ``parent`` at once, by one loader kept for the session: a widget made by a temporary
+    ``Gui.UiLoader()`` without a parent could be deleted with the loader, and the next line
+    raised "Internal C++ object (QAbstractSpinBox) already deleted" (now and then)."""
+    if not _LOADER:
+        _LOADER.append(Gui.UiLoader())
+    return _LOADER[0].createWidget(class_name, parent)
 
 
 def task_box(title, icon="MicroPattern_Create.svg"):
@@ -118,3 +131,21 @@ class TaskPanelBase:
     def reject(self):
         self.close()
         return True
+
+
+class DocumentWatch:
+    """An App document observer: the panel closes when its document is closed under it
+    (it stayed open, and its handlers raised ReferenceError on the deleted objects)."""
+
+    def __init__(self, panel, name):
+        self.panel = panel
+        self.name = name
+
+    def slotDeletedDocument(self, doc):
+        try:
+            mine = doc.Name == self.name
+        except (ReferenceError, RuntimeError, AttributeError):
+            mine = False
+        if mine:
+            # after FreeCAD has finished deleting it: close the dialog from the event loop
+            QtCore.QTimer.singleShot(0, self.panel.finish)

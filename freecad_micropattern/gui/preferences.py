@@ -25,6 +25,7 @@ import FreeCADGui as Gui
 from PySide import QtGui
 
 from ..engine import machine_export
+from .panel_base import freecad_widget
 
 PARAM_PATH = "User parameter:BaseApp/Preferences/Mod/MicroPattern"
 
@@ -114,8 +115,8 @@ _LABELS = {
 }
 
 
-def _quantity_box(unit):
-    box = Gui.UiLoader().createWidget("Gui::QuantitySpinBox")
+def _quantity_box(unit, parent):
+    box = freecad_widget("Gui::QuantitySpinBox", parent)
     box.setProperty("unit", unit)
     box.setProperty("minimum", 0.0)
     box.setProperty("decimals", 4)
@@ -132,7 +133,7 @@ class PreferencesPage:
         self.widgets = {}
         for key, (kind, _) in DEFAULTS.items():
             if kind is float:
-                widget = _quantity_box("mm")
+                widget = _quantity_box("mm", self.form)
             elif kind is int:
                 widget = QtGui.QSpinBox()
                 widget.setRange(1 if key == "PointSize" else 0, 10_000_000)
@@ -144,7 +145,7 @@ class PreferencesPage:
             elif kind is str:
                 widget = QtGui.QLineEdit()
             else:
-                widget = Gui.UiLoader().createWidget("Gui::ColorButton")
+                widget = freecad_widget("Gui::ColorButton", self.form)
             widget.setObjectName(key)
             layout.addRow(_LABELS.get(key, key), widget)
             self.widgets[key] = widget

@@ -28,13 +28,16 @@ from ..engine import machine_export
 from ..engine.errors import MicroPatternError
 from ..engine.patterning import estimate_points
 from ..engine.settings import FIELDS
-from . import exporting, preferences
+from . import preferences
 from .coin_pattern import PatternNodes
 from .face_highlight import FaceHighlight
 from .face_selection import FaceSelection
+from .gcode_box import GcodeBox
+from .panel_exports import PanelExports
 from .fields import ADVANCED, DirectionField, QuantityField, field_label, humane, make_field
 from .icons import icon_path
-from .panel_base import TaskPanelBase, close_dialog, narrow_combo, narrow_form, task_box
+from .panel_base import (DocumentWatch, TaskPanelBase, close_dialog, narrow_combo, narrow_form,
+                         task_box)
 from .preview_job import POLL_MS, PREVIEW_LIMIT, PreviewJob
 
 _ACTIVE = None
@@ -59,25 +62,7 @@ def active_panel():
     return _ACTIVE
 
 
-class _DocumentWatch:
-    """An App document observer: the panel closes when its document is closed under it
-    (it stayed open, and its handlers raised ReferenceError on the deleted objects)."""
-
-    def __init__(self, panel, name):
-        self.panel = panel
-        self.name = name
-
-    def slotDeletedDocument(self, doc):
-        try:
-            mine = doc.Name == self.name
-        except (ReferenceError, RuntimeError, AttributeError):
-            mine = False
-        if mine:
-            # after FreeCAD has finished deleting it: close the dialog from the event loop
-            QtCore.QTimer.singleShot(0, self.panel.finish)
-
-
-class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
+class MicroPatternTaskPanel(FaceSelection, PanelExports, TaskPanelBase):
     """Create a MicroPattern feature (``obj`` None) or edit one."""
 
     FEATURE_TYPE = feature.TYPE
@@ -99,9 +84,10 @@ class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
         self.last_error = ""
 
         self.fields = {}
-        self.gcode_fields = {}
+        self.gcode = GcodeBox(lambda: self.machine_values()["profile"])
+        self.gcode_fields, self.gcode_status = self.gcode.fields, self.gcode.status
         self.form = [self._status_box(), self.faces_box(), self._settings_box(),
-                     self._results_box(), self._advanced_box(), self._gcode_box()]
+                     self._results_box(), self._advanced_box(), self.gcode.widget]
         # FreeCAD deletes the boxes when it closes the dialog by itself (not through OK or
         # Cancel): the panel must then let go of the selection, the timers and the 3D view, or
         # its handlers reach deleted widgets ("Internal C++ object already deleted")
@@ -131,7 +117,7 @@ class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
                 vp.set_editing(True)
 
         self.start_selection()
-        self.doc_watch = _DocumentWatch(self, doc.Name)
+        self.doc_watch = DocumentWatch(self, doc.Name)
         FreeCAD.addDocumentObserver(self.doc_watch)
         _ACTIVE = self
         self.schedule(0)
@@ -162,24 +148,6 @@ class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
         for p in feature.SETTING_PROPERTIES:
             if p.field in ADVANCED:
                 self._add_field(p, layout)
-        return w
-
-    def _gcode_box(self):
-        """How Export G-code drills: the command line's G-code options, checked as it checks
-        them (OK stores them in the feature's G-code properties)."""
-        w = task_box("G-code", "MicroPattern_ExportGCode.svg")
-        layout = QtGui.QVBoxLayout(w)
-        form = narrow_form()
-        for p in gcode_props.GCODE_PROPERTIES:
-            f = make_field(p, self._gcode_changed)
-            form.addRow(field_label(p.field), f.widget)
-            self.gcode_fields[p.field] = f
-        layout.addLayout(form)
-        self.gcode_status = QtGui.QLabel("")
-        self.gcode_status.setObjectName("gcode_status")
-        self.gcode_status.setWordWrap(True)
-        self.gcode_status.setStyleSheet("color: #c0392b;")
-        layout.addWidget(self.gcode_status)
         return w
 
     def _add_field(self, p, layout):
@@ -290,21 +258,10 @@ class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
         self.profile_box.blockSignals(True)
         self.profile_box.setCurrentIndex(max(0, index))
         self.profile_box.blockSignals(False)
-        self._load_gcode(gcode_props.field_values(self.obj) if self.obj is not None else
-                         {p.field: p.default for p in gcode_props.GCODE_PROPERTIES})
+        self.gcode.load(self.obj)
         for obj, subs in feature.normalise_links(links) if links else []:
             for sub in subs:
                 self._add_link(obj, sub, schedule=False)
-
-    def _load_gcode(self, values):
-        for name, field in self.gcode_fields.items():
-            value = values.get(name)
-            field.set_value(value)
-            if value is None and name == "gcode_peck":          # what the program uses
-                depth = values.get("gcode_depth") or 0.0
-                field.write(((values.get("gcode_clearance") or 0.0) + depth) / 3.0)
-                field.set_value(None)
-        self._gcode_changed()
 
     def _placeholder(self, name, values, area=None):
         """The greyed value of an unchecked field: what the run uses instead (area: mm² of
@@ -334,30 +291,8 @@ class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
     def read_settings(self):
         return feature.check_settings(self.read_values())
 
-    def gcode_values(self):
-        """``{field: value}`` of the G-code box (None: an option left to its default)."""
-        return {name: field.value() for name, field in self.gcode_fields.items()}
-
-    def gcode_program(self):
-        """The G-code box's program dict, checked with the chosen machine profile as the
-        command line checks it (MicroPatternError naming the option)."""
-        program = gcode_props.program_of_fields(self.gcode_values())
-        gcode_props.check_program(program, self.machine_values()["profile"])
-        return program
-
-    def _gcode_changed(self):
-        """Say at once what the command line would refuse in the G-code box."""
-        if getattr(self, "gcode_status", None) is None:
-            return
-        try:
-            self.gcode_program()
-        except MicroPatternError as exc:
-            self.gcode_status.setText(humane(str(exc)))
-            return
-        self.gcode_status.setText("")
-
     def _profile_changed(self):
-        self._gcode_changed()
+        self.gcode.check()
         self.schedule()
 
     def machine_values(self):
@@ -522,39 +457,6 @@ class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
             return None
         return job
 
-    # -- export from the panel
-    def _export_job(self, title):
-        """(job, label) of the preview to export, or (None, label) after showing why not."""
-        job = self.current_preview()
-        if job is None:
-            exporting.show_error(title, self.last_error or
-                                 "no preview to export yet: pick faces and wait for the preview")
-        return job, self.obj.Label if self.obj else "pattern"
-
-    def export_csv(self, path=None):
-        job, label = self._export_job("Export machine CSV")
-        if job is None:
-            return None
-        header = self.machine_values()["header"]
-        return exporting.export_output_csv(job.solved, header, path, label)
-
-    def export_map(self, path=None):
-        job, label = self._export_job("Save uniformity map")
-        if job is None:
-            return None
-        return exporting.export_map(job.result, path, label)
-
-    def export_gcode(self, path=None):
-        try:
-            program = self.gcode_program()
-        except MicroPatternError as exc:
-            exporting.show_error("Export G-code", "the G-code settings: %s" % humane(str(exc)))
-            return None
-        job, label = self._export_job("Export G-code")
-        if job is None:
-            return None
-        return exporting.export_gcode(None, path, job=job, label=label, program=program)
-
     # -- OK (the transaction itself: TaskPanelBase.accept)
     def document(self):
         return self.doc
@@ -573,7 +475,7 @@ class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
             self.report_error(str(exc))
             return False
         try:
-            self.gcode_program()
+            self.gcode.program()
         except MicroPatternError as exc:
             self.report_error("the G-code settings: %s" % exc)
             return False
@@ -592,14 +494,14 @@ class MicroPatternTaskPanel(FaceSelection, TaskPanelBase):
             self._made = feature.create(links, settings, doc, view_provider=self.view_provider(),
                                         machine=self.machine_values())
             obj = self._made
-            gcode_props.apply_fields(obj, self.gcode_values())
+            gcode_props.apply_fields(obj, self.gcode.values())
         else:
             obj = self.obj
             feature.apply_settings(obj, settings)
             if feature.face_spec(obj.Faces) != feature.face_spec(links):
                 obj.Faces = links
             feature.apply_machine(obj, self.machine_values())
-            gcode_props.apply_fields(obj, self.gcode_values())
+            gcode_props.apply_fields(obj, self.gcode.values())
         if job is not None and job.result is not None:
             obj.Proxy.set_precomputed(faces, settings, job.result)
         doc.recompute()

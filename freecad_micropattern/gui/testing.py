@@ -6,6 +6,7 @@ are answered by a watchdog timer that finds them as the user would see
 them, and screenshots are read back pixel by pixel.
 """
 
+import os
 import time
 
 import numpy as np
@@ -127,6 +128,35 @@ def click_in_view(point, gui_doc=None):
         QtGui.QApplication.sendEvent(widget, event)
         process(0.02)
     return info
+
+
+def window_shot(path, width=1000):
+    """Save FreeCAD's main window as a PNG ``width`` pixels wide (the README's tour): the
+    widgets as Qt grabs them, the 3D view as FreeCAD renders it (a widget grab leaves the
+    OpenGL area empty under Xvfb).  Returns the path."""
+    import tempfile
+
+    window = Gui.getMainWindow()
+    process(0.1)
+    picture = window.grab()
+    view = Gui.ActiveDocument.ActiveView if Gui.ActiveDocument is not None else None
+    viewers = [w for w in window.findChildren(QtGui.QWidget)
+               if w.metaObject().className() in ("QOpenGLWidget", "QGLWidget") and w.isVisible()]
+    if view is not None and viewers:
+        widget = viewers[0]
+        handle, rendered = tempfile.mkstemp(suffix=".png")
+        os.close(handle)
+        try:
+            view.saveImage(rendered, widget.width(), widget.height(), "Current")
+            painter = QtGui.QPainter(picture)
+            painter.drawImage(widget.mapTo(window, QtCore.QPoint(0, 0)), QtGui.QImage(rendered))
+            painter.end()
+        finally:
+            os.remove(rendered)
+    folder = os.path.dirname(os.path.abspath(path))
+    os.makedirs(folder, exist_ok=True)
+    picture.scaledToWidth(width, QtCore.Qt.SmoothTransformation).save(path, "PNG")
+    return path
 
 
 class ModalWatchdog:
