@@ -108,6 +108,9 @@ class Field:
     def show(self, value):
         raise NotImplementedError
 
+    def release(self):
+        """See :meth:`QuantityField.release` (Qt's own widgets need nothing)."""
+
     def _use_toggled(self, checked):
         self.editor.setEnabled(checked)
         self.on_change()
@@ -199,6 +202,15 @@ class QuantityField(Field):
                                 % (field_label(self.name).lower(),
                                    "length" if unit == "mm" else "angle", kind, text))
         return float(q.getValueAs(unit))
+
+    def release(self):
+        """Let go of the Python handles of FreeCAD's widget once its panel is closed.
+
+        FreeCAD deletes the spin box with the dialog without PySide's wrapper knowing it
+        was made by FreeCAD; a handle kept alive stays in PySide's map of addresses, and a
+        new spin box made at the same address was handed that dead handle ("Internal C++
+        object (QAbstractSpinBox) already deleted" when the next panel opened)."""
+        self.editor = self.line = None
 
     def write(self, value):
         self._setting = True

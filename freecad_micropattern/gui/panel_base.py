@@ -17,17 +17,39 @@ from . import restore
 from .icons import icon_path
 
 
-_LOADER = []
+def _valid(widget):
+    try:
+        import shiboken6 as shiboken
+    except ImportError:
+        import shiboken2 as shiboken
+    return shiboken.isValid(widget)
 
 
 def freecad_widget(class_name, parent):
-    """A new FreeCAD widget (``Gui::QuantitySpinBox``, ``Gui::ColorButton``) made a child of
-    ``parent`` at once, by one loader kept for the session: a widget made by a temporary
-    ``Gui.UiLoader()`` without a parent could be deleted with the loader, and the next line
-    raised "Internal C++ object (QAbstractSpinBox) already deleted" (now and then)."""
-    if not _LOADER:
-        _LOADER.append(Gui.UiLoader())
-    return _LOADER[0].createWidget(class_name, parent)
+    """A new FreeCAD widget (``Gui::QuantitySpinBox``, ``Gui::ColorButton``), a child of
+    ``parent``.
+
+    FreeCAD makes it in C++ and PySide looks its address up: a widget FreeCAD deleted with
+    an earlier panel can leave a dead handle under that address, which PySide then hands out
+    for the new widget ("Internal C++ object (QAbstractSpinBox) already deleted", now and
+    then, when the Create panel opened).  Such a widget is left alone, without a parent (it
+    is never shown), and another one is made.
+    """
+    for _ in range(16):
+        widget = Gui.UiLoader().createWidget(class_name)
+        if _valid(widget):
+            widget.setParent(parent)
+            return widget
+        del widget                    # the dead handle is PySide's, not ours to keep
+    raise RuntimeError("FreeCAD's %s could not be made (PySide kept 16 dead handles)"
+                       % class_name)
+
+
+def release_fields(fields):
+    """After a panel closed: drop the handles of its FreeCAD widgets
+    (:meth:`fields.QuantityField.release`): fewer dead handles for a new widget to meet."""
+    for field in fields:
+        field.release()
 
 
 def task_box(title, icon="MicroPattern_Create.svg"):
@@ -109,6 +131,11 @@ class TaskPanelBase:
         """Close the panel: leave the edit mode of ``obj`` and close the dialog."""
         doc = self.document()
         close_dialog(Gui.getDocument(doc.Name), self.obj)
+        release_fields(self.fields_to_release())
+
+    def fields_to_release(self):
+        """The panel's fields holding FreeCAD widgets (see :func:`release_fields`)."""
+        return ()
 
     # -- the dialog's buttons
     def accept(self):

@@ -37,7 +37,7 @@ from .panel_exports import PanelExports
 from .fields import ADVANCED, DirectionField, QuantityField, field_label, humane, make_field
 from .icons import icon_path
 from .panel_base import (DocumentWatch, TaskPanelBase, close_dialog, narrow_combo, narrow_form,
-                         task_box)
+                         release_fields, task_box)
 from .preview_job import POLL_MS, PREVIEW_LIMIT, PreviewJob
 
 _ACTIVE = None
@@ -580,3 +580,4 @@ class MicroPatternTaskPanel(FaceSelection, PanelExports, TaskPanelBase):
             _ACTIVE = None
         if close:
             close_dialog(self.gui_doc if alive else None, self.obj)
+        release_fields(list(self.fields.values()) + list(self.gcode.fields.values()))

@@ -100,6 +100,19 @@ def click(widget, button=None):
     process()
 
 
+def gl_viewport(view):
+    """The OpenGL widget a 3D view draws in (its QGraphicsView's viewport).
+
+    Never ``findChildren(QWidget)`` on FreeCAD's window: PySide then keeps a handle for every
+    widget FreeCAD made, FreeCAD deletes them later without PySide knowing, and the dead
+    handles came back for new widgets at the same addresses ("Internal C++ object already
+    deleted") and crashed FreeCAD at exit in shiboken's BindingManager."""
+    if hasattr(view, "graphicsView"):
+        return view.graphicsView().viewport()
+    found = Gui.getMainWindow().findChildren(QtGui.QOpenGLWidget)
+    return next((w for w in found if w.isVisible()), None)
+
+
 def click_in_view(point, gui_doc=None):
     """Move the mouse onto the 3D point ``point`` (a FreeCAD.Vector) in the active 3D view
     and click it with the left button, as a user picks a face: the Qt mouse events go to the
@@ -109,14 +122,7 @@ def click_in_view(point, gui_doc=None):
     view = gui_doc.ActiveView
     x, y = view.getPointOnScreen(point)
     info = view.getObjectInfo((x, y))
-    viewers = [w for w in view.graphicsView().findChildren(QtGui.QWidget)
-               if w.metaObject().className() in ("QOpenGLWidget", "QGLWidget")] \
-        if hasattr(view, "graphicsView") else []
-    if not viewers:
-        viewers = [w for w in Gui.getMainWindow().findChildren(QtGui.QWidget)
-                   if w.metaObject().className() in ("QOpenGLWidget", "QGLWidget")
-                   and w.isVisible()]
-    widget = viewers[0]
+    widget = gl_viewport(view)
     width, height = view.getSize()               # device pixels, origin bottom left
     pos = QtCore.QPointF(x * widget.width() / width, widget.height() - y * widget.height() / height)
     for kind, button, buttons in (
@@ -140,10 +146,8 @@ def window_shot(path, width=1000):
     process(0.1)
     picture = window.grab()
     view = Gui.ActiveDocument.ActiveView if Gui.ActiveDocument is not None else None
-    viewers = [w for w in window.findChildren(QtGui.QWidget)
-               if w.metaObject().className() in ("QOpenGLWidget", "QGLWidget") and w.isVisible()]
-    if view is not None and viewers:
-        widget = viewers[0]
+    widget = gl_viewport(view) if view is not None else None
+    if widget is not None:
         handle, rendered = tempfile.mkstemp(suffix=".png")
         os.close(handle)
         try:

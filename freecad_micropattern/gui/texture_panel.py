@@ -253,6 +253,9 @@ class TexturePanel(TaskPanelBase):
             return
         QtGui.QMessageBox.warning(Gui.getMainWindow(), "MicroPattern texture", str(exc))
 
+    def fields_to_release(self):
+        return (self.diameter, self.depth)
+
     def accepted(self, obj):
         base = texture_feature.base_object(obj)
         if base is not None and getattr(base, "ViewObject", None) is not None and \
