@@ -363,6 +363,25 @@ class MicroPatternGuiTest(unittest.TestCase):
             self.assertIn(b"F150", mine)
             self.assertEqual(mine, b.read())
 
+    def test_02c_every_length_field_reads_micrometres(self):
+        """"50 µm" typed key by key in every length field of the Create panel (settings and
+        G-code) is 0.05 mm (the Texture panel's: tests/test_texture_gui.py)."""
+        from freecad_micropattern.gui.fields import QuantityField
+        panel = _open_panel_on(("Box", "Face6"))
+        fields = dict(panel.fields, **panel.gcode_fields)
+        lengths = {name: f for name, f in fields.items()
+                   if isinstance(f, QuantityField) and f.prop.unit == "mm"}
+        self.assertEqual(sorted(lengths), ["deflection", "dimple_diameter", "gcode_clearance",
+                                           "gcode_depth", "gcode_peck", "margin", "pitch"])
+        for name, field in lengths.items():
+            if field.use is not None and not field.use.isChecked():
+                testing.click(field.use)                    # a real click on its check box
+            self.assertTrue(field.used(), name)
+            testing.type_text(field.editor, "50 µm")
+            self.assertAlmostEqual(field.value(), 0.05, places=12, msg=name)
+        panel.reject()
+        testing.process(0.05)
+
     def test_03_recompute_after_the_radius_changes(self):
         doc, obj = State.doc, State.pattern
         count = obj.Count

@@ -873,10 +873,18 @@ def bench_versions(quick=False):
     return run(quick)
 
 
+def bench_coarse(quick=False):
+    """Issue 15: a coarse pitch is not slower than a fine one (tools/bench_coarse.py)."""
+    sys.path.insert(0, os.path.join(ROOT, "tools"))
+    from bench_coarse import bench_coarse as run
+
+    return run(quick)
+
+
 SECTIONS = {"engine": bench_engine, "refine": bench_refine, "uniformity": bench_uniformity,
             "speed": bench_speed_revolution, "machine": bench_machine, "gui": bench_gui,
             "texture": bench_texture, "versions": bench_versions, "corpus": bench_corpus,
-            "map": bench_map, "whole call": bench_whole_call}
+            "map": bench_map, "whole call": bench_whole_call, "coarse pitch": bench_coarse}
 
 
 MARK = "<!-- bench section: %s -->"
