@@ -391,6 +391,15 @@ class MicroPatternFeatureTest(unittest.TestCase):
         obj = freecad_micropattern.make_pattern([mesh], pitch=1.0)
         self.assertEqual((obj.Status, obj.FaceSpec), ("ok", "Arc.Mesh"))
         self.assertGreater(obj.Count, 400)
+        # facet normals (the thesis' rule): every normal is the normal of a mesh triangle
+        facet = freecad_micropattern.make_pattern([mesh], pitch=1.0, normals="facet",
+                                                  name="Facet")
+        import numpy as np
+        own = np.array([tuple(f.Normal) for f in mesh.Mesh.Facets])
+        got = np.array([tuple(n) for n in facet.Normals])
+        nearest = np.linalg.norm(got[:, None, :] - own[None, :, :], axis=2).min(axis=1)
+        self.assertLess(float(nearest.max()), 1e-6)
+        self.assertNotEqual(list(facet.Normals), list(obj.Normals))     # smooth by default
         with self.assertRaisesRegex(MicroPatternError, "not on both"):
             freecad_micropattern.make_pattern([mesh, (self.box, ("Face6",))], pitch=1.0)
         tex = create(pattern=obj, doc=self.doc, feature="sphere", diameter=0.4, depth=0.05)
