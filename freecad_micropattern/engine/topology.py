@@ -117,34 +117,40 @@ def build_edges(triangles):
     edge_count (E,))``; side k of triangle t is edge ``tri_edges[t, k]`` and
     joins corners k and (k + 1) % 3.
     """
+    return edge_table(triangles)[:3]
+
+
+def edge_table(triangles):
+    """:func:`build_edges` and the first two triangles of each edge, from one sort.
+
+    Returns ``(tri_edges (m, 3), edge_verts (E, 2), edge_count (E,), edge_tris (E, 2))``;
+    ``edge_tris`` holds -1 where an edge has fewer triangles (a boundary edge), and the two
+    lowest-numbered triangles of a non-manifold one.
+    """
     m = len(triangles)
+    if m == 0:
+        return (np.zeros((0, 3), np.int64), np.zeros((0, 2), np.int64), np.zeros(0, np.int64),
+                np.zeros((0, 2), np.int64))
     sides = np.stack([triangles, np.roll(triangles, -1, axis=1)], axis=2).reshape(-1, 2)
     sides = np.sort(sides, axis=1)
-    if m == 0:
-        return (np.zeros((0, 3), np.int64), np.zeros((0, 2), np.int64), np.zeros(0, np.int64))
     n = int(triangles.max()) + 1
     keys = sides[:, 0] * n + sides[:, 1]
-    uniq, inverse, count = np.unique(keys, return_inverse=True, return_counts=True)
+    order = np.argsort(keys, kind="stable")      # sides of one edge together, by triangle
+    ordered = keys[order]
+    new = np.ones(len(keys), dtype=bool)
+    new[1:] = ordered[1:] != ordered[:-1]
+    start = np.flatnonzero(new)
+    uniq = ordered[start]
+    count = np.diff(np.append(start, len(keys)))
+    inverse = np.empty(len(keys), dtype=np.int64)
+    inverse[order] = np.cumsum(new) - 1
     edge_verts = np.stack([uniq // n, uniq % n], axis=1).astype(np.int64)
-    return inverse.reshape(m, 3).astype(np.int64), edge_verts, count.astype(np.int64)
-
-
-def _edge_triangles(tri_edges, n_edges):
-    """(E, 2) int64: the first two triangles of each edge (-1 where missing)."""
-    m = len(tri_edges)
-    flat = tri_edges.reshape(-1)
-    owner = np.repeat(np.arange(m, dtype=np.int64), 3)
-    order = np.argsort(flat, kind="stable")
-    sorted_edges = flat[order]
-    sorted_owner = owner[order]
-    start = np.searchsorted(sorted_edges, np.arange(n_edges))
-    count = np.bincount(flat, minlength=n_edges)
-    out = np.full((n_edges, 2), -1, dtype=np.int64)
-    has1 = count >= 1
-    out[has1, 0] = sorted_owner[start[has1]]
-    has2 = count >= 2
-    out[has2, 1] = sorted_owner[start[has2] + 1]
-    return out
+    owner = order // 3
+    edge_tris = np.full((len(uniq), 2), -1, dtype=np.int64)
+    edge_tris[:, 0] = owner[start]
+    two = count >= 2
+    edge_tris[two, 1] = owner[start[two] + 1]
+    return inverse.reshape(m, 3), edge_verts, count.astype(np.int64), edge_tris
 
 
 def _side_direction(triangles, tri_edges, edge_verts):
@@ -261,7 +267,7 @@ def build_topology(mesh: TriMesh, weld_tolerance: Optional[float] = None) -> "To
         raise TopologyError("%s: a triangle refers to a vertex that does not exist"
                             % (mesh.source or "mesh"))
     # Weld only the vertices that triangles use.
-    used = np.unique(tris)
+    used = np.flatnonzero(np.bincount(tris.reshape(-1), minlength=len(verts)))  # sorted
     diag = float(np.linalg.norm(np.ptp(verts[used], axis=0))) if len(used) else 0.0
     tol = diag * RELATIVE_EPS if weld_tolerance is None else float(weld_tolerance)
     unique, index = weld_vertices(verts[used], tol)
@@ -274,31 +280,32 @@ def build_topology(mesh: TriMesh, weld_tolerance: Optional[float] = None) -> "To
     keep = np.nonzero(~degenerate)[0]
     tris = tris[keep]
     # Duplicate triangles (same three vertices) would make non-manifold edges.
-    key = np.sort(tris, axis=1)
-    _, inv = unique_rows(key)
-    first_idx = np.sort(np.unique(inv, return_index=True)[1])
+    first_idx = _first_of_each_triangle(tris, len(unique))
     report["degenerate_triangles"] = int(np.count_nonzero(degenerate))
     report["duplicate_triangles"] = int(len(tris) - len(first_idx))
     tris = tris[first_idx]
     keep = keep[first_idx]
     if len(tris) == 0:
         raise TopologyError("%s: every triangle is degenerate" % (mesh.source or "mesh"))
-    # Drop unused vertices (compact).
-    used2, tris_c = np.unique(tris, return_inverse=True)
-    tris = tris_c.reshape(-1, 3).astype(np.int64)
-    unique = unique[used2]
-    remap = np.full(len(used2) and (int(used2.max()) + 1), -1, dtype=np.int64)
-    remap[used2] = np.arange(len(used2))
-    vertex_map = np.where(vertex_map >= 0, remap[np.clip(vertex_map, 0, len(remap) - 1)], -1)
+    # Drop unused vertices (compact), unless every vertex is used (a clean mesh).
+    if not np.all(np.bincount(tris.reshape(-1), minlength=len(unique))):
+        used2, tris_c = np.unique(tris, return_inverse=True)
+        tris = tris_c.reshape(-1, 3).astype(np.int64)
+        unique = unique[used2]
+        remap = np.full(len(used2) and (int(used2.max()) + 1), -1, dtype=np.int64)
+        remap[used2] = np.arange(len(used2))
+        vertex_map = np.where(vertex_map >= 0, remap[np.clip(vertex_map, 0, len(remap) - 1)],
+                              -1)
 
-    tri_edges, edge_verts, edge_count = build_edges(tris)
-    edge_tris = _edge_triangles(tri_edges, len(edge_verts))
+    tri_edges, edge_verts, edge_count, edge_tris = edge_table(tris)
     n_inconsistent_before = _count_inconsistent(tris, tri_edges, edge_verts, edge_tris, edge_count)
-    tris2, flipped, n_bad = orient_consistently(tris, tri_edges, edge_verts, edge_tris, edge_count)
+    flipped, n_bad = np.zeros(len(tris), dtype=bool), 0
+    if n_inconsistent_before:            # a consistent mesh (most files) is left as it is
+        tris2, flipped, n_bad = orient_consistently(tris, tri_edges, edge_verts, edge_tris,
+                                                    edge_count)
     if np.any(flipped):
         tris = tris2
-        tri_edges, edge_verts, edge_count = build_edges(tris)
-        edge_tris = _edge_triangles(tri_edges, len(edge_verts))
+        tri_edges, edge_verts, edge_count, edge_tris = edge_table(tris)
     face_ids = mesh.face_ids[keep] if mesh.face_ids is not None else None
     clean = TriMesh(unique, tris, face_ids=face_ids, source=mesh.source, meta=dict(mesh.meta))
     report.update({
@@ -313,6 +320,23 @@ def build_topology(mesh: TriMesh, weld_tolerance: Optional[float] = None) -> "To
         "weld_tolerance_mm": tol,
     })
     return Topology(clean, tri_edges, edge_verts, edge_tris, edge_count, vertex_map, keep, report)
+
+
+def _first_of_each_triangle(tris, n_vertices):
+    """Indices (ascending) of the first of each set of triangles with the same three
+    vertices: one int64 key a triangle and one stable sort (three-column rows when the key
+    would not fit)."""
+    key = np.sort(tris, axis=1)
+    n = max(int(n_vertices), 1)
+    if n ** 3 < 2 ** 62:
+        k = (key[:, 0] * n + key[:, 1]) * n + key[:, 2]
+        order = np.argsort(k, kind="stable")
+        ordered = k[order]
+        new = np.ones(len(k), dtype=bool)
+        new[1:] = ordered[1:] != ordered[:-1]
+        return np.sort(order[new])
+    _, inv = unique_rows(key)
+    return np.sort(np.unique(inv, return_index=True)[1])
 
 
 def _count_inconsistent(tris, tri_edges, edge_verts, edge_tris, edge_count):
