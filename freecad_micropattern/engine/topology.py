@@ -287,15 +287,7 @@ def build_topology(mesh: TriMesh, weld_tolerance: Optional[float] = None) -> "To
     keep = keep[first_idx]
     if len(tris) == 0:
         raise TopologyError("%s: every triangle is degenerate" % (mesh.source or "mesh"))
-    # Drop unused vertices (compact), unless every vertex is used (a clean mesh).
-    if not np.all(np.bincount(tris.reshape(-1), minlength=len(unique))):
-        used2, tris_c = np.unique(tris, return_inverse=True)
-        tris = tris_c.reshape(-1, 3).astype(np.int64)
-        unique = unique[used2]
-        remap = np.full(len(used2) and (int(used2.max()) + 1), -1, dtype=np.int64)
-        remap[used2] = np.arange(len(used2))
-        vertex_map = np.where(vertex_map >= 0, remap[np.clip(vertex_map, 0, len(remap) - 1)],
-                              -1)
+    tris, unique, vertex_map = _compact(tris, unique, vertex_map)
 
     tri_edges, edge_verts, edge_count, edge_tris = edge_table(tris)
     n_inconsistent_before = _count_inconsistent(tris, tri_edges, edge_verts, edge_tris, edge_count)
@@ -320,6 +312,18 @@ def build_topology(mesh: TriMesh, weld_tolerance: Optional[float] = None) -> "To
         "weld_tolerance_mm": tol,
     })
     return Topology(clean, tri_edges, edge_verts, edge_tris, edge_count, vertex_map, keep, report)
+
+
+def _compact(tris, unique, vertex_map):
+    """Drop the vertices no triangle uses, unless every vertex is used (a clean mesh):
+    ``(tris (m, 3), unique (u, 3), vertex_map (n_input,))`` renumbered."""
+    if np.all(np.bincount(tris.reshape(-1), minlength=len(unique))):
+        return tris, unique, vertex_map
+    used, tris_c = np.unique(tris, return_inverse=True)
+    remap = np.full(len(used) and (int(used.max()) + 1), -1, dtype=np.int64)
+    remap[used] = np.arange(len(used))
+    vertex_map = np.where(vertex_map >= 0, remap[np.clip(vertex_map, 0, len(remap) - 1)], -1)
+    return tris_c.reshape(-1, 3).astype(np.int64), unique[used], vertex_map
 
 
 def _first_of_each_triangle(tris, n_vertices):
