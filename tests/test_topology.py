@@ -94,3 +94,14 @@ def test_empty_and_all_degenerate_meshes_raise_a_clear_error():
         build_topology(TriMesh(np.zeros((0, 3)), np.zeros((0, 3), int), source="x.stl"))
     with pytest.raises(TopologyError, match="degenerate"):
         build_topology(TriMesh(np.zeros((3, 3)), [[0, 1, 2]], source="x.stl"))
+
+
+def test_a_vertex_only_a_dropped_triangle_used_maps_to_none():
+    """An input vertex used only by a degenerate triangle is dropped and maps to -1 (it was
+    mapped onto the last kept vertex when its welded index lay past every used one)."""
+    v = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [5, 5, 5]], dtype=float)
+    t = np.array([[0, 1, 2], [3, 3, 0]])
+    top = build_topology(TriMesh(v, t))
+    assert len(top.mesh.vertices) == 3
+    assert top.vertex_map[3] == -1
+    assert np.array_equal(top.mesh.vertices[top.vertex_map[:3]], v[:3])

@@ -322,7 +322,10 @@ def _compact(tris, unique, vertex_map):
     used, tris_c = np.unique(tris, return_inverse=True)
     remap = np.full(len(used) and (int(used.max()) + 1), -1, dtype=np.int64)
     remap[used] = np.arange(len(used))
-    vertex_map = np.where(vertex_map >= 0, remap[np.clip(vertex_map, 0, len(remap) - 1)], -1)
+    # an input vertex whose welded vertex was dropped maps to -1 (it was clipped onto the
+    # last kept vertex when it lay past every used one)
+    known = (vertex_map >= 0) & (vertex_map < len(remap))
+    vertex_map = np.where(known, remap[np.where(known, vertex_map, 0)], -1)
     return tris_c.reshape(-1, 3).astype(np.int64), unique[used], vertex_map
 
 
