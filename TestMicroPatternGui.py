@@ -272,13 +272,13 @@ class MicroPatternGuiTest(unittest.TestCase):
             self.assertEqual(a.read(), b.read())
         # The G-code box: what Export G-code drills, typed key by key and checked as the
         # command line checks it (the command line's defaults were the only program before).
-        g = panel.gcode_fields
+        g = panel.gcode.fields
         testing.choose_by_keys(g["gcode_cycle"].editor, "G83")
         self.assertEqual(g["gcode_cycle"].value(), "G83")
         testing.click(g["gcode_peck"].use)
         self.assertTrue(g["gcode_peck"].used())
         testing.press_keys(g["gcode_peck"].editor, "0 mm")
-        self.assertIn("peck", panel.gcode_status.text())            # G83 needs a peck
+        self.assertIn("peck", panel.gcode.status.text())            # G83 needs a peck
         State.watchdog.expect("message", testing.QtGui.QMessageBox.Ok)
         self.assertIsNone(panel.export_gcode(os.path.join(State.tmp, "refused.ngc")))
         self.assertFalse(os.path.exists(os.path.join(State.tmp, "refused.ngc")))
@@ -291,7 +291,7 @@ class MicroPatternGuiTest(unittest.TestCase):
         self.assertEqual(g["gcode_feed"].value(), 150.0)
         testing.choose_by_keys(g["gcode_order"].editor, "zigzag")
         self.assertEqual(g["gcode_order"].value(), "zigzag")
-        self.assertEqual(panel.gcode_status.text(), "")
+        self.assertEqual(panel.gcode.status.text(), "")
         panel_ngc, clicked_ngc = (os.path.join(State.tmp, n) for n in ("panel.ngc", "click.ngc"))
         self.assertEqual(panel.export_gcode(panel_ngc), panel_ngc)
         State.watchdog.expect("file", clicked_ngc)
@@ -368,7 +368,7 @@ class MicroPatternGuiTest(unittest.TestCase):
         G-code) is 0.05 mm (the Texture panel's: tests/test_texture_gui.py)."""
         from freecad_micropattern.gui.fields import QuantityField
         panel = _open_panel_on(("Box", "Face6"))
-        fields = dict(panel.fields, **panel.gcode_fields)
+        fields = dict(panel.fields, **panel.gcode.fields)
         lengths = {name: f for name, f in fields.items()
                    if isinstance(f, QuantityField) and f.prop.unit == "mm"}
         self.assertEqual(sorted(lengths), ["deflection", "dimple_diameter", "gcode_clearance",

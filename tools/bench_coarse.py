@@ -4,9 +4,9 @@ face 15.6 s at 2 mm for 6 points).
 
 Each case is the call the task panel's preview makes (`cad.pattern_faces` with the default
 settings and the independent OpenCASCADE check), timed as the best of three after one warm-up
-run, on the bundled seal ring's three largest faces and on a capacitor-like can (D 6.3 x 7.7 mm
-with a 0.5 mm rounded top, the shape of the electrolytic capacitors in FreeCAD's IDF library):
-its top with the fillet.
+run, on the bundled seal ring's three largest faces and on a capacitor-like can made here
+(D 6.3 x 7.7 mm with a 0.5 mm rounded top; the IDF library of the issue is not on this
+machine): its top with the fillet.
 """
 
 import os

@@ -39,7 +39,7 @@ from .feature_properties import (TYPE, BY_FIELD, MACHINE_PROPERTIES, RENAMES,  #
                                  add_properties, apply_machine, apply_settings, machine_values,
                                  settings_from_object, settings_values, FRACTIONS,
                                  show_used_values)
-from .gcode_properties import GCODE_PROPERTIES, add_gcode_properties, show_used_options
+from .gcode_properties import GCODE_PROPERTIES, add_gcode_properties
 from .feature_export import report_of, write_csv, write_gcode  # noqa: F401
 from .freecad_env import import_freecad
 from .proxy_state import ProxyState
@@ -174,7 +174,7 @@ class MicroPatternFeature(ProxyState):
     def onChanged(self, obj, prop):
         if prop.startswith("Use") and prop in USE_PROPERTIES:
             show_used_values(obj)
-            show_used_options(obj)
+            show_used_values(obj, GCODE_PROPERTIES)
         # Undo, redo and restore set the results without execute: drop the copies.
         if prop in ("Points", "Normals", "UnreachableIndices", "Spacing", "HoleSamples") and \
                 not getattr(self, "_storing", False):

@@ -208,9 +208,6 @@ def quantity_value(value):
     return float(value.Value) if hasattr(value, "Value") else float(value or 0.0)
 
 
-_quantity_value = quantity_value
-
-
 def settings_values(obj):
     """Dict of settings field values read from the feature's properties."""
     values = {}
@@ -222,7 +219,7 @@ def settings_values(obj):
             continue
         raw = getattr(obj, p.name)
         if p.kind is float:
-            value = _quantity_value(raw)
+            value = quantity_value(raw)
         elif p.kind is int:
             value = int(raw)
         elif p.kind is bool:
@@ -284,7 +281,7 @@ def apply_settings(obj, settings):
             continue
         current = getattr(obj, p.name)
         if p.kind is float:
-            if _quantity_value(current) == float(value):
+            if quantity_value(current) == float(value):
                 continue
         elif current == value:
             continue
@@ -362,15 +359,16 @@ def _retype(obj, name, type_id, doc):
     obj.removeProperty(name)
     obj.addProperty(type_id, name, RESULTS_GROUP, doc, _READ_ONLY | _OUTPUT)
     try:
-        setattr(obj, name, float(value.Value) if hasattr(value, "Value") else float(value))
+        setattr(obj, name, quantity_value(value))
     except (TypeError, ValueError):
         pass
 
 
-def show_used_values(obj):
+def show_used_values(obj, properties=SETTING_PROPERTIES):
     """Hide an optional setting's value while its ``Use...`` is off: the editor showed
-    "Margin 0.00 mm" and "Max A 0.00°" for "pitch / 2" and "no limit"."""
-    for p in SETTING_PROPERTIES:
+    "Margin 0.00 mm" and "Max A 0.00°" for "pitch / 2" and "no limit".  ``properties``:
+    :class:`SettingProperty` entries (the G-code group's too)."""
+    for p in properties:
         if p.use_name and p.use_name in obj.PropertiesList and p.name in obj.PropertiesList:
             obj.setEditorMode(p.name, [] if getattr(obj, p.use_name) else ["Hidden"])
 

@@ -13,7 +13,7 @@ checks it.  Property names are stored in ``.FCStd`` files: never rename them.
 import dataclasses
 
 from ..engine import gcode, machining, ordering
-from .feature_properties import SettingProperty
+from .feature_properties import SettingProperty, quantity_value, show_used_values
 from .freecad_env import QT_TRANSLATE_NOOP
 
 GCODE_GROUP = "G-code"
@@ -39,13 +39,6 @@ class GcodeProperty(SettingProperty):
         return self.default
 
 
-_ORDER_HELP = ("machining order of the program: none (the pattern's order, as the thesis), "
-               "zigzag by rows, or optimise (shared rotary settings, nearest neighbour + 2-opt "
-               "on a time model) (default: optimise)")
-_TOLERANCE_HELP = ("normals within this angle share one rotary setting [deg] (default: 0, "
-                   "equal settings only)")
-
-
 def _entry(option, type_id, kind, unit=None, choices=(), default=None, optional=False,
            help_text=None, **limits):
     name = "Gcode" + "".join(part.capitalize() for part in option.split("_"))
@@ -60,9 +53,9 @@ _DEFAULTS = gcode.GcodeOptions()
 #: The G-code properties, in the panel's order.
 GCODE_PROPERTIES = (
     _entry("order", "App::PropertyEnumeration", str, choices=ordering.ORDERS,
-           default="optimise", help_text=_ORDER_HELP),
+           default="optimise", help_text=gcode.ORDER_HELP + " (default: optimise)"),
     _entry("tolerance", "App::PropertyAngle", float, "deg", default=0.0, maximum=89.999,
-           help_text=_TOLERANCE_HELP),
+           help_text=gcode.TOLERANCE_HELP),
     _entry("dialect", "App::PropertyEnumeration", str, choices=gcode.DIALECTS,
            default=_DEFAULTS.dialect),
     _entry("cycle", "App::PropertyEnumeration", str, choices=gcode.CYCLES,
@@ -80,13 +73,11 @@ GCODE_PROPERTIES = (
     _entry("laser_mode", "App::PropertyEnumeration", str, choices=gcode.LASER_MODES,
            default=_DEFAULTS.laser_mode),
 )
-BY_OPTION = {p.option: p for p in GCODE_PROPERTIES}
 
 #: What an option left off means (its Use tooltip, the panel's check box).
 DEFAULT_TEXT = {"gcode_feed": "the machine profile's feed",
                 "gcode_dwell": "0.5 s for G82, 0.05 s for laser, else none",
                 "gcode_peck": "(clearance + depth) / 3"}
-
 
 
 def add_gcode_properties(obj):
@@ -107,21 +98,12 @@ def add_gcode_properties(obj):
         if p.default is not None:
             setattr(obj, p.name, p.default)
         added.append(p.name)
-    show_used_options(obj)
+    show_used_values(obj, GCODE_PROPERTIES)
     return added
 
 
-def show_used_options(obj):
-    """Hide an optional option's value while its ``Use...`` is off (as the settings')."""
-    for p in GCODE_PROPERTIES:
-        if p.use_name and p.use_name in obj.PropertiesList and p.name in obj.PropertiesList:
-            obj.setEditorMode(p.name, [] if getattr(obj, p.use_name) else ["Hidden"])
-
-
 def _read(p, raw):
-    if p.kind is float:
-        return float(raw.Value) if hasattr(raw, "Value") else float(raw)
-    return p.kind(raw)
+    return quantity_value(raw) if p.kind is float else p.kind(raw)
 
 
 def field_values(obj):

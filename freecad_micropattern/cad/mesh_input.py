@@ -61,20 +61,17 @@ class MeshInput:
 
 
 def mesh_of(obj):
-    """The :class:`engine.TriMesh` of a Mesh feature, its placement applied (mm)."""
+    """The :class:`engine.TriMesh` of a Mesh feature in the document's frame (its global
+    placement applied: inside App::Part containers too), mm."""
     kernel = obj.Mesh
     if kernel.CountFacets == 0:
         raise MicroPatternError("%s is an empty mesh: it has no triangles to pattern"
                                 % obj.Label)
+    if hasattr(obj, "getGlobalPlacement"):
+        kernel = kernel.copy()
+        kernel.Placement = obj.getGlobalPlacement()
     points, facets = kernel.Topology              # the points with the mesh's placement
     vertices = np.array([(p.x, p.y, p.z) for p in points], dtype=np.float64)
-    if hasattr(obj, "getGlobalPlacement") and hasattr(obj, "Placement"):
-        parents = obj.getGlobalPlacement().multiply(obj.Placement.inverse())
-        if not parents.isIdentity():              # inside App::Part containers
-            m = parents.toMatrix()
-            a = np.array([[m.A11, m.A12, m.A13], [m.A21, m.A22, m.A23],
-                          [m.A31, m.A32, m.A33]])
-            vertices = vertices @ a.T + np.array([m.A14, m.A24, m.A34])
     triangles = np.asarray(facets, dtype=np.int64).reshape(-1, 3)
     if not np.all(np.isfinite(vertices)):
         raise MicroPatternError("%s has points that are not finite numbers" % obj.Label)

@@ -195,13 +195,9 @@ def add_machine_arguments(parser, group):
                             "linuxcnc-xyzbc-trt, head-bc) or a .json/.toml file "
                             "(default: thesis)")
     group.add_argument("--order", choices=["none", "zigzag", "optimise"], default=None,
-                       help="machining order of the rows: none (the pattern's order, as the "
-                            "thesis), zigzag by rows, or optimise (shared rotary settings, "
-                            "nearest neighbour + 2-opt on a time model) (default: optimise "
-                            "with --gcode, else none)")
+                       help=gcode.ORDER_HELP + " (default: optimise with --gcode, else none)")
     group.add_argument("--tolerance", type=quantity("deg"), default=None, metavar="DEG",
-                       help="normals within this angle share one rotary setting [deg] "
-                            "(default: 0, equal settings only)")
+                       help=gcode.TOLERANCE_HELP)
     group.add_argument("--extended", action="store_true",
                        help="add CSV columns after the 11 thesis columns: order, point, "
                             "branch, ISO angles")

@@ -70,6 +70,14 @@ OPTION_HELP = {
                   "the hole (default: M64)",
 }
 
+#: The help of the program's machining order (the command line adds its own default to it)
+#: and of the shared-setting tolerance.
+ORDER_HELP = ("machining order of the rows: none (the pattern's order, as the thesis), zigzag "
+              "by rows, or optimise (shared rotary settings, nearest neighbour + 2-opt on a "
+              "time model)")
+TOLERANCE_HELP = ("normals within this angle share one rotary setting [deg] (default: 0, "
+                  "equal settings only)")
+
 def _number(name, value, unit, positive=False, integer=False, why=""):
     """``value`` as a float checked to be a finite real number >= 0 (> 0 when ``positive``;
     a whole number when ``integer``); else MicroPatternError with ``setting=name``."""

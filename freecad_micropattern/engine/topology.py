@@ -71,8 +71,7 @@ def unique_rows(a):
         return a.copy(), np.zeros(0, dtype=np.int64)
     order = np.lexsort(a.T[::-1])
     s = a[order]
-    new = np.ones(len(a), dtype=bool)
-    new[1:] = np.any(s[1:] != s[:-1], axis=1)
+    new = _run_starts(s)
     group = np.cumsum(new) - 1
     inverse = np.empty(len(a), dtype=np.int64)
     inverse[order] = group
@@ -137,8 +136,7 @@ def edge_table(triangles):
     keys = sides[:, 0] * n + sides[:, 1]
     order = np.argsort(keys, kind="stable")      # sides of one edge together, by triangle
     ordered = keys[order]
-    new = np.ones(len(keys), dtype=bool)
-    new[1:] = ordered[1:] != ordered[:-1]
+    new = _run_starts(ordered)
     start = np.flatnonzero(new)
     uniq = ordered[start]
     count = np.diff(np.append(start, len(keys)))
@@ -336,14 +334,20 @@ def _first_of_each_triangle(tris, n_vertices):
     key = np.sort(tris, axis=1)
     n = max(int(n_vertices), 1)
     if n ** 3 < 2 ** 62:
-        k = (key[:, 0] * n + key[:, 1]) * n + key[:, 2]
-        order = np.argsort(k, kind="stable")
-        ordered = k[order]
-        new = np.ones(len(k), dtype=bool)
-        new[1:] = ordered[1:] != ordered[:-1]
-        return np.sort(order[new])
-    _, inv = unique_rows(key)
-    return np.sort(np.unique(inv, return_index=True)[1])
+        key = (key[:, 0] * n + key[:, 1]) * n + key[:, 2]
+        order = np.argsort(key, kind="stable")
+    else:
+        order = np.lexsort(key.T[::-1])           # stable too
+    return np.sort(order[_run_starts(key[order])])
+
+
+def _run_starts(ordered):
+    """(n,) bool: True where a run of equal values (or rows) of a sorted array starts."""
+    new = np.ones(len(ordered), dtype=bool)
+    if len(ordered) > 1:
+        differ = ordered[1:] != ordered[:-1]
+        new[1:] = differ if differ.ndim == 1 else np.any(differ, axis=1)
+    return new
 
 
 def _count_inconsistent(tris, tri_edges, edge_verts, edge_tris, edge_count):

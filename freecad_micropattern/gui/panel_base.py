@@ -29,11 +29,13 @@ def freecad_widget(class_name, parent):
     """A new FreeCAD widget (``Gui::QuantitySpinBox``, ``Gui::ColorButton``), a child of
     ``parent``.
 
-    FreeCAD makes it in C++ and PySide looks its address up: a widget FreeCAD deleted with
-    an earlier panel can leave a dead handle under that address, which PySide then hands out
-    for the new widget ("Internal C++ object (QAbstractSpinBox) already deleted", now and
-    then, when the Create panel opened).  Such a widget is left alone, without a parent (it
-    is never shown), and another one is made.
+    FreeCAD makes it in C++ and PySide looks its address up: a Python handle kept to a
+    widget FreeCAD has deleted since (a closed panel's, or one wrapped by
+    ``findChildren``) stays under that address, and PySide hands it out for the new widget
+    ("Internal C++ object (QAbstractSpinBox) already deleted").  The panels let go of
+    their widgets when they close (:func:`release_fields`) and the tests no longer wrap
+    FreeCAD's widgets; should another add-on leave such a handle, the widget met under it is
+    left alone, without a parent (never shown), and another one is made.
     """
     for _ in range(16):
         widget = Gui.UiLoader().createWidget(class_name)

@@ -85,7 +85,6 @@ class MicroPatternTaskPanel(FaceSelection, PanelExports, TaskPanelBase):
 
         self.fields = {}
         self.gcode = GcodeBox(lambda: self.machine_values()["profile"])
-        self.gcode_fields, self.gcode_status = self.gcode.fields, self.gcode.status
         self.form = [self._status_box(), self.faces_box(), self._settings_box(),
                      self._results_box(), self._advanced_box(), self.gcode.widget]
         # FreeCAD deletes the boxes when it closes the dialog by itself (not through OK or
@@ -580,4 +579,7 @@ class MicroPatternTaskPanel(FaceSelection, PanelExports, TaskPanelBase):
             _ACTIVE = None
         if close:
             close_dialog(self.gui_doc if alive else None, self.obj)
-        release_fields(list(self.fields.values()) + list(self.gcode.fields.values()))
+        release_fields(self.fields_to_release())
+
+    def fields_to_release(self):
+        return list(self.fields.values()) + list(self.gcode.fields.values())

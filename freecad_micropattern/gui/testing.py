@@ -54,17 +54,19 @@ def press_keys(widget, text, replace=True):
         widget.findChild(QtGui.QLineEdit) or widget)
     target.setFocus()
 
-    def key(code, chars="", modifiers=QtCore.Qt.NoModifier):
-        for kind in (QtCore.QEvent.KeyPress, QtCore.QEvent.KeyRelease):
-            QtGui.QApplication.sendEvent(target, QtGui.QKeyEvent(kind, code, modifiers, chars))
-
     if replace and isinstance(target, QtGui.QLineEdit):
-        key(QtCore.Qt.Key_A, "a", QtCore.Qt.ControlModifier)
+        _key(target, QtCore.Qt.Key_A, "a", QtCore.Qt.ControlModifier)
     for char in text:
         code = ord(char.upper()) if char.isascii() and char.isalnum() else (
             QtCore.Qt.Key_Space if char == " " else QtCore.Qt.Key_unknown)
-        key(code, char)
+        _key(target, code, char)
     process()
+
+
+def _key(target, code, chars="", modifiers=QtCore.Qt.NoModifier):
+    """Press and release one key on ``target`` through Qt's dispatch."""
+    for kind in (QtCore.QEvent.KeyPress, QtCore.QEvent.KeyRelease):
+        QtGui.QApplication.sendEvent(target, QtGui.QKeyEvent(kind, code, modifiers, chars))
 
 
 def choose_by_keys(combo, text):
@@ -76,9 +78,7 @@ def choose_by_keys(combo, text):
         raise AssertionError("%r is not an item of the combo box" % text)
     combo.setFocus()
     for code in [QtCore.Qt.Key_Up] * combo.currentIndex() + [QtCore.Qt.Key_Down] * index:
-        for kind in (QtCore.QEvent.KeyPress, QtCore.QEvent.KeyRelease):
-            QtGui.QApplication.sendEvent(combo, QtGui.QKeyEvent(kind, code,
-                                                                QtCore.Qt.NoModifier))
+        _key(combo, code)
     process()
 
 
@@ -91,13 +91,23 @@ def click(widget, button=None):
     with a :class:`ModalWatchdog`.
     """
     button = QtCore.Qt.LeftButton if button is None else button
-    centre = QtCore.QPointF(widget.rect().center())
-    for kind, buttons in ((QtCore.QEvent.MouseButtonPress, button),
-                          (QtCore.QEvent.MouseButtonRelease, QtCore.Qt.NoButton)):
-        event = QtGui.QMouseEvent(kind, centre, widget.mapToGlobal(centre.toPoint()), button,
-                                  buttons, QtCore.Qt.NoModifier)
-        QtGui.QApplication.sendEvent(widget, event)
+    _mouse(widget, QtCore.QPointF(widget.rect().center()), button)
     process()
+
+
+def _mouse(widget, pos, button, move=False, pause=0.0):
+    """Press and release ``button`` at ``pos`` (widget coordinates) through Qt's dispatch,
+    after a mouse move there when ``move`` (FreeCAD's 3D view picks what the move
+    preselected); ``pause`` s of event processing after each event."""
+    steps = [(QtCore.QEvent.MouseMove, QtCore.Qt.NoButton, QtCore.Qt.NoButton)] if move else []
+    steps += [(QtCore.QEvent.MouseButtonPress, button, button),
+              (QtCore.QEvent.MouseButtonRelease, button, QtCore.Qt.NoButton)]
+    for kind, which, buttons in steps:
+        event = QtGui.QMouseEvent(kind, pos, widget.mapToGlobal(pos.toPoint()), which, buttons,
+                                  QtCore.Qt.NoModifier)
+        QtGui.QApplication.sendEvent(widget, event)
+        if pause:
+            process(pause)
 
 
 def gl_viewport(view):
@@ -125,14 +135,7 @@ def click_in_view(point, gui_doc=None):
     widget = gl_viewport(view)
     width, height = view.getSize()               # device pixels, origin bottom left
     pos = QtCore.QPointF(x * widget.width() / width, widget.height() - y * widget.height() / height)
-    for kind, button, buttons in (
-            (QtCore.QEvent.MouseMove, QtCore.Qt.NoButton, QtCore.Qt.NoButton),
-            (QtCore.QEvent.MouseButtonPress, QtCore.Qt.LeftButton, QtCore.Qt.LeftButton),
-            (QtCore.QEvent.MouseButtonRelease, QtCore.Qt.LeftButton, QtCore.Qt.NoButton)):
-        event = QtGui.QMouseEvent(kind, pos, widget.mapToGlobal(pos.toPoint()), button, buttons,
-                                  QtCore.Qt.NoModifier)
-        QtGui.QApplication.sendEvent(widget, event)
-        process(0.02)
+    _mouse(widget, pos, QtCore.Qt.LeftButton, move=True, pause=0.02)
     return info
 
 
