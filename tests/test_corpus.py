@@ -18,16 +18,7 @@ from corpus import PARTS, build
 
 #: Points per selection here (coarse: the properties, not the figures, are tested).
 POINTS = 40
-KNOWN_TEXTURE_PROBLEMS = {
-    # the closed-form volume of a dimple 0.4 x the tube radius on a torus misses by 1.8e-3
-    # (tolerance 1e-3); issue 13
-    "torus": "texture check failed",
-    # the closed B-spline face is now rebuilt whole (it was "changed while rebuilding it")
-    # and the texture is one valid solid, but its volume change misses the features' sum by
-    # 4-40 %; OpenCASCADE's Booleans with a ball on this solid fail too (a ball of 1 mm at
-    # one of its points has no common part with it), so the local volume cannot be checked
-    "ellipsoid": "texture check failed: the volume changed by",
-}
+KNOWN_TEXTURE_PROBLEMS = {}
 
 
 @pytest.fixture(scope="module")

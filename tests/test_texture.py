@@ -232,7 +232,7 @@ def test_overlapping_features_are_reported():
 def test_a_row_of_overlapping_features_is_checked_by_its_union():
     """Seven dimples in a chain, each overlapping the next (an odd group, fused pair by pair):
     the removed volume is the union's, equal to one fuse of all seven spheres."""
-    from freecad_micropattern.cad.texture.checks import fused
+    from freecad_micropattern.cad.texture.measure import fused
     box = Part.makeBox(20, 20, 5)
     pts = np.array([[5.0 + 0.3 * k, 5.0, 5.0] for k in range(7)])
     nrm = np.tile([0.0, 0.0, 1.0], (7, 1))
@@ -535,9 +535,9 @@ def test_a_mix_of_direct_and_boolean_features_is_still_decided(booleans_measure,
     vol = np.array([1.0, 1.0, 0.25, 0.25])               # expected per feature, mm³
     built = np.ones(4, dtype=bool)
     out = {"notes": [], "expected": 2.5, "ok": False}
-    checks._remeasure(out, vol, built, 1e-3, 1000.0,
+    checks._remeasure(out, vol, vol, built, 1e-3, "why",
                       lambda: (np.array([0, 1]), np.array([1.0, 1.0])), None,
-                      lambda which: booleans_measure)
+                      lambda which, guess: booleans_measure)
     assert out["ok"] is ok
     if ok is not None:
         assert out["checked_by"] == "features one by one"

@@ -661,10 +661,11 @@ def bench_corpus(quick=False):
             continue
         if t is not None:
             rep = t["report"]
-            textures.append((name, "%s %s, %d features, valid %s, volume check %s (error %.1e)"
-                             % (t["face"], t["surface"], t["points"], rep["valid"],
-                                rep["volume"].get("ok"), rep["volume"].get("relative_error")
-                                or 0.0)))
+            vol = rep["volume"]
+            textures.append((name, "%s %s, %d features, valid %s, volume check %s by %s "
+                             "(error %.1e)" % (t["face"], t["surface"], t["points"],
+                                               rep["valid"], vol.get("ok"), vol.get("checked_by"),
+                                               vol.get("measured_relative_error") or 0.0)))
         print("corpus: %-22s done (%.0f s so far)" % (name, time.perf_counter() - t_all),
               flush=True)
     md = ["## Corpus: %d parts, every face and every face with its neighbours" % len(parts), "",

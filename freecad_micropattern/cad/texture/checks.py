@@ -15,7 +15,8 @@ from ...engine.tolerances import (OCC_VOLUME_ACCURACY, VOLUME_TOLERANCE_CURVED,
 from ..freecad_env import import_freecad
 from .classify import groups
 from .errors import TextureCheckError
-from .tools import feature_volumes, local_tool, placed, planar_volume
+from .measure import measured_one_by_one, sanity_guess, union_volumes
+from .tools import closed_form_error, feature_volumes, planar_volume
 
 FreeCAD, Part, Mesh, MeshPart = import_freecad()
 
@@ -137,101 +138,95 @@ def lens_volumes(spec, infos, loc, direct, edges, faces):
     return idx, out
 
 
-def _measured_one_by_one(solid, spec, loc, vol, which, proto):
-    """Set ``vol[i]`` of the features ``which`` by their own Boolean with the solid; count."""
-    for i in np.flatnonzero(which):
-        tool = placed(proto, loc.points[i], loc.normals[i])
-        part = tool.cut(solid) if spec.fuse else tool.common(solid)
-        vol[i] = float(part.Volume)
-    return int(np.count_nonzero(which))
-
-
-def fused(shapes):
-    """The union of ``shapes`` (list of Part shapes, neighbours next to each other: the
-    pattern's order, row by row), fused in pairs, then pairs of pairs: each Boolean meets
-    few faces (measured once, not in make bench: 784 overlapping spheres 41 s against 58 s
-    for one fuse of all of them)."""
-    level = list(shapes)
-    while len(level) > 1:
-        level = [level[k].fuse(level[k + 1]) if k + 1 < len(level) else level[k]
-                 for k in range(0, len(level), 2)]
-    return level[0]
-
-
-def _union_volumes(solid, spec, loc, vol, built, feature_groups, proto):
-    """Put the exact volume of each overlapping group's union on its first built feature."""
-    for g in feature_groups:
-        g = [i for i in g if built[i]]
-        if not g:
-            continue
-        union = fused([placed(proto, loc.points[i], loc.normals[i]) for i in g])
-        part = union.cut(solid) if spec.fuse else union.common(solid)
-        vol[g] = 0.0
-        vol[g[0]] = float(part.Volume)
+def _by_booleans(solid, spec, loc, vol, guess, which, unknown, above, notes):
+    """Measure the features ``which`` one by one (:func:`.measure.measured_one_by_one`); a
+    boundary or user-tool feature (``unknown`` (N,) bool: no closed form) whose Boolean
+    failed has no expected volume (NaN), a large one keeps its closed form; says so in
+    ``notes``."""
+    if not which.any():
+        return
+    failed = measured_one_by_one(solid, spec, loc, vol, which, above, guess)
+    notes.append("%d boundary, user-tool or large features measured one by one with Booleans"
+                 % np.count_nonzero(which & ~failed))
+    if failed.any():
+        vol[failed & unknown] = np.nan
+        notes.append("%d features' own Booleans failed (OpenCASCADE gave no sound part): %s"
+                     % (np.count_nonzero(failed), "the volume is not checked"
+                        if np.isnan(vol[failed]).any() else "their closed forms are used"))
 
 
 def expected_volumes(solid, spec, infos, loc, kappa, built, boundary, pairs, above):
-    """``(vol (N,) mm³, planar (N,) bool, checked, notes)``: what each feature should change.
+    """``(vol (N,) mm³, guess (N,) mm³, planar (N,) bool, checked, notes)``: what each
+    feature should change.
 
-    From the closed forms (:func:`tools.feature_volumes`); boundary features and
-    user tools on curved faces by their own Boolean, overlapping groups by the
-    volume of their union (unless there are more than :data:`EXACT_OVERLAP_LIMIT`:
-    then ``checked`` is False).
+    From the closed forms (:func:`tools.feature_volumes`, ``guess``: NaN where
+    they do not apply); boundary features, user tools on curved faces and
+    features large for the surface's curvature (the closed form may miss by
+    more than the tolerance, :func:`closed_form_error`; up to
+    :data:`EXACT_BOOLEAN_LIMIT` of them) by their own Boolean, overlapping groups
+    by the volume of their union (unless there are more than
+    :data:`EXACT_OVERLAP_LIMIT`: then ``checked`` is False).
     """
     n = len(loc.points)
     vol = np.zeros(n)
     planar = np.array([infos[k].planar for k in loc.face], dtype=bool)
     vol[planar] = planar_volume(spec)
     curved = ~planar
+    large = np.zeros(n, dtype=bool)
     if curved.any():
         vol[curved] = feature_volumes(spec, kappa[curved])
-    exact_needed = built & (boundary | ~np.isfinite(vol))
+        large[curved] = closed_form_error(spec, kappa[curved]) > VOLUME_TOLERANCE_CURVED
+    unknown = boundary | ~np.isfinite(vol)
+    large &= built & ~unknown
+    guess = sanity_guess(vol, spec, kappa, ~unknown)
     notes = []
-    proto = None
-    if exact_needed.any():
-        proto = local_tool(spec, above)
-        count_exact = _measured_one_by_one(solid, spec, loc, vol, exact_needed, proto)
-        notes.append("%d boundary or user-tool features measured one by one with Booleans"
-                     % count_exact)
+    if np.count_nonzero(large) > EXACT_BOOLEAN_LIMIT:
+        notes.append("%d features are large for the surface's curvature (their closed forms "
+                     "may miss by up to %.1e): too many to measure one by one"
+                     % (np.count_nonzero(large),
+                        closed_form_error(spec, kappa[large]).max()))
+        large[:] = False
+    _by_booleans(solid, spec, loc, vol, guess, built & (unknown | large), unknown, above, notes)
     feature_groups = groups(n, pairs) if pairs.shape[0] else []
     checked = True
     in_groups = sum(len(g) for g in feature_groups)
     if feature_groups and in_groups <= EXACT_OVERLAP_LIMIT:
-        _union_volumes(solid, spec, loc, vol, built, feature_groups,
-                       proto or local_tool(spec, above))
+        union_volumes(solid, spec, loc, vol, built, feature_groups, above)
         notes.append("%d overlapping features counted by the exact volume of their union"
                      % in_groups)
     elif feature_groups:
         checked = False
         notes.append("%d features overlap: too many for an exact union, the volume is not "
                      "checked" % in_groups)
-    return vol, planar, checked, notes
+    return vol, guess, planar, checked, notes
 
 
 def _relative(measured, expected):
     return (measured - expected) / expected if expected > 0 else float("nan")
 
 
-def boolean_volumes(solid, spec, loc, which, above):
+def boolean_volumes(solid, spec, loc, which, above, guess):
     """mm³ the features ``which`` ((N,) bool) remove (add), each by its own Boolean with the
-    untextured solid: their exact sum when no two of them overlap."""
-    vol = np.zeros(len(loc.points))
-    _measured_one_by_one(solid, spec, loc, vol, which, local_tool(spec, above))
-    return float(vol[which].sum())
+    untextured solid: their exact sum when no two of them overlap; None when OpenCASCADE
+    gave no sound Boolean for one of them.  guess: (N,) closed forms (NaN: none)."""
+    vol = np.array(guess, dtype=float)
+    failed = measured_one_by_one(solid, spec, loc, vol, which, above, guess)
+    return None if failed.any() else float(vol[which].sum())
 
 
-def _remeasure(out, vol, built, tol, before, local, difference, booleans=None):
+def _remeasure(out, vol, guess, built, tol, why, local, difference, booleans=None):
     """The measured volume again, by the features themselves or one Boolean difference.
 
     Called when the solid's volume misses the tolerance by no more than
-    OpenCASCADE's own accuracy (about 1 ms a feature, so only then); updates
-    ``out`` (``ok``, ``checked_by``, ``notes`` ...).  ``booleans(which)``: the
+    OpenCASCADE's own accuracy, or cannot decide at all (``why``: the note
+    that says which; about 1 ms a feature, so only then); updates
+    ``out`` (``ok``, ``checked_by``, ``notes`` ...).  ``booleans(which, guess)``: the
     volume of the Boolean-made features ``which``, each by its own Boolean (None
-    when they overlap), so a mix of direct and Boolean features is decided too.
+    when they overlap or one fails; ``guess`` (N,): their closed forms, NaN where
+    there is none), so a mix of direct and Boolean features is decided too.
     """
     notes, expected = out["notes"], out["expected"]
-    notes.append("the solid's volume misses the tolerance by less than OpenCASCADE's "
-                 "integration accuracy (%.0e of %.6g mm³)" % (OCC_VOLUME_ACCURACY, before))
+    notes.append(why)
     idx, lens = local() if local is not None else (np.zeros(0, dtype=np.int64), None)
     others = built.copy()
     others[idx] = False
@@ -256,7 +251,7 @@ def _remeasure(out, vol, built, tol, before, local, difference, booleans=None):
                      "part of the face inside its rim)" % len(idx))
     elif len(idx) and booleans is not None and \
             0 < np.count_nonzero(others) <= EXACT_BOOLEAN_LIMIT and \
-            (extra := booleans(others)) is not None:
+            (extra := booleans(others, guess)) is not None:
         measured = float(lens.sum()) + extra
         rel_mixed = _relative(measured, expected)
         out.update({"feature_sum": measured, "feature_relative_error": rel_mixed,
@@ -272,6 +267,23 @@ def _remeasure(out, vol, built, tol, before, local, difference, booleans=None):
                      % int(np.count_nonzero(others)))
 
 
+#: Surfaces on which OpenCASCADE's Volume cannot check a texture: its Gauss integration is
+#: exact for polynomial patches but not for rational ones.  Measured on a sphere scaled
+#: 20 : 12 : 8 (a rational B-spline): its volume 3.5 mm³ (4.4e-4) off the exact one, its half
+#: 7.9 mm³ (2e-3), the same body split in two faces 1.1 mm³ away from it whole; a Boolean
+#: difference with it 15 mm³ off for 15 mm³ of dimples.
+def volume_not_checkable(infos):
+    """The names of the textured faces whose surface is a rational B-spline or Bézier patch
+    (list of str; empty when OpenCASCADE's volume can check the texture)."""
+    out = []
+    for info in infos:
+        surface = info.surface
+        if type(surface).__name__ in ("BSplineSurface", "BezierSurface") and \
+                (surface.isURational() or surface.isVRational()):
+            out.append("Face%d" % (info.index + 1))
+    return out
+
+
 def volume_check(solid, spec, infos, loc, kappa, built, boundary, pairs, above,
                  before, after, local=None, difference=None, booleans=None):
     """The expected volume change against the measured one (the report's ``volume`` dict).
@@ -282,9 +294,11 @@ def volume_check(solid, spec, infos, loc, kappa, built, boundary, pairs, above,
     on a curved face but by less than OpenCASCADE's own integration accuracy
     (:data:`OCC_VOLUME_ACCURACY` × the body's volume), the directly built
     features are measured one by one (``local()``) or the material between
-    the solids by one Boolean (``difference()``), and must then match.
+    the solids by one Boolean (``difference()``), and must then match.  On
+    rational faces (:func:`volume_not_checkable`) the features are always
+    measured one by one (never by the solid's volume or a difference).
     """
-    vol, planar, checked, notes = expected_volumes(solid, spec, infos, loc, kappa, built,
+    vol, guess, planar, checked, notes = expected_volumes(solid, spec, infos, loc, kappa, built,
                                                    boundary, pairs, above)
     expected = float(np.sum(vol[built]))
     change = (after - before) if spec.fuse else (before - after)
@@ -295,6 +309,14 @@ def volume_check(solid, spec, infos, loc, kappa, built, boundary, pairs, above,
            "relative_error": rel, "measured_relative_error": rel,
            "tolerance": tol, "ok": ok, "checked_by": "solid volume",
            "notes": notes, "per_feature_planar_mm3": planar_volume(spec)}
-    if ok is False and abs(change - expected) <= OCC_VOLUME_ACCURACY * abs(before):
-        _remeasure(out, vol, built, tol, before, local, difference, booleans)
+    rational = volume_not_checkable(infos)
+    if rational and checked:
+        why = ("OpenCASCADE's volume is not exact on rational B-spline faces (%s): the "
+               "features are checked one by one" % ", ".join(rational[:6]))
+        out.update({"solid_volume_ok": ok, "ok": False})
+        _remeasure(out, vol, guess, built, tol, why, local, None, booleans)
+    elif ok is False and abs(change - expected) <= OCC_VOLUME_ACCURACY * abs(before):
+        why = ("the solid's volume misses the tolerance by less than OpenCASCADE's "
+               "integration accuracy (%.0e of %.6g mm³)" % (OCC_VOLUME_ACCURACY, before))
+        _remeasure(out, vol, guess, built, tol, why, local, difference, booleans)
     return out

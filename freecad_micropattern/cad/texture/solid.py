@@ -230,8 +230,8 @@ def _checked_result(shape, solid, spec, infos, loc, rims, cls, plan, built, abov
         cls.pairs, above, before, after,
         lambda: lens_volumes(spec, infos, loc, plan.direct, edges, faces),
         lambda: (solid_out.cut(solid) if spec.fuse else solid.cut(solid_out)).Volume,
-        lambda which: None if np.any(cls.overlapping[which])
-        else boolean_volumes(solid, spec, loc, which, above))
+        lambda which, guess: None if np.any(cls.overlapping[which])
+        else boolean_volumes(solid, spec, loc, which, above, guess))
     return solid_out
 
 

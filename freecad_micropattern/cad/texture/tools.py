@@ -26,7 +26,9 @@ direction θ (negative where the surface falls away from n, as outside a
 cylinder); the removed (or added) volume is integrated exactly in r and by
 the trapezoid rule in θ (periodic, so it converges geometrically).  The
 neglected terms are of order (D·κ)² relative, below 1e-4 for dimples much
-smaller than the radius of curvature.
+smaller than the radius of curvature (:func:`closed_form_error` bounds them;
+the texture check measures a feature whose bound passes its tolerance by
+its own Boolean instead).
 """
 
 import math
@@ -97,6 +99,19 @@ def feature_volumes(spec, kappa):
         return np.where(np.all(k == 0, axis=1), vol, np.nan)
     vol = 2.0 * math.pi * inner.mean(axis=1)
     return vol[:1] if single else vol
+
+
+#: The closed forms take the surface as its quadric at the feature's point; their relative
+#: error grows as (a κ)², a the feature's radius and κ the largest normal curvature there.
+#: Measured against each feature's own Boolean on a torus (a κ = 0.32: up to 0.034 (a κ)²)
+#: and a B-spline ellipsoid; about three times that is taken as the bound.
+CLOSED_FORM_ERROR = 0.1
+
+
+def closed_form_error(spec, kappa):
+    """(k,) bound of :func:`feature_volumes`' relative error at features with normal
+    curvatures kappa (k, M) 1/mm: :data:`CLOSED_FORM_ERROR` × (radius × largest |κ|)²."""
+    return CLOSED_FORM_ERROR * (spec.radius * np.max(np.abs(kappa), axis=1)) ** 2
 
 
 def planar_volume(spec):
