@@ -76,3 +76,17 @@ def test_large_dimples_on_a_torus_are_expected_by_their_own_booleans():
     assert vol["ok"] is True and vol["checked_by"] == "solid volume", vol
     assert abs(vol["relative_error"]) <= vol["tolerance"]
     assert any("large features measured one by one" in n for n in vol["notes"])
+
+
+def test_the_feature_by_feature_check_fails_a_wrong_sum(monkeypatch):
+    """The check on the ellipsoid has teeth: with every expected feature volume 1 % off it
+    fails (the features were measured, not taken from the expectation)."""
+    from freecad_micropattern.cad.texture import checks
+    from freecad_micropattern.cad.texture.errors import TextureCheckError
+
+    real = checks.feature_volumes
+    monkeypatch.setattr(checks, "feature_volumes", lambda spec, kappa: 1.01 * real(spec, kappa))
+    with pytest.raises(TextureCheckError, match="texture check failed") as err:
+        C.texture_part(_part("ellipsoid"), 60)
+    vol = err.value.report["volume"]
+    assert vol["checked_by"] == "features one by one" and vol["ok"] is False
