@@ -80,7 +80,7 @@ def test_large_dimples_on_a_torus_are_expected_by_their_own_booleans():
 
 def test_the_feature_by_feature_check_fails_a_wrong_sum(monkeypatch):
     """The check on the ellipsoid has teeth: with every expected feature volume 1 % off it
-    fails (the features were measured, not taken from the expectation)."""
+    fails (the features were measured, not taken from the expectation), and says where."""
     from freecad_micropattern.cad.texture import checks
     from freecad_micropattern.cad.texture.errors import TextureCheckError
 
@@ -90,3 +90,8 @@ def test_the_feature_by_feature_check_fails_a_wrong_sum(monkeypatch):
         C.texture_part(_part("ellipsoid"), 60)
     vol = err.value.report["volume"]
     assert vol["checked_by"] == "features one by one" and vol["ok"] is False
+    # the message names the face, the measure that decided and the farthest feature
+    text = str(err.value)
+    assert "measured one by one, the features on Face1 (BSplineSurface, " in text, text
+    assert "the farthest from its own volume is feature %d on Face1 at (" % (
+        vol["worst_feature"] + 1) in text, text

@@ -107,11 +107,31 @@ def raise_problems(spec, report, built_count):
                         % (report["feature_faces"], built_count))
     vol = report["volume"]
     if vol.get("ok") is False:
-        problems.append("the volume changed by %.9g mm³ but the features account for %.9g mm³ "
-                        "(relative error %.2e, tolerance %.0e)"
-                        % (vol["change"], vol["expected"], vol["relative_error"], vol["tolerance"]))
+        problems.append(_volume_problem(report))
     if problems:
         raise TextureCheckError("texture check failed: " + "; ".join(problems), report)
+
+
+def _volume_problem(report):
+    """What a failed volume check says: the faces, the measure that decided, and the feature
+    farthest from its own volume when they were measured one by one."""
+    vol = report["volume"]
+    faces = ", ".join("Face%d (%s, %d features)" % (f["index"], f["surface"], f["features"])
+                      for f in report["faces"][:6])
+    if vol["checked_by"] == "features one by one":
+        text = ("measured one by one, the features on %s remove %.9g mm³ but account for %.9g "
+                "mm³" % (faces, vol["feature_sum"], vol["expected"]))
+    else:
+        text = ("the volume changed by %.9g mm³ but the features on %s account for %.9g mm³"
+                % (vol["change"], faces, vol["expected"]))
+    text += " (relative error %.2e, tolerance %.0e)" % (vol["measured_relative_error"],
+                                                       vol["tolerance"])
+    if "worst_feature" in vol:
+        text += "; the farthest from its own volume is feature %d on %s at (%s) mm, %.1e off" % (
+            vol["worst_feature"] + 1, vol["worst_feature_face"],
+            ", ".join("%.4g" % c for c in vol["worst_feature_point"]),
+            vol["feature_relative_error_max"])
+    return text
 
 
 def lens_volumes(spec, infos, loc, direct, edges, faces):
@@ -230,6 +250,11 @@ def _remeasure(out, vol, guess, built, tol, why, local, difference, booleans=Non
     idx, lens = local() if local is not None else (np.zeros(0, dtype=np.int64), None)
     others = built.copy()
     others[idx] = False
+    if len(idx):
+        per = (lens - vol[idx]) / np.where(vol[idx] > 0, vol[idx], 1.0)
+        worst = int(np.argmax(np.abs(per)))
+        out.update({"feature_relative_error_max": float(abs(per[worst])),
+                    "worst_feature": int(idx[worst])})
     if not len(idx) and 0 < np.count_nonzero(others) <= EXACT_BOOLEAN_LIMIT and \
             difference is not None:
         measured = float(difference())
@@ -240,11 +265,9 @@ def _remeasure(out, vol, guess, built, tol, why, local, difference, booleans=Non
         notes.append("the material between the solid before and after (one Boolean) was "
                      "measured: %.9g mm³" % measured)
     elif len(idx) and not np.any(others):
-        per = (lens - vol[idx]) / np.where(vol[idx] > 0, vol[idx], 1.0)
         measured = float(lens.sum())
         rel_local = _relative(measured, expected)
         out.update({"feature_sum": measured, "feature_relative_error": rel_local,
-                    "feature_relative_error_max": float(np.max(np.abs(per))),
                     "ok": bool(abs(rel_local) <= tol), "measured_relative_error": rel_local,
                     "checked_by": "features one by one"})
         notes.append("the %d features were measured one by one (each feature's faces with the "
@@ -319,4 +342,8 @@ def volume_check(solid, spec, infos, loc, kappa, built, boundary, pairs, above,
         why = ("the solid's volume misses the tolerance by less than OpenCASCADE's "
                "integration accuracy (%.0e of %.6g mm³)" % (OCC_VOLUME_ACCURACY, before))
         _remeasure(out, vol, guess, built, tol, why, local, difference, booleans)
+    if "worst_feature" in out:
+        i = out["worst_feature"]
+        out.update({"worst_feature_face": "Face%d" % (infos[loc.face[i]].index + 1),
+                    "worst_feature_point": [float(c) for c in loc.points[i]]})
     return out
