@@ -115,16 +115,19 @@ def _texture_job(args):
 
 def _print_summary(args, input_path, out, report, rep):
     """Warnings on stderr, the one-line result on stdout."""
+    from freecad_micropattern.cad.texture.checks import measured_change   # FreeCAD is loaded
+
     res = rep["result"]
     feats, vol = res["features"], res["volume"]
     for text in res.get("warnings", []):
         sys.stderr.write("warning: %s\n" % text)
+    by = "" if vol.get("checked_by") in (None, "solid volume") else ", %s" % vol["checked_by"]
     print("%s: %d features (%d direct, %d by Booleans, %d skipped), valid %s, %.6g mm³ %s "
-          "(expected %.6g, error %.1e), %.1f s -> %s, %s"
+          "(expected %.6g, error %.1e%s), %.1f s -> %s, %s"
           % (os.path.basename(input_path), feats["total"] - feats["skipped_boundary"],
              feats["direct"], feats["boolean"], feats["skipped_boundary"], res["valid"],
-             vol["change"], "added" if args.fuse else "removed", vol["expected"],
-             vol["measured_relative_error"],
+             measured_change(vol), "added" if args.fuse else "removed", vol["expected"],
+             vol["measured_relative_error"], by,
              rep["timings"]["total"], out, report))
 
 

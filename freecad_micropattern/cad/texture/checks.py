@@ -112,6 +112,15 @@ def raise_problems(spec, report, built_count):
         raise TextureCheckError("texture check failed: " + "; ".join(problems), report)
 
 
+def measured_change(volume):
+    """mm³ the features removed (added) by the measure that decided the report's ``volume``
+    dict: the features one by one, one Boolean difference, or the solid's volume change."""
+    for key in ("feature_sum", "difference"):
+        if volume.get(key) is not None:
+            return float(volume[key])
+    return float(volume["change"])
+
+
 def _volume_problem(report):
     """What a failed volume check says: the faces, the measure that decided, and the feature
     farthest from its own volume when they were measured one by one."""

@@ -28,6 +28,7 @@ from ...engine.errors import MicroPatternError
 from ..face_links import global_shape
 from ..freecad_env import QT_TRANSLATE_NOOP, import_freecad
 from ..proxy_state import ProxyState
+from .checks import measured_change
 from .spec import KINDS, STRATEGIES, TextureSpec
 
 FreeCAD, Part, Mesh, MeshPart = import_freecad()
@@ -334,7 +335,7 @@ class MicroPatternTextureFeature(ProxyState):
         obj.BoundaryCount = int(feats["boundary"])
         obj.SkippedCount = int(feats["skipped_boundary"])
         obj.OverlapPairs = int(rep["overlaps"]["pairs"])
-        obj.VolumeChange = float(vol["change"])
+        obj.VolumeChange = measured_change(vol)
         obj.ExpectedVolume = float(vol["expected"])
         err = vol.get("measured_relative_error")
         obj.VolumeError = float(err) if err is not None and np.isfinite(err) else 0.0
