@@ -95,3 +95,24 @@ def test_the_feature_by_feature_check_fails_a_wrong_sum(monkeypatch):
     assert "measured one by one, the features on Face1 (BSplineSurface, " in text, text
     assert "the farthest from its own volume is feature %d on Face1 at (" % (
         vol["worst_feature"] + 1) in text, text
+
+
+def test_the_command_line_textures_the_ellipsoid_step_file(tmp_path):
+    """The user's way in: ``texture`` on the ellipsoid's STEP file; the summary gives what the
+    features removed by the measure that decided, not the solid's own volume change."""
+    import json
+
+    from cli_support import run_cli
+    from corpus import build
+
+    path = build(str(tmp_path), names=["ellipsoid"])[0][1]
+    out = tmp_path / "ell.step"
+    res = run_cli("texture", path, "--pitch", "3", "--feature", "sphere", "--diameter", "1",
+                  "--depth", "0.1", "--out", str(out))
+    assert res.returncode == 0, res.stderr
+    vol = json.loads((tmp_path / "ell.json").read_text())["result"]["volume"]
+    assert vol["ok"] is True and vol["checked_by"] == "features one by one"
+    removed = float(res.stdout.split(" mm³ removed")[0].rsplit(" ", 1)[1])
+    assert removed == pytest.approx(vol["feature_sum"], rel=1e-5)
+    assert removed == pytest.approx(vol["expected"], rel=vol["tolerance"])
+    assert "features one by one" in res.stdout
