@@ -105,3 +105,45 @@ def test_a_vertex_only_a_dropped_triangle_used_maps_to_none():
     assert len(top.mesh.vertices) == 3
     assert top.vertex_map[3] == -1
     assert np.array_equal(top.mesh.vertices[top.vertex_map[:3]], v[:3])
+
+
+def _pairs(p):
+    p = np.asarray(p, np.int64).reshape(-1, 2)
+    return p[np.lexsort(p.T[::-1])] if len(p) else p
+
+
+@pytest.mark.parametrize("case", ["random", "plane grid", "grid with near copies", "one column"])
+def test_near_pairs_are_the_k_d_trees(case):
+    """The weld's near-duplicate search (one sort along a probe direction) finds the same pairs
+    as scipy's k-d tree, also on an axis-aligned grid and where every projection crowds."""
+    from scipy.spatial import cKDTree
+
+    from freecad_micropattern.engine.topology import near_pairs
+
+    rng = np.random.default_rng(3)
+    grid = np.stack(np.meshgrid(np.arange(60.0), np.arange(60.0), [0.0]), -1).reshape(-1, 3)
+    pts = {"random": np.concatenate([x := rng.random((5000, 3)) * 10,
+                                     x[:800] + rng.normal(scale=3e-7, size=(800, 3))]),
+           "plane grid": grid,
+           "grid with near copies": np.concatenate([grid, grid[:300] + 5e-7]),
+           "one column": np.c_[np.zeros(400), np.zeros(400), np.arange(400) * 4e-7]}[case]
+    tol = 1e-6
+    expected = _pairs(cKDTree(pts).query_pairs(tol, output_type="ndarray"))
+    got = _pairs(near_pairs(pts, tol))
+    assert np.array_equal(got, expected) and (case == "plane grid" or len(expected))
+
+
+def test_the_winding_check_counts_every_inconsistent_edge():
+    """checked_edge_table's count, from its one sort, against a count edge by edge."""
+    from freecad_micropattern.engine.topology import checked_edge_table
+
+    tris = build_topology(meshes.extruded_arc(nu=40, nv=8)).mesh.triangles.copy()
+    flip = np.random.default_rng(5).random(len(tris)) < 0.3
+    tris[flip] = tris[flip][:, ::-1]
+    ways = {}
+    for t in tris:
+        for a, b in zip(t, np.roll(t, -1)):
+            ways.setdefault((min(a, b), max(a, b)), []).append(a < b)
+    expected = sum(1 for w in ways.values() if len(w) == 2 and w[0] == w[1])
+    assert expected > 0
+    assert checked_edge_table(tris)[4] == expected

@@ -20,26 +20,31 @@ def vertex_normals(mesh):
     vertices with unequal fans still get the true normal of a smooth surface;
     area weights would tilt them toward the side with more triangles.
     """
-    c = mesh.corners()
-    facet = _unit(np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0]))      # (m, 3)
+    v, t = mesh.vertices, mesh.triangles
+    p0, p1, p2 = v[t[:, 0]], v[t[:, 1]], v[t[:, 2]]
+    side = (p1 - p0, p2 - p1, p0 - p2)                 # side k runs from corner k to k + 1
+    length = [np.linalg.norm(s, axis=1) for s in side]
+    facet = _unit(np.cross(side[0], p2 - p0)).T.copy()   # (3, m), a row per coordinate
     acc = np.zeros((mesh.n_vertices, 3))
     for k in range(3):
-        e1 = c[:, (k + 1) % 3] - c[:, k]
-        e2 = c[:, (k + 2) % 3] - c[:, k]
-        cosang = np.einsum("ij,ij->i", e1, e2) / np.maximum(
-            np.linalg.norm(e1, axis=1) * np.linalg.norm(e2, axis=1), DIVISION_GUARD)
+        # corner k's angle between side k and side k + 2 reversed (bit for bit the same as
+        # from the corners: a negation is exact)
+        e1, e2 = side[k], side[(k + 2) % 3]
+        cosang = -np.einsum("ij,ij->i", e1, e2) / np.maximum(
+            length[k] * length[(k + 2) % 3], DIVISION_GUARD)
         w = np.arccos(np.clip(cosang, -1.0, 1.0))
+        corner = np.ascontiguousarray(t[:, k])
         for j in range(3):
-            acc[:, j] += np.bincount(mesh.triangles[:, k], weights=w * facet[:, j],
-                                     minlength=mesh.n_vertices)
+            acc[:, j] += np.bincount(corner, weights=w * facet[j], minlength=mesh.n_vertices)
     return _unit(acc)
 
 
 def _unit(v):
+    """(n, 3) rows of v scaled to unit length; zero rows stay zero."""
     length = np.linalg.norm(v, axis=1)
-    out = np.zeros_like(v)
     ok = length > 0
-    out[ok] = v[ok] / length[ok, None]
+    out = v / np.where(ok, length, 1.0)[:, None]
+    out[~ok] = 0.0
     return out
 
 

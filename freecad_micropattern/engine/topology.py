@@ -92,9 +92,7 @@ def weld_vertices(vertices, tolerance):
         return vertices.reshape(0, 3), np.zeros(0, dtype=np.int64)
     unique, index = unique_rows(vertices)
     if tolerance > 0 and len(unique) > 1:
-        from scipy.spatial import cKDTree
-
-        pairs = cKDTree(unique).query_pairs(tolerance, output_type="ndarray")
+        pairs = near_pairs(unique, tolerance)
         if len(pairs):
             n = len(unique)
             graph = sparse.coo_matrix(
@@ -107,6 +105,42 @@ def weld_vertices(vertices, tolerance):
             index = labels[index]
             unique = merged
     return unique, index.astype(np.int64)
+
+
+#: The direction near duplicates are first looked for along (unit; no CAD axis or diagonal,
+#: so distinct vertices of a plane or a grid rarely share a projection).
+_PROBE = np.array([0.5773, 0.6181, 0.5335]) / np.linalg.norm([0.5773, 0.6181, 0.5335])
+#: More candidate pairs along the probe than this many per vertex: a k-d tree instead.
+_PROBE_PAIRS_PER_VERTEX = 4
+
+
+def near_pairs(points, tolerance):
+    """(k, 2) int64 pairs i < j of points (n, 3) at most ``tolerance`` mm apart.
+
+    Two such points project onto :data:`_PROBE` at most ``tolerance`` apart, so the
+    candidates are neighbours in one sort of the projections (a few per vertex where
+    there are near duplicates, none in a clean mesh) and only they are measured; a
+    k-d tree's pair search (the same pairs) where the projections crowd.
+    """
+    proj = points @ _PROBE
+    order = np.argsort(proj, kind="stable")
+    ordered = proj[order]
+    slack = tolerance + 8.0 * np.finfo(np.float64).eps * float(np.max(np.abs(points)))
+    reach = np.searchsorted(ordered, ordered + slack, side="right") - np.arange(len(points)) - 1
+    total = int(reach.sum())
+    if total > _PROBE_PAIRS_PER_VERTEX * len(points):
+        from scipy.spatial import cKDTree
+
+        return cKDTree(points).query_pairs(tolerance, output_type="ndarray").astype(np.int64)
+    if total == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    first = np.repeat(np.arange(len(points)), reach)
+    step = np.arange(total) - np.repeat(np.cumsum(reach) - reach, reach) + 1
+    i, j = order[first], order[first + step]
+    d2 = np.sum((points[i] - points[j]) ** 2, axis=1)
+    keep = d2 <= tolerance * tolerance
+    pairs = np.stack([np.minimum(i, j), np.maximum(i, j)], axis=1)[keep]
+    return pairs.astype(np.int64)
 
 
 def build_edges(triangles):
@@ -126,29 +160,39 @@ def edge_table(triangles):
     ``edge_tris`` holds -1 where an edge has fewer triangles (a boundary edge), and the two
     lowest-numbered triangles of a non-manifold one.
     """
+    return checked_edge_table(triangles)[:4]
+
+
+def checked_edge_table(triangles):
+    """:func:`edge_table` and, from the same sort, the number of interior edges (two
+    triangles) whose triangles traverse it the same way (an inconsistent winding):
+    ``(tri_edges, edge_verts, edge_count, edge_tris, n_inconsistent)``."""
     m = len(triangles)
     if m == 0:
         return (np.zeros((0, 3), np.int64), np.zeros((0, 2), np.int64), np.zeros(0, np.int64),
-                np.zeros((0, 2), np.int64))
-    sides = np.stack([triangles, np.roll(triangles, -1, axis=1)], axis=2).reshape(-1, 2)
-    sides = np.sort(sides, axis=1)
+                np.zeros((0, 2), np.int64), 0)
+    nxt = np.roll(triangles, -1, axis=1)
+    lo = np.minimum(triangles, nxt).reshape(-1)
+    forward = (triangles < nxt).reshape(-1)        # side runs from its lower vertex up
     n = int(triangles.max()) + 1
-    keys = sides[:, 0] * n + sides[:, 1]
+    hi = np.maximum(triangles, nxt).reshape(-1)
+    keys = lo * n + hi
     order = np.argsort(keys, kind="stable")      # sides of one edge together, by triangle
     ordered = keys[order]
     new = _run_starts(ordered)
     start = np.flatnonzero(new)
-    uniq = ordered[start]
     count = np.diff(np.append(start, len(keys)))
     inverse = np.empty(len(keys), dtype=np.int64)
     inverse[order] = np.cumsum(new) - 1
-    edge_verts = np.stack([uniq // n, uniq % n], axis=1).astype(np.int64)
-    owner = order // 3
-    edge_tris = np.full((len(uniq), 2), -1, dtype=np.int64)
-    edge_tris[:, 0] = owner[start]
+    first_side = order[start]
+    edge_verts = np.stack([lo[first_side], hi[first_side]], axis=1)
+    edge_tris = np.full((len(start), 2), -1, dtype=np.int64)
+    edge_tris[:, 0] = first_side // 3
     two = count >= 2
-    edge_tris[two, 1] = owner[start[two] + 1]
-    return inverse.reshape(m, 3), edge_verts, count.astype(np.int64), edge_tris
+    edge_tris[two, 1] = order[start[two] + 1] // 3
+    pair = start[count == 2]
+    n_bad = int(np.count_nonzero(forward[order[pair]] == forward[order[pair + 1]]))
+    return inverse.reshape(m, 3), edge_verts, count.astype(np.int64), edge_tris, n_bad
 
 
 def _side_direction(triangles, tri_edges, edge_verts):
@@ -275,20 +319,23 @@ def build_topology(mesh: TriMesh, weld_tolerance: Optional[float] = None) -> "To
     # Degenerate: two corners welded together.  Zero-area triangles with three
     # distinct corners are kept: removing them would cut the edge adjacency.
     degenerate = np.any(tris == np.roll(tris, 1, axis=1), axis=1)
-    keep = np.nonzero(~degenerate)[0]
-    tris = tris[keep]
+    keep = np.arange(len(tris))
+    if degenerate.any():
+        keep = np.flatnonzero(~degenerate)
+        tris = tris[keep]
     # Duplicate triangles (same three vertices) would make non-manifold edges.
     first_idx = _first_of_each_triangle(tris, len(unique))
     report["degenerate_triangles"] = int(np.count_nonzero(degenerate))
     report["duplicate_triangles"] = int(len(tris) - len(first_idx))
-    tris = tris[first_idx]
-    keep = keep[first_idx]
+    if len(first_idx) < len(tris):
+        tris = tris[first_idx]
+        keep = keep[first_idx]
     if len(tris) == 0:
         raise TopologyError("%s: every triangle is degenerate" % (mesh.source or "mesh"))
     tris, unique, vertex_map = _compact(tris, unique, vertex_map)
 
-    tri_edges, edge_verts, edge_count, edge_tris = edge_table(tris)
-    n_inconsistent_before = _count_inconsistent(tris, tri_edges, edge_verts, edge_tris, edge_count)
+    tri_edges, edge_verts, edge_count, edge_tris, n_inconsistent_before = \
+        checked_edge_table(tris)
     flipped, n_bad = np.zeros(len(tris), dtype=bool), 0
     if n_inconsistent_before:            # a consistent mesh (most files) is left as it is
         tris2, flipped, n_bad = orient_consistently(tris, tri_edges, edge_verts, edge_tris,
@@ -338,7 +385,10 @@ def _first_of_each_triangle(tris, n_vertices):
         order = np.argsort(key, kind="stable")
     else:
         order = np.lexsort(key.T[::-1])           # stable too
-    return np.sort(order[_run_starts(key[order])])
+    starts = _run_starts(key[order])
+    if starts.all():                              # no duplicate (most files)
+        return np.arange(len(tris))
+    return np.sort(order[starts])
 
 
 def _run_starts(ordered):
@@ -348,15 +398,3 @@ def _run_starts(ordered):
         differ = ordered[1:] != ordered[:-1]
         new[1:] = differ if differ.ndim == 1 else np.any(differ, axis=1)
     return new
-
-
-def _count_inconsistent(tris, tri_edges, edge_verts, edge_tris, edge_count):
-    """Number of interior edges whose two triangles traverse it the same way."""
-    interior = np.nonzero(edge_count == 2)[0]
-    if len(interior) == 0:
-        return 0
-    t0, t1 = edge_tris[interior, 0], edge_tris[interior, 1]
-    fwd = _side_direction(tris, tri_edges, edge_verts)
-    k0 = np.argmax(tri_edges[t0] == interior[:, None], axis=1)
-    k1 = np.argmax(tri_edges[t1] == interior[:, None], axis=1)
-    return int(np.count_nonzero(fwd[t0, k0] == fwd[t1, k1]))
