@@ -176,10 +176,12 @@ def test_a_prebuilt_result_is_used_only_for_the_same_inputs(seal_doc):
     doc.recompute()
     tex = texture_feature.create(pattern, feature="sphere", diameter=0.2, depth=0.01)
     tex.Proxy.prebuild(tex)
-    built = tex.Proxy.prebuilt[1]
+    built, build_seconds = tex.Proxy.prebuilt[1:]
     doc.recompute()
     assert tex.Status == "ok" and tex.Proxy.last_result is built
     assert tex.Proxy.prebuilt is None                       # used once
+    # the time shown is the build's (it read 0.00 s after a build from the panel)
+    assert tex.ComputeTime >= build_seconds > 0.05
     tex.Proxy.prebuild(tex)
     stale = tex.Proxy.prebuilt[1]
     tex.Depth = 0.02                                        # changed after the prebuild

@@ -265,6 +265,7 @@ class MicroPatternTextureFeature(ProxyState):
             pre, self.prebuilt = getattr(self, "prebuilt", None), None
             if pre is not None and pre[0] == inputs.key():
                 result = pre[1]             # built by prebuild() just now, for these inputs
+                t0 -= pre[2]                # its time is the build's
             else:
                 result = self._build(obj, inputs, getattr(self, "progress", None),
                                      getattr(self, "cancel", None))
@@ -283,15 +284,18 @@ class MicroPatternTextureFeature(ProxyState):
         FreeCAD's GUI swallows mouse clicks, so the panel's Cancel could not be
         pressed; here the panel's ``cancel()`` processes events while the child
         builds.  ``execute`` then uses the result if its inputs are the same
-        (else it builds again).  Raises what the build raises (no solid, a
+        (else it builds again) and shows this build's time as its ComputeTime.  Raises what
+        the build raises (no solid, a
         cancelled or stopped build, bad inputs, failed checks); nothing is
         stored then.
         """
         self.prebuilt = None
         if obj.Preview:
             return
+        t0 = time.perf_counter()
         inputs = _Inputs.of(obj, _solid(obj))
-        self.prebuilt = (inputs.key(), self._build(obj, inputs, progress, cancel))
+        result = self._build(obj, inputs, progress, cancel)
+        self.prebuilt = (inputs.key(), result, time.perf_counter() - t0)
 
     def _build(self, obj, inputs, progress, cancel):
         """The :class:`.solid.TextureResult`, built in a child process within the budget.
