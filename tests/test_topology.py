@@ -147,3 +147,36 @@ def test_the_winding_check_counts_every_inconsistent_edge():
     expected = sum(1 for w in ways.values() if len(w) == 2 and w[0] == w[1])
     assert expected > 0
     assert checked_edge_table(tris)[4] == expected
+
+
+@pytest.mark.parametrize("neighbour", [False, True])
+@pytest.mark.parametrize("twin", ["same", "reversed", "rotated"])
+def test_a_lone_duplicated_triangle_is_found(twin, neighbour):
+    """Twins whose shared edges have just the two of them (count-2 edges, no third
+    triangle), or a neighbour on one edge: the edge table's check finds them, in any
+    winding or corner order."""
+    verts = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]])
+    other = {"same": [0, 1, 2], "reversed": [2, 1, 0], "rotated": [1, 2, 0]}[twin]
+    tris = [[0, 1, 2], other] + ([[1, 3, 2]] if neighbour else [])
+    topo = build_topology(TriMesh(verts, np.array(tris)))
+    assert topo.report["duplicate_triangles"] == 1
+    assert topo.mesh.n_triangles == len(tris) - 1
+    assert topo.report["nonmanifold_edges"] == 0
+
+
+@pytest.mark.parametrize("case", ["few ties", "grid", "every row repeated", "signed zeros"])
+def test_lex_order_is_lexsorts(case):
+    """The weld's row order (a sort of the first column, a lexsort of the ties) is exactly
+    ``np.lexsort``'s, whatever the ties."""
+    from freecad_micropattern.engine.topology import lex_order
+
+    rng = np.random.default_rng(7)
+    grid = np.stack(np.meshgrid(np.arange(30.0), np.arange(20.0), np.arange(3.0)),
+                    -1).reshape(-1, 3)
+    a = {"few ties": np.concatenate([x := rng.random((3000, 3)), x[:40]]),
+         "grid": grid,
+         "every row repeated": np.repeat(rng.random((500, 3)), 6, axis=0),
+         "signed zeros": np.array([[0.0, 1, 2], [-0.0, 1, 2], [0.0, -0.0, 1], [-0.0, 0.0, 1],
+                                   [1, 1, 1], [-0.0, 1, 2]])}[case]
+    a = a[rng.permutation(len(a))]
+    assert np.array_equal(lex_order(a), np.lexsort(a.T[::-1]))

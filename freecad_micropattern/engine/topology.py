@@ -69,13 +69,41 @@ def unique_rows(a):
     a = np.asarray(a)
     if len(a) == 0:
         return a.copy(), np.zeros(0, dtype=np.int64)
-    order = np.lexsort(a.T[::-1])
+    order = lex_order(a)
     s = a[order]
     new = _run_starts(s)
     group = np.cumsum(new) - 1
     inverse = np.empty(len(a), dtype=np.int64)
     inverse[order] = group
     return s[new], inverse
+
+
+#: Rows sharing their first column beyond this share: one lexsort of all columns instead.
+_TIED_SHARE = 0.25
+
+
+def lex_order(a):
+    """``np.lexsort(a.T[::-1])``: the stable order of the rows of a (n, k) by column 0, then
+    1, ...; by one sort of column 0 and a lexsort of the rows that tie there (an indexed
+    mesh's vertices rarely share x: 0.003-0.03 s instead of 0.07 s at 233 k vertices; STL's
+    repeated vertices all do, and get the one lexsort)."""
+    order = np.argsort(a[:, 0], kind="stable")
+    if a.shape[1] == 1 or len(a) < 2:
+        return order
+    first = a[order, 0]
+    same = first[1:] == first[:-1]
+    if np.count_nonzero(same) > _TIED_SHARE * len(a):
+        return np.lexsort(a.T[::-1])
+    if not same.any():
+        return order
+    tie = np.zeros(len(a), dtype=bool)
+    tie[1:] |= same
+    tie[:-1] |= same
+    idx = np.flatnonzero(tie)
+    run = np.cumsum(np.concatenate([[True], ~same]))[idx]      # the tied run of each row
+    sub = order[idx]
+    order[idx] = sub[np.lexsort([a[sub, c] for c in range(a.shape[1] - 1, 0, -1)] + [run])]
+    return order
 
 
 def weld_vertices(vertices, tolerance):
@@ -323,19 +351,22 @@ def build_topology(mesh: TriMesh, weld_tolerance: Optional[float] = None) -> "To
     if degenerate.any():
         keep = np.flatnonzero(~degenerate)
         tris = tris[keep]
-    # Duplicate triangles (same three vertices) would make non-manifold edges.
-    first_idx = _first_of_each_triangle(tris, len(unique))
-    report["degenerate_triangles"] = int(np.count_nonzero(degenerate))
-    report["duplicate_triangles"] = int(len(tris) - len(first_idx))
-    if len(first_idx) < len(tris):
-        tris = tris[first_idx]
-        keep = keep[first_idx]
     if len(tris) == 0:
         raise TopologyError("%s: every triangle is degenerate" % (mesh.source or "mesh"))
-    tris, unique, vertex_map = _compact(tris, unique, vertex_map)
-
-    tri_edges, edge_verts, edge_count, edge_tris, n_inconsistent_before = \
-        checked_edge_table(tris)
+    tris, unique, vertex_map = _compact(tris, unique, vertex_map)   # (a duplicate's twin
+    table = checked_edge_table(tris)                                  # keeps its vertices)
+    # Duplicate triangles (same three vertices) would make non-manifold edges.
+    n_dup = 0
+    if _may_have_duplicates(tris, table):
+        first_idx = _first_of_each_triangle(tris, len(unique))
+        n_dup = len(tris) - len(first_idx)
+        if n_dup:
+            tris = tris[first_idx]
+            keep = keep[first_idx]
+            table = checked_edge_table(tris)
+    report["degenerate_triangles"] = int(np.count_nonzero(degenerate))
+    report["duplicate_triangles"] = int(n_dup)
+    tri_edges, edge_verts, edge_count, edge_tris, n_inconsistent_before = table
     flipped, n_bad = np.zeros(len(tris), dtype=bool), 0
     if n_inconsistent_before:            # a consistent mesh (most files) is left as it is
         tris2, flipped, n_bad = orient_consistently(tris, tri_edges, edge_verts, edge_tris,
@@ -372,6 +403,19 @@ def _compact(tris, unique, vertex_map):
     known = (vertex_map >= 0) & (vertex_map < len(remap))
     vertex_map = np.where(known, remap[np.where(known, vertex_map, 0)], -1)
     return tris_c.reshape(-1, 3).astype(np.int64), unique[used], vertex_map
+
+
+def _may_have_duplicates(tris, table):
+    """False when no two triangles of ``tris`` (m, 3) have the same three vertices, from
+    their :func:`checked_edge_table`: twins share each edge, so it has three triangles or
+    more, or exactly the two of them, whose third vertices (their index sums minus the
+    edge's) are then equal."""
+    count, edge_tris = table[2], table[3]
+    if np.any(count > 2):
+        return True
+    two = count == 2
+    total = tris.sum(axis=1)
+    return bool(np.any(total[edge_tris[two, 0]] == total[edge_tris[two, 1]]))
 
 
 def _first_of_each_triangle(tris, n_vertices):
