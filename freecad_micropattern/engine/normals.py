@@ -24,7 +24,7 @@ def vertex_normals(mesh):
     # 0.18 s at 467 k triangles)
     corner = [np.ascontiguousarray(mesh.triangles[:, k]) for k in range(3)]
     vt = np.ascontiguousarray(mesh.vertices.T)
-    p = [vt[:, c] for c in corner]
+    p = [vt.take(c, axis=1) for c in corner]
     side = (p[1] - p[0], p[2] - p[1], p[0] - p[2])     # side k runs from corner k to k + 1
     length = [_row_norm(s) for s in side]
     facet = _unit_rows(_cross_rows(side[0], p[2] - p[0]))
@@ -100,11 +100,12 @@ def normals_on_segments(topology, segs, seg, frac, vnormals, invert=False):
     interpolation of the vertex normals but touches fewer arrays.
     seg: (N,) int64; frac: (N,) float64; vnormals: (n, 3) from :func:`vertex_normals`.
     """
-    ev = topology.edge_verts[segs.node_edge]
+    ev = topology.edge_verts.take(segs.node_edge, axis=0)
     t = segs.node_t[:, None]
-    node_n = vnormals[ev[:, 0]] * (1.0 - t) + vnormals[ev[:, 1]] * t
-    na = node_n[segs.seg_start[seg]]
-    nb = node_n[segs.seg_end[seg]]
+    # take: row gathers 2-3x faster than [ ] (the same rows)
+    node_n = vnormals.take(ev[:, 0], axis=0) * (1.0 - t) + vnormals.take(ev[:, 1], axis=0) * t
+    na = node_n.take(segs.seg_start[seg], axis=0)
+    nb = node_n.take(segs.seg_end[seg], axis=0)
     na += frac[:, None] * (nb - na)
     length = np.sqrt(np.einsum("ij,ij->i", na, na))
     bad = length == 0

@@ -161,7 +161,7 @@ def sample_surface(mesh, spacing, max_samples=MAX_HOLE_SAMPLES, seed=0):
     if not spacing > 0:
         raise SettingsError("sample spacing must be > 0 mm, got %r" % (spacing,))
     rng = np.random.default_rng(seed)
-    v = mesh.vertices[mesh.triangles]
+    v = mesh.vertices.take(mesh.triangles, axis=0)
     origin, edge1, edge2 = v[:, 0], v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]
     areas = mesh.triangle_areas()
     total = float(areas.sum())
@@ -194,12 +194,15 @@ def sample_surface(mesh, spacing, max_samples=MAX_HOLE_SAMPLES, seed=0):
     tri_r = np.repeat(np.arange(len(counts), dtype=np.int64), counts - n_strat)
     xr, yr = _unit_triangle(rng, len(tri_r))
 
-    tri = visit[np.concatenate([tri_s, tri_r])].astype(np.int64)
+    at = np.concatenate([tri_s, tri_r])          # positions in the visit: runs, rising
+    tri = visit[at].astype(np.int64)
     s = np.concatenate([s, xr])
     t = np.concatenate([t, yr])
-    samples = origin[tri]
-    samples += edge1[tri] * s[:, None]
-    samples += edge2[tri] * t[:, None]
+    # the corners in visit order, read sequentially (gathering them by triangle number
+    # jumped all over the arrays: 0.40 s of 0.5 at 2 M samples)
+    samples = origin.take(visit, axis=0).take(at, axis=0)     # take: 2-3x faster than [ ]
+    samples += edge1.take(visit, axis=0).take(at, axis=0) * s[:, None]
+    samples += edge2.take(visit, axis=0).take(at, axis=0) * t[:, None]
     return samples, tri
 
 
