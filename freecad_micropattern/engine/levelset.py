@@ -61,7 +61,8 @@ class LevelSegments:
 
     def segment_lengths(self):
         """(s,) float64 segment lengths, mm."""
-        d = self.node_points[self.seg_end] - self.node_points[self.seg_start]
+        d = self.node_points.take(self.seg_end, axis=0) - \
+            self.node_points.take(self.seg_start, axis=0)       # take: rows 2-3x faster
         return np.sqrt(np.einsum("ij,ij->i", d, d))
 
 
@@ -136,8 +137,9 @@ def level_segments(topology, field, levels):
     node_edge, node_level = _expand(e_lo, e_cnt)
     fa_n = fa[node_edge]
     node_t = (levels[node_level] - fa_n) / (fb[node_edge] - fa_n)   # never 0/0: the edge is crossed
-    va = mesh.vertices[ev[node_edge, 0]]
-    node_points = va + node_t[:, None] * (mesh.vertices[ev[node_edge, 1]] - va)
+    ends = ev.take(node_edge, axis=0)                       # take: rows 2-3x faster than [ ]
+    va = mesh.vertices.take(ends[:, 0], axis=0)
+    node_points = va + node_t[:, None] * (mesh.vertices.take(ends[:, 1], axis=0) - va)
 
     # Segments, triangle by triangle, in two ranges split at the middle value.
     ft = field[tris]                                        # (m, 3)
@@ -161,8 +163,9 @@ def level_segments(topology, field, levels):
     seg_level = np.concatenate([lA, lB])
     seg_k_start = np.concatenate([ksA, ksB])
     seg_k_end = np.concatenate([keA, keB])
-    e_s = topology.tri_edges[seg_tri, seg_k_start]
-    e_e = topology.tri_edges[seg_tri, seg_k_end]
+    flat_edges = topology.tri_edges.reshape(-1)
+    e_s = flat_edges.take(seg_tri * 3 + seg_k_start)
+    e_e = flat_edges.take(seg_tri * 3 + seg_k_end)
     seg_start = e_off[e_s] + (seg_level - e_lo[e_s])
     seg_end = e_off[e_e] + (seg_level - e_lo[e_e])
     return LevelSegments(node_edge, node_level, node_t, node_points, seg_tri, seg_level,
