@@ -111,9 +111,9 @@ def weld_vertices(vertices, tolerance):
 
     vertices: (n, 3) float64.  Returns ``(unique (u, 3) float64, index (n,) int64)``
     with ``unique[index] ~= vertices``.  Exact duplicates (what STL repeats) are
-    merged by ``np.unique``; near duplicates by a k-d tree pair search and
-    connected components, so two points straddling a rounding boundary are
-    still merged.
+    merged by one sort of the rows (:func:`unique_rows`); near duplicates by a pair
+    search (:func:`near_pairs`) and connected components, so two points straddling a
+    rounding boundary are still merged.
     """
     vertices = np.asarray(vertices, dtype=np.float64)
     if len(vertices) == 0:
