@@ -116,3 +116,27 @@ def test_the_command_line_textures_the_ellipsoid_step_file(tmp_path):
     assert removed == pytest.approx(vol["feature_sum"], rel=1e-5)
     assert removed == pytest.approx(vol["expected"], rel=vol["tolerance"])
     assert "features one by one" in res.stdout
+
+
+@pytest.mark.parametrize("diameter", [1.0, 2.0, 3.2])
+@pytest.mark.parametrize("phi_deg", [0.0, 90.0, 180.0])
+def test_the_closed_forms_bound_holds_on_a_torus(diameter, phi_deg):
+    """``tools.closed_form_error`` against the exact volume (the feature's own Boolean with
+    the solid) on the corpus torus (R 20, r 5) outside, on top and inside (a saddle), for
+    dimples up to 0.32 × the tube radius: the closed form misses by no more than its bound."""
+    from freecad_micropattern.cad.texture.tools import feature_volumes
+
+    R, r = 20.0, 5.0
+    solid = _part("torus")
+    phi = math.radians(phi_deg)
+    n = np.array([math.cos(phi), 0.0, math.sin(phi)])               # outward, in the x-z plane
+    p = np.array([R, 0.0, 0.0]) + r * n
+    theta = 2 * math.pi * np.arange(16) / 16                          # 0: along the tube
+    k_tube, k_around = 1.0 / r, math.cos(phi) / (R + r * math.cos(phi))
+    kappa = -(k_tube * np.cos(theta) ** 2 + k_around * np.sin(theta) ** 2)[None, :]
+    spec = TextureSpec(feature="sphere", diameter=diameter, depth=0.1 * diameter)
+    exact = measure.feature_boolean(solid, spec, measure.reaching_tools(spec, 0.5), p, n,
+                                    float("nan"))
+    closed = feature_volumes(spec, kappa)[0]
+    bound = closed_form_error(spec, kappa)[0]
+    assert exact is not None and abs(closed / exact - 1.0) <= bound, (closed, exact, bound)

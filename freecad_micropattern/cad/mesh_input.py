@@ -73,6 +73,7 @@ def mesh_of(obj):
         kernel.Placement = obj.getGlobalPlacement()
     points, facets = kernel.Topology              # the points with the mesh's placement
     # flat iterators, not a tuple per point: 0.13 s instead of 0.36 s at 467 k triangles
+    # (measured once on FreeCAD 0.20, not in make bench)
     vertices = np.fromiter(chain.from_iterable(points), dtype=np.float64,
                            count=3 * len(points)).reshape(-1, 3)
     triangles = np.fromiter(chain.from_iterable(facets), dtype=np.int64,

@@ -62,7 +62,7 @@ class LevelSegments:
     def segment_lengths(self):
         """(s,) float64 segment lengths, mm."""
         d = self.node_points.take(self.seg_end, axis=0) - \
-            self.node_points.take(self.seg_start, axis=0)       # take: rows 2-3x faster
+            self.node_points.take(self.seg_start, axis=0)       # take: faster than [ ]
         return np.sqrt(np.einsum("ij,ij->i", d, d))
 
 
@@ -137,7 +137,7 @@ def level_segments(topology, field, levels):
     node_edge, node_level = _expand(e_lo, e_cnt)
     fa_n = fa[node_edge]
     node_t = (levels[node_level] - fa_n) / (fb[node_edge] - fa_n)   # never 0/0: the edge is crossed
-    ends = ev.take(node_edge, axis=0)                       # take: rows 2-3x faster than [ ]
+    ends = ev.take(node_edge, axis=0)           # take: faster than [ ] (see normals.py)
     va = mesh.vertices.take(ends[:, 0], axis=0)
     node_points = va + node_t[:, None] * (mesh.vertices.take(ends[:, 1], axis=0) - va)
 

@@ -21,7 +21,7 @@ def vertex_normals(mesh):
     area weights would tilt them toward the side with more triangles.
     """
     # coordinates as rows (3, m): every array below is contiguous (0.14 s instead of
-    # 0.18 s at 467 k triangles)
+    # 0.18 s at 467 k triangles, measured once on numpy 1.24, not in make bench)
     corner = [np.ascontiguousarray(mesh.triangles[:, k]) for k in range(3)]
     vt = np.ascontiguousarray(mesh.vertices.T)
     p = [vt.take(c, axis=1) for c in corner]
@@ -102,7 +102,8 @@ def normals_on_segments(topology, segs, seg, frac, vnormals, invert=False):
     """
     ev = topology.edge_verts.take(segs.node_edge, axis=0)
     t = segs.node_t[:, None]
-    # take: row gathers 2-3x faster than [ ] (the same rows)
+    # take: row gathers 2-3x faster than [ ] (the same rows; measured once on numpy 1.24,
+    # not in make bench)
     node_n = vnormals.take(ev[:, 0], axis=0) * (1.0 - t) + vnormals.take(ev[:, 1], axis=0) * t
     na = node_n.take(segs.seg_start[seg], axis=0)
     nb = node_n.take(segs.seg_end[seg], axis=0)

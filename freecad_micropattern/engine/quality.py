@@ -104,8 +104,8 @@ def nearest_other(points, tree=None, within=None):
     """(distance (n,) mm, index (n,) int64) of every point's nearest other point; index n
     and distance inf when n < 2 (see :func:`nearest_neighbour_distances`).  within: mm, a
     distance most points have a neighbour inside (twice the pitch): the tree is searched
-    that far first (0.53 s instead of 0.75 s for 1.1 M points), the others again without
-    a bound; the same answer."""
+    that far first (0.53 s instead of 0.75 s for 1.1 M points, measured once on numpy
+    1.24, not in make bench), the others again without a bound; the same answer."""
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     if len(points) < 2:
         return np.full(len(points), np.inf), np.full(len(points), len(points), dtype=np.int64)
@@ -199,8 +199,9 @@ def sample_surface(mesh, spacing, max_samples=MAX_HOLE_SAMPLES, seed=0):
     s = np.concatenate([s, xr])
     t = np.concatenate([t, yr])
     # the corners in visit order, read sequentially (gathering them by triangle number
-    # jumped all over the arrays: 0.40 s of 0.5 at 2 M samples)
-    samples = origin.take(visit, axis=0).take(at, axis=0)     # take: 2-3x faster than [ ]
+    # jumped all over the arrays: 0.40 s of 0.5 at 2 M samples, measured once on numpy
+    # 1.24, not in make bench)
+    samples = origin.take(visit, axis=0).take(at, axis=0)     # take: faster than [ ]
     samples += edge1.take(visit, axis=0).take(at, axis=0) * s[:, None]
     samples += edge2.take(visit, axis=0).take(at, axis=0) * t[:, None]
     return samples, tri

@@ -85,8 +85,8 @@ _TIED_SHARE = 0.25
 def lex_order(a):
     """``np.lexsort(a.T[::-1])``: the stable order of the rows of a (n, k) by column 0, then
     1, ...; by one sort of column 0 and a lexsort of the rows that tie there (an indexed
-    mesh's vertices rarely share x: 0.003-0.03 s instead of 0.07 s at 233 k vertices; STL's
-    repeated vertices all do, and get the one lexsort)."""
+    mesh's vertices rarely share x, STL's repeated vertices all do and get the one lexsort;
+    the whole prep is timed in make bench, *whole call*)."""
     order = np.argsort(a[:, 0], kind="stable")
     if a.shape[1] == 1 or len(a) < 2:
         return order
@@ -167,8 +167,7 @@ def near_pairs(points, tolerance):
     i, j = order[first], order[first + step]
     d2 = np.sum((points[i] - points[j]) ** 2, axis=1)
     keep = d2 <= tolerance * tolerance
-    pairs = np.stack([np.minimum(i, j), np.maximum(i, j)], axis=1)[keep]
-    return pairs.astype(np.int64)
+    return np.stack([np.minimum(i, j), np.maximum(i, j)], axis=1)[keep]
 
 
 def build_edges(triangles):

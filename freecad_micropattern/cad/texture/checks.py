@@ -201,19 +201,18 @@ def expected_volumes(solid, spec, infos, loc, kappa, built, boundary, pairs, abo
     planar = np.array([infos[k].planar for k in loc.face], dtype=bool)
     vol[planar] = planar_volume(spec)
     curved = ~planar
-    large = np.zeros(n, dtype=bool)
+    bound = np.zeros(n)                     # the closed forms' relative error bound
     if curved.any():
         vol[curved] = feature_volumes(spec, kappa[curved])
-        large[curved] = closed_form_error(spec, kappa[curved]) > VOLUME_TOLERANCE_CURVED
+        bound[curved] = closed_form_error(spec, kappa[curved])
     unknown = boundary | ~np.isfinite(vol)
-    large &= built & ~unknown
-    guess = sanity_guess(vol, spec, kappa, ~unknown)
+    large = built & ~unknown & (bound > VOLUME_TOLERANCE_CURVED)
+    guess = sanity_guess(vol, bound, ~unknown)
     notes = []
     if np.count_nonzero(large) > EXACT_BOOLEAN_LIMIT:
         notes.append("%d features are large for the surface's curvature (their closed forms "
                      "may miss by up to %.1e): too many to measure one by one"
-                     % (np.count_nonzero(large),
-                        closed_form_error(spec, kappa[large]).max()))
+                     % (np.count_nonzero(large), bound[large].max()))
         large[:] = False
     _by_booleans(solid, spec, loc, vol, guess, built & (unknown | large), unknown, above, notes)
     feature_groups = groups(n, pairs) if pairs.shape[0] else []
@@ -299,14 +298,15 @@ def _remeasure(out, vol, guess, built, tol, why, local, difference, booleans=Non
                      % int(np.count_nonzero(others)))
 
 
-#: Surfaces on which OpenCASCADE's Volume cannot check a texture: its Gauss integration is
-#: exact for polynomial patches but not for rational ones.  Measured on a sphere scaled
-#: 20 : 12 : 8 (a rational B-spline): its volume 3.5 mm³ (4.4e-4) off the exact one, its half
-#: 7.9 mm³ (2e-3), the same body split in two faces 1.1 mm³ away from it whole; a Boolean
-#: difference with it 15 mm³ off for 15 mm³ of dimples.
 def volume_not_checkable(infos):
     """The names of the textured faces whose surface is a rational B-spline or Bézier patch
-    (list of str; empty when OpenCASCADE's volume can check the texture)."""
+    (list of str; empty when OpenCASCADE's volume can check the texture).
+
+    OpenCASCADE's Gauss integration is exact for polynomial patches, not for rational
+    ones.  Measured once (not in make bench) on a sphere scaled 20 : 12 : 8: its volume
+    3.5 mm³ (4.4e-4) off the exact one (the test holds it to more than 1 mm³), its half
+    7.9 mm³, the same body as two faces 1.1 mm³ away from it whole; a Boolean difference
+    with it 15 mm³ off for 15 mm³ of dimples."""
     out = []
     for info in infos:
         surface = info.surface
@@ -345,7 +345,7 @@ def volume_check(solid, spec, infos, loc, kappa, built, boundary, pairs, above,
     if rational and checked:
         why = ("OpenCASCADE's volume is not exact on rational B-spline faces (%s): the "
                "features are checked one by one" % ", ".join(rational[:6]))
-        out.update({"solid_volume_ok": ok, "ok": False})
+        out["solid_volume_ok"] = ok
         _remeasure(out, vol, guess, built, tol, why, local, None, booleans)
     elif ok is False and abs(change - expected) <= OCC_VOLUME_ACCURACY * abs(before):
         why = ("the solid's volume misses the tolerance by less than OpenCASCADE's "

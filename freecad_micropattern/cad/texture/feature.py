@@ -255,6 +255,7 @@ class MicroPatternTextureFeature(ProxyState):
         from .supervisor import TextureWorkerError
 
         t0 = time.perf_counter()
+        built_before = 0.0                  # seconds a prebuild() spent on the result
         self.last_result = None
         try:
             solid = _solid(obj)
@@ -264,8 +265,7 @@ class MicroPatternTextureFeature(ProxyState):
             inputs = _Inputs.of(obj, solid)
             pre, self.prebuilt = getattr(self, "prebuilt", None), None
             if pre is not None and pre[0] == inputs.key():
-                result = pre[1]             # built by prebuild() just now, for these inputs
-                t0 -= pre[2]                # its time is the build's
+                result, built_before = pre[1], pre[2]   # built by prebuild() for these inputs
             else:
                 result = self._build(obj, inputs, getattr(self, "progress", None),
                                      getattr(self, "cancel", None))
@@ -275,7 +275,7 @@ class MicroPatternTextureFeature(ProxyState):
         except (MicroPatternError, TextureWorkerError) as exc:   # the latter: the child crashed
             self._fail(obj, str(exc))
             return
-        self._store(obj, result, time.perf_counter() - t0)
+        self._store(obj, result, built_before + time.perf_counter() - t0)
 
     def prebuild(self, obj, progress=None, cancel=None):
         """Build the textured solid now, outside a recompute, for the next ``execute``.

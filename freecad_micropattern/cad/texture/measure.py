@@ -15,7 +15,7 @@ known.  All volumes in mm³.
 
 import numpy as np
 
-from .tools import closed_form_error, local_tool, placed
+from .tools import local_tool, placed
 
 #: Turns (degrees about the normal) tried for a feature's own Boolean; None: the shortest
 #: rotation from +Z (as the texture itself is cut first).
@@ -27,13 +27,11 @@ MEASURE_REACH = (1.0, 2.0)
 BOOLEAN_SANITY = 0.02
 
 
-def sanity_guess(vol, spec, kappa, trusted):
-    """(N,) closed forms ``vol`` where they are a fair guess of a Boolean (``trusted`` (N,)
-    bool, and their bound :func:`tools.closed_form_error` from kappa (N, M) below half of
-    :data:`BOOLEAN_SANITY`; kappa None: a plane), NaN elsewhere."""
-    ok = np.asarray(trusted, dtype=bool) & np.isfinite(vol)
-    if kappa is not None and len(vol):
-        ok &= closed_form_error(spec, kappa) <= BOOLEAN_SANITY / 2
+def sanity_guess(vol, bound, trusted):
+    """(N,) closed forms ``vol`` where they are a fair guess of a Boolean: ``trusted`` (N,)
+    bool and their bound (N,) (:func:`tools.closed_form_error`, 0 on a plane) below half
+    of :data:`BOOLEAN_SANITY`; NaN elsewhere."""
+    ok = np.asarray(trusted, dtype=bool) & np.isfinite(vol) & (bound <= BOOLEAN_SANITY / 2)
     return np.where(ok, vol, np.nan)
 
 
