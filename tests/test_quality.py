@@ -2,6 +2,7 @@
 
 import json
 import math
+import os
 
 import numpy as np
 import pytest
@@ -359,3 +360,22 @@ def test_distance_to_segments_is_exact_far_from_a_finely_divided_boundary(monkey
     monkeypatch.setattr(q, "_by_ball", lambda *a: (calls.append(len(a[1])), real(*a)))
     q.distance_to_segments(samples, seg, 1e-300)
     assert calls and calls[0] > 100             # the ball query certified those
+
+
+def test_sample_surface_the_same_with_numba_or_without(monkeypatch):
+    """The compiled placement of the samples against the numpy expressions it stands in for, on
+    the bundled STL (a real tessellation: triangles with 0 to hundreds of samples)."""
+    from freecad_micropattern.engine import read_mesh, surface_sampling
+
+    if surface_sampling._nb is None:
+        pytest.skip("numba is not installed")
+    mesh = read_mesh(os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+                                  "resources", "samples", "glass.stl"))
+    for spacing, seed in ((0.05, 0), (0.4, 3), (3.0, 9)):
+        compiled = sample_surface(mesh, spacing, max_samples=3_000_000, seed=seed)
+        with monkeypatch.context() as m:
+            m.setattr(surface_sampling, "_nb", None)
+            plain = sample_surface(mesh, spacing, max_samples=3_000_000, seed=seed)
+        np.testing.assert_array_equal(compiled[0], plain[0])
+        np.testing.assert_array_equal(compiled[1], plain[1])
+        assert len(plain[0]) > 0

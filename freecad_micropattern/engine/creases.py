@@ -131,11 +131,16 @@ def surface_distances(creases, p, rp, q, rq):
     return out
 
 
-def nearest_within(creases, queries, q_tri, points, p_tri, tree, upper):
+def nearest_within(creases, queries, q_tri, points, p_tri, tree, upper, grid=None):
     """(s,) distance from each query to its nearest point, inf beyond ``upper`` mm: in space,
     or along the surface where ``creases`` (None: in space) and the nearest lies across one.
-    q_tri, p_tri: the triangle of each query and point."""
-    dist, idx = tree.query(queries, k=1, distance_upper_bound=upper, workers=-1)
+    q_tri, p_tri: the triangle of each query and point; tree: a k-d tree of the points;
+    grid: optionally a :class:`~.grid_search.Grid` of them, which answers the nearest in space
+    (the same distances, faster)."""
+    if grid is not None:
+        dist, idx = grid.nearest(queries, upper)
+    else:
+        dist, idx = tree.query(queries, k=1, distance_upper_bound=upper, workers=-1)
     if creases is None:
         return dist
     return nearest(creases, queries, creases.region[q_tri], points, creases.region[p_tri], tree,

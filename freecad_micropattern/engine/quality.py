@@ -19,7 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from . import creases, hole_regions
+from . import creases, grid_search, hole_regions
+from .surface_sampling import sample_surface  # noqa: F401  (re-exported: ridges, tests)
 from .errors import SettingsError
 from .tolerances import DUPLICATE_DISTANCE, ROUNDING_EPS
 
@@ -100,16 +101,56 @@ def nearest_neighbour_distances(points, tree=None):
     return nearest_other(points, tree)[0]
 
 
-def nearest_other(points, tree=None, within=None):
+class LazyTree:
+    """A :func:`point_tree` of (n, 3) points made on its first query: where a
+    :class:`~.grid_search.Grid` answers the bounded searches, most reports never need it
+    (0.2 s to build at 1.2 M points)."""
+
+    def __init__(self, points):
+        self._points = points
+        self._tree = None
+
+    def _made(self):
+        if self._tree is None:
+            self._tree = point_tree(self._points)
+        return self._tree
+
+    def query(self, *args, **kwargs):
+        return self._made().query(*args, **kwargs)
+
+    @property
+    def indices(self):
+        return self._made().indices
+
+
+#: The grid's cubes for the report's searches, in pitches: about ten points a cube on a
+#: surface, so a search 0.8 d wide looks in about three cubes and one 2 d wide in about
+#: eleven (wider cubes hold more points to measure, narrower ones take more look-ups:
+#: 2 M samples against 1.2 M points took 0.27 s at 3.2 d, 0.58 s at 1.6 d, measured once,
+#: not in make bench).
+GRID_CELL = 3.2
+
+
+def nearest_other(points, tree=None, within=None, grid=None):
     """(distance (n,) mm, index (n,) int64) of every point's nearest other point; index n
     and distance inf when n < 2 (see :func:`nearest_neighbour_distances`).  within: mm, a
-    distance most points have a neighbour inside (twice the pitch): the tree is searched
-    that far first (0.53 s instead of 0.75 s for 1.1 M points, measured once on numpy
-    1.24, not in make bench), the others again without a bound; the same answer."""
+    distance most points have a neighbour inside (twice the pitch): the points are searched
+    that far first (by ``grid``, a :class:`~.grid_search.Grid` of them, when given, else by
+    the tree: 0.53 s instead of 0.75 s for 1.1 M points, measured once on numpy 1.24, not
+    in make bench), the others again by the tree without a bound; the same distances."""
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     if len(points) < 2:
         return np.full(len(points), np.inf), np.full(len(points), len(points), dtype=np.int64)
     tree = point_tree(points) if tree is None else tree
+    if within is not None and grid is not None:
+        out, near = grid.nearest(points, within, skip=np.arange(len(points)))
+        far = np.flatnonzero(~np.isfinite(out))
+        if len(far):
+            dist, idx = tree.query(points[far], k=2, workers=-1)
+            first_is_self = idx[:, 0] == far
+            out[far] = dist[:, 1]
+            near[far] = np.where(first_is_self, idx[:, 1], idx[:, 0])
+        return out, near
     # Querying in the tree's own order keeps the walk in cache (3-5x faster
     # than a random order).
     order = tree.indices
@@ -127,92 +168,6 @@ def nearest_other(points, tree=None, within=None):
     out[order] = dist[:, 1]
     near[order] = np.where(first_is_self, idx[:, 1], idx[:, 0])
     return out, near
-
-
-def _allocate(expected, rng):
-    """Integer counts (m,) summing to round(sum(expected)), each within 1 of ``expected``.
-
-    Systematic rounding of the cumulative sum with one random offset: unbiased
-    per triangle and stratified along the triangle order.
-    """
-    cum = np.concatenate([[0.0], np.cumsum(expected)])
-    cum[-1] = round(cum[-1])             # no lost sample to rounding of the sum
-    edges = np.floor(cum + rng.random())
-    return np.diff(edges).astype(np.int64)
-
-
-def sample_surface(mesh, spacing, max_samples=MAX_HOLE_SAMPLES, seed=0):
-    """Area-uniform samples of a mesh surface, about one per spacing².
-
-    mesh: :class:`TriMesh`; spacing: mm.  About ``area / spacing²`` samples
-    (at most ``max_samples``) are shared among the triangles by area
-    (systematic rounding), and inside a triangle that gets n samples it is cut
-    into k² = ⌊√n⌋² congruent sub-triangles with one random sample in each,
-    the n − k² left over random in the whole triangle.  So every sample
-    stands for the same area in expectation, and the estimate of a share of
-    the area is much tighter than with independent samples.  Triangles are
-    visited in a spatially coherent order (that of a k-d tree over their
-    centroids), so the samples come out spatially sorted, which makes later
-    tree queries with them several times faster.
-
-    Returns ``(samples (s, 3) float64 mm, triangle (s,) int64)``; the same
-    seed gives the same samples.
-    """
-    if not spacing > 0:
-        raise SettingsError("sample spacing must be > 0 mm, got %r" % (spacing,))
-    rng = np.random.default_rng(seed)
-    v = mesh.vertices.take(mesh.triangles, axis=0)
-    origin, edge1, edge2 = v[:, 0], v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]
-    areas = mesh.triangle_areas()
-    total = float(areas.sum())
-    if total <= 0 or max_samples < 1:
-        return np.zeros((0, 3)), np.zeros(0, dtype=np.int64)
-    target = int(min(max_samples, max(1, round(total / (spacing * spacing)))))
-    visit = mesh.memo("centroid order", lambda: point_tree(v.mean(axis=1)).indices.copy())
-    counts = _allocate(areas[visit] * (target / total), rng)
-
-    # Stratified part: sub-triangle j of a k x k subdivision, row r = ⌊√j⌋
-    # holds 2r + 1 of them (r + 1 pointing up, r pointing down).
-    k = np.floor(np.sqrt(counts)).astype(np.int64)
-    n_strat = k * k
-    tri_s = np.repeat(np.arange(len(counts), dtype=np.int64), n_strat)
-    start = np.repeat(np.cumsum(n_strat) - n_strat, n_strat)
-    j = np.arange(len(tri_s), dtype=np.int64) - start
-    kk = np.repeat(k, n_strat).astype(np.float64)
-    r = np.floor(np.sqrt(j)).astype(np.int64)
-    r -= (r * r > j)                      # guard the float square root
-    r += ((r + 1) * (r + 1) <= j)
-    q = j - r * r
-    up = q <= r
-    a = np.where(up, q, q - r - 1)
-    b = np.where(up, r - q, 2 * r - q)
-    x, y = _unit_triangle(rng, len(tri_s))
-    s = np.where(up, a + x, a + 1 - x) / kk
-    t = np.where(up, b + y, b + 1 - y) / kk
-
-    # Left-over part: uniform in the whole triangle.
-    tri_r = np.repeat(np.arange(len(counts), dtype=np.int64), counts - n_strat)
-    xr, yr = _unit_triangle(rng, len(tri_r))
-
-    at = np.concatenate([tri_s, tri_r])          # positions in the visit: runs, rising
-    tri = visit[at].astype(np.int64)
-    s = np.concatenate([s, xr])
-    t = np.concatenate([t, yr])
-    # the corners in visit order, read sequentially (gathering them by triangle number
-    # jumped all over the arrays: 0.40 s of 0.5 at 2 M samples, measured once on numpy
-    # 1.24, not in make bench)
-    samples = origin.take(visit, axis=0).take(at, axis=0)     # take: faster than [ ]
-    samples += edge1.take(visit, axis=0).take(at, axis=0) * s[:, None]
-    samples += edge2.take(visit, axis=0).take(at, axis=0) * t[:, None]
-    return samples, tri
-
-
-def _unit_triangle(rng, n):
-    """n uniform samples (x, y) of the triangle x, y ≥ 0, x + y ≤ 1 (by folding the square)."""
-    u = rng.random((n, 2))
-    fold = u.sum(axis=1) > 1.0
-    u[fold] = 1.0 - u[fold]
-    return u[:, 0], u[:, 1]
 
 
 def _segment_distances(p, a, b):
@@ -289,8 +244,14 @@ def distance_to_segments(samples, seg, resolution, max_distance=None):
 
     pending = np.arange(len(samples))
     if max_distance is not None:
-        # Most samples are far from the boundary: drop them with one cheap query.
-        r1, _ = tree.query(samples, k=1, distance_upper_bound=bound, workers=-1)
+        # Most samples are far from the boundary: drop them with one cheap query (by a grid
+        # where numba is: the same answer; 0.35-0.5 s by the tree, 0.085 s by the grid for
+        # the glass' 2 M samples at 0.1 mm, measured once, not in make bench)
+        grid = grid_search.grid_for(pts, BOUNDARY_GRID_CELL * bound) if np.isfinite(bound) else None
+        if grid is not None:
+            r1, _ = grid.nearest(samples, bound)
+        else:
+            r1, _ = tree.query(samples, k=1, distance_upper_bound=bound, workers=-1)
         pending = pending[np.isfinite(r1)]
     k = min(8, n_pts)
     while len(pending):
@@ -322,6 +283,11 @@ def distance_to_segments(samples, seg, resolution, max_distance=None):
         out[out > max_distance] = np.inf
     return out
 
+
+#: The grid's cubes for the boundary points, in search radii (a boundary is a curve: most
+#: cubes a search touches are empty, so wider cubes, fewer look-ups: 0.16 s at 2, 0.085 s
+#: at 8 for the glass' 2 M samples, measured once).
+BOUNDARY_GRID_CELL = 8.0
 
 #: Past this many nearest boundary points a sample's distance is certified by a ball query.
 MAX_NEIGHBOURS_ASKED = 64
@@ -401,12 +367,13 @@ def measure_detailed(points, pitch, topology, layout="square", exact=None, seed=
         "coverage": n * cell / area if area > 0 else 0.0,
     }
 
-    tree = point_tree(points) if n else None
+    grid = grid_search.grid_for(points, GRID_CELL * d) if n else None
+    tree = (LazyTree(points) if grid is not None else point_tree(points)) if n else None
     found = creases.find(topology, d) if tri is not None and n else None
     tri = None if found is None else np.asarray(tri, dtype=np.int64).reshape(-1)
     nn = near = None
     if n >= 2:
-        nn, near = nearest_other(points, tree, within=NEAR_SEARCH * d)
+        nn, near = nearest_other(points, tree, within=NEAR_SEARCH * d, grid=grid)
         if found is not None:
             regions = found.region[tri]
             nn = creases.nearest(found, points, regions, points, regions, tree, nn, near,
@@ -422,7 +389,8 @@ def measure_detailed(points, pitch, topology, layout="square", exact=None, seed=
     out["crowded"] = _stat(nn, lambda v: np.mean(v < CROWDED_BELOW * d))
     out["duplicates"] = 0 if nn is None else int(np.count_nonzero(nn < DUPLICATE_DISTANCE))
 
-    figures, detail = _holes(tree, d, topology, area, seed, hole_samples, found, points, tri)
+    figures, detail = _holes(tree, d, topology, area, seed, hole_samples, found, points, tri,
+                             grid)
     out.update(figures)
     detail.nn, detail.near = nn, near
 
@@ -437,11 +405,13 @@ def measure_detailed(points, pitch, topology, layout="square", exact=None, seed=
     return out, detail
 
 
-def _holes(tree, d, topology, area, seed, hole_samples, found=None, points=None, tri=None):
+def _holes(tree, d, topology, area, seed, hole_samples, found=None, points=None, tri=None,
+           grid=None):
     """(the holes figures and sample counts (see :func:`measure_detailed`), a
     :class:`QualityDetail` without nn); tree: of the points or None; found: the
     :class:`~.creases.Creases` to measure across along the surface (the points and their
-    triangles ``tri`` given with it), or None."""
+    triangles ``tri`` given with it), or None; grid: a :class:`~.grid_search.Grid` of the
+    points, or None."""
     if hole_samples is None:
         target = hole_sample_target(area, d)
     else:
@@ -459,7 +429,7 @@ def _holes(tree, d, topology, area, seed, hole_samples, found=None, points=None,
         hole = np.zeros(0, dtype=bool)
     else:
         gap = creases.nearest_within(found, inner, sample_tri[interior], points, tri, tree,
-                                     HOLE_RADIUS * d)
+                                     HOLE_RADIUS * d, grid)
         hole = ~np.isfinite(gap)
     n_s, n_i, n_h = len(samples), int(len(inner)), int(np.count_nonzero(hole))
     interior_area = area * n_i / n_s if n_s else 0.0

@@ -19,8 +19,9 @@ import numpy as np
 from scipy.sparse import coo_matrix
 
 from . import creases as creases_mod
-from .quality import (CROWDED_BELOW, HOLE_MARGIN, boundary_resolution, distance_to_boundary,
-                      hole_sample_target, point_tree, sample_surface)
+from . import grid_search
+from .quality import (CROWDED_BELOW, GRID_CELL, HOLE_MARGIN, LazyTree, boundary_resolution,
+                      distance_to_boundary, hole_sample_target, point_tree, sample_surface)
 from .samples import Samples, subset
 from .subdivision import barycentric
 
@@ -35,7 +36,11 @@ def crowded_pairs(points, pitch, found=None, regions=None, limit=CROWDED_BELOW):
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     if len(points) < 2:
         return np.zeros((0, 2), dtype=np.int64)
-    pairs = point_tree(points).query_pairs(limit * pitch, output_type="ndarray")
+    grid = grid_search.grid_for(points, GRID_CELL * pitch)
+    if grid is not None:
+        pairs = grid.pairs(limit * pitch)
+    else:
+        pairs = point_tree(points).query_pairs(limit * pitch, output_type="ndarray")
     if len(pairs) and found is not None:
         along = creases_mod.surface_distances(found, points[pairs[:, 0]], regions[pairs[:, 0]],
                                               points[pairs[:, 1]], regions[pairs[:, 1]])
@@ -101,10 +106,11 @@ def fill_holes(samples, topology, pitch, margin=0.0, limit=CROWDED_BELOW, seed=1
     spacing = math.sqrt(area / target)
     cand, cand_tri = sample_surface(mesh, spacing, max_samples=int(math.ceil(target)), seed=seed)
     found = creases_mod.find(topology, pitch)
-    tree = point_tree(samples.points)
+    grid = grid_search.grid_for(samples.points, GRID_CELL * pitch)
+    tree = LazyTree(samples.points) if grid is not None else point_tree(samples.points)
     upper = limit * pitch
     gap = creases_mod.nearest_within(found, cand, cand_tri, samples.points, samples.tri, tree,
-                                     upper)
+                                     upper, grid)
     free = np.flatnonzero(~np.isfinite(gap))
     # the boundary distance only of the few samples far from every point (it costs more
     # than the query: a fine pattern has almost none)

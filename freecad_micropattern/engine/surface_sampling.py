@@ -1,0 +1,169 @@
+"""Area-uniform, stratified samples of a mesh surface (the quality report's holes figure and
+the holes filled where geodesic rows meet).
+
+:func:`sample_surface` shares the samples among the triangles by area and stratifies them
+inside each; the samples are placed by a compiled loop where numba is (the same numbers as
+the numpy expressions it stands in for, which run without it: 0.57 s -> 0.15 s for the
+glass' 1.4 M samples at 0.5 mm, measured once, not in make bench).
+"""
+
+import numpy as np
+
+from .errors import SettingsError
+from .marching import available as _numba_here
+
+try:                                    # optional, as for the compiled march
+    import numba as _nb
+except Exception:
+    _nb = None
+
+
+def _allocate(expected, rng):
+    """Integer counts (m,) summing to round(sum(expected)), each within 1 of ``expected``.
+
+    Systematic rounding of the cumulative sum with one random offset: unbiased
+    per triangle and stratified along the triangle order.
+    """
+    cum = np.concatenate([[0.0], np.cumsum(expected)])
+    cum[-1] = round(cum[-1])             # no lost sample to rounding of the sum
+    edges = np.floor(cum + rng.random())
+    return np.diff(edges).astype(np.int64)
+
+
+def sample_surface(mesh, spacing, max_samples=None, seed=0):
+    """Area-uniform samples of a mesh surface, about one per spacing².
+
+    mesh: :class:`TriMesh`; spacing: mm.  About ``area / spacing²`` samples
+    (at most ``max_samples``, None: no cap) are shared among the triangles by area
+    (systematic rounding), and inside a triangle that gets n samples it is cut
+    into k² = ⌊√n⌋² congruent sub-triangles with one random sample in each,
+    the n − k² left over random in the whole triangle.  So every sample
+    stands for the same area in expectation, and the estimate of a share of
+    the area is much tighter than with independent samples.  Triangles are
+    visited in a spatially coherent order (that of a k-d tree over their
+    centroids), so the samples come out spatially sorted, which makes later
+    tree queries with them several times faster.
+
+    Returns ``(samples (s, 3) float64 mm, triangle (s,) int64)``; the same
+    seed gives the same samples, with numba or without.
+    """
+    from .quality import point_tree
+
+    if not spacing > 0:
+        raise SettingsError("sample spacing must be > 0 mm, got %r" % (spacing,))
+    rng = np.random.default_rng(seed)
+    v = mesh.vertices.take(mesh.triangles, axis=0)
+    origin, edge1, edge2 = v[:, 0], v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]
+    areas = mesh.triangle_areas()
+    total = float(areas.sum())
+    cap = np.inf if max_samples is None else max_samples
+    if total <= 0 or cap < 1:
+        return np.zeros((0, 3)), np.zeros(0, dtype=np.int64)
+    target = int(min(cap, max(1, round(total / (spacing * spacing)))))
+    visit = mesh.memo("centroid order", lambda: point_tree(v.mean(axis=1)).indices.copy())
+    counts = _allocate(areas[visit] * (target / total), rng)
+    k = np.floor(np.sqrt(counts)).astype(np.int64)
+    n_strat = int((k * k).sum())
+    # the random numbers drawn in one order either way: the stratified part's, the rest's
+    u_strat = rng.random((n_strat, 2))
+    u_rest = rng.random((int(counts.sum()) - n_strat, 2))
+    if _nb is not None and _numba_here():
+        samples = np.empty((len(u_strat) + len(u_rest), 3))
+        tri = np.empty(len(samples), dtype=np.int64)
+        _place(visit.astype(np.int64), counts, k, origin, edge1, edge2, u_strat, u_rest,
+               samples, tri)
+        return samples, tri
+    return _place_numpy(visit, counts, k, origin, edge1, edge2, u_strat, u_rest)
+
+
+def _place_numpy(visit, counts, k, origin, edge1, edge2, u_strat, u_rest):
+    """:func:`_place` in numpy expressions: (samples (s, 3), triangle (s,))."""
+    # Stratified part: sub-triangle j of a k x k subdivision, row r = ⌊√j⌋
+    # holds 2r + 1 of them (r + 1 pointing up, r pointing down).
+    n_strat = k * k
+    tri_s = np.repeat(np.arange(len(counts), dtype=np.int64), n_strat)
+    start = np.repeat(np.cumsum(n_strat) - n_strat, n_strat)
+    j = np.arange(len(tri_s), dtype=np.int64) - start
+    kk = np.repeat(k, n_strat).astype(np.float64)
+    r = np.floor(np.sqrt(j)).astype(np.int64)
+    r -= (r * r > j)                      # guard the float square root
+    r += ((r + 1) * (r + 1) <= j)
+    q = j - r * r
+    up = q <= r
+    a = np.where(up, q, q - r - 1)
+    b = np.where(up, r - q, 2 * r - q)
+    x, y = _fold(u_strat)
+    s = np.where(up, a + x, a + 1 - x) / kk
+    t = np.where(up, b + y, b + 1 - y) / kk
+
+    # Left-over part: uniform in the whole triangle.
+    tri_r = np.repeat(np.arange(len(counts), dtype=np.int64), counts - n_strat)
+    xr, yr = _fold(u_rest)
+
+    at = np.concatenate([tri_s, tri_r])          # positions in the visit: runs, rising
+    tri = visit[at].astype(np.int64)
+    s = np.concatenate([s, xr])
+    t = np.concatenate([t, yr])
+    # the corners in visit order, read sequentially (gathering them by triangle number
+    # jumped all over the arrays: 0.40 s of 0.5 at 2 M samples, measured once on numpy
+    # 1.24, not in make bench)
+    samples = origin.take(visit, axis=0).take(at, axis=0)     # take: faster than [ ]
+    samples += edge1.take(visit, axis=0).take(at, axis=0) * s[:, None]
+    samples += edge2.take(visit, axis=0).take(at, axis=0) * t[:, None]
+    return samples, tri
+
+
+def _fold(u):
+    """(x, y): the uniform samples ``u`` (n, 2) of the unit square folded into the triangle
+    x, y ≥ 0, x + y ≤ 1 (in place)."""
+    fold = u.sum(axis=1) > 1.0
+    u[fold] = 1.0 - u[fold]
+    return u[:, 0], u[:, 1]
+
+
+if _nb is not None:
+    @_nb.njit(cache=True, nogil=True)
+    def _place(visit, counts, k, origin, edge1, edge2, u_strat, u_rest, out, tri):
+        """The samples of :func:`_place_numpy` in one compiled pass (the same arithmetic in
+        the same order, so the same numbers), written into ``out`` (s, 3) and ``tri`` (s,)."""
+        pos = 0
+        for v in range(len(counts)):
+            t = visit[v]
+            kv = k[v]
+            kk = float(kv)
+            for j in range(kv * kv):
+                r = int(np.floor(np.sqrt(float(j))))
+                if r * r > j:
+                    r -= 1
+                if (r + 1) * (r + 1) <= j:
+                    r += 1
+                q = j - r * r
+                x = u_strat[pos, 0]
+                y = u_strat[pos, 1]
+                if x + y > 1.0:
+                    x = 1.0 - x
+                    y = 1.0 - y
+                if q <= r:
+                    s = (q + x) / kk
+                    w = ((r - q) + y) / kk
+                else:
+                    s = ((q - r - 1) + 1 - x) / kk
+                    w = ((2 * r - q) + 1 - y) / kk
+                for c in range(3):
+                    out[pos, c] = origin[t, c] + edge1[t, c] * s + edge2[t, c] * w
+                tri[pos] = t
+                pos += 1
+        rest = 0
+        for v in range(len(counts)):
+            t = visit[v]
+            for _ in range(counts[v] - k[v] * k[v]):
+                x = u_rest[rest, 0]
+                y = u_rest[rest, 1]
+                if x + y > 1.0:
+                    x = 1.0 - x
+                    y = 1.0 - y
+                for c in range(3):
+                    out[pos, c] = origin[t, c] + edge1[t, c] * x + edge2[t, c] * y
+                tri[pos] = t
+                pos += 1
+                rest += 1

@@ -1,0 +1,165 @@
+"""The hashed grid's nearest-point search (engine/grid_search.py) against scipy's k-d tree it
+stands in for: the same distances to the last bit, on clouds at micron and metre scale, far
+from the origin, with coincident points, far and non-finite queries; and the quality report
+and the holes filled where rows meet the same with the grid as without it, on the patterns the
+product makes from real STEP tessellations (with creases) and the bundled STL."""
+
+import os
+
+import numpy as np
+import pytest
+from cad_support import Part
+from scipy.spatial import cKDTree
+
+from freecad_micropattern.cad.tessellate import tessellate_faces
+from freecad_micropattern.engine import Settings, build_topology, pattern, quality, read_mesh
+from freecad_micropattern.engine import grid_search
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SAMPLES = os.path.join(ROOT, "resources", "samples")
+
+pytestmark = pytest.mark.skipif(not grid_search.available(), reason="numba is not installed")
+
+
+def _surface_cloud(n, scale, offset, rng, spread=1.0):
+    """n points on a wavy sheet ``scale`` mm wide (``spread`` times that, about the same
+    middle), moved ``offset`` mm off the origin."""
+    uv = (rng.random((n, 2)) * spread - 0.5 * (spread - 1.0)) * scale
+    z = 0.1 * scale * np.sin(6.0 * uv[:, 0] / scale) * np.cos(4.0 * uv[:, 1] / scale)
+    return np.column_stack([uv, z]) + offset
+
+
+def _same_as_tree(points, queries, radius, cell):
+    grid = grid_search.grid_for(points, cell)
+    dist, idx = grid.nearest(queries, radius)
+    ref, ref_idx = cKDTree(points).query(queries, k=1, distance_upper_bound=radius)
+    np.testing.assert_array_equal(dist, ref)
+    found = np.isfinite(ref)
+    np.testing.assert_array_equal(idx[~found], len(points))
+    # ties aside the same point; at a tie a point at that same distance
+    again = np.sqrt(((queries[found] - points[idx[found]]) ** 2).sum(axis=1))
+    np.testing.assert_array_equal(again, dist[found])
+    assert found.any() and (~found).any()
+    return dist, idx
+
+
+@pytest.mark.parametrize("scale, offset, radius_share, cell_share", [
+    (0.05, 0.0, 0.8, 3.2),             # a 50 micron patch at sub-micron spacing
+    (80.0, 0.0, 2.0, 3.2),
+    (2000.0, -3.0e4, 0.8, 6.0),        # metre scale, far from the origin
+    (80.0, 123.456, 2.0, 0.7),         # a search wider than the cubes (3-4 a side)
+])
+def test_the_same_nearest_points_as_the_k_d_tree(scale, offset, radius_share, cell_share):
+    rng = np.random.default_rng(7)
+    pts = _surface_cloud(20_000, scale, offset, rng)
+    spacing = scale / np.sqrt(20_000)
+    queries = _surface_cloud(60_000, scale, offset, rng, spread=1.1)
+    _same_as_tree(pts, queries, radius_share * spacing, cell_share * spacing)
+
+
+def test_nearest_other_point_with_coincident_points_and_the_fallback():
+    rng = np.random.default_rng(3)
+    pts = _surface_cloud(30_000, 40.0, 5.0, rng)
+    pts[100:110] = pts[5]                           # ten copies of one point
+    pts[-1] = [500.0, 500.0, 500.0]                 # one far from all: the tree's job
+    d = 40.0 / np.sqrt(30_000)
+    grid = grid_search.grid_for(pts, quality.GRID_CELL * d)
+    tree = cKDTree(pts)
+    dist, near = quality.nearest_other(pts, tree, within=2.0 * d, grid=grid)
+    ref, ref_near = quality.nearest_other(pts, tree, within=2.0 * d)
+    np.testing.assert_array_equal(dist, ref)
+    assert np.all(near != np.arange(len(pts)))
+    assert dist[5] == 0.0 and np.all(dist[100:110] == 0.0)
+    assert np.isfinite(dist[-1]) and dist[-1] > 400.0
+    np.testing.assert_array_equal(
+        np.sqrt(((pts - pts[near]) ** 2).sum(axis=1)), dist)
+
+
+def test_queries_outside_the_grid_and_not_finite():
+    rng = np.random.default_rng(5)
+    pts = _surface_cloud(5_000, 10.0, 0.0, rng)
+    grid = grid_search.grid_for(pts, 1.0)
+    far = np.array([[1e300, 0.0, 0.0], [-1e300, 5.0, 0.0], [np.nan, 1.0, 1.0],
+                    [np.inf, 0.0, 0.0], [5.0, 5.0, 1e200], [2.0 ** 21 * 1.0 + 0.5, 0.5, 0.0]])
+    dist, idx = grid.nearest(far, 0.5)
+    assert np.all(np.isinf(dist)) and np.all(idx == len(pts))
+    # a query just past the grid's edge still finds the point on the edge
+    corner = pts[np.argmin(pts[:, 0])] - [0.3, 0.0, 0.0]
+    dist, idx = grid.nearest(corner[None], 0.5)
+    assert dist[0] == pytest.approx(0.3) and idx[0] == np.argmin(pts[:, 0])
+
+
+def test_one_thread_and_many_give_the_same_answer(monkeypatch):
+    rng = np.random.default_rng(11)
+    pts = _surface_cloud(10_000, 20.0, 0.0, rng)
+    queries = _surface_cloud(80_000, 20.0, 0.0, rng, spread=1.2)
+    grid = grid_search.grid_for(pts, 0.6)
+    many = grid.nearest(queries, 0.2)
+    monkeypatch.setattr(grid_search, "PARALLEL_FROM", 10 ** 9)
+    one = grid.nearest(queries, 0.2)
+    for a, b in zip(many, one):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_no_grid_where_it_cannot_serve(monkeypatch):
+    rng = np.random.default_rng(2)
+    pts = _surface_cloud(100, 1000.0, 0.0, rng)
+    assert grid_search.grid_for(np.zeros((0, 3)), 1.0) is None
+    assert grid_search.grid_for(pts, 0.0) is None
+    assert grid_search.grid_for(pts, float("nan")) is None
+    # a metre-wide cloud in cubes of a nanometre: more cubes than the key holds
+    assert grid_search.grid_for(pts, 1e-6) is None
+    monkeypatch.setattr(grid_search, "available", lambda: False)
+    assert grid_search.grid_for(pts, 10.0) is None
+
+
+def _step_pattern(name, deflection, pitch, rotate):
+    shape = Part.read(os.path.join(SAMPLES, name))
+    shape.rotate(*rotate)
+    topo = build_topology(tessellate_faces(shape.Faces, deflection).mesh)
+    return topo, pattern(topo, Settings(pitch=pitch), quality=False)
+
+
+@pytest.mark.parametrize("source", ["seal.step", "arc.stl"])
+def test_the_quality_report_is_the_same_without_the_grid(source, monkeypatch):
+    if source.endswith(".step"):
+        # four faces meeting at sharp edges: distances measured along the surface
+        topo, r = _step_pattern(source, 0.01, 0.35, ((0, 0, 0), (1, 2, 3), 37.0))
+    else:
+        topo = build_topology(read_mesh(os.path.join(SAMPLES, source)))
+        r = pattern(topo, Settings(pitch=0.3, method="slicing-chain"), quality=False)
+    pts = np.delete(r.points, np.arange(0, len(r.points), 17), axis=0)   # holes to find
+    tri = np.delete(r.tri, np.arange(0, len(r.tri), 17))
+    with_grid, detail = quality.measure_detailed(pts, r.settings.pitch, topo, tri=tri)
+    assert with_grid["holes"] > 0.005
+    if source.endswith(".step"):
+        assert with_grid["distance"] == "surface"
+    monkeypatch.setattr(grid_search, "available", lambda: False)
+    without, detail_ref = quality.measure_detailed(pts, r.settings.pitch, topo, tri=tri)
+    assert with_grid == without
+    np.testing.assert_array_equal(detail.nn, detail_ref.nn)
+    np.testing.assert_array_equal(detail.holes, detail_ref.holes)
+
+
+def test_the_default_pattern_is_the_same_without_the_grid(monkeypatch):
+    # the geodesic rows fill the holes where rows meet by the same nearest-point search
+    topo, r = _step_pattern("seal.step", 0.01, 0.5, ((0, 0, 0), (0.3, 1, 0.2), 23.0))
+    monkeypatch.setattr(grid_search, "available", lambda: False)
+    ref = pattern(topo, Settings(pitch=0.5))
+    np.testing.assert_array_equal(r.points, ref.points)
+    assert r.info["method"] == "geodesic"
+
+
+@pytest.mark.parametrize("scale, offset, radius_share, cell_share", [
+    (0.05, 0.0, 0.9, 3.2), (2000.0, -3.0e4, 0.9, 3.2), (80.0, 7.0, 2.5, 0.8)])
+def test_the_same_close_pairs_as_the_k_d_tree(scale, offset, radius_share, cell_share):
+    rng = np.random.default_rng(13)
+    pts = _surface_cloud(60_000, scale, offset, rng)
+    pts[:40] = pts[40]                               # coincident points pair up too
+    spacing = scale / np.sqrt(60_000)
+    grid = grid_search.grid_for(pts, cell_share * spacing)
+    pairs = grid.pairs(radius_share * spacing)
+    ref = cKDTree(pts).query_pairs(radius_share * spacing, output_type="ndarray")
+    assert len(ref) > 1000 and np.all(pairs[:, 0] < pairs[:, 1])
+    np.testing.assert_array_equal(np.unique(pairs, axis=0), np.unique(ref, axis=0))
+    assert len(grid_search.grid_for(pts[:1], 1.0).pairs(1.0)) == 0
