@@ -3,7 +3,6 @@
 import json
 import os
 import stat
-import time
 
 import numpy as np
 import pytest
@@ -99,13 +98,53 @@ def test_large_and_non_finite_values_fall_back():
     assert vals[3:6] == [1e9, -1e8, 1.5]
 
 
-def test_a_million_rows_encode_in_seconds():
+def test_a_million_rows_encode_and_read_back():
+    # (how long it takes is make bench's business: section "whole call", the CLI's CSV)
     table = np.random.default_rng(2).normal(size=(1_000_000, 11)) * 50
-    t = time.perf_counter()
     data = encode_rows(table)
-    took = time.perf_counter() - t
     assert data.count(b"\n") == 1_000_000
-    assert took < 15.0, took     # about 1.3 s of CPU on the reference machine
+    back = np.array([[float(v) for v in line.split(b",")]
+                     for line in data.splitlines()[::997]])
+    assert np.abs(back - table[::997]).max() <= 5e-11
+
+
+def _numpy_bytes(table):
+    from freecad_micropattern.engine import writers
+
+    block = writers._BLOCK_ROWS
+    return b"".join(writers._encode_fixed(table[s:s + block]) for s in range(0, len(table), block))
+
+
+def test_the_compiled_encoder_writes_the_numpy_encoders_bytes(monkeypatch):
+    from freecad_micropattern.engine import Settings, fixed_text, pattern, read_mesh, writers
+
+    if not fixed_text.available():
+        pytest.skip("numba is not installed")
+    rng = np.random.default_rng(4)
+    edge = np.array([0.0, -0.0, 1e-11, -1e-11, 4.9999e-11, 5e-11, -5e-11, 1.5e-10, 2.5e-10,
+                     99999999.99999999, -99999999.9999999, 1.0, -1.0, 0.5, 123.456,
+                     -7.00000000005, 1e7, 12345678.0, 0.1, 1e-10, -1e-10, 3.0000000001])
+    table = np.vstack([np.resize(edge, (40, 11)),
+                       rng.normal(size=(30_000, 11)) * np.array([1e-6, 1e-3, 1, 10, 1e3, 1e6,
+                                                                 1e7, 90, 180, 1, 1])])
+    assert len(table) >= writers.COMPILED_FROM_ROWS
+    assert encode_rows(table) == _numpy_bytes(table)
+    # the product's own output: the machine table of the bundled glass patterned by the CLI's
+    # defaults (the compiled encoder splits it between the cores)
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    r = pattern(read_mesh(os.path.join(root, "resources", "samples", "glass.stl")),
+                Settings(pitch=0.3), quality=False)
+    res = solve_thesis(r.points, r.normals)
+    _, glass = writers.machine_table(res.machine_xyz, res.b_deg, res.a_deg, r.points, r.normals)
+    assert len(glass) > fixed_text.PARALLEL_FROM
+    assert encode_rows(glass) == _numpy_bytes(glass)
+    # a large table with one value the fixed encoder cannot write is encoded as before:
+    # block by block in numpy, that value's block by repr (chunks of 3 blocks: numpy alone)
+    table[20_000, 3] = np.nan
+    text = encode_rows(table)
+    assert text.splitlines()[20_000].split(b",")[3] == b"nan"
+    assert text == b"".join(writers.encode_rows(table[s:s + 3 * writers._BLOCK_ROWS])
+                            for s in range(0, len(table), 3 * writers._BLOCK_ROWS))
 
 
 def test_atomic_write_keeps_the_old_file_when_the_writer_raises(tmp_path):

@@ -355,20 +355,13 @@ def measure_detailed(points, pitch, topology, layout="square", exact=None, seed=
         raise SettingsError("pitch must be > 0 mm, got %r" % (pitch,))
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     n = len(points)
-    mesh = topology.mesh
-    area = mesh.area()
+    area = topology.mesh.area()
     cell = CELL_AREA[layout] * d * d
-    out = {
-        "points": int(n),
-        "pitch_mm": d,
-        "area_mm2": area,
-        "layout": layout,
-        "expected_points": area / cell,
-        "coverage": n * cell / area if area > 0 else 0.0,
-    }
+    out = {"points": int(n), "pitch_mm": d, "area_mm2": area, "layout": layout,
+           "expected_points": area / cell, "coverage": n * cell / area if area > 0 else 0.0}
 
-    grid = grid_search.grid_for(points, GRID_CELL * d) if n else None
-    tree = (LazyTree(points) if grid is not None else point_tree(points)) if n else None
+    grid = grid_search.grid_for(points, GRID_CELL * d) if n else None     # None: no numba
+    tree = None if n == 0 else LazyTree(points) if grid is not None else point_tree(points)
     found = creases.find(topology, d) if tri is not None and n else None
     tri = None if found is None else np.asarray(tri, dtype=np.int64).reshape(-1)
     nn = near = None
@@ -389,8 +382,7 @@ def measure_detailed(points, pitch, topology, layout="square", exact=None, seed=
     out["crowded"] = _stat(nn, lambda v: np.mean(v < CROWDED_BELOW * d))
     out["duplicates"] = 0 if nn is None else int(np.count_nonzero(nn < DUPLICATE_DISTANCE))
 
-    figures, detail = _holes(tree, d, topology, area, seed, hole_samples, found, points, tri,
-                             grid)
+    figures, detail = _holes(tree, d, topology, area, seed, hole_samples, found, points, tri, grid)
     out.update(figures)
     detail.nn, detail.near = nn, near
 

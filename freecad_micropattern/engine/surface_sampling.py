@@ -8,6 +8,7 @@ glass' 1.4 M samples at 0.5 mm, measured once, not in make bench).
 """
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from .errors import SettingsError
 from .marching import available as _numba_here
@@ -47,8 +48,6 @@ def sample_surface(mesh, spacing, max_samples=None, seed=0):
     Returns ``(samples (s, 3) float64 mm, triangle (s,) int64)``; the same
     seed gives the same samples, with numba or without.
     """
-    from .quality import point_tree
-
     if not spacing > 0:
         raise SettingsError("sample spacing must be > 0 mm, got %r" % (spacing,))
     rng = np.random.default_rng(seed)
@@ -60,7 +59,9 @@ def sample_surface(mesh, spacing, max_samples=None, seed=0):
     if total <= 0 or cap < 1:
         return np.zeros((0, 3)), np.zeros(0, dtype=np.int64)
     target = int(min(cap, max(1, round(total / (spacing * spacing)))))
-    visit = mesh.memo("centroid order", lambda: point_tree(v.mean(axis=1)).indices.copy())
+    # an unbalanced tree builds fastest (as quality.point_tree); its indices are the order
+    visit = mesh.memo("centroid order", lambda: cKDTree(
+        v.mean(axis=1), balanced_tree=False, compact_nodes=False).indices.copy())
     counts = _allocate(areas[visit] * (target / total), rng)
     k = np.floor(np.sqrt(counts)).astype(np.int64)
     n_strat = int((k * k).sum())

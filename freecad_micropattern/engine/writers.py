@@ -35,6 +35,10 @@ PathLike = Union[str, "os.PathLike[str]"]
 _BLOCK_ROWS = 4096
 #: |value| from which the fixed-point encoder hands over to repr().
 _FIXED_LIMIT = 1e8
+#: Tables of at least this many rows are encoded by the compiled loop where numba is
+#: (:mod:`.fixed_text`: the same bytes; 1.2 M rows of 11 columns 1.9 s -> 0.95 s, measured
+#: once, not in make bench).
+COMPILED_FROM_ROWS = 20_000
 
 
 # ---------------------------------------------------------------- atomic files
@@ -296,6 +300,11 @@ def encode_rows(values):
     values = np.asarray(values, dtype=np.float64)
     if values.ndim != 2:
         raise ValueError("expected an (n, k) array, got shape %s" % (values.shape,))
+    if len(values) >= COMPILED_FROM_ROWS:
+        from . import fixed_text           # numba is imported only for a large table
+
+        if fixed_text.available() and np.all(np.abs(values) < _FIXED_LIMIT):
+            return fixed_text.encode(values)       # the same bytes, faster
     out = []
     for start in range(0, len(values), _BLOCK_ROWS):
         block = values[start:start + _BLOCK_ROWS]
