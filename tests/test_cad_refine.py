@@ -164,3 +164,27 @@ def test_refinement_speed_50k_points_on_a_bspline_face():
     assert t["refine"] < 30.0
     assert r.quality["deviation_max"] <= 1e-6 and r.quality["normal_error_max_deg"] <= 0.01
     assert r.quality["crowded"] < 0.01 and (r.quality["holes"] or 0) < 0.01
+
+
+@pytest.mark.parametrize("name", ["bspline", "torus", "cone_apex"])
+def test_points_shared_among_threads_refine_to_the_same_answer(name, monkeypatch):
+    """Large faces are projected in one thread a core (refine._project_split): every point's
+    iteration is its own, so the points, normals and counts are those of one thread, apex and
+    restarts included."""
+    from freecad_micropattern.cad import refine
+
+    face = FACES[name]()
+    one = pattern_faces([(name, face)], Settings(pitch=PITCH[name], direction="z"),
+                        check=None)
+    monkeypatch.setattr(refine, "SPLIT_FROM", 100)
+    monkeypatch.setattr(refine.os, "cpu_count", lambda: 3)      # uneven shares
+    calls = []
+    whole = refine.project
+    monkeypatch.setattr(refine, "project", lambda *a, **k: calls.append(1) or whole(*a, **k))
+    split = pattern_faces([(name, face)], Settings(pitch=PITCH[name], direction="z"),
+                          check=None)
+    assert len(calls) == 3                                      # one share a thread
+    assert split.count == one.count > 200
+    np.testing.assert_array_equal(split.points, one.points)
+    np.testing.assert_array_equal(split.normals, one.normals)
+    assert split.refinement["not_converged"] == one.refinement["not_converged"]

@@ -20,8 +20,11 @@ whose start is far off, and by :mod:`.verify` to check a sample
 independently.
 """
 
+import os
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
+
 import numpy as np
 
 from ..engine.errors import SettingsError
@@ -179,6 +182,28 @@ def project(surface, points, uv, bounds, max_iterations=MAX_ITERATIONS, toleranc
     return uv, out_s, out_n, iters, converged
 
 
+#: A face with at least this many points evaluated in numpy is projected in one thread a
+#: core, a share of the points each: every point's iteration is its own, so the answer is
+#: the same, and numpy's large operations run without the GIL (1.2 M points on the glass:
+#: 3.5 s in one thread, see make bench's *whole call*, the CLI's refine).  OCC's own
+#: evaluation holds the GIL: those faces stay in one thread.
+SPLIT_FROM = 100_000
+
+
+def _project_split(surface, p, start, bounds, ev):
+    """:func:`project` of ``p`` from ``start`` with ``ev``, the points shared among threads
+    where :data:`SPLIT_FROM` says (the same result)."""
+    workers = min(os.cpu_count() or 1, 4)
+    if ev.kind == "occ" or len(p) < SPLIT_FROM or workers < 2:
+        return project(surface, p, start, bounds, ev=ev)
+    cuts = np.linspace(0, len(p), workers + 1).astype(np.int64)
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        parts = list(pool.map(lambda k: project(surface, p[cuts[k]:cuts[k + 1]],
+                                                start[cuts[k]:cuts[k + 1]], bounds, ev=ev),
+                              range(workers)))
+    return tuple(np.concatenate([part[j] for part in parts]) for j in range(5))
+
+
 def _angle_deg(a, b):
     dot = np.clip(np.einsum("ij,ij->i", a, b), -1.0, 1.0)
     cross = np.linalg.norm(np.cross(a, b), axis=1)
@@ -207,7 +232,7 @@ def _refine_face(tess, k, p, start, far_limit, fallback, counts):
         start[far] = [surface.parameter(FreeCAD.Vector(*q)) for q in p[far].tolist()]
         s0[far] = ev.value(start[far])
         d0[far] = np.linalg.norm(p[far] - s0[far], axis=1)
-    fuv, s, nrm, it, ok = project(surface, p, start, bounds, ev=ev)
+    fuv, s, nrm, it, ok = _project_split(surface, p, start, bounds, ev)
     d = np.linalg.norm(p - s, axis=1)
     worse = d > d0 * (1 + RELATIVE_EPS) + STEP_TOLERANCE
     if np.any(worse):                   # never end farther than the start
