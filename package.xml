@@ -13,7 +13,8 @@
   <depend>numpy</depend>
   <depend>scipy</depend>
   <depend>matplotlib</depend>
-  <!-- optional: the surface distance compiled (numba); without it numpy solves it, slower -->
+  <!-- optional: the surface distance, the quality report's searches and the CSV text compiled
+       (numba); without it numpy and scipy do the same, slower -->
   <depend optional="true">numba</depend>
 
   <content>
