@@ -96,14 +96,19 @@ def test_the_default_call_places_the_same_points_with_either_solver(monkeypatch)
 
 def test_without_numba_the_vectorised_solver_runs():
     """An interpreter where numba cannot be imported (a FreeCAD bundle without it): the
-    engine says so and patterns the bundled sample all the same."""
+    engine says so and patterns the bundled sample all the same, the quality report by the
+    k-d tree, a large CSV table by numpy."""
     code = (
         "import sys; sys.modules['numba'] = None\n"
         "from freecad_micropattern.engine import marching, geodesic, pattern, read_mesh, "
         "Settings\n"
         "assert not marching.available() and not geodesic.compiled_solver()\n"
+        "from freecad_micropattern.engine import fixed_text, grid_search, writers\n"
+        "assert not grid_search.available() and not fixed_text.available()\n"
+        "import numpy as np\n"
+        "assert writers.encode_rows(np.full((30000, 2), 0.5)) == b'0.5,0.5\\n' * 30000\n"
         "r = pattern(read_mesh(%r), Settings(pitch=1.0))\n"
-        "assert r.count > 50, r.count\n"
+        "assert r.count > 50 and r.quality['holes'] is not None, r.count\n"
         "print(r.samples.info['distance']['solver'])\n" % os.path.join(SAMPLES, "arc.stl"))
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
                          timeout=600)
