@@ -1,5 +1,6 @@
 """Exact refinement: points on the B-rep faces, exact normals, orientation, speed."""
 
+import os
 import time
 
 import numpy as np
@@ -177,7 +178,7 @@ def test_points_shared_among_threads_refine_to_the_same_answer(name, monkeypatch
     one = pattern_faces([(name, face)], Settings(pitch=PITCH[name], direction="z"),
                         check=None)
     monkeypatch.setattr(refine, "SPLIT_FROM", 100)
-    monkeypatch.setattr(refine.os, "cpu_count", lambda: 3)      # uneven shares
+    monkeypatch.setattr(os, "cpu_count", lambda: 3)             # uneven shares
     calls = []
     whole = refine.project
     monkeypatch.setattr(refine, "project", lambda *a, **k: calls.append(1) or whole(*a, **k))

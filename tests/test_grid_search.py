@@ -107,6 +107,11 @@ def test_no_grid_where_it_cannot_serve(monkeypatch):
     assert grid_search.grid_for(np.zeros((0, 3)), 1.0) is None
     assert grid_search.grid_for(pts, 0.0) is None
     assert grid_search.grid_for(pts, float("nan")) is None
+    bad = pts.copy()
+    bad[7, 1] = np.nan                               # a point nowhere: no cube for it
+    assert grid_search.grid_for(bad, 10.0) is None
+    bad[7, 1] = np.inf
+    assert grid_search.grid_for(bad, 10.0) is None
     # a metre-wide cloud in cubes of a nanometre: more cubes than the key holds
     assert grid_search.grid_for(pts, 1e-6) is None
     monkeypatch.setattr(grid_search, "available", lambda: False)

@@ -20,13 +20,12 @@ whose start is far off, and by :mod:`.verify` to check a sample
 independently.
 """
 
-import os
 import time
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..engine.compiled import in_threads
 from ..engine.errors import SettingsError
 from ..engine.tolerances import (DIVISION_GUARD, RELATIVE_EPS, SINGULAR_DET_EPS,
                                  STEP_TOLERANCE)
@@ -193,15 +192,12 @@ SPLIT_FROM = 100_000
 def _project_split(surface, p, start, bounds, ev):
     """:func:`project` of ``p`` from ``start`` with ``ev``, the points shared among threads
     where :data:`SPLIT_FROM` says (the same result)."""
-    workers = min(os.cpu_count() or 1, 4)
-    if ev.kind == "occ" or len(p) < SPLIT_FROM or workers < 2:
+    if ev.kind == "occ":
         return project(surface, p, start, bounds, ev=ev)
-    cuts = np.linspace(0, len(p), workers + 1).astype(np.int64)
-    with ThreadPoolExecutor(max_workers=workers) as pool:
-        parts = list(pool.map(lambda k: project(surface, p[cuts[k]:cuts[k + 1]],
-                                                start[cuts[k]:cuts[k + 1]], bounds, ev=ev),
-                              range(workers)))
-    return tuple(np.concatenate([part[j] for part in parts]) for j in range(5))
+    parts = in_threads(lambda a, b: project(surface, p[a:b], start[a:b], bounds, ev=ev),
+                       len(p), SPLIT_FROM)
+    return parts[0] if len(parts) == 1 else tuple(
+        np.concatenate([part[j] for part in parts]) for j in range(5))
 
 
 def _angle_deg(a, b):

@@ -8,17 +8,10 @@ split between the cores (1.2 M rows of 11 columns: 1.7 s by numpy, see make benc
 call* for the CLI's CSV as a whole).
 """
 
-import os
-from concurrent.futures import ThreadPoolExecutor
-
 import numpy as np
 
-from .marching import available as _numba_here
-
-try:                                    # optional, as for the compiled march
-    import numba as _nb
-except Exception:
-    _nb = None
+from .compiled import in_threads
+from .compiled import nb as _nb
 
 #: Bytes one value takes at most: sign, 8 integer digits, point, 10 decimals, separator.
 MAX_BYTES = 21
@@ -28,7 +21,7 @@ PARALLEL_FROM = 20_000
 
 def available():
     """True when the compiled encoder can run here (numba imports)."""
-    return _nb is not None and _numba_here()
+    return _nb is not None
 
 
 if _nb is not None:
@@ -78,17 +71,10 @@ if _nb is not None:
 def encode(table):
     """CSV bytes of ``table`` (n, k) float64, every |value| < 1e8 and finite."""
     table = np.ascontiguousarray(table, dtype=np.float64)
-    n, k = table.shape
-    workers = min(os.cpu_count() or 1, 8)
-    parts = 1 if n < PARALLEL_FROM or workers < 2 else workers
-    cuts = np.linspace(0, n, parts + 1).astype(np.int64)
+    k = table.shape[1]
 
-    def one(p):
-        lo, hi = int(cuts[p]), int(cuts[p + 1])
+    def one(lo, hi):
         out = np.empty((hi - lo) * k * MAX_BYTES, dtype=np.uint8)
         return out[:_encode(table, lo, hi, out)].tobytes()
 
-    if parts == 1:
-        return one(0)
-    with ThreadPoolExecutor(max_workers=parts) as pool:
-        return b"".join(pool.map(one, range(parts)))
+    return b"".join(in_threads(one, len(table), PARALLEL_FROM))

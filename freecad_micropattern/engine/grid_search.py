@@ -17,17 +17,10 @@ part at micron pitch would not fit in memory).
 numba is optional: :func:`available` is False without it, and callers keep the k-d tree.
 """
 
-import os
-from concurrent.futures import ThreadPoolExecutor
-
 import numpy as np
 
-from .marching import available as _numba_here
-
-try:                                    # optional, as for the compiled march
-    import numba as _nb
-except Exception:
-    _nb = None
+from .compiled import in_threads
+from .compiled import nb as _nb
 
 #: Cube coordinates are packed in 21 bits each (a 63-bit key); a point cloud wider than
 #: this many cubes along an axis is left to the k-d tree (:func:`grid_for` returns None).
@@ -38,7 +31,7 @@ PARALLEL_FROM = 50_000
 
 def available():
     """True when the grid search can run here (numba imports)."""
-    return _nb is not None and _numba_here()
+    return _nb is not None
 
 
 if _nb is not None:
@@ -51,13 +44,87 @@ if _nb is not None:
         return h
 
     @_nb.njit(cache=True, nogil=True)
-    def _fill(table, keys, starts, counts, shift):
+    def _squared(q0, q1, q2, pts, j):
+        """|q - pts[j]|², summed as scipy's k-d tree sums it (from 0, x then y then z), so the
+        distances are its own to the last bit."""
+        d0 = q0 - pts[j, 0]
+        d1 = q1 - pts[j, 1]
+        d2 = q2 - pts[j, 2]
+        s = 0.0
+        s += d0 * d0
+        s += d1 * d1
+        s += d2 * d2
+        return s
+
+    @_nb.njit(cache=True, nogil=True)
+    def _cubes(q0, q1, q2, radius, lo, cell):
+        """The cubes (first and last along each axis) the ball of ``radius`` about q touches,
+        clipped to the grid (a far query's coordinates would spill into the next axis' bits
+        of the key)."""
+        top = float(MAX_CELLS_PER_AXIS)
+        return (int(max(np.floor((q0 - radius - lo[0]) / cell), 0.0)),
+                int(max(np.floor((q1 - radius - lo[1]) / cell), 0.0)),
+                int(max(np.floor((q2 - radius - lo[2]) / cell), 0.0)),
+                int(min(np.floor((q0 + radius - lo[0]) / cell), top)),
+                int(min(np.floor((q1 + radius - lo[1]) / cell), top)),
+                int(min(np.floor((q2 + radius - lo[2]) / cell), top)))
+
+    @_nb.njit(cache=True, nogil=True)
+    def _bounds(points):
+        """(lo (3,), hi (3,)) of points (n, 3), n ≥ 1; NaN when a coordinate is not finite."""
+        lo = points[0].copy()
+        hi = points[0].copy()
+        bad = False
+        for i in range(len(points)):
+            for c in range(3):
+                x = points[i, c]
+                if not np.isfinite(x):
+                    bad = True
+                if x < lo[c]:
+                    lo[c] = x
+                if x > hi[c]:
+                    hi[c] = x
+        if bad:
+            lo[:] = np.nan
+        return lo, hi
+
+    @_nb.njit(cache=True, nogil=True)
+    def _fill(table, points, lo, cell, shift, index, sorted_points):
+        """Hash the points' cubes into ``table`` and group the points by cube: ``index`` (n,)
+        and ``sorted_points`` (n, 3) (a counting sort, the points of a cube in their input
+        order).  False when the table is more than half full (the caller makes a larger
+        one)."""
         mask = np.int64(len(table) - 1)
-        for c in range(len(keys)):
-            h = _slot(table, keys[c], mask, shift)
-            table[h, 0] = keys[c]
-            table[h, 1] = starts[c]
-            table[h, 2] = starts[c] + counts[c]
+        n = len(points)
+        slot_of = np.empty(n, np.int64)
+        used = 0
+        for i in range(n):
+            key = ((np.int64(np.floor((points[i, 2] - lo[2]) / cell)) << 42)
+                   | (np.int64(np.floor((points[i, 1] - lo[1]) / cell)) << 21)
+                   | np.int64(np.floor((points[i, 0] - lo[0]) / cell)))
+            h = _slot(table, key, mask, shift)
+            if table[h, 0] == -1:
+                used += 1
+                if 2 * used > len(table):
+                    return False
+                table[h, 0] = key
+                table[h, 2] = 0
+            table[h, 2] += 1
+            slot_of[i] = h
+        at = 0
+        for h in range(len(table)):
+            if table[h, 0] != -1:
+                table[h, 1] = at
+                at += table[h, 2]
+                table[h, 2] = table[h, 1]        # the fill pointer, the end when done
+        for i in range(n):
+            h = slot_of[i]
+            j = table[h, 2]
+            index[j] = i
+            for c in range(3):
+                sorted_points[j, c] = points[i, c]
+            table[h, 2] += 1
+        return True
 
     @_nb.njit(cache=True, nogil=True)
     def _query(queries, lo, cell, radius, table, shift, pts, index, skip, out_d, out_i, start,
@@ -65,7 +132,6 @@ if _nb is not None:
         mask = np.int64(len(table) - 1)
         r2 = radius * radius
         n = len(pts)
-        top = float(MAX_CELLS_PER_AXIS)
         for i in range(start, stop):
             q0 = queries[i, 0]
             q1 = queries[i, 1]
@@ -76,14 +142,7 @@ if _nb is not None:
                 out_d[i] = best
                 out_i[i] = bi
                 continue
-            # the cubes the ball around q touches, clipped to the grid (a far query's
-            # coordinates would spill into the next axis' bits of the key)
-            a0 = int(max(np.floor((q0 - radius - lo[0]) / cell), 0.0))
-            a1 = int(max(np.floor((q1 - radius - lo[1]) / cell), 0.0))
-            a2 = int(max(np.floor((q2 - radius - lo[2]) / cell), 0.0))
-            b0 = int(min(np.floor((q0 + radius - lo[0]) / cell), top))
-            b1 = int(min(np.floor((q1 + radius - lo[1]) / cell), top))
-            b2 = int(min(np.floor((q2 + radius - lo[2]) / cell), top))
+            a0, a1, a2, b0, b1, b2 = _cubes(q0, q1, q2, radius, lo, cell)
             own = skip[i] if len(skip) else -1
             for c2 in range(a2, b2 + 1):
                 for c1 in range(a1, b1 + 1):
@@ -96,13 +155,7 @@ if _nb is not None:
                             k = index[j]
                             if k == own:
                                 continue
-                            d0 = q0 - pts[j, 0]
-                            d1 = q1 - pts[j, 1]
-                            d2 = q2 - pts[j, 2]
-                            s = 0.0
-                            s += d0 * d0
-                            s += d1 * d1
-                            s += d2 * d2
+                            s = _squared(q0, q1, q2, pts, j)
                             if s < r2 and (s < best or (s == best and k < bi)):
                                 best = s
                                 bi = k
@@ -115,25 +168,21 @@ if _nb is not None:
 
 
     @_nb.njit(cache=True, nogil=True)
-    def _pairs(lo, cell, radius, table, shift, pts, index, out, start, stop, write, fill):
+    def _pairs(lo, cell, radius, table, shift, pts, index, todo, out, start, stop, write,
+               fill):
         """The pairs at most ``radius`` apart (as scipy's query_pairs) of the points in
-        sorted positions start..stop with a later position: counted into out[p], or (write)
-        written into ``fill``'s rows from the offsets out[p]."""
+        sorted positions todo[start..stop] with a later position: counted into out[i], or
+        (write) written into ``fill``'s rows from the offsets out[i]."""
         mask = np.int64(len(table) - 1)
         r2 = radius * radius
-        top = float(MAX_CELLS_PER_AXIS)
-        for p in range(start, stop):
+        for i in range(start, stop):
+            p = todo[i]
             q0 = pts[p, 0]
             q1 = pts[p, 1]
             q2 = pts[p, 2]
-            a0 = int(max(np.floor((q0 - radius - lo[0]) / cell), 0.0))
-            a1 = int(max(np.floor((q1 - radius - lo[1]) / cell), 0.0))
-            a2 = int(max(np.floor((q2 - radius - lo[2]) / cell), 0.0))
-            b0 = int(min(np.floor((q0 + radius - lo[0]) / cell), top))
-            b1 = int(min(np.floor((q1 + radius - lo[1]) / cell), top))
-            b2 = int(min(np.floor((q2 + radius - lo[2]) / cell), top))
+            a0, a1, a2, b0, b1, b2 = _cubes(q0, q1, q2, radius, lo, cell)
             found = 0
-            at = out[p] if write else 0
+            at = out[i] if write else 0
             for c2 in range(a2, b2 + 1):
                 for c1 in range(a1, b1 + 1):
                     for c0 in range(a0, b0 + 1):
@@ -142,43 +191,35 @@ if _nb is not None:
                         if table[h, 0] == -1 or table[h, 2] <= p + 1:
                             continue
                         for j in range(max(table[h, 1], p + 1), table[h, 2]):
-                            d0 = q0 - pts[j, 0]
-                            d1 = q1 - pts[j, 1]
-                            d2 = q2 - pts[j, 2]
-                            s = 0.0
-                            s += d0 * d0
-                            s += d1 * d1
-                            s += d2 * d2
+                            s = _squared(q0, q1, q2, pts, j)
                             if s <= r2:
                                 if write:
-                                    i, k = index[p], index[j]
-                                    fill[at + found, 0] = min(i, k)
-                                    fill[at + found, 1] = max(i, k)
+                                    a, b = index[p], index[j]
+                                    fill[at + found, 0] = min(a, b)
+                                    fill[at + found, 1] = max(a, b)
                                 found += 1
             if not write:
-                out[p] = found
+                out[i] = found
 
 
 class Grid:
     """Points (n, 3) mm hashed into cubes ``cell`` mm wide; see :func:`grid_for`."""
 
-    def __init__(self, points, cell, lo, cube):
+    def __init__(self, points, cell, lo):
         self.n = len(points)
         self.cell = float(cell)
         self.lo = lo
-        key = (cube[:, 2] << 42) | (cube[:, 1] << 21) | cube[:, 0]
-        order = np.argsort(key, kind="stable")
-        key = key[order]
-        self.index = order.astype(np.int64)
-        self.points = np.ascontiguousarray(points[order])
-        new = np.flatnonzero(np.concatenate([[True], key[1:] != key[:-1]]))
-        counts = np.diff(np.append(new, len(key))).astype(np.int64)
-        bits = max(4, int(2 * len(new)).bit_length())     # at most half full
-        size = 1 << bits
-        self.shift = np.int64(64 - bits)
-        # one row a slot: cube key (-1: empty), first and end of its points (one cache line)
-        self.table = np.full((size, 3), -1, dtype=np.int64)
-        _fill(self.table, key[new], new.astype(np.int64), counts, self.shift)
+        self.index = np.empty(self.n, dtype=np.int64)
+        self.points = np.empty((self.n, 3))
+        # one row a slot: cube key (-1: empty), first and end of its points (one cache line);
+        # at most half full, sized first for about four points a cube
+        bits = max(4, int(self.n // 2).bit_length())
+        while True:
+            self.table = np.full((1 << bits, 3), -1, dtype=np.int64)
+            self.shift = np.int64(64 - bits)
+            if _fill(self.table, points, lo, self.cell, self.shift, self.index, self.points):
+                break
+            bits += 2
 
     def nearest(self, queries, radius, skip=None):
         """(distance (s,) mm, index (s,) int64) of the nearest point within ``radius`` mm
@@ -192,32 +233,26 @@ class Grid:
                 else np.ascontiguousarray(skip, dtype=np.int64))
         args = (queries, self.lo, self.cell, float(radius), self.table, self.shift, self.points,
                 self.index, skip, out_d, out_i)
-        self._split(lambda a, b: _query(*args, a, b), s)
+        in_threads(lambda a, b: _query(*args, a, b), s, PARALLEL_FROM)
         return out_d, out_i
 
-
-    def _split(self, kernel, count):
-        """Run ``kernel(start, stop)`` over 0..count, split between the cores when large."""
-        workers = min(os.cpu_count() or 1, 8)
-        if count < PARALLEL_FROM or workers < 2:
-            kernel(0, count)
-            return
-        cuts = np.linspace(0, count, workers + 1).astype(np.int64)
-        with ThreadPoolExecutor(max_workers=workers) as pool:
-            list(pool.map(lambda k: kernel(int(cuts[k]), int(cuts[k + 1])), range(workers)))
 
     def pairs(self, radius):
         """(k, 2) int64 the pairs (i < j) of the grid's points at most ``radius`` mm apart:
         the set ``cKDTree.query_pairs(radius)`` gives (in another order)."""
         counts = np.zeros(self.n, dtype=np.int64)
         none = np.zeros((0, 2), dtype=np.int64)
-        base = (self.lo, self.cell, float(radius), self.table, self.shift, self.points,
-                self.index, counts)
-        self._split(lambda a, b: _pairs(*base, a, b, False, none), self.n)
-        offsets = np.concatenate([[0], np.cumsum(counts)[:-1]]) if self.n else counts
+        grid = (self.lo, self.cell, float(radius), self.table, self.shift, self.points,
+                self.index)
+        every = np.arange(self.n, dtype=np.int64)
+        in_threads(lambda a, b: _pairs(*grid, every, counts, a, b, False, none), self.n,
+                   PARALLEL_FROM)
+        # written in a second pass over the few points that have a pair
+        todo = np.flatnonzero(counts).astype(np.int64)
+        offsets = np.concatenate([[0], np.cumsum(counts[todo])[:-1]]).astype(np.int64)
         out = np.empty((int(counts.sum()), 2), dtype=np.int64)
-        base = base[:-1] + (offsets,)
-        self._split(lambda a, b: _pairs(*base, a, b, True, out), self.n)
+        in_threads(lambda a, b: _pairs(*grid, todo, offsets, a, b, True, out), len(todo),
+                   PARALLEL_FROM)
         return out
 
 
@@ -227,13 +262,13 @@ def grid_for(points, cell):
     :data:`MAX_CELLS_PER_AXIS` cubes wide (the caller keeps its k-d tree)."""
     if not available():
         return None
-    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    points = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
     cell = float(cell)
     if len(points) == 0 or not (cell > 0 and np.isfinite(cell)):
         return None
-    lo = points.min(axis=0) - cell
-    span = (points.max(axis=0) - lo) / cell
+    lo, hi = _bounds(points)
+    lo = lo - cell
+    span = (hi - lo) / cell
     if not np.all(np.isfinite(span)) or span.max() + 2 > MAX_CELLS_PER_AXIS:
         return None
-    cube = np.floor((points - lo) / cell).astype(np.int64)
-    return Grid(points, cell, lo, cube)
+    return Grid(points, cell, lo)

@@ -20,10 +20,7 @@ directory when that is read-only), so only the first run on a machine compiles (
 
 import numpy as np
 
-try:                                    # optional: the vectorised solver stands in
-    import numba as _nb
-except Exception:                       # ImportError, or a numba/numpy mismatch
-    _nb = None
+from .compiled import nb as _nb
 
 
 def available():

@@ -339,18 +339,12 @@ def pattern(mesh: Union[TriMesh, Topology], settings: Settings, quality: bool = 
     timings["place"] = time.perf_counter() - t1
     tell(0.85)
 
-    t2 = time.perf_counter()
     mode = "facet" if settings.normals == "facet" else "smooth"
-    normals = _normals(topology, samples, settings, mode)
-    timings["normals"] = time.perf_counter() - t2
-
-    t3 = time.perf_counter()
-    if quality and q is None:
-        from . import quality as quality_mod
-
-        q, detail = quality_mod.measure_detailed(samples.points, settings.pitch, topology,
-                                                 layout=layout_q, tri=samples.tri)
-    timings["quality"] = time.perf_counter() - t3 if quality else 0.0
+    report = quality and q is None          # else made with the candidate, or not asked for
+    normals, q_made, detail_made = _normals_and_report(topology, samples, settings, mode,
+                                                       report, layout_q, timings)
+    if report:
+        q, detail = q_made, detail_made
     face_ids = topology.mesh.face_ids[samples.tri] if topology.mesh.face_ids is not None else None
     info = dict(samples.info)
     info["topology"] = topology.report
@@ -365,6 +359,33 @@ def pattern(mesh: Union[TriMesh, Topology], settings: Settings, quality: bool = 
                          None if direction is None else np.asarray(direction, float),
                          q if quality else {}, timings, info, settings, topology,
                          detail if quality else None)
+
+
+def _normals_and_report(topology, samples, settings, mode, report, layout_q, timings):
+    """(normals (N, 3), quality figures or None, QualityDetail or None) of the final samples;
+    with ``report`` the quality report is made while the normals are computed in a thread
+    beside it (independent; numpy runs without the GIL).  timings gets "normals" and
+    "quality" (s)."""
+    def timed_normals():
+        t = time.perf_counter()
+        out = _normals(topology, samples, settings, mode)
+        timings["normals"] = time.perf_counter() - t
+        return out
+
+    t = time.perf_counter()
+    if not report:
+        normals = timed_normals()
+        timings["quality"] = 0.0
+        return normals, None, None
+    from . import quality as quality_mod
+
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        normals = pool.submit(timed_normals)
+        q, detail = quality_mod.measure_detailed(samples.points, settings.pitch, topology,
+                                                 layout=layout_q, tri=samples.tri)
+        normals = normals.result()
+    timings["quality"] = time.perf_counter() - t
+    return normals, q, detail
 
 
 def _teller(progress):
@@ -399,9 +420,10 @@ def _choose(topology, settings, area, layout_q, cache, tell):
     """(best, candidates): the best (score, method, direction, samples, (quality, detail)) and the
     report of every candidate tried (samples/quality None unless made at the real pitch).
 
-    Candidates are independent: with two cores or more they are evaluated two at a time in
-    threads (the surface distance, the k-d tree queries and numpy's large array operations
-    run without the GIL); the shared refined copy of the mesh is made first, once."""
+    Candidates are independent: with two cores or more they are evaluated at once in
+    threads, up to :data:`CANDIDATE_THREADS` (the surface distance, the nearest-point searches
+    and numpy's large array operations run without the GIL); the shared refined copy of the
+    mesh is made first, once."""
     from . import quality as quality_mod
 
     tried = _tried(topology, settings)
@@ -422,7 +444,7 @@ def _choose(topology, settings, area, layout_q, cache, tell):
         tell(0.7 * len(done) / len(tried))
         return samples, measured
 
-    workers = min(len(tried), CANDIDATE_THREADS, os.cpu_count() or 1)
+    workers = min(len(tried), CANDIDATE_THREADS) if (os.cpu_count() or 1) > 1 else 1
     tell(0.0)
     if workers > 1:
         _shared_first(topology, settings, tried, cache)
@@ -471,8 +493,11 @@ def _winner(candidates):
 HOLES_STEP = 0.001
 
 
-#: Candidates evaluated at once (threads; never more than the machine's cores).
-CANDIDATE_THREADS = 2
+#: Candidates evaluated at once (threads, on a machine with two cores or more): the usual
+#: three together even on two cores, since a third candidate run alone after the first two
+#: left a core idle for a third of the time (467 k triangles at 0.1 mm: the default 9.3 ->
+#: 7.8 s, measured once, not in make bench; make bench's *whole call* has the default).
+CANDIDATE_THREADS = 3
 
 
 def _shared_first(topology, settings, tried, cache):

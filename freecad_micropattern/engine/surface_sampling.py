@@ -11,12 +11,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .errors import SettingsError
-from .marching import available as _numba_here
-
-try:                                    # optional, as for the compiled march
-    import numba as _nb
-except Exception:
-    _nb = None
+from .compiled import nb as _nb
 
 
 def _allocate(expected, rng):
@@ -68,7 +63,7 @@ def sample_surface(mesh, spacing, max_samples=None, seed=0):
     # the random numbers drawn in one order either way: the stratified part's, the rest's
     u_strat = rng.random((n_strat, 2))
     u_rest = rng.random((int(counts.sum()) - n_strat, 2))
-    if _nb is not None and _numba_here():
+    if _nb is not None:
         samples = np.empty((len(u_strat) + len(u_rest), 3))
         tri = np.empty(len(samples), dtype=np.int64)
         _place(visit.astype(np.int64), counts, k, origin, edge1, edge2, u_strat, u_rest,
