@@ -178,3 +178,50 @@ def test_pointer_doubling_fallback_agrees_with_lock_step_walks(case):
     np.testing.assert_array_equal(walked.chain_level, doubled.chain_level)
     # same segments in the same chains (chain numbering is deterministic)
     np.testing.assert_array_equal(walked.seg_chain, doubled.seg_chain)
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(cases, st.sampled_from(["centred", "thesis"]))
+def test_compiled_placement_is_the_numpy_placement(case, mode):
+    """placement._spread_compiled (numba) against the numpy expressions it stands in for: the
+    same segments, fractions, points and indices, levels through vertices included."""
+    import pytest
+
+    from freecad_micropattern.engine import placement
+
+    if placement._nb is None:
+        pytest.skip("numba is not installed")
+    seed, kind, direction, pitch, axis = case
+    topo, f, levels = prepare(seed, kind, direction, pitch, axis)
+    segs = levelset.level_segments(topo, f, levels)
+    ch = chains_mod.chain_segments(segs, topo)
+    layout = placement.chain_layout(ch.chain_length, ch.chain_closed, pitch, pitch / 2, mode)
+    compiled = placement._spread_compiled(segs, ch, *layout)
+    plain = placement._spread(segs, ch, *layout)
+    assert compiled is not None
+    for a, b in zip(compiled, plain):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_compiled_placement_on_the_bundled_glass():
+    """The same on a real tessellation (the bundled STL), rows in an odd direction."""
+    import os
+
+    import pytest
+
+    from freecad_micropattern.engine import placement, read_mesh
+
+    if placement._nb is None:
+        pytest.skip("numba is not installed")
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    topo = build_topology(read_mesh(os.path.join(root, "resources", "samples", "glass.stl")))
+    f = levelset.plane_field(topo.mesh.vertices, np.array([0.3, -0.5, 0.81]))
+    for mode in ("centred", "thesis"):
+        levels = methods.plane_levels(f, 0.2, 0.1, mode)
+        segs = levelset.level_segments(topo, f, levels)
+        ch = chains_mod.chain_segments(segs, topo)
+        layout = placement.chain_layout(ch.chain_length, ch.chain_closed, 0.2, 0.1, mode)
+        compiled = placement._spread_compiled(segs, ch, *layout)
+        assert compiled is not None and len(compiled[0]) > 10_000
+        for a, b in zip(compiled, placement._spread(segs, ch, *layout)):
+            np.testing.assert_array_equal(a, b)

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .compiled import nb as _nb
 from .tolerances import RELATIVE_EPS
 
 _EPS = RELATIVE_EPS
@@ -139,6 +140,22 @@ def place_along_chains(segs, chains, pitch, margin=None, mode="centred", phase=N
     if phase is not None:
         first = first + np.where(chains.chain_closed, np.mod(phase, step), 0.0)
     c = chains.seg_chain
+    spread = _spread_compiled(segs, chains, first, step, count) if _nb is not None else None
+    if spread is not None:
+        seg, frac, points, k = spread
+    else:
+        seg, frac, points, k = _spread(segs, chains, first, step, count)
+    keep = _not_coincident(segs, seg, points, d)
+    if keep is not None:
+        seg, frac, points, k = seg[keep], frac[keep], points[keep], k[keep]
+    return Placed(seg, frac, points, c[seg], k)
+
+
+def _spread(segs, chains, first, step, count):
+    """(seg, frac, points, k) of the points of every chain's layout ``first, step, count``
+    (C,), sorted by chain and along it: each segment computes the range of point indices
+    that fall on it, then ``np.repeat`` expands them."""
+    c = chains.seg_chain
     a = first[c]
     h = step[c]
     n = count[c]
@@ -174,11 +191,68 @@ def place_along_chains(segs, chains, pitch, margin=None, mode="centred", phase=N
     seg, frac, k = seg[order], frac[order], k[order]
     pa = segs.node_points[segs.seg_start[seg]]
     pb = segs.node_points[segs.seg_end[seg]]
-    points = pa + frac[:, None] * (pb - pa)
-    keep = _not_coincident(segs, seg, points, d)
-    if keep is not None:
-        seg, frac, points, k = seg[keep], frac[keep], points[keep], k[keep]
-    return Placed(seg, frac, points, c[seg], k)
+    return seg, frac, pa + frac[:, None] * (pb - pa), k
+
+
+def _spread_compiled(segs, chains, first, step, count):
+    """:func:`_spread` by one compiled pass (the same arithmetic, so the same numbers: 1.1 M
+    points 0.24-0.34 -> 0.08-0.10 s, measured once, not in make bench), or None where its
+    scatter would put two points in one place, or a chain has no step (then :func:`_spread`
+    decides, its defensive sort included)."""
+    total = int(count.sum())
+    offset = (np.cumsum(count) - count).astype(np.int64)
+    seg = np.full(total, -1, dtype=np.int64)
+    frac = np.empty(total)
+    points = np.empty((total, 3))
+    k = np.empty(total, dtype=np.int64)
+    ok = _spread_kernel(chains.seg_chain, chains.seg_s0, chains.seg_s1, chains.seg_next,
+                        np.asarray(first, np.float64), np.asarray(step, np.float64),
+                        np.asarray(count, np.int64), offset, segs.node_points, segs.seg_start,
+                        segs.seg_end, _EPS, seg, frac, points, k)
+    return (seg, frac, points, k) if ok and (total == 0 or seg.min() >= 0) else None
+
+
+if _nb is not None:
+    @_nb.njit(cache=True, nogil=True)
+    def _spread_kernel(chain, s0, s1, nxt, first, step, count, offset, node_points, seg_start,
+                       seg_end, eps, seg, frac, points, k_out):
+        """:func:`_spread`'s per-segment ranges and its scatter in one loop; False when a
+        place is filled twice or a point falls outside the layout."""
+        for i in range(len(chain)):
+            c = chain[i]
+            a = first[c]
+            h = step[c]
+            n = count[c]
+            if n <= 0:
+                continue
+            if not h > 0:                   # no layout to spread: numpy's path decides
+                return False
+            k_lo = np.ceil((s0[i] - a) / h - eps)
+            if nxt[i] < 0:
+                k_hi = np.floor((s1[i] - a) / h + eps) + 1
+            else:
+                k_hi = np.ceil((s1[i] - a) / h - eps)
+            lo = int(min(max(k_lo, 0.0), float(n)))
+            hi = int(min(max(k_hi, 0.0), float(n)))
+            if hi <= lo:
+                continue
+            span = s1[i] - s0[i]
+            inv = 1.0 / span if span > 0 else 0.0
+            alpha = (a - s0[i]) * inv
+            beta = h * inv
+            p = node_points[seg_start[i]]
+            q = node_points[seg_end[i]]
+            for kk in range(lo, hi):
+                dest = offset[c] + kk
+                if seg[dest] >= 0:
+                    return False
+                f = min(max(alpha + kk * beta, 0.0), 1.0)
+                seg[dest] = i
+                frac[dest] = f
+                k_out[dest] = kk
+                for j in range(3):
+                    points[dest, j] = p[j] + f * (q[j] - p[j])
+        return True
 
 
 def _not_coincident(segs, seg, points, pitch):
