@@ -204,7 +204,8 @@ def test_compiled_placement_is_the_numpy_placement(case, mode):
 
 
 def test_compiled_placement_on_the_bundled_glass():
-    """The same on a real tessellation (the bundled STL), rows in an odd direction."""
+    """The same, level sets and placement, on a real tessellation (the bundled STL), rows in
+    an odd direction."""
     import os
 
     import pytest
@@ -219,9 +220,49 @@ def test_compiled_placement_on_the_bundled_glass():
     for mode in ("centred", "thesis"):
         levels = methods.plane_levels(f, 0.2, 0.1, mode)
         segs = levelset.level_segments(topo, f, levels)
+        plain = _numpy_segments(topo, f, levels)
+        for name in _SEGMENT_ARRAYS:
+            np.testing.assert_array_equal(getattr(segs, name), getattr(plain, name))
         ch = chains_mod.chain_segments(segs, topo)
         layout = placement.chain_layout(ch.chain_length, ch.chain_closed, 0.2, 0.1, mode)
         compiled = placement._spread_compiled(segs, ch, *layout)
         assert compiled is not None and len(compiled[0]) > 10_000
         for a, b in zip(compiled, placement._spread(segs, ch, *layout)):
             np.testing.assert_array_equal(a, b)
+
+
+_SEGMENT_ARRAYS = ("node_edge", "node_level", "node_t", "node_points", "seg_tri", "seg_level",
+                   "seg_start", "seg_end", "levels", "seg_k_start", "seg_k_end")
+
+
+def _numpy_segments(topo, f, levels):
+    from freecad_micropattern.engine import levelset as ls
+
+    saved, ls._nb = ls._nb, None
+    try:
+        return ls.level_segments(topo, f, levels)
+    finally:
+        ls._nb = saved
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(cases, st.booleans())
+def test_compiled_level_sets_are_the_numpy_level_sets(case, unreached):
+    """levelset's compiled pass against its numpy expressions: the same nodes and segments in
+    the same order and dtype, levels through vertices (ties in a triangle's corners) and
+    vertices a field never reaches (inf, as the surface distance leaves them) included."""
+    import pytest
+
+    if levelset._nb is None:
+        pytest.skip("numba is not installed")
+    seed, kind, direction, pitch, axis = case
+    topo, f, levels = prepare(seed, kind, direction, pitch, axis)
+    if unreached:
+        f = f.copy()
+        f[::7] = np.inf
+    compiled = levelset.level_segments(topo, f, levels)
+    plain = _numpy_segments(topo, f, levels)
+    for name in _SEGMENT_ARRAYS:
+        a, b = getattr(compiled, name), getattr(plain, name)
+        assert a.dtype == b.dtype, name
+        np.testing.assert_array_equal(a, b, err_msg=name)

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .compiled import nb as _nb
 from .tolerances import LEVEL_SNAP
 
 
@@ -125,6 +126,15 @@ def level_segments(topology, field, levels):
     tris = mesh.triangles
     levels = np.sort(np.asarray(levels, dtype=np.float64).reshape(-1))
     field = snap_to_levels(np.asarray(field, dtype=np.float64), levels)
+    if _nb is not None and not np.isnan(field).any():
+        # one compiled pass (the same arithmetic, so the same arrays: 1.1 M segments
+        # 0.50-0.62 -> 0.14 s, measured once, not in make bench); NaN sorts apart in numpy
+        # a vertex's place among the levels, once: searchsorted is monotone, so an edge's or a
+        # triangle's range is the min and max of its corners' places
+        place = np.searchsorted(levels, field, side="right").astype(np.int64)
+        out = _segments_kernel(topology.edge_verts, field, place, levels, mesh.vertices, tris,
+                               topology.tri_edges)
+        return LevelSegments(*out[:8], levels, *out[8:])
 
     # Nodes, edge by edge.
     ev = topology.edge_verts
@@ -170,6 +180,97 @@ def level_segments(topology, field, levels):
     seg_end = e_off[e_e] + (seg_level - e_lo[e_e])
     return LevelSegments(node_edge, node_level, node_t, node_points, seg_tri, seg_level,
                          seg_start, seg_end, levels, seg_k_start, seg_k_end)
+
+
+if _nb is not None:
+    @_nb.njit(cache=True, nogil=True)
+    def _segments_kernel(ev, field, place, levels, vertices, tris, tri_edges):
+        """:func:`level_segments`' arrays (node_edge, node_level, node_t, node_points,
+        seg_tri, seg_level, seg_start, seg_end, seg_k_start, seg_k_end) in compiled loops,
+        in the same order and by the same arithmetic as its numpy expressions; place: (n,)
+        each vertex's ``searchsorted(levels, field, "right")``."""
+        ne = len(ev)
+        e_lo = np.empty(ne, np.int64)
+        e_hi = np.empty(ne, np.int64)
+        e_off = np.empty(ne, np.int64)
+        total = 0
+        for e in range(ne):
+            pa = place[ev[e, 0]]
+            pb = place[ev[e, 1]]
+            e_lo[e] = min(pa, pb)
+            e_hi[e] = max(pa, pb)
+            e_off[e] = total
+            total += e_hi[e] - e_lo[e]
+        node_edge = np.empty(total, np.int64)
+        node_level = np.empty(total, np.int64)
+        node_t = np.empty(total)
+        node_points = np.empty((total, 3))
+        at = 0
+        for e in range(ne):
+            a, b = ev[e, 0], ev[e, 1]
+            fa = field[a]
+            for lv in range(e_lo[e], e_hi[e]):
+                t = (levels[lv] - fa) / (field[b] - fa)
+                node_edge[at] = e
+                node_level[at] = lv
+                node_t[at] = t
+                for j in range(3):
+                    node_points[at, j] = vertices[a, j] + t * (vertices[b, j] - vertices[a, j])
+                at += 1
+        m = len(tris)
+        corner = np.empty((m, 2), np.int64)        # the min corner, the max corner
+        rng = np.empty((m, 3), np.int64)           # lo, mid, hi level positions
+        n_a = 0
+        n_b = 0
+        for t in range(m):
+            f0, f1, f2 = field[tris[t, 0]], field[tris[t, 1]], field[tris[t, 2]]
+            # a stable argsort of three: ties keep the corner order
+            i0, i1, i2 = 0, 1, 2
+            if f1 < f0:
+                i0, i1 = 1, 0
+            v = (f0, f1, f2)
+            if f2 < v[i1]:
+                i2, i1 = i1, 2
+                if f2 < v[i0]:
+                    i1, i0 = i0, 2
+            lo = place[tris[t, i0]]
+            mid = place[tris[t, i1]]
+            hi = place[tris[t, i2]]
+            corner[t, 0] = i0
+            corner[t, 1] = i2
+            rng[t, 0], rng[t, 1], rng[t, 2] = lo, mid, hi
+            n_a += mid - lo
+            n_b += hi - mid
+        s = n_a + n_b
+        seg_tri = np.empty(s, np.int64)
+        seg_level = np.empty(s, np.int64)
+        seg_start = np.empty(s, np.int64)
+        seg_end = np.empty(s, np.int64)
+        k_start = np.empty(s, np.int64)
+        k_end = np.empty(s, np.int64)
+        at = 0
+        for part in range(2):
+            for t in range(m):
+                if part == 0:                  # (f_min, f_mid]: the min corner below
+                    ks = corner[t, 0]
+                    ke = (ks + 2) % 3
+                    first, stop = rng[t, 0], rng[t, 1]
+                else:                          # (f_mid, f_max]: the max corner above
+                    ke = corner[t, 1]
+                    ks = (ke + 2) % 3
+                    first, stop = rng[t, 1], rng[t, 2]
+                es = tri_edges[t, ks]
+                ee = tri_edges[t, ke]
+                for lv in range(first, stop):
+                    seg_tri[at] = t
+                    seg_level[at] = lv
+                    seg_start[at] = e_off[es] + (lv - e_lo[es])
+                    seg_end[at] = e_off[ee] + (lv - e_lo[ee])
+                    k_start[at] = ks
+                    k_end[at] = ke
+                    at += 1
+        return (node_edge, node_level, node_t, node_points, seg_tri, seg_level, seg_start,
+                seg_end, k_start, k_end)
 
 
 def segment_end_weights(topology, segs, seg, at_end):
