@@ -266,3 +266,58 @@ def test_compiled_level_sets_are_the_numpy_level_sets(case, unreached):
         a, b = getattr(compiled, name), getattr(plain, name)
         assert a.dtype == b.dtype, name
         np.testing.assert_array_equal(a, b, err_msg=name)
+
+
+def _numpy_chains(segs, topo):
+    saved, chains_mod._nb = chains_mod._nb, None
+    try:
+        return chains_mod.chain_segments(segs, topo)
+    finally:
+        chains_mod._nb = saved
+
+
+_CHAIN_ARRAYS = ("seg_chain", "seg_s0", "seg_s1", "seg_next", "seg_rank", "chain_level",
+                 "chain_length", "chain_closed", "chain_head")
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(cases)
+def test_compiled_chains_are_the_lock_step_chains(case):
+    """chains' compiled walk (chain by chain) against the lock-step numpy walks: the same
+    chains, numbering, ranks and arc lengths to the bit, loops (several a level) included."""
+    import pytest
+
+    if chains_mod._nb is None:
+        pytest.skip("numba is not installed")
+    seed, kind, direction, pitch, axis = case
+    topo, f, levels = prepare(seed, kind, direction, pitch, axis)
+    segs = levelset.level_segments(topo, f, levels)
+    compiled = chains_mod.chain_segments(segs, topo)
+    plain = _numpy_chains(segs, topo)
+    for name in _CHAIN_ARRAYS:
+        np.testing.assert_array_equal(getattr(compiled, name), getattr(plain, name),
+                                      err_msg=name)
+    assert compiled.report == plain.report
+
+
+def test_compiled_chains_fall_back_where_the_walks_would(monkeypatch):
+    """A chain longer than the walk's step budget, and more loops on a level than rounds:
+    both walks give up and pointer doubling makes the same chains."""
+    import pytest
+
+    if chains_mod._nb is None:
+        pytest.skip("numba is not installed")
+    topo, f, levels = prepare(3, 1, (0.2, 0.5, 0.7), 0.5, False)      # a torus: loops
+    segs = levelset.level_segments(topo, f, levels)
+    compiled_walk, numpy_walk = chains_mod._walk_compiled, chains_mod._walk_all
+    for limit in ({"budget": 2}, {"max_rounds": 0}):
+        gave = []
+        monkeypatch.setattr(chains_mod, "_walk_compiled", lambda *a, kw=limit: gave.append(
+            compiled_walk(*a, **kw)) or gave[-1])
+        monkeypatch.setattr(chains_mod, "_walk_all", lambda *a, kw=limit: numpy_walk(*a, **kw))
+        compiled = chains_mod.chain_segments(segs, topo)
+        assert gave == [None]
+        plain = _numpy_chains(segs, topo)
+        assert compiled.chain_closed.sum() > 10
+        for name in _CHAIN_ARRAYS:
+            np.testing.assert_array_equal(getattr(compiled, name), getattr(plain, name))

@@ -14,6 +14,8 @@ import numpy as np
 from scipy import sparse
 from scipy.sparse import csgraph
 
+from .compiled import nb as _nb
+
 
 @dataclass
 class Chains:
@@ -148,6 +150,81 @@ def _walk_all(nxt, prv, lengths, seg_level, budget=None, max_rounds=8):
     return seg_chain, seg_s0, seg_rank, np.concatenate(heads), np.concatenate(closed)
 
 
+if _nb is not None:
+    @_nb.njit(cache=True, nogil=True)
+    def _walk_one(start, chain, nxt, lengths, seg_chain, seg_s0, seg_rank, budget):
+        """One chain of :func:`_walk` from ``start``: (closed, finished)."""
+        cur = start
+        acc = 0.0
+        for step in range(budget):
+            seg_chain[cur] = chain
+            seg_s0[cur] = acc
+            seg_rank[cur] = step
+            acc = acc + lengths[cur]
+            cur = nxt[cur]
+            if cur < 0:
+                return False, True
+            if cur == start:
+                return True, True
+        return False, False
+
+    @_nb.njit(cache=True, nogil=True)
+    def _walk_all_kernel(nxt, prv, lengths, seg_level, n_levels, budget, max_rounds):
+        """:func:`_walk_all` chain by chain instead of in lock step (each chain's arc length
+        summed in the same order, so the same numbers): (finished, seg_chain, seg_s0,
+        seg_rank, heads, closed)."""
+        s = len(nxt)
+        seg_chain = np.full(s, -1, np.int64)
+        seg_s0 = np.zeros(s)
+        seg_rank = np.zeros(s, np.int64)
+        heads = np.empty(s, np.int64)
+        closed = np.zeros(s, np.bool_)
+        n = 0
+        for i in range(s):
+            if prv[i] < 0:
+                heads[n] = i
+                c, ok = _walk_one(i, n, nxt, lengths, seg_chain, seg_s0, seg_rank, budget)
+                if not ok:
+                    return False, seg_chain, seg_s0, seg_rank, heads[:0], closed[:0]
+                closed[n] = c
+                n += 1
+        first = np.empty(n_levels, np.int64)
+        for _ in range(max_rounds + 1):
+            first[:] = -1
+            left = False
+            for i in range(s):          # the lowest-numbered segment not reached, a level
+                if seg_chain[i] < 0:
+                    left = True
+                    if first[seg_level[i]] < 0:
+                        first[seg_level[i]] = i
+            if not left:
+                return True, seg_chain, seg_s0, seg_rank, heads[:n], closed[:n]
+            if _ == max_rounds:
+                break
+            for lv in range(n_levels):  # one loop a level a round, levels in order
+                i = first[lv]
+                if i < 0:
+                    continue
+                heads[n] = i
+                c, ok = _walk_one(i, n, nxt, lengths, seg_chain, seg_s0, seg_rank, budget)
+                if not ok:
+                    return False, seg_chain, seg_s0, seg_rank, heads[:0], closed[:0]
+                closed[n] = c
+                n += 1
+        return False, seg_chain, seg_s0, seg_rank, heads[:0], closed[:0]
+
+
+def _walk_compiled(nxt, prv, lengths, seg_level, budget=None, max_rounds=8):
+    """:func:`_walk_all` by the compiled walk (None where it would be)."""
+    s = len(nxt)
+    if budget is None:
+        budget = max(4096, 64 * int(np.sqrt(max(s, 1))))
+    n_levels = int(seg_level.max()) + 1 if s else 0
+    ok, seg_chain, seg_s0, seg_rank, heads, closed = _walk_all_kernel(
+        nxt, prv, lengths, np.asarray(seg_level, np.int64), n_levels, budget, max_rounds)
+    return (seg_chain, seg_s0, seg_rank, heads, closed) if ok else None
+
+
 def _rank_all(nxt, prv, lengths):
     """Chains by pointer doubling (any chain length); loops found with csgraph."""
     s = len(nxt)
@@ -220,7 +297,10 @@ def chain_segments(segs, topology=None, each_segment_alone=False):
             counts = topology.edge_count[segs.node_edge[nodes]]
             n_breaks = int(np.count_nonzero(counts != 1))
 
-    walked = _walk_all(nxt, prv, lengths, segs.seg_level)
+    if _nb is not None and s:
+        walked = _walk_compiled(nxt, prv, lengths, segs.seg_level)
+    else:
+        walked = _walk_all(nxt, prv, lengths, segs.seg_level)
     if walked is None:
         walked = _rank_all(nxt, prv, lengths)
     seg_chain, seg_s0, seg_rank, heads, closed = walked
