@@ -184,11 +184,9 @@ def level_segments(topology, field, levels):
 
 if _nb is not None:
     @_nb.njit(cache=True, nogil=True)
-    def _segments_kernel(ev, field, place, levels, vertices, tris, tri_edges):
-        """:func:`level_segments`' arrays (node_edge, node_level, node_t, node_points,
-        seg_tri, seg_level, seg_start, seg_end, seg_k_start, seg_k_end) in compiled loops,
-        in the same order and by the same arithmetic as its numpy expressions; place: (n,)
-        each vertex's ``searchsorted(levels, field, "right")``."""
+    def _nodes_kernel(ev, field, place, levels, vertices):
+        """The nodes of :func:`level_segments` (node_edge, node_level, node_t, node_points)
+        and each edge's first level and first node (e_lo, e_off), edge by edge."""
         ne = len(ev)
         e_lo = np.empty(ne, np.int64)
         e_hi = np.empty(ne, np.int64)
@@ -217,31 +215,41 @@ if _nb is not None:
                 for j in range(3):
                     node_points[at, j] = vertices[a, j] + t * (vertices[b, j] - vertices[a, j])
                 at += 1
+        return node_edge, node_level, node_t, node_points, e_lo, e_off
+
+    @_nb.njit(cache=True, nogil=True)
+    def _ranges_kernel(field, place, tris):
+        """Each triangle's min and max corner (m, 2) and its lo, mid, hi level places (m, 3):
+        the corners in a stable argsort of three (ties keep the corner order)."""
         m = len(tris)
-        corner = np.empty((m, 2), np.int64)        # the min corner, the max corner
-        rng = np.empty((m, 3), np.int64)           # lo, mid, hi level positions
-        n_a = 0
-        n_b = 0
+        corner = np.empty((m, 2), np.int64)
+        rng = np.empty((m, 3), np.int64)
         for t in range(m):
-            f0, f1, f2 = field[tris[t, 0]], field[tris[t, 1]], field[tris[t, 2]]
-            # a stable argsort of three: ties keep the corner order
+            v = (field[tris[t, 0]], field[tris[t, 1]], field[tris[t, 2]])
             i0, i1, i2 = 0, 1, 2
-            if f1 < f0:
+            if v[1] < v[0]:
                 i0, i1 = 1, 0
-            v = (f0, f1, f2)
-            if f2 < v[i1]:
+            if v[2] < v[i1]:
                 i2, i1 = i1, 2
-                if f2 < v[i0]:
+                if v[2] < v[i0]:
                     i1, i0 = i0, 2
-            lo = place[tris[t, i0]]
-            mid = place[tris[t, i1]]
-            hi = place[tris[t, i2]]
             corner[t, 0] = i0
             corner[t, 1] = i2
-            rng[t, 0], rng[t, 1], rng[t, 2] = lo, mid, hi
-            n_a += mid - lo
-            n_b += hi - mid
-        s = n_a + n_b
+            rng[t, 0] = place[tris[t, i0]]
+            rng[t, 1] = place[tris[t, i1]]
+            rng[t, 2] = place[tris[t, i2]]
+        return corner, rng
+
+    @_nb.njit(cache=True, nogil=True)
+    def _segments_kernel(ev, field, place, levels, vertices, tris, tri_edges):
+        """:func:`level_segments`' arrays (node_edge, node_level, node_t, node_points,
+        seg_tri, seg_level, seg_start, seg_end, seg_k_start, seg_k_end) in compiled loops,
+        in the same order and by the same arithmetic as its numpy expressions; place: (n,)
+        each vertex's ``searchsorted(levels, field, "right")``."""
+        node_edge, node_level, node_t, node_points, e_lo, e_off = _nodes_kernel(
+            ev, field, place, levels, vertices)
+        corner, rng = _ranges_kernel(field, place, tris)
+        s = int((rng[:, 2] - rng[:, 0]).sum())
         seg_tri = np.empty(s, np.int64)
         seg_level = np.empty(s, np.int64)
         seg_start = np.empty(s, np.int64)
@@ -250,7 +258,7 @@ if _nb is not None:
         k_end = np.empty(s, np.int64)
         at = 0
         for part in range(2):
-            for t in range(m):
+            for t in range(len(tris)):
                 if part == 0:                  # (f_min, f_mid]: the min corner below
                     ks = corner[t, 0]
                     ke = (ks + 2) % 3

@@ -328,6 +328,8 @@ def pattern(mesh: Union[TriMesh, Topology], settings: Settings, quality: bool = 
                                                          settings.max_points))
     tell = _teller(progress)
     t1 = time.perf_counter()
+    mode = "facet" if settings.normals == "facet" else "smooth"
+    normals_ahead = _vertex_normals_ahead(topology, mode)
     layout_q = layouts.coverage_layout(settings.layout_used)
     cache = {}
     best, candidates = _choose(topology, settings, area, layout_q, cache, tell)
@@ -339,7 +341,8 @@ def pattern(mesh: Union[TriMesh, Topology], settings: Settings, quality: bool = 
     timings["place"] = time.perf_counter() - t1
     tell(0.85)
 
-    mode = "facet" if settings.normals == "facet" else "smooth"
+    if normals_ahead is not None:
+        normals_ahead.result()              # kept on the topology
     report = quality and q is None          # else made with the candidate, or not asked for
     normals, q_made, detail_made = _normals_and_report(topology, samples, settings, mode,
                                                        report, layout_q, timings)
@@ -359,6 +362,18 @@ def pattern(mesh: Union[TriMesh, Topology], settings: Settings, quality: bool = 
                          None if direction is None else np.asarray(direction, float),
                          q if quality else {}, timings, info, settings, topology,
                          detail if quality else None)
+
+
+def _vertex_normals_ahead(topology, mode):
+    """A future of :func:`topology_vertex_normals` computed in a thread while the points are
+    placed (they do not depend on them), or None: facet normals, one core, or made already."""
+    if mode != "smooth" or (os.cpu_count() or 1) < 2 or \
+            getattr(topology, "_vertex_normals", None) is not None:
+        return None
+    pool = ThreadPoolExecutor(max_workers=1)
+    future = pool.submit(topology_vertex_normals, topology)
+    pool.shutdown(wait=False)               # the thread ends with its one task
+    return future
 
 
 def _normals_and_report(topology, samples, settings, mode, report, layout_q, timings):
