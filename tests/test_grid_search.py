@@ -168,3 +168,21 @@ def test_the_same_close_pairs_as_the_k_d_tree(scale, offset, radius_share, cell_
     assert len(ref) > 1000 and np.all(pairs[:, 0] < pairs[:, 1])
     np.testing.assert_array_equal(np.unique(pairs, axis=0), np.unique(ref, axis=0))
     assert len(grid_search.grid_for(pts[:1], 1.0).pairs(1.0)) == 0
+
+
+def test_nearest_other_point_in_each_of_its_searches():
+    """Points with a neighbour within 1.25 d (the first search), within 2 d (the second) and
+    farther (the tree): a lattice of pitch 1 with a point left alone in a hole."""
+    g = np.stack(np.meshgrid(np.arange(12.0), np.arange(12.0)), axis=-1).reshape(-1, 2)
+    hole = (np.abs(g[:, 0] - 5.5) < 2) & (np.abs(g[:, 1] - 5.5) < 2)        # 4 x 4 gone
+    far = (np.abs(g[:, 0] - 5.5) < 4) & (np.abs(g[:, 1] - 5.5) < 4) & (g[:, 0] > 8)
+    pts = np.column_stack([g[~hole & ~far], np.zeros(np.count_nonzero(~hole & ~far))])
+    pts = np.vstack([pts, [[5.5, 5.5, 0.0], [5.5, 7.1, 0.0], [20.0, 20.0, 3.0]]])
+    tree = cKDTree(pts)
+    grid = grid_search.grid_for(pts, quality.GRID_CELL)
+    dist, near = quality.nearest_other(pts, tree, within=2.0, grid=grid)
+    ref, _ = quality.nearest_other(pts, tree, within=2.0)
+    np.testing.assert_array_equal(dist, ref)
+    assert dist[-3] == pytest.approx(1.6)           # the second search's
+    assert dist[-1] > 10.0                          # the tree's
+    assert np.count_nonzero(dist == 1.0) > 100      # the first search's

@@ -38,8 +38,10 @@ def hole_sample_target(area, pitch):
     """Surface samples for the holes figure of a pattern of pitch ``pitch`` mm on ``area`` mm²."""
     return min(MAX_HOLE_SAMPLES, max(MIN_HOLE_SAMPLES, HOLE_SAMPLES_PER_POINT * area / pitch ** 2))
 
-#: Nearest neighbours are looked for this many pitches away first (the rest farther).
+#: Nearest neighbours are looked for this many pitches away first (the rest farther) ...
 NEAR_SEARCH = 2.0
+#: ... and, by the grid, this share of that before (1.25 d).
+FIRST_SEARCH = 0.625
 
 #: A point is crowded when its nearest neighbour is closer than this many pitches.
 CROWDED_BELOW = 0.9
@@ -143,8 +145,13 @@ def nearest_other(points, tree=None, within=None, grid=None):
         return np.full(len(points), np.inf), np.full(len(points), len(points), dtype=np.int64)
     tree = point_tree(points) if tree is None else tree
     if within is not None and grid is not None:
-        out, near = grid.nearest(points, within, skip=np.arange(len(points)))
+        # a lattice point's neighbour is about a pitch away: most are found looking half as
+        # far (0.25 s instead of 0.48 for 1.1 M points, measured once), the rest within
+        out, near = grid.nearest(points, FIRST_SEARCH * within, skip=np.arange(len(points)))
         far = np.flatnonzero(~np.isfinite(out))
+        if len(far):
+            out[far], near[far] = grid.nearest(points[far], within, skip=far)
+            far = far[~np.isfinite(out[far])]
         if len(far):
             dist, idx = tree.query(points[far], k=2, workers=-1)
             first_is_self = idx[:, 0] == far
