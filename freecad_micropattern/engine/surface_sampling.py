@@ -46,8 +46,6 @@ def sample_surface(mesh, spacing, max_samples=None, seed=0):
     if not spacing > 0:
         raise SettingsError("sample spacing must be > 0 mm, got %r" % (spacing,))
     rng = np.random.default_rng(seed)
-    v = mesh.vertices.take(mesh.triangles, axis=0)
-    origin, edge1, edge2 = v[:, 0], v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]
     areas = mesh.triangle_areas()
     total = float(areas.sum())
     cap = np.inf if max_samples is None else max_samples
@@ -56,7 +54,7 @@ def sample_surface(mesh, spacing, max_samples=None, seed=0):
     target = int(min(cap, max(1, round(total / (spacing * spacing)))))
     # an unbalanced tree builds fastest (as quality.point_tree); its indices are the order
     visit = mesh.memo("centroid order", lambda: cKDTree(
-        v.mean(axis=1), balanced_tree=False, compact_nodes=False).indices.copy())
+        mesh.corners().mean(axis=1), balanced_tree=False, compact_nodes=False).indices.copy())
     counts = _allocate(areas[visit] * (target / total), rng)
     k = np.floor(np.sqrt(counts)).astype(np.int64)
     n_strat = int((k * k).sum())
@@ -66,9 +64,11 @@ def sample_surface(mesh, spacing, max_samples=None, seed=0):
     if _nb is not None:
         samples = np.empty((len(u_strat) + len(u_rest), 3))
         tri = np.empty(len(samples), dtype=np.int64)
-        _place(visit.astype(np.int64), counts, k, origin, edge1, edge2, u_strat, u_rest,
-               samples, tri)
+        _place(visit.astype(np.int64), counts, k, mesh.vertices,
+               np.asarray(mesh.triangles, np.int64), u_strat, u_rest, samples, tri)
         return samples, tri
+    v = mesh.vertices.take(mesh.triangles, axis=0)
+    origin, edge1, edge2 = v[:, 0], v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]
     return _place_numpy(visit, counts, k, origin, edge1, edge2, u_strat, u_rest)
 
 
@@ -119,13 +119,28 @@ def _fold(u):
 
 if _nb is not None:
     @_nb.njit(cache=True, nogil=True)
-    def _place(visit, counts, k, origin, edge1, edge2, u_strat, u_rest, out, tri):
+    def _corner_edges(vertices, triangles, t, o, e1, e2):
+        """Triangle t's first corner and its two edges from it, into o, e1, e2 (3,)."""
+        for c in range(3):
+            o[c] = vertices[triangles[t, 0], c]
+            e1[c] = vertices[triangles[t, 1], c] - o[c]
+            e2[c] = vertices[triangles[t, 2], c] - o[c]
+
+    @_nb.njit(cache=True, nogil=True)
+    def _place(visit, counts, k, vertices, triangles, u_strat, u_rest, out, tri):
         """The samples of :func:`_place_numpy` in one compiled pass (the same arithmetic in
-        the same order, so the same numbers), written into ``out`` (s, 3) and ``tri`` (s,)."""
+        the same order, the corner and edge vectors made where they are needed, so the same
+        numbers), written into ``out`` (s, 3) and ``tri`` (s,)."""
+        o = np.empty(3)
+        e1 = np.empty(3)
+        e2 = np.empty(3)
         pos = 0
         for v in range(len(counts)):
             t = visit[v]
             kv = k[v]
+            if kv == 0:
+                continue
+            _corner_edges(vertices, triangles, t, o, e1, e2)
             kk = float(kv)
             for j in range(kv * kv):
                 r = int(np.floor(np.sqrt(float(j))))
@@ -146,12 +161,15 @@ if _nb is not None:
                     s = ((q - r - 1) + 1 - x) / kk
                     w = ((2 * r - q) + 1 - y) / kk
                 for c in range(3):
-                    out[pos, c] = origin[t, c] + edge1[t, c] * s + edge2[t, c] * w
+                    out[pos, c] = o[c] + e1[c] * s + e2[c] * w
                 tri[pos] = t
                 pos += 1
         rest = 0
         for v in range(len(counts)):
             t = visit[v]
+            if counts[v] == k[v] * k[v]:
+                continue
+            _corner_edges(vertices, triangles, t, o, e1, e2)
             for _ in range(counts[v] - k[v] * k[v]):
                 x = u_rest[rest, 0]
                 y = u_rest[rest, 1]
@@ -159,7 +177,7 @@ if _nb is not None:
                     x = 1.0 - x
                     y = 1.0 - y
                 for c in range(3):
-                    out[pos, c] = origin[t, c] + edge1[t, c] * x + edge2[t, c] * y
+                    out[pos, c] = o[c] + e1[c] * x + e2[c] * y
                 tri[pos] = t
                 pos += 1
                 rest += 1
