@@ -13,8 +13,9 @@
   <depend>numpy</depend>
   <depend>scipy</depend>
   <depend>matplotlib</depend>
-  <!-- optional: the surface distance, the quality report's searches and the CSV text compiled
-       (numba); without it numpy and scipy do the same, slower -->
+  <!-- optional: the surface distance, level sets, chains, placement, the quality report's
+       searches and the CSV text compiled (numba); without it numpy and scipy do the same,
+       slower -->
   <depend optional="true">numba</depend>
 
   <content>

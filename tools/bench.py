@@ -801,6 +801,9 @@ def bench_whole_call(quick=False):
         planes = [(FreeCAD.Vector(0, float(y), 0), FreeCAD.Vector(0, 1, 0)) for y in levels]
         t_cs, _ = best_of(lambda: fc.crossSections(planes, 1e-6), 1 if len(levels) > 400 else 3)
         t_sc, _ = best_of(lambda: pattern(raw, sc, quality=False), 1 if pitch < 0.5 else 3)
+        # the first large call of a process pays for its memory pages; a second one does not
+        t_sc_again = best_of(lambda: pattern(raw, sc, quality=False), 1)[0] if pitch < 0.5 \
+            else None
         t_scq, res_q = best_of(lambda: pattern(raw, sc), 1)
         t_def, res = best_of(lambda: pattern(raw, Settings(pitch=pitch)), 1)
         # the same call with the distance solved by the vectorised numpy passes (the solver
@@ -811,7 +814,8 @@ def bench_whole_call(quick=False):
         finally:
             del os.environ["MICROPATTERN_SOLVER"]
         rows.append(dict(triangles=raw.n_triangles, pitch=pitch, planes=len(levels),
-                         cs=t_cs, sc=t_sc, sc_quality=res_q.timings["quality"],
+                         cs=t_cs, sc=t_sc, sc_again=t_sc_again,
+                         sc_quality=res_q.timings["quality"],
                          sc_engine=t_scq - res_q.timings["quality"], default=t_def,
                          default_timings=res.timings, default_points=res.count,
                          default_method=res.info.get("method"), prep=t_prep, prep_vn=t_vn,
@@ -846,8 +850,12 @@ def bench_whole_call(quick=False):
                       r["vectorised"], "compiled march %.1f× faster%s" % (
                           r["vectorised"] / r["default"],
                           "" if r["same_points"] else " (point counts differ)")))
-        md.append("| | | slicing-chain, no quality | %.2f | %s | %s |" % (
-            r["sc"], "≥ 10× crossSections (%.1f×)" % (r["cs"] / r["sc"]) if big else "< 0.15 s",
+        again = "" if r.get("sc_again") is None else (
+            " (the first call of the process; called again in it: %.2f s, %.1f×)"
+            % (r["sc_again"], r["cs"] / r["sc_again"]))
+        md.append("| | | slicing-chain, no quality%s | %.2f | %s | %s |" % (
+            again, r["sc"],
+            "≥ 10× crossSections (%.1f×)" % (r["cs"] / r["sc"]) if big else "< 0.15 s",
             verdict(r["cs"] / r["sc"] >= 10 if big else r["sc"] < 0.15)))
         md.append("| | | slicing-chain: its quality report against its engine | %.2f vs %.2f | "
                   "report ≤ engine | %s |" % (r["sc_quality"], r["sc_engine"],
