@@ -1,6 +1,7 @@
 """Property tests of slicing, chaining and placement on random meshes."""
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, example, given, settings, strategies as st
 
 import meshes
@@ -180,20 +181,23 @@ def test_pointer_doubling_fallback_agrees_with_lock_step_walks(case):
     np.testing.assert_array_equal(walked.seg_chain, doubled.seg_chain)
 
 
+def _compiled_case(module, case):
+    """(topo, f, levels, segs) of a hypothesis case, skipped where ``module`` has no numba."""
+    if module._nb is None:
+        pytest.skip("numba is not installed")
+    topo, f, levels = prepare(*case)
+    return topo, f, levels, levelset.level_segments(topo, f, levels)
+
+
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(cases, st.sampled_from(["centred", "thesis"]))
 def test_compiled_placement_is_the_numpy_placement(case, mode):
     """placement._spread_compiled (numba) against the numpy expressions it stands in for: the
     same segments, fractions, points and indices, levels through vertices included."""
-    import pytest
-
     from freecad_micropattern.engine import placement
 
-    if placement._nb is None:
-        pytest.skip("numba is not installed")
-    seed, kind, direction, pitch, axis = case
-    topo, f, levels = prepare(seed, kind, direction, pitch, axis)
-    segs = levelset.level_segments(topo, f, levels)
+    topo, f, levels, segs = _compiled_case(placement, case)
+    pitch = case[3]
     ch = chains_mod.chain_segments(segs, topo)
     layout = placement.chain_layout(ch.chain_length, ch.chain_closed, pitch, pitch / 2, mode)
     compiled = placement._spread_compiled(segs, ch, *layout)
@@ -207,8 +211,6 @@ def test_compiled_placement_on_the_bundled_glass():
     """The same, level sets and placement, on a real tessellation (the bundled STL), rows in
     an odd direction."""
     import os
-
-    import pytest
 
     from freecad_micropattern.engine import placement, read_mesh
 
@@ -251,12 +253,7 @@ def test_compiled_level_sets_are_the_numpy_level_sets(case, unreached):
     """levelset's compiled pass against its numpy expressions: the same nodes and segments in
     the same order and dtype, levels through vertices (ties in a triangle's corners) and
     vertices a field never reaches (inf, as the surface distance leaves them) included."""
-    import pytest
-
-    if levelset._nb is None:
-        pytest.skip("numba is not installed")
-    seed, kind, direction, pitch, axis = case
-    topo, f, levels = prepare(seed, kind, direction, pitch, axis)
+    topo, f, levels, _ = _compiled_case(levelset, case)
     if unreached:
         f = f.copy()
         f[::7] = np.inf
@@ -285,13 +282,7 @@ _CHAIN_ARRAYS = ("seg_chain", "seg_s0", "seg_s1", "seg_next", "seg_rank", "chain
 def test_compiled_chains_are_the_lock_step_chains(case):
     """chains' compiled walk (chain by chain) against the lock-step numpy walks: the same
     chains, numbering, ranks and arc lengths to the bit, loops (several a level) included."""
-    import pytest
-
-    if chains_mod._nb is None:
-        pytest.skip("numba is not installed")
-    seed, kind, direction, pitch, axis = case
-    topo, f, levels = prepare(seed, kind, direction, pitch, axis)
-    segs = levelset.level_segments(topo, f, levels)
+    topo, f, levels, segs = _compiled_case(chains_mod, case)
     compiled = chains_mod.chain_segments(segs, topo)
     plain = _numpy_chains(segs, topo)
     for name in _CHAIN_ARRAYS:
@@ -303,8 +294,6 @@ def test_compiled_chains_are_the_lock_step_chains(case):
 def test_compiled_chains_fall_back_where_the_walks_would(monkeypatch):
     """A chain longer than the walk's step budget, and more loops on a level than rounds:
     both walks give up and pointer doubling makes the same chains."""
-    import pytest
-
     if chains_mod._nb is None:
         pytest.skip("numba is not installed")
     topo, f, levels = prepare(3, 1, (0.2, 0.5, 0.7), 0.5, False)      # a torus: loops
