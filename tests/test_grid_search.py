@@ -186,3 +186,17 @@ def test_nearest_other_point_in_each_of_its_searches():
     assert dist[-3] == pytest.approx(1.6)           # the second search's
     assert dist[-1] > 10.0                          # the tree's
     assert np.count_nonzero(dist == 1.0) > 100      # the first search's
+
+
+def test_any_point_within_is_a_finite_nearest():
+    rng = np.random.default_rng(17)
+    pts = _surface_cloud(20_000, 30.0, -4.0, rng)
+    pts[:50] = pts[50]
+    queries = np.vstack([_surface_cloud(70_000, 30.0, -4.0, rng, spread=1.3),
+                         [[np.nan, 0.0, 0.0], [1e300, 0.0, 0.0]]])
+    for cell, radius in ((0.7, 0.17), (0.2, 0.3), (3.0, 0.05)):
+        grid = grid_search.grid_for(pts, cell)
+        dist, _ = grid.nearest(queries, radius)
+        hit = grid.any_within(queries, radius)
+        np.testing.assert_array_equal(hit, np.isfinite(dist))
+        assert hit.any() and (~hit).any()

@@ -147,6 +147,16 @@ def nearest_within(creases, queries, q_tri, points, p_tri, tree, upper, grid=Non
                    dist, idx, upper=upper)
 
 
+def covered(creases, queries, q_tri, points, p_tri, tree, upper, grid=None):
+    """(s,) bool: a point within ``upper`` mm of each query (along the surface where
+    ``creases``), as a finite :func:`nearest_within`; without creases the grid's search stops
+    at the first point it finds (2 M samples 0.35 -> 0.15 s, measured once)."""
+    if creases is None and grid is not None:
+        return grid.any_within(queries, upper)
+    return np.isfinite(nearest_within(creases, queries, q_tri, points, p_tri, tree, upper,
+                                      grid))
+
+
 def nearest(creases, queries, q_region, points, p_region, tree, dist, idx, upper=np.inf,
             skip_self=False):
     """Along-surface nearest-point distances, correcting a nearest-in-space query.

@@ -127,6 +127,50 @@ if _nb is not None:
         return True
 
     @_nb.njit(cache=True, nogil=True)
+    def _in_cube(q0, q1, q2, r2, key, table, mask, shift, pts):
+        """True when the cube ``key`` holds a point closer than √r2 to q."""
+        h = _slot(table, key, mask, shift)
+        if table[h, 0] == -1:
+            return False
+        for j in range(table[h, 1], table[h, 2]):
+            if _squared(q0, q1, q2, pts, j) < r2:
+                return True
+        return False
+
+    @_nb.njit(cache=True, nogil=True)
+    def _any(queries, lo, cell, radius, table, shift, pts, out, start, stop):
+        """out[i]: a point closer than ``radius`` to query i (its own cube looked in first,
+        the search stops at the first point found)."""
+        mask = np.int64(len(table) - 1)
+        r2 = radius * radius
+        for i in range(start, stop):
+            q0 = queries[i, 0]
+            q1 = queries[i, 1]
+            q2 = queries[i, 2]
+            out[i] = False
+            if not np.isfinite(q0 + q1 + q2):
+                continue
+            a0, a1, a2, b0, b1, b2 = _cubes(q0, q1, q2, radius, lo, cell)
+            o0, o1, o2 = _cubes(q0, q1, q2, 0.0, lo, cell)[:3]
+            own = (np.int64(o2) << 42) | (np.int64(o1) << 21) | np.int64(o0)
+            inside = a0 <= o0 <= b0 and a1 <= o1 <= b1 and a2 <= o2 <= b2
+            if inside and _in_cube(q0, q1, q2, r2, own, table, mask, shift, pts):
+                out[i] = True
+                continue
+            for c2 in range(a2, b2 + 1):
+                for c1 in range(a1, b1 + 1):
+                    for c0 in range(a0, b0 + 1):
+                        key = (np.int64(c2) << 42) | (np.int64(c1) << 21) | np.int64(c0)
+                        if key != own and _in_cube(q0, q1, q2, r2, key, table, mask, shift,
+                                                   pts):
+                            out[i] = True
+                            break
+                    if out[i]:
+                        break
+                if out[i]:
+                    break
+
+    @_nb.njit(cache=True, nogil=True)
     def _query(queries, lo, cell, radius, table, shift, pts, index, skip, out_d, out_i, start,
                stop):
         mask = np.int64(len(table) - 1)
@@ -221,10 +265,20 @@ class Grid:
                 break
             bits += 2
 
+    def any_within(self, queries, radius):
+        """(s,) bool: a point closer than ``radius`` mm to each query (s, 3) mm; the same as
+        a finite :meth:`nearest`, found sooner (the search stops at the first point)."""
+        queries = np.ascontiguousarray(queries, dtype=np.float64).reshape(-1, 3)
+        out = np.empty(len(queries), dtype=np.bool_)
+        args = (queries, self.lo, self.cell, float(radius), self.table, self.shift, self.points,
+                out)
+        in_threads(lambda a, b: _any(*args, a, b), len(queries), PARALLEL_FROM)
+        return out
+
     def nearest(self, queries, radius, skip=None):
         """(distance (s,) mm, index (s,) int64) of the nearest point within ``radius`` mm
-        (≤ the cell) of each query (s, 3) mm; ``inf`` and ``n`` where none is.  skip: (s,)
-        int64, a point index each query ignores (the query point itself), or None."""
+        of each query (s, 3) mm; ``inf`` and ``n`` where none is.  skip: (s,) int64, a point
+        index each query ignores (the query point itself), or None."""
         queries = np.ascontiguousarray(queries, dtype=np.float64).reshape(-1, 3)
         s = len(queries)
         out_d = np.empty(s)

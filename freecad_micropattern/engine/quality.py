@@ -427,9 +427,8 @@ def _holes(tree, d, topology, area, seed, hole_samples, found=None, points=None,
     elif len(inner) == 0:
         hole = np.zeros(0, dtype=bool)
     else:
-        gap = creases.nearest_within(found, inner, sample_tri[interior], points, tri, tree,
-                                     HOLE_RADIUS * d, grid)
-        hole = ~np.isfinite(gap)
+        hole = ~creases.covered(found, inner, sample_tri[interior], points, tri, tree,
+                                HOLE_RADIUS * d, grid)
     n_s, n_i, n_h = len(samples), int(len(inner)), int(np.count_nonzero(hole))
     interior_area = area * n_i / n_s if n_s else 0.0
     holes = n_h / n_i if n_i else None

@@ -109,9 +109,8 @@ def fill_holes(samples, topology, pitch, margin=0.0, limit=CROWDED_BELOW, seed=1
     grid = grid_search.grid_for(samples.points, GRID_CELL * pitch)
     tree = LazyTree(samples.points) if grid is not None else point_tree(samples.points)
     upper = limit * pitch
-    gap = creases_mod.nearest_within(found, cand, cand_tri, samples.points, samples.tri, tree,
-                                     upper, grid)
-    free = np.flatnonzero(~np.isfinite(gap))
+    free = np.flatnonzero(~creases_mod.covered(found, cand, cand_tri, samples.points,
+                                               samples.tri, tree, upper, grid))
     # the boundary distance only of the few samples far from every point (it costs more
     # than the query: a fine pattern has almost none)
     keep_out = max(HOLE_MARGIN * pitch, margin)
