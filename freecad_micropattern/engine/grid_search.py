@@ -1,18 +1,21 @@
-"""Nearest point within a radius, by a hashed uniform grid (compiled with numba).
+"""Nearest point within a radius, and close pairs, by a hashed uniform grid (numba).
 
-The quality report asks two questions millions of times: which other pattern point is
-nearest to each point (within about two pitches), and is there a point within 0.8 pitch of
-each surface sample.  Both have a small, known radius, so a grid of cubes one radius wide
-answers them by looking in at most 2 × 2 × 2 cubes, in a compiled loop over the queries
-split between the machine's cores; scipy's k-d tree walks its tree from the root for every
-query (measured once on the glass at 0.1 mm, 2 M samples against 1.2 M points, not in make
-bench: 0.89 s by the tree, see make bench's *whole call* for the report as a whole).
+The quality report and the rows where they meet ask three questions millions of times:
+which other pattern point is nearest to each point (within about two pitches), is there a
+point within 0.8 pitch of each surface sample, which pairs of points are closer than 0.9
+pitch.  Each has a small, known radius, so a grid of cubes a few pitches wide (about ten
+points a cube) answers it by looking in the few cubes the search ball touches, in a compiled
+loop over the queries split between the machine's cores, where scipy's k-d tree walks its
+tree from the root for every query (2 M samples against 1.2 M points on the glass at 0.1 mm:
+0.89 s by the tree, 0.27 s by the grid, 0.15 s when the search stops at the first point;
+measured once, not in make bench, whose *whole call* has the report as a whole).
 
-The answer is exact: the same distances as ``cKDTree.query(..., distance_upper_bound=r)``
+The answers are exact: the same distances as ``cKDTree.query(..., distance_upper_bound=r)``
 (the squared distance summed in the same order, so equal to the last bit), ``inf`` and
-index ``n`` beyond the radius; among points at the same distance the lowest index wins.
-The occupied cubes are kept in an open-addressing hash table (a dense grid of a metre-long
-part at micron pitch would not fit in memory).
+index ``n`` beyond the radius, among points at the same distance the lowest index; the
+same set of pairs as ``cKDTree.query_pairs``.  The occupied cubes are kept in an
+open-addressing hash table (a dense grid of a metre-long part at micron pitch would not fit
+in memory), filled by a counting sort.
 
 numba is optional: :func:`available` is False without it, and callers keep the k-d tree.
 """
@@ -210,7 +213,6 @@ if _nb is not None:
                 out_d[i] = np.inf
                 out_i[i] = n
 
-
     @_nb.njit(cache=True, nogil=True)
     def _pairs(lo, cell, radius, table, shift, pts, index, todo, out, start, stop, write,
                fill):
@@ -289,7 +291,6 @@ class Grid:
                 self.index, skip, out_d, out_i)
         in_threads(lambda a, b: _query(*args, a, b), s, PARALLEL_FROM)
         return out_d, out_i
-
 
     def pairs(self, radius):
         """(k, 2) int64 the pairs (i < j) of the grid's points at most ``radius`` mm apart:
