@@ -165,3 +165,43 @@ def test_curved_slivers_become_strips_on_a_real_fillet():
     r = pattern_faces([("Face%d" % (k + 1), face)], Settings(pitch=d))
     assert r.quality["within5"] > 0.95 and r.quality["crowded"] < 0.005, r.quality
     assert r.quality["holes"] < 0.005
+
+
+@pytest.mark.parametrize("part", ["seal", "filleted box", "torus"])
+def test_compiled_strips_are_the_python_strips(part, monkeypatch):
+    """split_slivers' compiled strips against its Python loop, on real tessellations whose
+    slivers are cut at three lengths: the same vertices, triangles (order and winding) and
+    parents."""
+    import os
+
+    from cad_support import Part
+    from freecad_micropattern.cad.tessellate import tessellate_faces
+    from freecad_micropattern.engine import subdivision
+
+    if subdivision._nb is None:
+        pytest.skip("numba is not installed")
+    if part == "seal":
+        root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+        shape = Part.read(os.path.join(root, "resources", "samples", "seal.step"))
+    elif part == "filleted box":
+        box = Part.makeBox(20, 10, 5)
+        shape = box.makeFillet(2.0, box.Edges)
+    else:
+        shape = Part.makeTorus(10, 2)
+    mesh = build_topology(tessellate_faces(shape.Faces, 0.01).mesh).mesh
+    drive = np.ones(mesh.n_triangles, dtype=bool)
+    cut = 0
+    for length in (0.3, 1.0, 3.0):
+        compiled = subdivision.split_slivers(mesh, length, drive)
+        with monkeypatch.context() as m:
+            m.setattr(subdivision, "_nb", None)
+            plain = subdivision.split_slivers(mesh, length, drive)
+        if plain is None:                       # nothing as long as that to cut
+            assert compiled is None
+            continue
+        cut += 1
+        assert compiled[0].n_triangles == plain[0].n_triangles > mesh.n_triangles
+        np.testing.assert_array_equal(compiled[0].triangles, plain[0].triangles)
+        np.testing.assert_array_equal(compiled[0].vertices, plain[0].vertices)
+        np.testing.assert_array_equal(compiled[1], plain[1])
+    assert cut >= 1

@@ -15,6 +15,7 @@ sides into equal pieces and each sliver into a strip of short triangles.
 
 import numpy as np
 
+from .compiled import nb as _nb
 from .mesh import TriMesh
 from .tolerances import RELATIVE_EPS
 from .topology import build_edges
@@ -217,6 +218,27 @@ def split_slivers(mesh, max_edge, drive):
     ends = verts[edge_verts[owner]]
     new_verts = np.concatenate([verts, ends[:, 0] + t * (ends[:, 1] - ends[:, 0])])
 
+    cut = np.flatnonzero((count[tri_edges] > 1).any(axis=1))
+    keep = np.ones(len(tris), dtype=bool)
+    keep[cut] = False
+    if _nb is not None:
+        # the strips by a compiled loop (the same triangles in the same order; the glass'
+        # refined copy at 0.1 mm 0.80 -> 0.60 s, measured once, not in make bench)
+        made, parent = _strips(cut, np.asarray(tris, np.int64), np.asarray(tri_edges, np.int64),
+                               np.asarray(edge_verts, np.int64), length,
+                               first.astype(np.int64), extra.astype(np.int64))
+    else:
+        made, parent = _strips_python(cut, tris, tri_edges, edge_verts, length, first, extra)
+    tris_out = np.concatenate([tris[keep], made])
+    parent_out = np.concatenate([np.flatnonzero(keep), parent])
+    face_ids = None if mesh.face_ids is None else mesh.face_ids[parent_out]
+    return (TriMesh(new_verts, tris_out, face_ids=face_ids, source=mesh.source,
+                    meta=dict(mesh.meta)), parent_out)
+
+
+def _strips_python(cut, tris, tri_edges, edge_verts, length, first, extra):
+    """((k, 3) int64 triangles, (k,) int64 parents): every cut triangle as :func:`_zipper`'s
+    strip between the two sides opposite its shortest one."""
     def side(e, start):
         inner = list(range(first[e], first[e] + extra[e]))
         a, b = int(edge_verts[e, 0]), int(edge_verts[e, 1])
@@ -224,9 +246,6 @@ def split_slivers(mesh, max_edge, drive):
         return chain if start == a else chain[::-1]
 
     out, parent = [], []
-    cut = np.flatnonzero((count[tri_edges] > 1).any(axis=1))
-    keep = np.ones(len(tris), dtype=bool)
-    keep[cut] = False
     for ti in cut.tolist():
         c = [int(v) for v in tris[ti]]
         e = tri_edges[ti]
@@ -236,9 +255,75 @@ def split_slivers(mesh, max_edge, drive):
         made = _zipper(ab, ac, bc)
         out += made
         parent += [ti] * len(made)
-    tris_out = np.concatenate([tris[keep], np.array(out, dtype=np.int64).reshape(-1, 3)])
-    parent_out = np.concatenate([np.flatnonzero(keep), np.array(parent, dtype=np.int64)])
-    face_ids = None if mesh.face_ids is None else mesh.face_ids[parent_out]
-    return (TriMesh(new_verts, tris_out, face_ids=face_ids, source=mesh.source,
-                    meta=dict(mesh.meta)), parent_out)
+    return np.array(out, dtype=np.int64).reshape(-1, 3), np.array(parent, dtype=np.int64)
+
+
+if _nb is not None:
+    @_nb.njit(cache=True, nogil=True)
+    def _on_side(e, forward, i, edge_verts, first, extra):
+        """Vertex i of edge e's chain (its ends and the pieces' points between), from its
+        first end (forward) or its second."""
+        n = extra[e] + 1
+        if not forward:
+            i = n - i
+        if i == 0:
+            return edge_verts[e, 0]
+        if i == n:
+            return edge_verts[e, 1]
+        return first[e] + i - 1
+
+    @_nb.njit(cache=True, nogil=True)
+    def _strips(cut, tris, tri_edges, edge_verts, length, first, extra):
+        """:func:`_strips_python` compiled: the same triangles in the same order."""
+        total = 0
+        for ti in cut:
+            e = tri_edges[ti]
+            s = np.argmin(length[e])
+            n, k, m = extra[e[(s + 2) % 3]] + 1, extra[e[(s + 1) % 3]] + 1, extra[e[s]] + 1
+            total += n + k - 1 + (m - 1 if m > 1 else 0)
+        out = np.empty((total, 3), np.int64)
+        parent = np.empty(total, np.int64)
+        at = 0
+        for ti in cut:
+            e = tri_edges[ti]
+            s = np.argmin(length[e])
+            a, b = tris[ti, (s + 2) % 3], tris[ti, s]
+            eab, eac, ebc = e[(s + 2) % 3], e[(s + 1) % 3], e[s]
+            fab, fac, fbc = edge_verts[eab, 0] == a, edge_verts[eac, 0] == a, \
+                edge_verts[ebc, 0] == b
+            n, k, m = extra[eab] + 1, extra[eac] + 1, extra[ebc] + 1
+            start = at
+            out[at, 0] = _on_side(eab, fab, 0, edge_verts, first, extra)
+            out[at, 1] = _on_side(eab, fab, 1, edge_verts, first, extra)
+            out[at, 2] = _on_side(eac, fac, 1, edge_verts, first, extra)
+            at += 1
+            i = j = 1
+            while i < n or j < k:
+                if j == k or (i < n and (i + 1) * k <= (j + 1) * n):
+                    out[at, 0] = _on_side(eab, fab, i, edge_verts, first, extra)
+                    out[at, 1] = _on_side(eab, fab, i + 1, edge_verts, first, extra)
+                    out[at, 2] = _on_side(eac, fac, j, edge_verts, first, extra)
+                    i += 1
+                else:
+                    out[at, 0] = _on_side(eab, fab, i, edge_verts, first, extra)
+                    out[at, 1] = _on_side(eac, fac, j + 1, edge_verts, first, extra)
+                    out[at, 2] = _on_side(eac, fac, j, edge_verts, first, extra)
+                    j += 1
+                at += 1
+            if m > 1:                           # the last triangle fanned over the base
+                at -= 1
+                b0 = _on_side(ebc, fbc, 0, edge_verts, first, extra)
+                b1 = _on_side(ebc, fbc, m, edge_verts, first, extra)
+                apex = out[at, 0]
+                for c in range(3):
+                    if out[at, c] != b0 and out[at, c] != b1:
+                        apex = out[at, c]
+                        break
+                for t in range(m):
+                    out[at, 0] = apex
+                    out[at, 1] = _on_side(ebc, fbc, t, edge_verts, first, extra)
+                    out[at, 2] = _on_side(ebc, fbc, t + 1, edge_verts, first, extra)
+                    at += 1
+            parent[start:at] = ti
+        return out, parent
 
