@@ -111,6 +111,11 @@ def _walk(nxt, lengths, starts, seg_chain, seg_s0, seg_rank, first_chain, budget
     return closed, False
 
 
+def _walk_budget(s):
+    """The steps a walk of ``s`` segments may take before pointer doubling takes over."""
+    return max(4096, 64 * int(np.sqrt(max(s, 1))))
+
+
 def _walk_all(nxt, prv, lengths, seg_level, budget=None, max_rounds=8):
     """Chains by lock-step walks: open chains from their heads, then loops.
 
@@ -120,8 +125,7 @@ def _walk_all(nxt, prv, lengths, seg_level, budget=None, max_rounds=8):
     ``(seg_chain, seg_s0, heads, closed)`` or None when a budget is exceeded.
     """
     s = len(nxt)
-    if budget is None:
-        budget = max(4096, 64 * int(np.sqrt(max(s, 1))))
+    budget = _walk_budget(s) if budget is None else budget
     seg_chain = np.full(s, -1, dtype=np.int64)
     seg_s0 = np.zeros(s)
     seg_rank = np.zeros(s, dtype=np.int64)
@@ -217,8 +221,7 @@ if _nb is not None:
 def _walk_compiled(nxt, prv, lengths, seg_level, budget=None, max_rounds=8):
     """:func:`_walk_all` by the compiled walk (None where it would be)."""
     s = len(nxt)
-    if budget is None:
-        budget = max(4096, 64 * int(np.sqrt(max(s, 1))))
+    budget = _walk_budget(s) if budget is None else budget
     n_levels = int(seg_level.max()) + 1 if s else 0
     ok, seg_chain, seg_s0, seg_rank, heads, closed = _walk_all_kernel(
         nxt, prv, lengths, np.asarray(seg_level, np.int64), n_levels, budget, max_rounds)

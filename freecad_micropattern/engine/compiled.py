@@ -32,3 +32,8 @@ def in_threads(kernel, count, parallel_from):
     cuts = np.linspace(0, count, workers + 1).astype(np.int64)
     with ThreadPoolExecutor(max_workers=workers) as pool:
         return list(pool.map(lambda k: kernel(int(cuts[k]), int(cuts[k + 1])), range(workers)))
+
+
+def available():
+    """True when the compiled loops can run here (numba imports)."""
+    return nb is not None

@@ -11,6 +11,7 @@ call* for the CLI's CSV as a whole).
 import numpy as np
 
 from .compiled import in_threads
+from .compiled import available  # noqa: F401  (fixed_text.available(): callers ask)
 from .compiled import nb as _nb
 
 #: Bytes one value takes at most: sign, 8 integer digits, point, 10 decimals, separator.
@@ -18,10 +19,6 @@ MAX_BYTES = 21
 #: Fewer rows than this are encoded in one thread.
 PARALLEL_FROM = 20_000
 
-
-def available():
-    """True when the compiled encoder can run here (numba imports)."""
-    return _nb is not None
 
 
 if _nb is not None:

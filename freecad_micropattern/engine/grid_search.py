@@ -23,6 +23,7 @@ numba is optional: :func:`available` is False without it, and callers keep the k
 import numpy as np
 
 from .compiled import in_threads
+from .compiled import available
 from .compiled import nb as _nb
 
 #: Cube coordinates are packed in 21 bits each (a 63-bit key); a point cloud wider than
@@ -31,10 +32,6 @@ MAX_CELLS_PER_AXIS = (1 << 21) - 2
 #: Fewer queries than this run in one thread (starting threads costs more).
 PARALLEL_FROM = 50_000
 
-
-def available():
-    """True when the grid search can run here (numba imports)."""
-    return _nb is not None
 
 
 if _nb is not None:

@@ -127,10 +127,10 @@ def level_segments(topology, field, levels):
     levels = np.sort(np.asarray(levels, dtype=np.float64).reshape(-1))
     field = snap_to_levels(np.asarray(field, dtype=np.float64), levels)
     if _nb is not None and not np.isnan(field).any():
-        # one compiled pass (the same arithmetic, so the same arrays: 1.1 M segments
-        # 0.50-0.62 -> 0.14 s, measured once, not in make bench); NaN sorts apart in numpy
-        # a vertex's place among the levels, once: searchsorted is monotone, so an edge's or a
-        # triangle's range is the min and max of its corners' places
+        # compiled passes, the same arithmetic, so the same arrays (1.1 M segments 0.50-0.62
+        # -> 0.14 s, measured once, not in make bench; NaN, which numpy sorts apart, takes
+        # the numpy path).  Each vertex's place among the levels is found once: searchsorted
+        # is monotone, so an edge's or a triangle's range is its corners' min and max.
         place = np.searchsorted(levels, field, side="right").astype(np.int64)
         out = _segments_kernel(topology.edge_verts, field, place, levels, mesh.vertices, tris,
                                topology.tri_edges)

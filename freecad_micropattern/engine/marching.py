@@ -20,12 +20,9 @@ directory when that is read-only), so only the first run on a machine compiles (
 
 import numpy as np
 
+from .compiled import available  # noqa: F401  (marching.available(): the march can run)
 from .compiled import nb as _nb
 
-
-def available():
-    """True when the compiled march can run here (numba imports)."""
-    return _nb is not None
 
 
 if _nb is not None:

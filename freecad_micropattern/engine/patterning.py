@@ -511,7 +511,8 @@ HOLES_STEP = 0.001
 #: Candidates evaluated at once (threads, on a machine with two cores or more): the usual
 #: three together even on two cores, since a third candidate run alone after the first two
 #: left a core idle for a third of the time (467 k triangles at 0.1 mm: the default 9.3 ->
-#: 7.8 s, measured once, not in make bench; make bench's *whole call* has the default).
+#: 7.8 s in one measurement with other work running, not in make bench; make bench's
+#: *whole call* has the default).
 CANDIDATE_THREADS = 3
 
 

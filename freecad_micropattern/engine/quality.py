@@ -120,10 +120,6 @@ class LazyTree:
     def query(self, *args, **kwargs):
         return self._made().query(*args, **kwargs)
 
-    @property
-    def indices(self):
-        return self._made().indices
-
 
 #: The grid's cubes for the report's searches, in pitches: about ten points a cube on a
 #: surface, so a search 0.8 d wide looks in about three cubes and one 2 d wide in about
@@ -143,8 +139,8 @@ def nearest_other(points, tree=None, within=None, grid=None):
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     if len(points) < 2:
         return np.full(len(points), np.inf), np.full(len(points), len(points), dtype=np.int64)
-    tree = point_tree(points) if tree is None else tree
     if within is not None and grid is not None:
+        tree = LazyTree(points) if tree is None else tree
         # a lattice point's neighbour is about a pitch away: most are found looking half as
         # far (0.25 s instead of 0.48 for 1.1 M points, measured once), the rest within
         out, near = grid.nearest(points, FIRST_SEARCH * within, skip=np.arange(len(points)))
@@ -153,11 +149,9 @@ def nearest_other(points, tree=None, within=None, grid=None):
             out[far], near[far] = grid.nearest(points[far], within, skip=far)
             far = far[~np.isfinite(out[far])]
         if len(far):
-            dist, idx = tree.query(points[far], k=2, workers=-1)
-            first_is_self = idx[:, 0] == far
-            out[far] = dist[:, 1]
-            near[far] = np.where(first_is_self, idx[:, 1], idx[:, 0])
+            out[far], near[far] = _other_of_two(*tree.query(points[far], k=2, workers=-1), far)
         return out, near
+    tree = point_tree(points) if tree is None else tree
     # Querying in the tree's own order keeps the walk in cache (3-5x faster
     # than a random order).
     order = tree.indices
@@ -170,11 +164,15 @@ def nearest_other(points, tree=None, within=None, grid=None):
             dist[far], idx[far] = tree.query(points[order[far]], k=2, workers=-1)
     out = np.empty(len(points))
     near = np.empty(len(points), dtype=np.int64)
-    # a coincident point may come first in place of the point itself
-    first_is_self = idx[:, 0] == order
-    out[order] = dist[:, 1]
-    near[order] = np.where(first_is_self, idx[:, 1], idx[:, 0])
+    out[order], near[order] = _other_of_two(dist, idx, order)
     return out, near
+
+
+def _other_of_two(dist, idx, own):
+    """(distance (k,), index (k,)) of the nearest other point, from a two-neighbour query
+    ``dist, idx`` (k, 2) of the points numbered ``own`` (k,): a coincident point may come
+    first in place of the point itself."""
+    return dist[:, 1], np.where(idx[:, 0] == own, idx[:, 1], idx[:, 0])
 
 
 def _segment_distances(p, a, b):

@@ -352,8 +352,9 @@ def build_topology(mesh: TriMesh, weld_tolerance: Optional[float] = None) -> "To
         tris = tris[keep]
     if len(tris) == 0:
         raise TopologyError("%s: every triangle is degenerate" % (mesh.source or "mesh"))
-    tris, unique, vertex_map = _compact(tris, unique, vertex_map)   # (a duplicate's twin
-    table = checked_edge_table(tris)                                  # keeps its vertices)
+    # compacted first (a duplicate's twin keeps its vertices: the numbering stays)
+    tris, unique, vertex_map = _compact(tris, unique, vertex_map)
+    table = checked_edge_table(tris)
     # Duplicate triangles (same three vertices) would make non-manifold edges.
     n_dup = 0
     if _may_have_duplicates(tris, table):
