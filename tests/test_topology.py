@@ -1,9 +1,12 @@
 """Welding, degenerate triangles, the edge table and orientation repair."""
 
+import os
+
 import numpy as np
 import pytest
 
 import meshes
+from cli_support import SAMPLES
 from freecad_micropattern.engine import TopologyError, TriMesh, build_topology
 from freecad_micropattern.engine.topology import unique_rows, weld_vertices
 
@@ -180,3 +183,73 @@ def test_lex_order_is_lexsorts(case):
                                    [1, 1, 1], [-0.0, 1, 2]])}[case]
     a = a[rng.permutation(len(a))]
     assert np.array_equal(lex_order(a), np.lexsort(a.T[::-1]))
+
+
+def _same_table(a, b):
+    assert a[4] == b[4]
+    for x, y in zip(a[:4], b[:4]):
+        assert x.dtype == y.dtype and x.shape == y.shape and np.array_equal(x, y)
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_compiled_edge_table_is_the_sorted_one(seed):
+    """The counting sort's table is the stable sort's, array for array, on random triangle
+    lists (repeated sides, non-manifold edges, degenerate triangles, unused vertices)."""
+    from freecad_micropattern.engine import compiled, edge_table
+
+    if not compiled.available():
+        pytest.skip("numba is not installed: the numpy table is the only one")
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(3, 80))
+    tris = rng.integers(0, n, size=(int(rng.integers(1, 400)), 3))
+    _same_table(edge_table.checked_edge_table(tris), edge_table._table_numpy(tris))
+
+
+@pytest.mark.parametrize("case", ["glass sample", "fan of 5000", "flipped arc"])
+def test_compiled_edge_table_on_real_meshes(case):
+    """The glass as its STL gives it, a cone-like fan whose apex has thousands of sides
+    (sorted by merge sort, not by insertion), an arc with a third of its triangles flipped."""
+    from freecad_micropattern.engine import compiled, edge_table
+    from freecad_micropattern.engine.readers import read_mesh
+
+    if not compiled.available():
+        pytest.skip("numba is not installed: the numpy table is the only one")
+    if case == "glass sample":
+        m = read_mesh(os.path.join(SAMPLES, "glass.stl"))
+        _, index = unique_rows(m.vertices)
+        tris = index[m.triangles]
+    elif case == "fan of 5000":
+        k = 5000
+        tris = np.stack([np.zeros(k, int), np.arange(1, k + 1), np.r_[np.arange(2, k + 1), 1]],
+                        axis=1)
+        np.random.default_rng(2).shuffle(tris)
+    else:
+        tris = build_topology(meshes.extruded_arc(nu=40, nv=8)).mesh.triangles.copy()
+        flip = np.random.default_rng(5).random(len(tris)) < 0.3
+        tris[flip] = tris[flip][:, ::-1]
+    _same_table(edge_table.checked_edge_table(tris), edge_table._table_numpy(tris))
+
+
+@pytest.mark.parametrize("case", ["glass sample", "torus", "slivers and zero triangles"])
+def test_compiled_vertex_normals_are_numpys(case):
+    """The compiled vertex normals are the numpy expressions' to the last bit: on the glass,
+    a torus, and a mesh with zero-area triangles, repeated corners and needles."""
+    from freecad_micropattern.engine import compiled, normals
+    from freecad_micropattern.engine.readers import read_mesh
+
+    if not compiled.available():
+        pytest.skip("numba is not installed: the numpy normals are the only ones")
+    if case == "glass sample":
+        mesh = build_topology(read_mesh(os.path.join(SAMPLES, "glass.stl"))).mesh
+    elif case == "torus":
+        mesh = meshes.torus(R=7.0, r=2.5, n_major=37, n_minor=13)
+    else:
+        rng = np.random.default_rng(3)
+        verts = rng.normal(size=(60, 3))
+        verts[10:20] = verts[0]                          # coincident vertices
+        verts[20:30, 2] = 1e-300 * rng.normal(size=10)     # needles and tiny sides
+        tris = rng.integers(0, 60, size=(300, 3))
+        tris[:20, 1] = tris[:20, 0]                      # repeated corners
+        mesh = TriMesh(verts, tris)
+    got, expected = normals.vertex_normals(mesh), normals._vertex_normals_numpy(mesh)
+    assert got.dtype == expected.dtype and np.array_equal(got, expected, equal_nan=True)

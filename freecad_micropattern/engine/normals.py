@@ -9,6 +9,7 @@ winding (made consistent by ``topology``); ``invert`` flips them.
 
 import numpy as np
 
+from .compiled import nb as _nb
 from .tolerances import DIVISION_GUARD
 
 
@@ -20,6 +21,19 @@ def vertex_normals(mesh):
     vertices with unequal fans still get the true normal of a smooth surface;
     area weights would tilt them toward the side with more triangles.
     """
+    if _nb is not None and mesh.n_triangles:
+        # the same numbers by compiled loops round numpy's arccos (0.10 -> 0.04 s at 467 k
+        # triangles, measured once, not in make bench)
+        tris = np.ascontiguousarray(mesh.triangles, dtype=np.int64)
+        vt = np.ascontiguousarray(mesh.vertices.T, dtype=np.float64)
+        cosang, facet = _corner_cosines(vt, tris, DIVISION_GUARD)
+        weight = np.arccos(np.clip(cosang, -1.0, 1.0))
+        return _unit_rows(_weighted_sums(tris, weight, facet, mesh.n_vertices)).T.copy()
+    return _vertex_normals_numpy(mesh)
+
+
+def _vertex_normals_numpy(mesh):
+    """:func:`vertex_normals` by numpy alone."""
     # coordinates as rows (3, m): every array below is contiguous (0.14 s instead of
     # 0.18 s at 467 k triangles, measured once on numpy 1.24, not in make bench)
     corner = [np.ascontiguousarray(mesh.triangles[:, k]) for k in range(3)]
@@ -39,6 +53,62 @@ def vertex_normals(mesh):
         for j in range(3):
             acc[j] += np.bincount(corner[k], weights=w * facet[j], minlength=n)
     return _unit_rows(acc).T.copy()
+
+
+if _nb is not None:
+    @_nb.njit(cache=True, nogil=True)
+    def _corner_cosines(vt, tris, guard):
+        """((3, m) cosines of the corner angles (the arccos of which are the weights),
+        (3, m) unit facet normals): :func:`_vertex_normals_numpy`'s arithmetic, operation
+        for operation (vt: (3, n) coordinates as rows)."""
+        m = tris.shape[0]
+        cosang = np.empty((3, m))
+        facet = np.empty((3, m))
+        p = np.empty((3, 3))
+        side = np.empty((3, 3))
+        length = np.empty(3)
+        for t in range(m):
+            for k in range(3):
+                for j in range(3):
+                    p[k, j] = vt[j, tris[t, k]]
+            for k in range(3):
+                for j in range(3):
+                    side[k, j] = p[(k + 1) % 3, j] - p[k, j]
+                length[k] = np.sqrt(side[k, 0] * side[k, 0] + side[k, 1] * side[k, 1]
+                                    + side[k, 2] * side[k, 2])
+            b0, b1, b2 = p[2, 0] - p[0, 0], p[2, 1] - p[0, 1], p[2, 2] - p[0, 2]
+            c0 = side[0, 1] * b2 - side[0, 2] * b1
+            c1 = side[0, 2] * b0 - side[0, 0] * b2
+            c2 = side[0, 0] * b1 - side[0, 1] * b0
+            size = np.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
+            if size > 0:
+                facet[0, t], facet[1, t], facet[2, t] = c0 / size, c1 / size, c2 / size
+            else:                                   # zero stays zero (NaN too, as numpy)
+                facet[0, t] = facet[1, t] = facet[2, t] = 0.0
+            for k in range(3):
+                q = (k + 2) % 3
+                dot = side[k, 0] * side[q, 0] + side[k, 1] * side[q, 1] + side[k, 2] * side[q, 2]
+                den = length[k] * length[q]
+                if not den >= guard and den == den:  # np.maximum: NaN wins
+                    den = guard
+                cosang[k, t] = -dot / den
+        return cosang, facet
+
+    @_nb.njit(cache=True, nogil=True)
+    def _weighted_sums(tris, weight, facet, n):
+        """(3, n) sums at each vertex of its corners' weight times facet normal, in
+        ``np.bincount``'s order: corner 0 of every triangle, then 1, then 2."""
+        acc = np.zeros((3, n))
+        part = np.empty((3, n))
+        for k in range(3):
+            part[:] = 0.0
+            for t in range(tris.shape[0]):
+                v = tris[t, k]
+                w = weight[k, t]
+                for j in range(3):
+                    part[j, v] += w * facet[j, t]
+            acc += part
+        return acc
 
 
 def _row_norm(v):

@@ -13,6 +13,8 @@ import numpy as np
 from scipy import sparse
 from scipy.sparse import csgraph
 
+from .edge_table import checked_edge_table
+from .edge_table import run_starts as _run_starts
 from .errors import TopologyError
 from .mesh import TriMesh
 from .tolerances import RELATIVE_EPS
@@ -188,38 +190,6 @@ def edge_table(triangles):
     lowest-numbered triangles of a non-manifold one.
     """
     return checked_edge_table(triangles)[:4]
-
-
-def checked_edge_table(triangles):
-    """:func:`edge_table` and, from the same sort, the number of interior edges (two
-    triangles) whose triangles traverse it the same way (an inconsistent winding):
-    ``(tri_edges, edge_verts, edge_count, edge_tris, n_inconsistent)``."""
-    m = len(triangles)
-    if m == 0:
-        return (np.zeros((0, 3), np.int64), np.zeros((0, 2), np.int64), np.zeros(0, np.int64),
-                np.zeros((0, 2), np.int64), 0)
-    nxt = np.roll(triangles, -1, axis=1)
-    lo = np.minimum(triangles, nxt).reshape(-1)
-    forward = (triangles < nxt).reshape(-1)        # side runs from its lower vertex up
-    n = int(triangles.max()) + 1
-    hi = np.maximum(triangles, nxt).reshape(-1)
-    keys = lo * n + hi
-    order = np.argsort(keys, kind="stable")      # sides of one edge together, by triangle
-    ordered = keys[order]
-    new = _run_starts(ordered)
-    start = np.flatnonzero(new)
-    count = np.diff(np.append(start, len(keys)))
-    inverse = np.empty(len(keys), dtype=np.int64)
-    inverse[order] = np.cumsum(new) - 1
-    first_side = order[start]
-    edge_verts = np.stack([lo[first_side], hi[first_side]], axis=1)
-    edge_tris = np.full((len(start), 2), -1, dtype=np.int64)
-    edge_tris[:, 0] = first_side // 3
-    two = count >= 2
-    edge_tris[two, 1] = order[start[two] + 1] // 3
-    pair = start[count == 2]
-    n_bad = int(np.count_nonzero(forward[order[pair]] == forward[order[pair + 1]]))
-    return inverse.reshape(m, 3), edge_verts, count.astype(np.int64), edge_tris, n_bad
 
 
 def _side_direction(triangles, tri_edges, edge_verts):
@@ -433,12 +403,3 @@ def _first_of_each_triangle(tris, n_vertices):
     if starts.all():                              # no duplicate (most files)
         return np.arange(len(tris))
     return np.sort(order[starts])
-
-
-def _run_starts(ordered):
-    """(n,) bool: True where a run of equal values (or rows) of a sorted array starts."""
-    new = np.ones(len(ordered), dtype=bool)
-    if len(ordered) > 1:
-        differ = ordered[1:] != ordered[:-1]
-        new[1:] = differ if differ.ndim == 1 else np.any(differ, axis=1)
-    return new
