@@ -253,3 +253,37 @@ def test_compiled_vertex_normals_are_numpys(case):
         mesh = TriMesh(verts, tris)
     got, expected = normals.vertex_normals(mesh), normals._vertex_normals_numpy(mesh)
     assert got.dtype == expected.dtype and np.array_equal(got, expected, equal_nan=True)
+
+
+@pytest.mark.parametrize("scale", [1e-6, 1.0, 1e6])
+def test_compiled_triangle_areas_are_numpys(scale):
+    """Triangle areas by the compiled loop equal numpy's cross-product areas to the last
+    bit, at micron and kilometre scale, far from the origin, with repeated corners."""
+    from freecad_micropattern.engine import compiled
+
+    if not compiled.available():
+        pytest.skip("numba is not installed: the numpy areas are the only ones")
+    rng = np.random.default_rng(4)
+    mesh = TriMesh(rng.normal(size=(200, 3)) * scale + 1e3 * scale,
+                   rng.integers(0, 200, size=(3000, 3)))
+    assert np.array_equal(mesh.triangle_areas(), mesh._areas_numpy())
+    glass = TriMesh(*unique_rows(meshes.glass(120, 90).corners().reshape(-1, 3)))
+    glass.triangles = glass.triangles.reshape(-1, 3)
+    assert np.array_equal(glass.triangle_areas(), glass._areas_numpy())
+
+
+@pytest.mark.parametrize("invert", [False, True])
+def test_segment_normals_split_between_cores_are_the_same(monkeypatch, invert):
+    """normals_on_segments split between threads (tiny shares) gives the normals of one
+    unsplit pass, to the last bit."""
+    from freecad_micropattern.engine import Settings, normals, pattern
+
+    res = pattern(meshes.glass(60, 40), Settings(pitch=0.7, method="slicing-chain",
+                                                 direction="y"), quality=False)
+    topo, s = res.topology, res.samples
+    vn = normals.vertex_normals(topo.mesh)
+    monkeypatch.setattr(normals, "SPLIT_FROM", 10 ** 12)
+    whole = normals.normals_on_segments(topo, s.segs, s.seg, s.frac, vn, invert)
+    monkeypatch.setattr(normals, "SPLIT_FROM", 1)
+    split = normals.normals_on_segments(topo, s.segs, s.seg, s.frac, vn, invert)
+    assert len(whole) > 1000 and np.array_equal(whole, split)

@@ -6,6 +6,8 @@ from typing import Optional
 import numpy as np
 from numpy.typing import NDArray
 
+from .compiled import nb as _nb
+
 
 @dataclass
 class TriMesh:
@@ -88,9 +90,19 @@ class TriMesh:
     def triangle_areas(self):
         """(m,) float64 triangle areas, mm² (read-only, computed once: :meth:`memo`)."""
         def make():
-            c = self.corners()
-            return 0.5 * np.linalg.norm(np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0]), axis=1)
+            if _nb is not None and len(self.triangles) and \
+                    int(self.triangles.min()) >= 0 and \
+                    int(self.triangles.max()) < len(self.vertices):
+                # the same numbers by one compiled loop (0.08 -> 0.01 s at 467 k triangles,
+                # measured once, not in make bench)
+                return _areas(self.vertices, self.triangles)
+            return self._areas_numpy()
         return self.memo("areas", make)
+
+    def _areas_numpy(self):
+        """:meth:`triangle_areas` by numpy alone."""
+        c = self.corners()
+        return 0.5 * np.linalg.norm(np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0]), axis=1)
 
     def area(self):
         """Total surface area, mm²."""
@@ -101,3 +113,25 @@ class TriMesh:
         if len(self.vertices) == 0:
             return np.zeros((2, 3))
         return np.array([self.vertices.min(axis=0), self.vertices.max(axis=0)])
+
+
+if _nb is not None:
+    @_nb.njit(cache=True, nogil=True)
+    def _areas(vertices, triangles):
+        """(m,) triangle areas: :meth:`TriMesh._areas_numpy`'s arithmetic, operation for
+        operation (cross product of the two sides from corner 0, its length, halved)."""
+        m = triangles.shape[0]
+        out = np.empty(m)
+        for t in range(m):
+            i, j, k = triangles[t, 0], triangles[t, 1], triangles[t, 2]
+            a0 = vertices[j, 0] - vertices[i, 0]
+            a1 = vertices[j, 1] - vertices[i, 1]
+            a2 = vertices[j, 2] - vertices[i, 2]
+            b0 = vertices[k, 0] - vertices[i, 0]
+            b1 = vertices[k, 1] - vertices[i, 1]
+            b2 = vertices[k, 2] - vertices[i, 2]
+            c0 = a1 * b2 - a2 * b1
+            c1 = a2 * b0 - a0 * b2
+            c2 = a0 * b1 - a1 * b0
+            out[t] = 0.5 * np.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
+        return out

@@ -9,8 +9,13 @@ winding (made consistent by ``topology``); ``invert`` flips them.
 
 import numpy as np
 
+from .compiled import in_threads
 from .compiled import nb as _nb
 from .tolerances import DIVISION_GUARD
+
+#: Rows (nodes, points) from which :func:`normals_on_segments` splits its work between the
+#: cores.
+SPLIT_FROM = 200_000
 
 
 def vertex_normals(mesh):
@@ -169,19 +174,33 @@ def normals_on_segments(topology, segs, seg, frac, vnormals, invert=False):
     its edge) and then along each segment, which is the same as barycentric
     interpolation of the vertex normals but touches fewer arrays.
     seg: (N,) int64; frac: (N,) float64; vnormals: (n, 3) from :func:`vertex_normals`.
+    Both steps are split between the cores from :data:`SPLIT_FROM` rows (numpy's gathers
+    and arithmetic run without the GIL; each row is computed alone, so the same numbers).
     """
     ev = topology.edge_verts.take(segs.node_edge, axis=0)
-    t = segs.node_t[:, None]
-    # take: row gathers 2-3x faster than [ ] (the same rows; measured once on numpy 1.24,
-    # not in make bench)
-    node_n = vnormals.take(ev[:, 0], axis=0) * (1.0 - t) + vnormals.take(ev[:, 1], axis=0) * t
-    na = node_n.take(segs.seg_start[seg], axis=0)
-    nb = node_n.take(segs.seg_end[seg], axis=0)
-    na += frac[:, None] * (nb - na)
-    length = np.sqrt(np.einsum("ij,ij->i", na, na))
-    bad = length == 0
-    if np.any(bad):
-        na[bad] = topology.mesh.facet_normals()[segs.seg_tri[seg[bad]]]
-        length[bad] = 1.0
-    na /= length[:, None]
-    return -na if invert else na
+    node_n = np.empty((len(ev), 3))
+
+    def nodes(a, b):
+        t = segs.node_t[a:b, None]
+        # take: row gathers 2-3x faster than [ ] (the same rows; measured once on numpy
+        # 1.24, not in make bench)
+        node_n[a:b] = vnormals.take(ev[a:b, 0], axis=0) * (1.0 - t) + \
+            vnormals.take(ev[a:b, 1], axis=0) * t
+
+    out = np.empty((len(seg), 3))
+
+    def points(a, b):
+        s = seg[a:b]
+        na = node_n.take(segs.seg_start.take(s), axis=0)
+        nb = node_n.take(segs.seg_end.take(s), axis=0)
+        na += frac[a:b, None] * (nb - na)
+        length = np.sqrt(np.einsum("ij,ij->i", na, na))
+        bad = length == 0
+        if np.any(bad):
+            na[bad] = topology.mesh.facet_normals()[segs.seg_tri[s[bad]]]
+            length[bad] = 1.0
+        np.divide(na, length[:, None], out=out[a:b])
+
+    in_threads(nodes, len(ev), SPLIT_FROM)
+    in_threads(points, len(seg), SPLIT_FROM)
+    return np.negative(out, out=out) if invert else out
