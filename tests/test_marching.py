@@ -151,3 +151,46 @@ def test_where_slivers_slow_the_heap_the_rounds_settle_the_same_fixed_point(monk
     assert sweeps > 1000
     reach = ref.max()
     assert np.abs(phi - ref).max() < 1e-7 * reach
+
+
+@pytest.mark.parametrize("source", ["glass.stl", "seal.step"])
+def test_the_compiled_slot_geometry_is_numpys(source, monkeypatch):
+    """The march's corner-slot geometry by the compiled loop (split between the cores) and
+    by counting, against the numpy expressions: the same slot order and vertex runs, the
+    same lengths; the dot products within an ulp (numpy's einsum pairs a row's three terms
+    by its SIMD lanes: equal to the bit on this machine, where the loop pairs them alike)."""
+    if source.endswith(".stl"):
+        mesh = build_topology(read_mesh(os.path.join(SAMPLES, source))).mesh
+    else:
+        mesh = _step_topology(source, 0.01).mesh
+    monkeypatch.setattr(marching, "PARALLEL_FROM", 1)
+    compiled = geodesic._Updater(mesh)
+    monkeypatch.setattr(marching, "available", lambda: False)
+    numpy_made = geodesic._Updater(mesh)
+    for name in ("target", "a", "b", "order", "slot_starts", "sorted_target", "starts",
+                 "vertices"):
+        assert np.array_equal(getattr(compiled, name), getattr(numpy_made, name)), name
+    for name in ("E", "W", "WW", "X", "wa", "wb"):
+        np.testing.assert_array_max_ulp(getattr(compiled, name), getattr(numpy_made, name), 1)
+
+
+@pytest.mark.parametrize("source", ["arc.stl", "seal.step"])
+def test_the_default_on_one_core_places_what_it_places_on_two(source, monkeypatch):
+    """The default call with its side work in threads (the directions found while the
+    marched mesh is made, the candidates side by side, normals beside the report) and on one
+    core, all in turn: the same winner, points and normals to the last bit."""
+    if source.endswith(".stl"):
+        mesh = read_mesh(os.path.join(SAMPLES, source))
+        settings = Settings(pitch=0.5)
+    else:
+        mesh = tessellate_faces(Part.read(os.path.join(SAMPLES, source)).Faces, 0.02).mesh
+        settings = Settings(pitch=0.4)
+    threaded = pattern(mesh, settings)
+    monkeypatch.setattr(os, "cpu_count", lambda: 1)
+    alone = pattern(mesh, settings)
+    assert threaded.info["method"] == alone.info["method"]
+    assert np.array_equal(threaded.direction, alone.direction)
+    assert threaded.count > 100
+    assert np.array_equal(threaded.points, alone.points)
+    assert np.array_equal(threaded.normals, alone.normals)
+    assert threaded.quality["holes"] == alone.quality["holes"]

@@ -205,3 +205,20 @@ def test_compiled_strips_are_the_python_strips(part, monkeypatch):
         np.testing.assert_array_equal(compiled[0].vertices, plain[0].vertices)
         np.testing.assert_array_equal(compiled[1], plain[1])
     assert cut >= 1
+
+
+@pytest.mark.parametrize("tilt", [0.0, 1e-7, 2.5e-6, 1e-3])
+def test_the_quick_bent_check_gives_the_full_checks_answer(tilt):
+    """plane_normal's early answer from a few facets is the answer of the check of every
+    facet: a plane, planes tilted inside and just outside the angle and far outside it."""
+    from freecad_micropattern.engine import subdivision as sd
+
+    m = meshes.saddle(size=10.0, k=0.0, n=40)          # a plane
+    rng = np.random.default_rng(8)
+    m.vertices[:, 2] = tilt * rng.normal(size=len(m.vertices)) * 10.0
+    quick = sd._surely_bent(m, 1e-6)
+    full = bool(sd._bent(m, np.zeros(m.n_triangles, np.int64), 1, 1e-6)[0])
+    assert not quick or full                  # never bent where the full check says flat
+    assert (sd.plane_normal(m) is None) == full
+    if tilt >= 1e-3:
+        assert quick                          # a curved mesh is told at once

@@ -68,10 +68,30 @@ class _Updater:
 
     def __init__(self, mesh):
         t = mesh.triangles
-        c = mesh.corners()
         self.target = np.ascontiguousarray(t.reshape(-1), dtype=np.int64)  # corner k of i: 3i+k
         self.a = np.ascontiguousarray(t[:, [1, 2, 0]].reshape(-1), dtype=np.int64)
         self.b = np.ascontiguousarray(t[:, [2, 0, 1]].reshape(-1), dtype=np.int64)
+        self.n = mesh.n_vertices
+        if marching.available() and len(t):
+            # one compiled pass split between the cores, and the slots counted into their
+            # vertices (0.46 -> 0.08 s at 467 k triangles, measured once, not in make bench)
+            self.E, self.W, self.WW, self.X, self.wa, self.wb = marching.slot_geometry(
+                mesh.vertices, np.ascontiguousarray(t, dtype=np.int64))
+            self.order, self.slot_starts = marching.slots_by_vertex(self.target, self.n)
+        else:
+            self._geometry_numpy(mesh)
+            self.order = np.argsort(self.target, kind="stable")
+            # CSR of the corner slots by vertex: self.order[slot_starts[v]:...[v + 1]]
+            self.slot_starts = np.zeros(self.n + 1, dtype=np.int64)
+            np.cumsum(np.bincount(self.target, minlength=self.n), out=self.slot_starts[1:])
+        self.sorted_target = self.target[self.order]
+        self.starts = np.flatnonzero(np.r_[True, self.sorted_target[1:] != self.sorted_target[:-1]])
+        self.vertices = self.sorted_target[self.starts]
+
+    def _geometry_numpy(self, mesh):
+        """The slots' E, W, WW, X, wa, wb (3m,) by numpy (:func:`.marching.slot_geometry`
+        says what they are)."""
+        c = mesh.corners()
         A = c[:, [1, 2, 0]].reshape(-1, 3)
         B = c[:, [2, 0, 1]].reshape(-1, 3)
         C = c.reshape(-1, 3)
@@ -83,15 +103,6 @@ class _Updater:
         self.X = np.linalg.norm(np.cross(e, w), axis=1)          # |e × w|
         self.wa = np.sqrt(self.WW)                              # |c - a|
         self.wb = np.linalg.norm(C - B, axis=1)                 # |c - b|
-        order = np.argsort(self.target, kind="stable")
-        self.order = order
-        self.sorted_target = self.target[order]
-        self.starts = np.flatnonzero(np.r_[True, self.sorted_target[1:] != self.sorted_target[:-1]])
-        self.vertices = self.sorted_target[self.starts]
-        self.n = mesh.n_vertices
-        # CSR of the corner slots by vertex for the march: self.order[slot_starts[v]:...[v+1]]
-        self.slot_starts = np.zeros(self.n + 1, dtype=np.int64)
-        np.cumsum(np.bincount(self.target, minlength=self.n), out=self.slot_starts[1:])
 
     def candidates(self, phi, sel=None):
         """(k,) candidate distances for the corner slots ``sel`` (all if None)."""

@@ -21,7 +21,36 @@ directory when that is read-only), so only the first run on a machine compiles (
 import numpy as np
 
 from .compiled import available  # noqa: F401  (marching.available(): the march can run)
+from .compiled import in_threads
 from .compiled import nb as _nb
+
+#: Triangles from which :func:`slot_geometry` splits its loop between the cores.
+PARALLEL_FROM = 100_000
+
+
+def slot_geometry(vertices, triangles):
+    """The planar update's geometry of every corner slot (slot 3i + k: corner k of triangle
+    i, the target c, with a and b its triangle's next two corners):
+    ``(E, W, WW, X, wa, wb)``, each (3m,) float64: \|b - a\|², (c - a)·(b - a),
+    \|c - a\|², \|(b - a) × (c - a)\|, \|c - a\|, \|c - b\| (mm², mm², mm², mm², mm, mm).
+
+    The arithmetic of the numpy expressions it stands in for (``geodesic._Updater``), the
+    three-term dot products summed as numpy's einsum sums them here ((x0 + x2) + x1, its
+    two SIMD lanes): the same numbers on this machine's numpy 1.24 and 2.2, within an ulp
+    where einsum pairs them otherwise.  vertices (n, 3) float64, triangles (m, 3) int64.
+    """
+    s = 3 * len(triangles)
+    out = tuple(np.empty(s) for _ in range(6))
+    in_threads(lambda a, b: _slot_geometry(vertices, triangles, *out, a, b), len(triangles),
+               PARALLEL_FROM)
+    return out
+
+
+def slots_by_vertex(target, n):
+    """``(order (3m,), starts (n + 1,))``: the slots ordered by their target vertex (a
+    stable argsort of ``target`` (3m,) int64, by counting) and where each vertex's run of
+    them starts."""
+    return _slots_by_vertex(target, n)
 
 
 
@@ -158,6 +187,48 @@ if _nb is not None:
             cur, nxt = nxt, cur
             ncur = nn
         return rounds, ncur
+
+
+    @_nb.njit(cache=True, nogil=True)
+    def _slot_geometry(vertices, tris, E, W, WW, X, wa, wb, start, stop):
+        """:func:`slot_geometry` of triangles start..stop."""
+        for t in range(start, stop):
+            for k in range(3):
+                i = 3 * t + k
+                ia, ib, ic = tris[t, (k + 1) % 3], tris[t, (k + 2) % 3], tris[t, k]
+                e0 = vertices[ib, 0] - vertices[ia, 0]
+                e1 = vertices[ib, 1] - vertices[ia, 1]
+                e2 = vertices[ib, 2] - vertices[ia, 2]
+                w0 = vertices[ic, 0] - vertices[ia, 0]
+                w1 = vertices[ic, 1] - vertices[ia, 1]
+                w2 = vertices[ic, 2] - vertices[ia, 2]
+                E[i] = (e0 * e0 + e2 * e2) + e1 * e1
+                W[i] = (w0 * e0 + w2 * e2) + w1 * e1
+                WW[i] = (w0 * w0 + w2 * w2) + w1 * w1
+                c0 = e1 * w2 - e2 * w1
+                c1 = e2 * w0 - e0 * w2
+                c2 = e0 * w1 - e1 * w0
+                X[i] = np.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
+                wa[i] = np.sqrt(WW[i])
+                v0 = vertices[ic, 0] - vertices[ib, 0]
+                v1 = vertices[ic, 1] - vertices[ib, 1]
+                v2 = vertices[ic, 2] - vertices[ib, 2]
+                wb[i] = np.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+
+    @_nb.njit(cache=True, nogil=True)
+    def _slots_by_vertex(target, n):
+        starts = np.zeros(n + 1, np.int64)
+        for v in target:
+            starts[v + 1] += 1
+        for v in range(n):
+            starts[v + 1] += starts[v]
+        fill = starts[:n].copy()
+        order = np.empty(len(target), np.int64)
+        for i in range(len(target)):
+            v = target[i]
+            order[fill[v]] = i
+            fill[v] += 1
+        return order, starts
 
 
 #: A vertex is handed out at most this many times by the heap ...  Around CAD slivers (a

@@ -441,7 +441,16 @@ def _choose(topology, settings, area, layout_q, cache, tell):
     mesh is made first, once."""
     from . import quality as quality_mod
 
-    tried = _tried(topology, settings)
+    parallel = (os.cpu_count() or 1) > 1
+    if parallel:
+        # the directions (the area's principal axes) found while the mesh the geodesic
+        # rows are marched on is made, which does not depend on them unless it is a plane
+        with ThreadPoolExecutor(max_workers=1) as pool:
+            future = pool.submit(_tried, topology, settings)
+            _unflat_first(topology, settings, cache)
+            tried = future.result()
+    else:
+        tried = _tried(topology, settings)
     if len(tried) <= 1:
         return (0.0, tried[0][0], tried[0][1], None, None), []
     d_eval = evaluation_pitch(area, settings.pitch)
@@ -459,7 +468,7 @@ def _choose(topology, settings, area, layout_q, cache, tell):
         tell(0.7 * len(done) / len(tried))
         return samples, measured
 
-    workers = min(len(tried), CANDIDATE_THREADS) if (os.cpu_count() or 1) > 1 else 1
+    workers = min(len(tried), CANDIDATE_THREADS) if parallel else 1
     tell(0.0)
     if workers > 1:
         _shared_first(topology, settings, tried, cache)
@@ -526,6 +535,18 @@ def _shared_first(topology, settings, tried, cache):
             surface_rows.prepare_march(topology, u, settings.seed,
                                        refine_length(topology, settings), cache)
             return
+
+
+def _unflat_first(topology, settings, cache):
+    """:func:`_shared_first` before the directions are known, where they do not matter:
+    the default method may try geodesic rows, the direction is not fixed (no candidates
+    to find then) and the mesh is not one plane (whose flat rows skip the march)."""
+    from . import surface_rows
+
+    may_march = settings.method in ("auto", "geodesic") and settings.direction_vector() is None
+    if may_march and surface_rows._plane(topology) is None:
+        surface_rows.prepare_march(topology, np.array([1.0, 0.0, 0.0]), settings.seed,
+                                   refine_length(topology, settings), cache)
 
 
 def _normals(topology, samples, settings, mode):
