@@ -31,8 +31,8 @@ PARALLEL_FROM = 100_000
 def slot_geometry(vertices, triangles):
     """The planar update's geometry of every corner slot (slot 3i + k: corner k of triangle
     i, the target c, with a and b its triangle's next two corners):
-    ``(E, W, WW, X, wa, wb)``, each (3m,) float64: \|b - a\|², (c - a)·(b - a),
-    \|c - a\|², \|(b - a) × (c - a)\|, \|c - a\|, \|c - b\| (mm², mm², mm², mm², mm, mm).
+    ``(E, W, WW, X, wa, wb)``, each (3m,) float64: |b - a|², (c - a)·(b - a), |c - a|²,
+    |(b - a) × (c - a)|, |c - a|, |c - b| (mm², mm², mm², mm², mm, mm).
 
     The arithmetic of the numpy expressions it stands in for (``geodesic._Updater``), the
     three-term dot products summed as numpy's einsum sums them here ((x0 + x2) + x1, its
