@@ -2,11 +2,13 @@
 rows meet (engine/ridges.py), on FreeCAD's own tessellation of real parts."""
 
 import math
+import os
 
 import numpy as np
 import pytest
 
 from cad_support import Part  # noqa: F401  (FreeCAD first)
+from cli_support import SAMPLES
 from freecad_micropattern.cad import pattern_faces
 from freecad_micropattern.engine import Settings, creases, quality
 from freecad_micropattern.engine.ridges import crowded_pairs, keep_mask
@@ -193,3 +195,32 @@ def test_a_hole_cut_into_a_pattern_is_filled_and_nothing_else_moves():
         assert j >= 0 and filled.row[i] == filled.row[j] and filled.chain[i] == filled.chain[j]
     again = quality.measure(filled.points, d, topo, tri=filled.tri)
     assert again["holes"] < holed["holes"] / 3 and again["crowded"] == 0.0
+
+
+@pytest.mark.parametrize("part", ["box", "glass", "filleted top"])
+def test_the_compiled_smoothness_check_keeps_the_creases(part, box, monkeypatch):
+    """The compiled check that no edge is sharp (a smooth mesh answered at once) leaves the
+    creases as numpy finds them: none on the glass' freeform face or a tangent fillet, the
+    same regions and pieces on a box."""
+    from freecad_micropattern.cad.tessellate import tessellate_faces
+    from freecad_micropattern.engine import build_topology
+
+    if creases._nb is None:
+        pytest.skip("numba is not installed")
+    if part == "box":
+        faces = [f for _, f in _box_faces(box)]
+    elif part == "glass":
+        faces = Part.read(os.path.join(SAMPLES, "glass.step")).Faces
+    else:
+        block = Part.makeBox(40, 30, 10)
+        top = [e for e in block.Edges if abs(e.BoundBox.ZMin - 10) < 1e-6
+               and abs(e.BoundBox.ZMax - 10) < 1e-6]
+        faces = [f for f in block.makeFillet(3.0, top[:1]).Faces if f.CenterOfMass.z > 8.5]
+    topo = build_topology(tessellate_faces(faces, 0.05).mesh)
+    quick = creases._find(topo, 0.5, creases.CREASE_DEG)
+    monkeypatch.setattr(creases, "_nb", None)
+    plain = creases._find(topo, 0.5, creases.CREASE_DEG)
+    assert (quick is None) == (plain is None) == (part != "box")
+    if part == "box":
+        for name in ("region", "a", "b", "sides"):
+            assert np.array_equal(getattr(quick, name), getattr(plain, name))

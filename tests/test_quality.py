@@ -363,15 +363,17 @@ def test_distance_to_segments_is_exact_far_from_a_finely_divided_boundary(monkey
 
 
 def test_sample_surface_the_same_with_numba_or_without(monkeypatch):
-    """The compiled placement of the samples against the numpy expressions it stands in for, on
-    the bundled STL (a real tessellation: triangles with 0 to hundreds of samples)."""
+    """The compiled placement of the samples (by shares in threads, or in one) against the
+    numpy expressions it stands in for, on the bundled STL (a real tessellation: triangles
+    with 0 to hundreds of samples)."""
     from freecad_micropattern.engine import read_mesh, surface_sampling
 
     if surface_sampling._nb is None:
         pytest.skip("numba is not installed")
     mesh = read_mesh(os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
                                   "resources", "samples", "glass.stl"))
-    for spacing, seed in ((0.05, 0), (0.4, 3), (3.0, 9)):
+    for (spacing, seed), share_from in zip(((0.05, 0), (0.4, 3), (3.0, 9)), (1, 10 ** 9, 1)):
+        monkeypatch.setattr(surface_sampling, "PARALLEL_FROM", share_from)  # threads or not
         compiled = sample_surface(mesh, spacing, max_samples=3_000_000, seed=seed)
         with monkeypatch.context() as m:
             m.setattr(surface_sampling, "_nb", None)

@@ -257,8 +257,9 @@ def test_compiled_vertex_normals_are_numpys(case):
 
 @pytest.mark.parametrize("scale", [1e-6, 1.0, 1e6])
 def test_compiled_triangle_areas_are_numpys(scale):
-    """Triangle areas by the compiled loop equal numpy's cross-product areas to the last
-    bit, at micron and kilometre scale, far from the origin, with repeated corners."""
+    """Triangle areas and facet normals by the compiled loops equal numpy's cross-product
+    ones to the last bit, at micron and kilometre scale, far from the origin, with repeated
+    corners and zero-area triangles."""
     from freecad_micropattern.engine import compiled
 
     if not compiled.available():
@@ -266,10 +267,13 @@ def test_compiled_triangle_areas_are_numpys(scale):
     rng = np.random.default_rng(4)
     mesh = TriMesh(rng.normal(size=(200, 3)) * scale + 1e3 * scale,
                    rng.integers(0, 200, size=(3000, 3)))
+    mesh.vertices[:5] = mesh.vertices[5]                 # zero-area triangles among them
     assert np.array_equal(mesh.triangle_areas(), mesh._areas_numpy())
+    assert np.array_equal(mesh.facet_normals(), mesh._facet_normals_numpy())
     glass = TriMesh(*unique_rows(meshes.glass(120, 90).corners().reshape(-1, 3)))
     glass.triangles = glass.triangles.reshape(-1, 3)
     assert np.array_equal(glass.triangle_areas(), glass._areas_numpy())
+    assert np.array_equal(glass.facet_normals(), glass._facet_normals_numpy())
 
 
 @pytest.mark.parametrize("invert", [False, True])

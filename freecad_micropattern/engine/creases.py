@@ -20,9 +20,14 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
+from .compiled import nb as _nb
+
 #: Two triangles meet at a crease when their normals differ by more than this (degrees).  A
 #: CAD tessellation's facets on one smooth face differ by its angular deflection (~6°).
 CREASE_DEG = 20.0
+#: The compiled check that no edge is sharp counts edges within this of the limit's cosine as
+#: possibly sharp (it sums in another order than numpy's einsum; numpy then decides).
+NEAR_SHARP = 1e-9
 #: Neighbours examined around a point whose nearest neighbour lies across a crease.
 NEIGHBOURS = 16
 #: Crease pieces examined for one pair of points.
@@ -64,8 +69,11 @@ def _find(topology, pitch, angle_deg):
     if len(e) == 0:
         return None
     n = mesh.facet_normals()
+    limit = math.cos(math.radians(angle_deg))
+    if _nb is not None and not _any_near_sharp(n, t0, t1, e, limit + NEAR_SHARP):
+        return None                         # a smooth surface (most curved faces) at once
     cos = np.einsum("ij,ij->i", n[t0[e]], n[t1[e]])
-    sharp = cos < math.cos(math.radians(angle_deg))
+    sharp = cos < limit
     if mesh.face_ids is not None:
         sharp &= mesh.face_ids[t0[e]] != mesh.face_ids[t1[e]]
     if not sharp.any():
@@ -193,3 +201,16 @@ def nearest(creases, queries, q_region, points, p_region, tree, dist, idx, upper
         np.minimum.at(best, r, along)
     out[redo] = np.where(best <= upper, best, np.inf)
     return out
+
+
+if _nb is not None:
+    @_nb.njit(cache=True, nogil=True)
+    def _any_near_sharp(n, t0, t1, edges, limit):
+        """True when some edge of ``edges`` has triangles t0, t1 whose unit normals ``n``
+        (m, 3) have a cosine below ``limit``: one pass, no gathered copies (0.05 s -> 0.01 s
+        for the 700 k edges of 467 k triangles, measured once)."""
+        for e in edges:
+            a, b = t0[e], t1[e]
+            if n[a, 0] * n[b, 0] + n[a, 1] * n[b, 1] + n[a, 2] * n[b, 2] < limit:
+                return True
+        return False

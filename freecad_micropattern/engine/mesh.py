@@ -78,7 +78,24 @@ class TriMesh:
         return self.vertices[self.triangles]
 
     def facet_normals(self):
-        """(m, 3) float64 unit normals by the winding (zero for degenerate triangles)."""
+        """(m, 3) float64 unit normals by the winding (zero for degenerate triangles; read-only,
+        computed once: :meth:`memo`)."""
+        def make():
+            if self._indices_valid():
+                # the same numbers by one compiled loop (0.13 -> 0.01 s at 467 k triangles,
+                # measured once, not in make bench)
+                return _facet_normals(self.vertices, self.triangles)
+            return self._facet_normals_numpy()
+        return self.memo("facet normals", make)
+
+    def _indices_valid(self):
+        """True when the compiled loops can read the triangles' corners: numba is there and
+        every index is a vertex (else numpy's indexing raises the error)."""
+        return _nb is not None and len(self.triangles) > 0 and \
+            int(self.triangles.min()) >= 0 and int(self.triangles.max()) < len(self.vertices)
+
+    def _facet_normals_numpy(self):
+        """:meth:`facet_normals` by numpy alone."""
         c = self.corners()
         n = np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0])
         length = np.linalg.norm(n, axis=1)
@@ -90,9 +107,7 @@ class TriMesh:
     def triangle_areas(self):
         """(m,) float64 triangle areas, mm² (read-only, computed once: :meth:`memo`)."""
         def make():
-            if _nb is not None and len(self.triangles) and \
-                    int(self.triangles.min()) >= 0 and \
-                    int(self.triangles.max()) < len(self.vertices):
+            if self._indices_valid():
                 # the same numbers by one compiled loop (0.08 -> 0.01 s at 467 k triangles,
                 # measured once, not in make bench)
                 return _areas(self.vertices, self.triangles)
@@ -134,4 +149,26 @@ if _nb is not None:
             c1 = a2 * b0 - a0 * b2
             c2 = a0 * b1 - a1 * b0
             out[t] = 0.5 * np.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
+        return out
+
+    @_nb.njit(cache=True, nogil=True)
+    def _facet_normals(vertices, triangles):
+        """(m, 3) unit facet normals: :meth:`TriMesh._facet_normals_numpy`'s arithmetic,
+        operation for operation (zero where the length is not positive, NaN included)."""
+        m = triangles.shape[0]
+        out = np.zeros((m, 3))
+        for t in range(m):
+            i, j, k = triangles[t, 0], triangles[t, 1], triangles[t, 2]
+            a0 = vertices[j, 0] - vertices[i, 0]
+            a1 = vertices[j, 1] - vertices[i, 1]
+            a2 = vertices[j, 2] - vertices[i, 2]
+            b0 = vertices[k, 0] - vertices[i, 0]
+            b1 = vertices[k, 1] - vertices[i, 1]
+            b2 = vertices[k, 2] - vertices[i, 2]
+            c0 = a1 * b2 - a2 * b1
+            c1 = a2 * b0 - a0 * b2
+            c2 = a0 * b1 - a1 * b0
+            length = np.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
+            if length > 0:
+                out[t, 0], out[t, 1], out[t, 2] = c0 / length, c1 / length, c2 / length
         return out

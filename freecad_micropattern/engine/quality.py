@@ -14,6 +14,7 @@ over chunks and over a few rounds of widening a k-d tree query.
 """
 
 import math
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -365,6 +366,11 @@ def measure_detailed(points, pitch, topology, layout="square", exact=None, seed=
     out = {"points": int(n), "pitch_mm": d, "area_mm2": area, "layout": layout,
            "expected_points": area / cell, "coverage": n * cell / area if area > 0 else 0.0}
 
+    # the surface samples made in a thread while the points are searched (they do not
+    # depend on each other; the compiled searches and numpy run without the GIL)
+    pool = ThreadPoolExecutor(max_workers=1)
+    hole_made = pool.submit(_hole_samples, d, topology, area, seed, hole_samples)
+    pool.shutdown(wait=False)               # the thread ends with its one task
     grid = grid_search.grid_for(points, GRID_CELL * d) if n else None     # None: no numba
     tree = None if n == 0 else LazyTree(points) if grid is not None else point_tree(points)
     found = creases.find(topology, d) if tri is not None and n else None
@@ -387,7 +393,8 @@ def measure_detailed(points, pitch, topology, layout="square", exact=None, seed=
     out["crowded"] = _stat(nn, lambda v: np.mean(v < CROWDED_BELOW * d))
     out["duplicates"] = 0 if nn is None else int(np.count_nonzero(nn < DUPLICATE_DISTANCE))
 
-    figures, detail = _holes(tree, d, topology, area, seed, hole_samples, found, points, tri, grid)
+    figures, detail = _holes(tree, d, topology, area, hole_made.result(), found, points, tri,
+                             grid)
     out.update(figures)
     detail.nn, detail.near = nn, near
 
@@ -402,13 +409,10 @@ def measure_detailed(points, pitch, topology, layout="square", exact=None, seed=
     return out, detail
 
 
-def _holes(tree, d, topology, area, seed, hole_samples, found=None, points=None, tri=None,
-           grid=None):
-    """(the holes figures and sample counts (see :func:`measure_detailed`), a
-    :class:`QualityDetail` without nn); tree: of the points or None; found: the
-    :class:`~.creases.Creases` to measure across along the surface (the points and their
-    triangles ``tri`` given with it), or None; grid: a :class:`~.grid_search.Grid` of the
-    points, or None."""
+def _hole_samples(d, topology, area, seed, hole_samples):
+    """The holes figure's surface samples, which do not depend on the points: ``(samples
+    (s, 3) mm, their triangles (s,), interior (s,) bool: farther than HOLE_MARGIN · d from
+    the boundary, spacing mm)``."""
     if hole_samples is None:
         target = hole_sample_target(area, d)
     else:
@@ -419,6 +423,16 @@ def _holes(tree, d, topology, area, seed, hole_samples, found=None, points=None,
     margin = HOLE_MARGIN * d
     interior = distance_to_boundary(samples, topology, resolution=boundary_resolution(topology, d),
                                     max_distance=margin) > margin
+    return samples, sample_tri, interior, spacing
+
+
+def _holes(tree, d, topology, area, made, found=None, points=None, tri=None, grid=None):
+    """(the holes figures and sample counts (see :func:`measure_detailed`), a
+    :class:`QualityDetail` without nn); tree: of the points or None; made: what
+    :func:`_hole_samples` returned; found: the :class:`~.creases.Creases` to measure across
+    along the surface (the points and their triangles ``tri`` given with it), or None; grid:
+    a :class:`~.grid_search.Grid` of the points, or None."""
+    samples, sample_tri, interior, spacing = made
     inner = samples[interior]
     if tree is None:
         hole = np.ones(len(inner), dtype=bool)

@@ -10,8 +10,12 @@ glass' 1.4 M samples at 0.5 mm, measured once, not in make bench).
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .errors import SettingsError
+from .compiled import in_threads
 from .compiled import nb as _nb
+from .errors import SettingsError
+
+#: Triangles from which the samples are placed by shares in threads.
+PARALLEL_FROM = 100_000
 
 
 def _allocate(expected, rng):
@@ -64,8 +68,14 @@ def sample_surface(mesh, spacing, max_samples=None, seed=0):
     if _nb is not None:
         samples = np.empty((len(u_strat) + len(u_rest), 3))
         tri = np.empty(len(samples), dtype=np.int64)
-        _place(visit.astype(np.int64), counts, k, mesh.vertices,
-               np.asarray(mesh.triangles, np.int64), u_strat, u_rest, samples, tri)
+        # each triangle's samples have their places (the stratified ones first, then the
+        # rest), so shares of the triangles are placed in threads, the same numbers
+        strat_at = np.cumsum(k * k) - k * k
+        rest_at = np.cumsum(counts - k * k) - (counts - k * k) + n_strat
+        args = (visit.astype(np.int64), counts, k, mesh.vertices,
+                np.asarray(mesh.triangles, np.int64), u_strat, u_rest, samples, tri, strat_at,
+                rest_at)
+        in_threads(lambda a, b: _place(*args, a, b), len(counts), PARALLEL_FROM)
         return samples, tri
     v = mesh.vertices.take(mesh.triangles, axis=0)
     origin, edge1, edge2 = v[:, 0], v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]
@@ -127,21 +137,23 @@ if _nb is not None:
             e2[c] = vertices[triangles[t, 2], c] - o[c]
 
     @_nb.njit(cache=True, nogil=True)
-    def _place(visit, counts, k, vertices, triangles, u_strat, u_rest, out, tri):
-        """The samples of :func:`_place_numpy` in one compiled pass (the same arithmetic in
-        the same order, the corner and edge vectors made where they are needed, so the same
-        numbers), written into ``out`` (s, 3) and ``tri`` (s,)."""
+    def _place(visit, counts, k, vertices, triangles, u_strat, u_rest, out, tri, strat_at,
+               rest_at, start, stop):
+        """The samples of :func:`_place_numpy` of the triangles ``visit[start:stop]`` (the
+        same arithmetic in the same order, the corner and edge vectors made where they are
+        needed, so the same numbers), written into ``out`` (s, 3) and ``tri`` (s,): the
+        stratified ones from ``strat_at[v]``, the rest from ``rest_at[v]``."""
         o = np.empty(3)
         e1 = np.empty(3)
         e2 = np.empty(3)
-        pos = 0
-        for v in range(len(counts)):
+        for v in range(start, stop):
             t = visit[v]
             kv = k[v]
             if kv == 0:
                 continue
             _corner_edges(vertices, triangles, t, o, e1, e2)
             kk = float(kv)
+            pos = strat_at[v]
             for j in range(kv * kv):
                 r = int(np.floor(np.sqrt(float(j))))
                 if r * r > j:
@@ -164,15 +176,16 @@ if _nb is not None:
                     out[pos, c] = o[c] + e1[c] * s + e2[c] * w
                 tri[pos] = t
                 pos += 1
-        rest = 0
-        for v in range(len(counts)):
+        n_strat = len(u_strat)
+        for v in range(start, stop):
             t = visit[v]
             if counts[v] == k[v] * k[v]:
                 continue
             _corner_edges(vertices, triangles, t, o, e1, e2)
+            pos = rest_at[v]
             for _ in range(counts[v] - k[v] * k[v]):
-                x = u_rest[rest, 0]
-                y = u_rest[rest, 1]
+                x = u_rest[pos - n_strat, 0]
+                y = u_rest[pos - n_strat, 1]
                 if x + y > 1.0:
                     x = 1.0 - x
                     y = 1.0 - y
@@ -180,4 +193,3 @@ if _nb is not None:
                     out[pos, c] = o[c] + e1[c] * x + e2[c] * y
                 tri[pos] = t
                 pos += 1
-                rest += 1
