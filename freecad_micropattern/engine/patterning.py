@@ -378,27 +378,25 @@ def _vertex_normals_ahead(topology, mode):
 
 def _normals_and_report(topology, samples, settings, mode, report, layout_q, timings):
     """(normals (N, 3), quality figures or None, QualityDetail or None) of the final samples;
-    with ``report`` the quality report is made while the normals are computed in a thread
-    beside it (independent; numpy runs without the GIL).  timings gets "normals" and
-    "quality" (s)."""
+    the normals, then with ``report`` the quality report (one after the other: each splits
+    its work between the cores already, and the normals in a thread beside the report only
+    shared them; 467 k triangles: 1.5-1.8 s with the thread, 1.47-1.66 s without, measured
+    in one session, not in make bench).  timings gets "normals" and "quality" (s)."""
     def timed_normals():
         t = time.perf_counter()
         out = _normals(topology, samples, settings, mode)
         timings["normals"] = time.perf_counter() - t
         return out
 
-    t = time.perf_counter()
+    normals = timed_normals()
     if not report:
-        normals = timed_normals()
         timings["quality"] = 0.0
         return normals, None, None
     from . import quality as quality_mod
 
-    with ThreadPoolExecutor(max_workers=1) as pool:
-        normals = pool.submit(timed_normals)
-        q, detail = quality_mod.measure_detailed(samples.points, settings.pitch, topology,
-                                                 layout=layout_q, tri=samples.tri)
-        normals = normals.result()
+    t = time.perf_counter()
+    q, detail = quality_mod.measure_detailed(samples.points, settings.pitch, topology,
+                                             layout=layout_q, tri=samples.tri)
     timings["quality"] = time.perf_counter() - t
     return normals, q, detail
 
