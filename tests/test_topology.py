@@ -291,3 +291,24 @@ def test_segment_normals_split_between_cores_are_the_same(monkeypatch, invert):
     monkeypatch.setattr(normals, "SPLIT_FROM", 1)
     split = normals.normals_on_segments(topo, s.segs, s.seg, s.frac, vn, invert)
     assert len(whole) > 1000 and np.array_equal(whole, split)
+
+
+@pytest.mark.parametrize("numba_too", [True, False])
+def test_welded_vertices_come_in_the_order_the_triangles_use_them(numba_too, monkeypatch):
+    """The weld sorts vertices by coordinates; the topology renumbers them by first use in
+    the triangles (memory locality), with numba or without: the same numbering, and every
+    input vertex still maps onto its welded place."""
+    from freecad_micropattern.engine import topology as topo_mod
+    from freecad_micropattern.engine.readers import read_mesh
+
+    if not numba_too:
+        monkeypatch.setattr(topo_mod, "_nb", None)
+    elif topo_mod._nb is None:
+        pytest.skip("numba is not installed")
+    raw = read_mesh(os.path.join(SAMPLES, "glass.stl"))      # every vertex repeated
+    topo = build_topology(raw)
+    flat = topo.mesh.triangles.reshape(-1)
+    _, first = np.unique(flat, return_index=True)
+    assert np.array_equal(np.argsort(first, kind="stable"), np.arange(topo.mesh.n_vertices))
+    np.testing.assert_allclose(topo.mesh.vertices[topo.vertex_map], raw.vertices, atol=1e-9)
+    assert topo.report["vertices"] == topo.mesh.n_vertices < raw.n_vertices

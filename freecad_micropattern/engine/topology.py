@@ -13,6 +13,7 @@ import numpy as np
 from scipy import sparse
 from scipy.sparse import csgraph
 
+from .compiled import nb as _nb
 from .edge_table import checked_edge_table
 from .edge_table import run_starts as _run_starts
 from .errors import TopologyError
@@ -323,7 +324,7 @@ def build_topology(mesh: TriMesh, weld_tolerance: Optional[float] = None) -> "To
     if len(tris) == 0:
         raise TopologyError("%s: every triangle is degenerate" % (mesh.source or "mesh"))
     # compacted first (a duplicate's twin keeps its vertices: the numbering stays)
-    tris, unique, vertex_map = _compact(tris, unique, vertex_map)
+    tris, unique, vertex_map = _in_first_use_order(*_compact(tris, unique, vertex_map))
     table = checked_edge_table(tris)
     # Duplicate triangles (same three vertices) would make non-manifold edges.
     n_dup = 0
@@ -373,6 +374,41 @@ def _compact(tris, unique, vertex_map):
     known = (vertex_map >= 0) & (vertex_map < len(remap))
     vertex_map = np.where(known, remap[np.where(known, vertex_map, 0)], -1)
     return tris_c.reshape(-1, 3).astype(np.int64), unique[used], vertex_map
+
+
+def _in_first_use_order(tris, unique, vertex_map):
+    """The welded vertices renumbered in the order the triangles first use them: the weld
+    numbers them by their coordinates (sorted by x), which scatters a triangle's corners and
+    a march front's vertices over the whole array; in the triangles' order they stay near
+    each other, and every later pass reads them from cache (467 k triangles: the default
+    call 3.6 -> 3.1 s, slicing-chain 0.64 -> 0.57 s, measured once, not in make bench).
+    The same mesh: ``(tris (m, 3), unique (u, 3), vertex_map (n_input,))`` renumbered; every
+    vertex is used (after :func:`_compact`)."""
+    flat = tris.reshape(-1)
+    if _nb is not None:
+        new = _first_use(flat, len(unique))
+    else:
+        first = np.full(len(unique), len(flat), dtype=np.int64)
+        np.minimum.at(first, flat, np.arange(len(flat), dtype=np.int64))
+        new = np.empty(len(unique), dtype=np.int64)
+        new[np.argsort(first, kind="stable")] = np.arange(len(unique), dtype=np.int64)
+    old = np.empty(len(unique), dtype=np.int64)
+    old[new] = np.arange(len(unique), dtype=np.int64)
+    vertex_map = np.where(vertex_map >= 0, new[np.maximum(vertex_map, 0)], -1)
+    return new[tris], unique[old], vertex_map
+
+
+if _nb is not None:
+    @_nb.njit(cache=True, nogil=True)
+    def _first_use(flat, n):
+        """(n,) int64: each vertex's rank among the vertices by first use in ``flat``."""
+        new = np.full(n, -1, np.int64)
+        rank = 0
+        for v in flat:
+            if new[v] < 0:
+                new[v] = rank
+                rank += 1
+        return new
 
 
 def _may_have_duplicates(tris, table):
