@@ -332,7 +332,7 @@ def pattern(mesh: Union[TriMesh, Topology], settings: Settings, quality: bool = 
     normals_ahead = _vertex_normals_ahead(topology, mode)
     layout_q = layouts.coverage_layout(settings.layout_used)
     cache = {}
-    best, candidates = _choose(topology, settings, area, layout_q, cache, tell)
+    best, candidates = _choose(topology, settings, area, layout_q, cache, tell, quality)
     _, method_used, direction, samples, measured = best
     q, detail = measured if measured is not None else (None, None)
     tell(0.7)
@@ -345,7 +345,7 @@ def pattern(mesh: Union[TriMesh, Topology], settings: Settings, quality: bool = 
         normals_ahead.result()              # kept on the topology
     report = quality and q is None          # else made with the candidate, or not asked for
     normals, q_made, detail_made = _normals_and_report(topology, samples, settings, mode,
-                                                       report, layout_q, timings)
+                                                       report, layout_q, timings, cache)
     if report:
         q, detail = q_made, detail_made
     face_ids = topology.mesh.face_ids[samples.tri] if topology.mesh.face_ids is not None else None
@@ -376,7 +376,8 @@ def _vertex_normals_ahead(topology, mode):
     return future
 
 
-def _normals_and_report(topology, samples, settings, mode, report, layout_q, timings):
+def _normals_and_report(topology, samples, settings, mode, report, layout_q, timings,
+                        cache=None):
     """(normals (N, 3), quality figures or None, QualityDetail or None) of the final samples;
     the normals, then with ``report`` the quality report (one after the other: each splits
     its work between the cores already, and the normals in a thread beside the report only
@@ -396,7 +397,7 @@ def _normals_and_report(topology, samples, settings, mode, report, layout_q, tim
 
     t = time.perf_counter()
     q, detail = quality_mod.measure_detailed(samples.points, settings.pitch, topology,
-                                             layout=layout_q, tri=samples.tri)
+                                             layout=layout_q, tri=samples.tri, cache=cache)
     timings["quality"] = time.perf_counter() - t
     return normals, q, detail
 
@@ -429,7 +430,7 @@ def _tried(topology, settings):
             and not seen.add((t[0], None if t[1] is None else tuple(t[1])))]
 
 
-def _choose(topology, settings, area, layout_q, cache, tell):
+def _choose(topology, settings, area, layout_q, cache, tell, report=True):
     """(best, candidates): the best (score, method, direction, samples, (quality, detail)) and the
     report of every candidate tried (samples/quality None unless made at the real pitch).
 
@@ -445,7 +446,8 @@ def _choose(topology, settings, area, layout_q, cache, tell):
         # rows are marched on is made, which does not depend on them unless it is a plane
         with ThreadPoolExecutor(max_workers=1) as pool:
             future = pool.submit(_tried, topology, settings)
-            _unflat_first(topology, settings, cache)
+            if _unflat_first(topology, settings, cache):
+                _samples_first(topology, settings, area, report, cache)
             tried = future.result()
     else:
         tried = _tried(topology, settings)
@@ -460,8 +462,7 @@ def _choose(topology, settings, area, layout_q, cache, tell):
         # ranking candidates needs fewer samples than the report (at most 100 000)
         measured = quality_mod.measure_detailed(
             samples.points, d_eval, topology, layout=layout_q,
-            hole_samples=min(100_000, quality_mod.hole_sample_target(area, d_eval)),
-            tri=samples.tri)
+            hole_samples=_ranking_samples(area, d_eval), tri=samples.tri, cache=cache)
         done.append(candidate)
         tell(0.7 * len(done) / len(tried))
         return samples, measured
@@ -542,9 +543,39 @@ def _unflat_first(topology, settings, cache):
     from . import surface_rows
 
     may_march = settings.method in ("auto", "geodesic") and settings.direction_vector() is None
-    if may_march and surface_rows._plane(topology) is None:
-        surface_rows.prepare_march(topology, np.array([1.0, 0.0, 0.0]), settings.seed,
-                                   refine_length(topology, settings), cache)
+    if not may_march or surface_rows._plane(topology) is not None:
+        return False
+    surface_rows.prepare_march(topology, np.array([1.0, 0.0, 0.0]), settings.seed,
+                               refine_length(topology, settings), cache)
+    return True
+
+
+def _ranking_samples(area, d_eval):
+    """Surface samples of the quality report that ranks the candidates (at most 100 000:
+    fewer than the report's own)."""
+    from . import quality as quality_mod
+
+    return min(100_000, quality_mod.hole_sample_target(area, d_eval))
+
+
+def _samples_first(topology, settings, area, report, cache):
+    """Make, in ``cache``, the surface samples the geodesic candidates and the result will
+    read, which depend on neither the direction nor the points: the ranking report's and the
+    hole filling's at the evaluation pitch and, when the result is made at its own pitch,
+    the filling's and (``report``) the report's there (made while the directions are found;
+    the candidates then share them instead of making them once each)."""
+    from . import quality as quality_mod, ridges, surface_rows
+
+    d_eval = evaluation_pitch(area, settings.pitch)
+    fine = surface_rows.shared_copy(topology, np.array([1.0, 0.0, 0.0]), settings.seed,
+                                    refine_length(topology, settings), cache)
+    rows_on = fine[0] if fine is not None else topology
+    quality_mod.hole_samples_of(d_eval, topology, 0, _ranking_samples(area, d_eval), cache)
+    ridges.fill_samples(rows_on, d_eval, cache=cache)
+    if d_eval != settings.pitch:
+        ridges.fill_samples(rows_on, settings.pitch, cache=cache)
+        if report:
+            quality_mod.hole_samples_of(settings.pitch, topology, cache=cache)
 
 
 def _normals(topology, samples, settings, mode):

@@ -328,7 +328,7 @@ def measure(points, pitch, topology, layout="square", exact=None, seed=0, hole_s
 
 
 def measure_detailed(points, pitch, topology, layout="square", exact=None, seed=0,
-                     hole_samples=None, tri=None):
+                     hole_samples=None, tri=None, cache=None):
     """(figures, :class:`QualityDetail`): the uniformity figures of a pattern (a
     JSON-serialisable dict) and what they were computed from.
 
@@ -340,7 +340,8 @@ def measure_detailed(points, pitch, topology, layout="square", exact=None, seed=
     None chooses about 30 per point, kept between 20 000 and 2 000 000.  tri: optional
     (N,) int64, the triangle of ``topology.mesh`` each point lies on; given, distances
     between points (and from hole samples to points) on either side of a sharp edge are
-    measured along the surface (:mod:`.creases`), else in space.
+    measured along the surface (:mod:`.creases`), else in space.  cache: a dict for one
+    run, or None: the surface samples are kept there (:func:`hole_samples_of`).
 
     Keys: points, pitch_mm, area_mm2, layout, expected_points, coverage;
     nn_min, nn_p5, nn_median, nn_mean, nn_p95, nn_max (mm) and the same with
@@ -367,10 +368,13 @@ def measure_detailed(points, pitch, topology, layout="square", exact=None, seed=
            "expected_points": area / cell, "coverage": n * cell / area if area > 0 else 0.0}
 
     # the surface samples made in a thread while the points are searched (they do not
-    # depend on each other; the compiled searches and numpy run without the GIL)
-    pool = ThreadPoolExecutor(max_workers=1)
-    hole_made = pool.submit(_hole_samples, d, topology, area, seed, hole_samples)
-    pool.shutdown(wait=False)               # the thread ends with its one task
+    # depend on each other; the compiled searches and numpy run without the GIL), unless
+    # the run made them already
+    made = _kept_samples(cache, d, topology, seed, hole_samples)
+    if made is None:
+        pool = ThreadPoolExecutor(max_workers=1)
+        hole_made = pool.submit(hole_samples_of, d, topology, seed, hole_samples, cache)
+        pool.shutdown(wait=False)               # the thread ends with its one task
     grid = grid_search.grid_for(points, GRID_CELL * d) if n else None     # None: no numba
     tree = None if n == 0 else LazyTree(points) if grid is not None else point_tree(points)
     found = creases.find(topology, d) if tri is not None and n else None
@@ -393,8 +397,8 @@ def measure_detailed(points, pitch, topology, layout="square", exact=None, seed=
     out["crowded"] = _stat(nn, lambda v: np.mean(v < CROWDED_BELOW * d))
     out["duplicates"] = 0 if nn is None else int(np.count_nonzero(nn < DUPLICATE_DISTANCE))
 
-    figures, detail = _holes(tree, d, topology, area, hole_made.result(), found, points, tri,
-                             grid)
+    figures, detail = _holes(tree, d, topology, area, made or hole_made.result(), found,
+                             points, tri, grid)
     out.update(figures)
     detail.nn, detail.near = nn, near
 
@@ -409,10 +413,24 @@ def measure_detailed(points, pitch, topology, layout="square", exact=None, seed=
     return out, detail
 
 
-def _hole_samples(d, topology, area, seed, hole_samples):
-    """The holes figure's surface samples, which do not depend on the points: ``(samples
-    (s, 3) mm, their triangles (s,), interior (s,) bool: farther than HOLE_MARGIN · d from
-    the boundary, spacing mm)``."""
+def _samples_key(d, topology, seed, hole_samples):
+    return ("hole samples", id(topology), float(d), seed, hole_samples)
+
+
+def _kept_samples(cache, d, topology, seed, hole_samples):
+    """What :func:`hole_samples_of` kept in ``cache`` for these arguments, or None."""
+    return None if cache is None else cache.get(_samples_key(d, topology, seed, hole_samples))
+
+
+def hole_samples_of(d, topology, seed=0, hole_samples=None, cache=None):
+    """The holes figure's surface samples for pitch ``d`` mm on ``topology``, which do not
+    depend on the points: ``(samples (s, 3) mm, their triangles (s,), interior (s,) bool:
+    farther than HOLE_MARGIN · d from the boundary, spacing mm)``, read-only; kept in
+    ``cache`` (a dict for one run, or None), so a run can make them before its points."""
+    made = _kept_samples(cache, d, topology, seed, hole_samples)
+    if made is not None:
+        return made
+    area = topology.mesh.area()
     if hole_samples is None:
         target = hole_sample_target(area, d)
     else:
@@ -423,13 +441,18 @@ def _hole_samples(d, topology, area, seed, hole_samples):
     margin = HOLE_MARGIN * d
     interior = distance_to_boundary(samples, topology, resolution=boundary_resolution(topology, d),
                                     max_distance=margin) > margin
-    return samples, sample_tri, interior, spacing
+    for a in (samples, sample_tri, interior):
+        a.setflags(write=False)
+    made = (samples, sample_tri, interior, spacing)
+    if cache is not None:
+        cache[_samples_key(d, topology, seed, hole_samples)] = made
+    return made
 
 
 def _holes(tree, d, topology, area, made, found=None, points=None, tri=None, grid=None):
     """(the holes figures and sample counts (see :func:`measure_detailed`), a
     :class:`QualityDetail` without nn); tree: of the points or None; made: what
-    :func:`_hole_samples` returned; found: the :class:`~.creases.Creases` to measure across
+    :func:`hole_samples_of` returned; found: the :class:`~.creases.Creases` to measure across
     along the surface (the points and their triangles ``tri`` given with it), or None; grid:
     a :class:`~.grid_search.Grid` of the points, or None."""
     samples, sample_tri, interior, spacing = made

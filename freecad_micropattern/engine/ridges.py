@@ -88,23 +88,42 @@ def thin_crowded(samples, topology, pitch, priority, limit=CROWDED_BELOW):
     return (subset(samples, keep) if removed else samples), removed
 
 
-def fill_holes(samples, topology, pitch, margin=0.0, limit=CROWDED_BELOW, seed=1):
+def fill_samples(topology, pitch, seed=1, cache=None):
+    """(samples (s, 3) mm, triangles (s,)), read-only: the surface samples
+    :func:`fill_holes` looks for gaps with on ``topology`` at pitch ``pitch`` mm (a third as
+    many as the quality report takes).  They do not depend on the points: kept in ``cache``
+    (a dict for one run, or None), the candidate directions share them."""
+    mesh = topology.mesh
+    key = ("fill samples", id(topology), round(float(pitch), 12), seed)
+    if cache is not None and key in cache:
+        return cache[key]
+    area = mesh.area()
+    target = FILL_SAMPLE_SHARE * hole_sample_target(area, pitch)
+    spacing = math.sqrt(area / target)
+    made = sample_surface(mesh, spacing, max_samples=int(math.ceil(target)), seed=seed)
+    for a in made:
+        a.setflags(write=False)
+    if cache is not None:
+        cache[key] = made
+    return made
+
+
+def fill_holes(samples, topology, pitch, margin=0.0, limit=CROWDED_BELOW, seed=1, cache=None):
     """(samples, added count): ``samples`` with a point added in every gap that has room.
 
     A surface sample farther than ``limit · d`` (along the surface) from every point and
     farther than max(0.75 d, margin) from the boundary is a candidate; candidates are taken
     farthest from the points first, each kept unless a kept one is closer than ``limit · d``.
     Each added point goes right after its nearest point, in that point's row and chain (so a
-    row's points keep their order for the machining tours).  samples: on ``topology``.
+    row's points keep their order for the machining tours).  samples: on ``topology``;
+    cache: a dict for one run, or None (:func:`fill_samples`).
     """
     n = len(samples.points)
     mesh = topology.mesh
     area = mesh.area()
     if n == 0 or not area > 0:
         return samples, 0
-    target = FILL_SAMPLE_SHARE * hole_sample_target(area, pitch)
-    spacing = math.sqrt(area / target)
-    cand, cand_tri = sample_surface(mesh, spacing, max_samples=int(math.ceil(target)), seed=seed)
+    cand, cand_tri = fill_samples(topology, pitch, seed, cache)
     found = creases_mod.find(topology, pitch)
     grid = grid_search.grid_for(samples.points, GRID_CELL * pitch)
     tree = LazyTree(samples.points) if grid is not None else point_tree(samples.points)
