@@ -381,3 +381,28 @@ def test_sample_surface_the_same_with_numba_or_without(monkeypatch):
         np.testing.assert_array_equal(compiled[0], plain[0])
         np.testing.assert_array_equal(compiled[1], plain[1])
         assert len(plain[0]) > 0
+
+
+def test_surface_samples_made_ahead_are_the_reports_own():
+    """A run makes the report's surface samples (and the hole filling's) before its points
+    and keeps them in its cache: the report from them is the report made from scratch, and
+    they are read-only (nothing may change what the next reader gets)."""
+    from freecad_micropattern.engine import Settings, pattern, read_mesh, ridges
+    from freecad_micropattern.engine import quality as q
+
+    res = pattern(read_mesh(os.path.join(os.path.dirname(os.path.dirname(
+        os.path.abspath(__file__))), "resources", "samples", "arc.stl")), Settings(pitch=0.4),
+        quality=False)
+    topo, pts = res.topology, res.points
+    cache = {}
+    made = q.hole_samples_of(0.4, topo, cache=cache)
+    assert q.hole_samples_of(0.4, topo, cache=cache) is made
+    assert not any(a.flags.writeable for a in made[:3])
+    ahead = q.measure_detailed(pts, 0.4, topo, tri=res.tri, cache=cache)[0]
+    fresh = q.measure_detailed(pts, 0.4, topo, tri=res.tri)[0]
+    assert json.dumps(ahead, sort_keys=True) == json.dumps(fresh, sort_keys=True)
+    fill = ridges.fill_samples(topo, 0.4, cache=cache)
+    assert ridges.fill_samples(topo, 0.4, cache=cache) is fill
+    again = ridges.fill_samples(topo, 0.4)
+    assert np.array_equal(fill[0], again[0]) and np.array_equal(fill[1], again[1])
+    assert len(fill[0]) > 1000 and not fill[0].flags.writeable
