@@ -200,3 +200,29 @@ def test_any_point_within_is_a_finite_nearest():
         hit = grid.any_within(queries, radius)
         np.testing.assert_array_equal(hit, np.isfinite(dist))
         assert hit.any() and (~hit).any()
+
+
+@pytest.mark.parametrize("scale, offset, cell_share", [
+    (0.05, 0.0, 3.2), (80.0, 123.456, 3.2), (2000.0, -3.0e4, 6.0), (80.0, 0.0, 0.7)])
+def test_hints_change_no_nearest_point(scale, offset, cell_share):
+    """Hinted searches (the points' neighbours in their own order, random points, hints
+    beyond the radius, coincident and equidistant points, no hint) give the unhinted
+    answers: the same distances and indices, ties to the lowest index."""
+    rng = np.random.default_rng(11)
+    n = 20_000
+    pts = _surface_cloud(n, scale, offset, rng)
+    pts[100:110] = pts[99]                                     # coincident points
+    grid_pts = np.round(pts / (scale / 50.0)) * (scale / 50.0)   # many equal distances
+    spacing = scale / np.sqrt(n)
+    for cloud in (pts, grid_pts):
+        grid = grid_search.grid_for(cloud, cell_share * spacing)
+        own = np.arange(n)
+        for hint in (np.stack([own - 1, np.where(own + 1 < n, own + 1, -1)], axis=1),
+                     rng.integers(-1, n, size=(n, 3)), np.full((n, 1), -1)):
+            for radius in (0.8 * spacing, 2.0 * spacing):
+                plain = grid.nearest(cloud, radius, skip=own)
+                hinted = grid.nearest(cloud, radius, skip=own, hint=hint)
+                np.testing.assert_array_equal(hinted[0], plain[0])
+                np.testing.assert_array_equal(hinted[1], plain[1])
+    with pytest.raises(ValueError):
+        grid.nearest(cloud[:2], spacing, hint=np.array([[0], [n]]))

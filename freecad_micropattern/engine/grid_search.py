@@ -171,8 +171,21 @@ if _nb is not None:
                     break
 
     @_nb.njit(cache=True, nogil=True)
-    def _query(queries, lo, cell, radius, table, shift, pts, index, skip, out_d, out_i, start,
-               stop):
+    def _hinted(q0, q1, q2, i, hint, own, original, r2):
+        """The smallest squared distance below r2 from q to its hinted points (hint[i, :],
+        -1 for none, never ``own``), or r2: the search need look no farther."""
+        bound = r2
+        for c in range(hint.shape[1]):
+            h = hint[i, c]
+            if h >= 0 and h != own:
+                s = _squared(q0, q1, q2, original, h)
+                if s < bound:
+                    bound = s
+        return bound
+
+    @_nb.njit(cache=True, nogil=True)
+    def _query(queries, lo, cell, radius, table, shift, pts, index, skip, hint, original,
+               out_d, out_i, start, stop):
         mask = np.int64(len(table) - 1)
         r2 = radius * radius
         n = len(pts)
@@ -186,8 +199,19 @@ if _nb is not None:
                 out_d[i] = best
                 out_i[i] = bi
                 continue
-            a0, a1, a2, b0, b1, b2 = _cubes(q0, q1, q2, radius, lo, cell)
             own = skip[i] if len(skip) else -1
+            reach = radius
+            inclusive = False
+            if len(hint):
+                bound = _hinted(q0, q1, q2, i, hint, own, original, r2)
+                if bound < r2:
+                    # a hinted point is nearer than the radius: the nearest is at most as
+                    # far, so only the cubes within its distance are looked in (widened by
+                    # 1e-9 for the rounding of the cube bounds), and points as near count
+                    r2 = bound
+                    reach = np.sqrt(bound) * (1.0 + 1e-9)
+                    inclusive = True
+            a0, a1, a2, b0, b1, b2 = _cubes(q0, q1, q2, reach, lo, cell)
             for c2 in range(a2, b2 + 1):
                 for c1 in range(a1, b1 + 1):
                     for c0 in range(a0, b0 + 1):
@@ -200,9 +224,11 @@ if _nb is not None:
                             if k == own:
                                 continue
                             s = _squared(q0, q1, q2, pts, j)
-                            if s < r2 and (s < best or (s == best and k < bi)):
+                            if (s < r2 or (inclusive and s == r2)) and \
+                                    (s < best or (s == best and k < bi)):
                                 best = s
                                 bi = k
+            r2 = radius * radius
             if bi < n:
                 out_d[i] = np.sqrt(best)
                 out_i[i] = bi
@@ -250,6 +276,7 @@ class Grid:
 
     def __init__(self, points, cell, lo):
         self.n = len(points)
+        self.original = points                  # (n, 3), the hints' coordinates
         self.cell = float(cell)
         self.lo = lo
         self.index = np.empty(self.n, dtype=np.int64)
@@ -274,18 +301,24 @@ class Grid:
         in_threads(lambda a, b: _any(*args, a, b), len(queries), PARALLEL_FROM)
         return out
 
-    def nearest(self, queries, radius, skip=None):
+    def nearest(self, queries, radius, skip=None, hint=None):
         """(distance (s,) mm, index (s,) int64) of the nearest point within ``radius`` mm
         of each query (s, 3) mm; ``inf`` and ``n`` where none is.  skip: (s,) int64, a point
-        index each query ignores (the query point itself), or None."""
+        index each query ignores (the query point itself), or None.  hint: (s, k) int64,
+        points likely near each query (-1: none), or None: they change no answer, only how
+        far the search looks (no farther than the nearest of them)."""
         queries = np.ascontiguousarray(queries, dtype=np.float64).reshape(-1, 3)
         s = len(queries)
         out_d = np.empty(s)
         out_i = np.empty(s, dtype=np.int64)
         skip = (np.zeros(0, dtype=np.int64) if skip is None
                 else np.ascontiguousarray(skip, dtype=np.int64))
+        hint = (np.zeros((0, 1), dtype=np.int64) if hint is None
+                else np.ascontiguousarray(hint, dtype=np.int64).reshape(s, -1))
+        if len(hint) and (hint.max(initial=-1) >= self.n):
+            raise ValueError("a hint names point %d of %d" % (hint.max(), self.n))
         args = (queries, self.lo, self.cell, float(radius), self.table, self.shift, self.points,
-                self.index, skip, out_d, out_i)
+                self.index, skip, hint, self.original, out_d, out_i)
         in_threads(lambda a, b: _query(*args, a, b), s, PARALLEL_FROM)
         return out_d, out_i
 

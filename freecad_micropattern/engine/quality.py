@@ -144,7 +144,11 @@ def nearest_other(points, tree=None, within=None, grid=None):
         tree = LazyTree(points) if tree is None else tree
         # a lattice point's neighbour is about a pitch away: most are found looking half as
         # far (0.25 s instead of 0.48 for 1.1 M points, measured once), the rest within
-        out, near = grid.nearest(points, FIRST_SEARCH * within, skip=np.arange(len(points)))
+        # the points' neighbours in their own order (a row's next point) as hints: the
+        # search looks no farther than the nearer of them (the same answers)
+        own = np.arange(len(points))
+        hint = np.stack([own - 1, np.where(own + 1 < len(points), own + 1, -1)], axis=1)
+        out, near = grid.nearest(points, FIRST_SEARCH * within, skip=own, hint=hint)
         far = np.flatnonzero(~np.isfinite(out))
         if len(far):
             out[far], near[far] = grid.nearest(points[far], within, skip=far)
@@ -387,9 +391,10 @@ def measure_detailed(points, pitch, topology, layout="square", exact=None, seed=
             nn = creases.nearest(found, points, regions, points, regions, tree, nn, near,
                                  skip_self=True)
     out["distance"] = "surface" if found is not None else "space"
-    for name, fn in (("min", np.min), ("p5", lambda v: np.percentile(v, 5)),
-                     ("median", np.median), ("mean", np.mean),
-                     ("p95", lambda v: np.percentile(v, 95)), ("max", np.max)):
+    # both percentiles from one partition (the same values as one call each)
+    p5, p95 = (None, None) if nn is None or len(nn) == 0 else np.percentile(nn, [5, 95])
+    for name, fn in (("min", np.min), ("p5", lambda v: p5), ("median", np.median),
+                     ("mean", np.mean), ("p95", lambda v: p95), ("max", np.max)):
         value = _stat(nn, fn)
         out["nn_" + name] = value
         out["nn_%s_rel" % name] = None if value is None else value / d
