@@ -391,6 +391,24 @@ def measure_detailed(points, pitch, topology, layout="square", exact=None, seed=
             nn = creases.nearest(found, points, regions, points, regions, tree, nn, near,
                                  skip_self=True)
     out["distance"] = "surface" if found is not None else "space"
+    out.update(_spacing_figures(nn, d))
+    figures, detail = _holes(tree, d, topology, area, made or hole_made.result(), found,
+                             points, tri, grid)
+    out.update(figures)
+    detail.nn, detail.near = nn, near
+    for key, prefix, unit in (("deviation", "deviation", ""),
+                              ("normal_error_deg", "normal_error", "_deg")):
+        if exact and exact.get(key) is not None:
+            v = np.abs(np.asarray(exact[key], dtype=np.float64).reshape(-1))
+            out[prefix + "_max" + unit] = _stat(v, np.max)
+            out[prefix + "_mean" + unit] = _stat(v, np.mean)
+    return out, detail
+
+
+def _spacing_figures(nn, d):
+    """The nearest-neighbour figures of :func:`measure_detailed` from the distances nn (n,)
+    mm (None: fewer than two points) at pitch d mm."""
+    out = {}
     # both percentiles from one partition (the same values as one call each)
     p5, p95 = (None, None) if nn is None or len(nn) == 0 else np.percentile(nn, [5, 95])
     for name, fn in (("min", np.min), ("p5", lambda v: p5), ("median", np.median),
@@ -401,21 +419,7 @@ def measure_detailed(points, pitch, topology, layout="square", exact=None, seed=
     out["within5"] = _stat(nn, lambda v: np.mean(np.abs(v - d) <= 0.05 * d))
     out["crowded"] = _stat(nn, lambda v: np.mean(v < CROWDED_BELOW * d))
     out["duplicates"] = 0 if nn is None else int(np.count_nonzero(nn < DUPLICATE_DISTANCE))
-
-    figures, detail = _holes(tree, d, topology, area, made or hole_made.result(), found,
-                             points, tri, grid)
-    out.update(figures)
-    detail.nn, detail.near = nn, near
-
-    if exact:
-        for key, prefix, unit in (("deviation", "deviation", ""),
-                                  ("normal_error_deg", "normal_error", "_deg")):
-            if exact.get(key) is None:
-                continue
-            v = np.abs(np.asarray(exact[key], dtype=np.float64).reshape(-1))
-            out[prefix + "_max" + unit] = _stat(v, np.max)
-            out[prefix + "_mean" + unit] = _stat(v, np.mean)
-    return out, detail
+    return out
 
 
 def _samples_key(d, topology, seed, hole_samples):
