@@ -226,3 +226,19 @@ def test_hints_change_no_nearest_point(scale, offset, cell_share):
                 np.testing.assert_array_equal(hinted[1], plain[1])
     with pytest.raises(ValueError):
         grid.nearest(cloud[:2], spacing, hint=np.array([[0], [n]]))
+
+
+def test_a_runs_grid_is_kept_per_points_array():
+    """grid_kept hands the grid of the same points array (or a view of it) back from the
+    run's cache, makes a new one for other points (even equal ones elsewhere), and keeps
+    nothing without a cache."""
+    rng = np.random.default_rng(3)
+    pts = _surface_cloud(5000, 10.0, 0.0, rng)
+    cache = {}
+    grid = grid_search.grid_kept(pts, 0.5, cache)
+    assert grid_search.grid_kept(pts.reshape(-1, 3), 0.5, cache) is grid
+    assert grid_search.grid_kept(pts.copy(), 0.5, cache) is not grid
+    assert grid_search.grid_kept(pts, 0.7, cache) is not grid
+    assert grid_search.grid_kept(pts, 0.5, None) is not grid
+    d, i = grid_search.grid_kept(pts, 0.5, cache).nearest(pts[:10], 0.2)
+    np.testing.assert_array_equal(i, np.arange(10))

@@ -341,6 +341,25 @@ class Grid:
         return out
 
 
+def grid_kept(points, cell, cache):
+    """:func:`grid_for`, kept in ``cache`` (a dict for one run, or None) per points array:
+    the thinning, the hole filling and the report of one run ask for the grid of the same
+    points when neither thinning nor filling changed them (a run's arrays are not changed
+    in place)."""
+    points = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
+    if cache is None:
+        return grid_for(points, cell)
+    # keyed by where the coordinates are: the entry keeps the array alive, so no other
+    # array can be there while it is kept
+    key = ("points grid", float(cell), points.ctypes.data, points.shape)
+    kept = cache.get(key)
+    if kept is not None:
+        return kept[1]
+    grid = grid_for(points, cell)
+    cache[key] = (points, grid)
+    return grid
+
+
 def grid_for(points, cell):
     """A :class:`Grid` of ``points`` (n, 3) mm with cubes ``cell`` mm wide, or None: numba
     missing, no points, a cell that is not a positive number, or a cloud more than

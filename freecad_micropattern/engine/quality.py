@@ -379,7 +379,7 @@ def measure_detailed(points, pitch, topology, layout="square", exact=None, seed=
         pool = ThreadPoolExecutor(max_workers=1)
         hole_made = pool.submit(hole_samples_of, d, topology, seed, hole_samples, cache)
         pool.shutdown(wait=False)               # the thread ends with its one task
-    grid = grid_search.grid_for(points, GRID_CELL * d) if n else None     # None: no numba
+    grid = grid_search.grid_kept(points, GRID_CELL * d, cache) if n else None  # None: no numba
     tree = None if n == 0 else LazyTree(points) if grid is not None else point_tree(points)
     found = creases.find(topology, d) if tri is not None and n else None
     tri = None if found is None else np.asarray(tri, dtype=np.int64).reshape(-1)

@@ -30,13 +30,14 @@ from .subdivision import barycentric
 FILL_SAMPLE_SHARE = 1.0 / 3.0
 
 
-def crowded_pairs(points, pitch, found=None, regions=None, limit=CROWDED_BELOW):
+def crowded_pairs(points, pitch, found=None, regions=None, limit=CROWDED_BELOW, cache=None):
     """(k, 2) int64 pairs of points closer than ``limit · pitch`` mm (along the surface where
-    ``found``, the :class:`~.creases.Creases`, and the points' ``regions`` (N,) are given)."""
+    ``found``, the :class:`~.creases.Creases`, and the points' ``regions`` (N,) are given);
+    cache: a dict for one run, or None (:func:`.grid_search.grid_kept`)."""
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     if len(points) < 2:
         return np.zeros((0, 2), dtype=np.int64)
-    grid = grid_search.grid_for(points, GRID_CELL * pitch)
+    grid = grid_search.grid_kept(points, GRID_CELL * pitch, cache)
     if grid is not None:
         pairs = grid.pairs(limit * pitch)
     else:
@@ -69,7 +70,7 @@ def keep_mask(n, pairs, priority):
     return keep
 
 
-def thin_crowded(samples, topology, pitch, priority, limit=CROWDED_BELOW):
+def thin_crowded(samples, topology, pitch, priority, limit=CROWDED_BELOW, cache=None):
     """(samples, removed count): ``samples`` without the points crowding a kept one.
 
     samples: :class:`~.samples.Samples` on ``topology``; pitch: d, mm; priority: (N,) float,
@@ -80,7 +81,7 @@ def thin_crowded(samples, topology, pitch, priority, limit=CROWDED_BELOW):
         return samples, 0
     found = creases_mod.find(topology, pitch)
     regions = None if found is None else found.region[samples.tri]
-    pairs = crowded_pairs(samples.points, pitch, found, regions, limit)
+    pairs = crowded_pairs(samples.points, pitch, found, regions, limit, cache)
     if len(pairs) == 0:
         return samples, 0
     keep = keep_mask(n, pairs, priority)
@@ -125,7 +126,7 @@ def fill_holes(samples, topology, pitch, margin=0.0, limit=CROWDED_BELOW, seed=1
         return samples, 0
     cand, cand_tri = fill_samples(topology, pitch, seed, cache)
     found = creases_mod.find(topology, pitch)
-    grid = grid_search.grid_for(samples.points, GRID_CELL * pitch)
+    grid = grid_search.grid_kept(samples.points, GRID_CELL * pitch, cache)
     tree = LazyTree(samples.points) if grid is not None else point_tree(samples.points)
     upper = limit * pitch
     free = np.flatnonzero(~creases_mod.covered(found, cand, cand_tri, samples.points,

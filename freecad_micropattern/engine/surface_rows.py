@@ -239,7 +239,8 @@ def _rows(topology, direction, pitch, margin, layout, seed, seed_vertices, cache
     samples = samples_from_placed(topology, segs, placed)
     samples, n_edge = drop_near_boundary(samples, topology, margin)
     # where rows meet (a ridge of the distance), the rows nearest the seed keep their points
-    samples, n_thin = thin_crowded(samples, topology, pitch, np.abs(levels[samples.row]))
+    samples, n_thin = thin_crowded(samples, topology, pitch, np.abs(levels[samples.row]),
+                                   cache=cache)
     samples, n_fill = fill_holes(samples, topology, pitch, margin, cache=cache)
     samples.info.update(ch.report)
     samples.info["dropped_near_boundary"] = n_edge
