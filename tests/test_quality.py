@@ -406,3 +406,28 @@ def test_surface_samples_made_ahead_are_the_reports_own():
     again = ridges.fill_samples(topo, 0.4)
     assert np.array_equal(fill[0], again[0]) and np.array_equal(fill[1], again[1])
     assert len(fill[0]) > 1000 and not fill[0].flags.writeable
+
+
+def test_a_runs_values_are_made_once_and_waited_for():
+    """run_cache: kept() makes a value once per key, ahead() starts it in a thread that
+    kept() then waits for (not made twice), an exception reaches the reader, and without a
+    cache nothing is kept."""
+    from freecad_micropattern.engine import run_cache
+
+    calls = []
+
+    def make(value=7):
+        calls.append(value)
+        return value
+
+    cache = {}
+    assert run_cache.kept(cache, "a", make) == 7 and run_cache.kept(cache, "a", make) == 7
+    assert len(calls) == 1
+    started = run_cache.ahead(cache, "b", lambda: make(8))
+    assert run_cache.kept(cache, "b", make) == 8 and run_cache.ready(started) == 8
+    assert calls == [7, 8]
+    assert run_cache.ahead(cache, "a", make) == 7                 # kept already: not started
+    failing = run_cache.ahead(cache, "c", lambda: 1 / 0)
+    with pytest.raises(ZeroDivisionError):
+        run_cache.ready(failing)
+    assert run_cache.kept(None, "a", make) == 7 and len(calls) == 3

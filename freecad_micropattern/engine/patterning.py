@@ -573,6 +573,9 @@ def _samples_first(topology, settings, area, report, cache):
     quality_mod.hole_samples_of(d_eval, topology, 0, _ranking_samples(area, d_eval), cache)
     ridges.fill_samples(rows_on, d_eval, cache=cache)
     if d_eval != settings.pitch:
+        # not in threads beside the candidates: there they slowed the 467 k glass' whole
+        # call (4.0-4.1 -> 4.2-4.7 s) more than they sped the 47 k one (0.80-0.99 ->
+        # 0.72-0.92 s; interleaved runs in one session, not in make bench)
         ridges.fill_samples(rows_on, settings.pitch, cache=cache)
         if report:
             quality_mod.hole_samples_of(settings.pitch, topology, cache=cache)

@@ -14,13 +14,12 @@ over chunks and over a few rounds of widening a k-d tree query.
 """
 
 import math
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.spatial import cKDTree
 
-from . import creases, grid_search, hole_regions
+from . import creases, grid_search, hole_regions, run_cache
 from .surface_sampling import sample_surface  # noqa: F401  (re-exported: ridges, tests)
 from .errors import SettingsError
 from .tolerances import DUPLICATE_DISTANCE, ROUNDING_EPS
@@ -373,12 +372,8 @@ def measure_detailed(points, pitch, topology, layout="square", exact=None, seed=
 
     # the surface samples made in a thread while the points are searched (they do not
     # depend on each other; the compiled searches and numpy run without the GIL), unless
-    # the run made them already
-    made = _kept_samples(cache, d, topology, seed, hole_samples)
-    if made is None:
-        pool = ThreadPoolExecutor(max_workers=1)
-        hole_made = pool.submit(hole_samples_of, d, topology, seed, hole_samples, cache)
-        pool.shutdown(wait=False)               # the thread ends with its one task
+    # the run made or started them already
+    made = hole_samples_ahead(d, topology, seed, hole_samples, cache)
     grid = grid_search.grid_kept(points, GRID_CELL * d, cache) if n else None  # None: no numba
     tree = None if n == 0 else LazyTree(points) if grid is not None else point_tree(points)
     found = creases.find(topology, d) if tri is not None and n else None
@@ -392,8 +387,8 @@ def measure_detailed(points, pitch, topology, layout="square", exact=None, seed=
                                  skip_self=True)
     out["distance"] = "surface" if found is not None else "space"
     out.update(_spacing_figures(nn, d))
-    figures, detail = _holes(tree, d, topology, area, made or hole_made.result(), found,
-                             points, tri, grid)
+    figures, detail = _holes(tree, d, topology, area, run_cache.ready(made), found, points,
+                             tri, grid)
     out.update(figures)
     detail.nn, detail.near = nn, near
     for key, prefix, unit in (("deviation", "deviation", ""),
@@ -426,19 +421,24 @@ def _samples_key(d, topology, seed, hole_samples):
     return ("hole samples", id(topology), float(d), seed, hole_samples)
 
 
-def _kept_samples(cache, d, topology, seed, hole_samples):
-    """What :func:`hole_samples_of` kept in ``cache`` for these arguments, or None."""
-    return None if cache is None else cache.get(_samples_key(d, topology, seed, hole_samples))
-
-
 def hole_samples_of(d, topology, seed=0, hole_samples=None, cache=None):
     """The holes figure's surface samples for pitch ``d`` mm on ``topology``, which do not
     depend on the points: ``(samples (s, 3) mm, their triangles (s,), interior (s,) bool:
     farther than HOLE_MARGIN · d from the boundary, spacing mm)``, read-only; kept in
-    ``cache`` (a dict for one run, or None), so a run can make them before its points."""
-    made = _kept_samples(cache, d, topology, seed, hole_samples)
-    if made is not None:
-        return made
+    ``cache`` (a dict for one run, or None: :mod:`.run_cache`), so a run can make them
+    before its points."""
+    return run_cache.kept(cache, _samples_key(d, topology, seed, hole_samples),
+                          lambda: _make_hole_samples(d, topology, seed, hole_samples))
+
+
+def hole_samples_ahead(d, topology, seed=0, hole_samples=None, cache=None):
+    """:func:`hole_samples_of` started in a thread (or what the run has already): read it
+    with :func:`.run_cache.ready`."""
+    return run_cache.ahead(cache, _samples_key(d, topology, seed, hole_samples),
+                           lambda: _make_hole_samples(d, topology, seed, hole_samples))
+
+
+def _make_hole_samples(d, topology, seed, hole_samples):
     area = topology.mesh.area()
     if hole_samples is None:
         target = hole_sample_target(area, d)
@@ -452,10 +452,7 @@ def hole_samples_of(d, topology, seed=0, hole_samples=None, cache=None):
                                     max_distance=margin) > margin
     for a in (samples, sample_tri, interior):
         a.setflags(write=False)
-    made = (samples, sample_tri, interior, spacing)
-    if cache is not None:
-        cache[_samples_key(d, topology, seed, hole_samples)] = made
-    return made
+    return samples, sample_tri, interior, spacing
 
 
 def _holes(tree, d, topology, area, made, found=None, points=None, tri=None, grid=None):

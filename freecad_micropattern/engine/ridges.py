@@ -19,7 +19,7 @@ import numpy as np
 from scipy.sparse import coo_matrix
 
 from . import creases as creases_mod
-from . import grid_search
+from . import grid_search, run_cache
 from .quality import (CROWDED_BELOW, GRID_CELL, HOLE_MARGIN, LazyTree, boundary_resolution,
                       distance_to_boundary, hole_sample_target, point_tree, sample_surface)
 from .samples import Samples, subset
@@ -93,19 +93,23 @@ def fill_samples(topology, pitch, seed=1, cache=None):
     """(samples (s, 3) mm, triangles (s,)), read-only: the surface samples
     :func:`fill_holes` looks for gaps with on ``topology`` at pitch ``pitch`` mm (a third as
     many as the quality report takes).  They do not depend on the points: kept in ``cache``
-    (a dict for one run, or None), the candidate directions share them."""
+    (a dict for one run, or None: :mod:`.run_cache`), the candidate directions share them."""
+    return run_cache.kept(cache, _fill_key(topology, pitch, seed),
+                          lambda: _make_fill_samples(topology, pitch, seed))
+
+
+def _fill_key(topology, pitch, seed):
+    return ("fill samples", id(topology), round(float(pitch), 12), seed)
+
+
+def _make_fill_samples(topology, pitch, seed):
     mesh = topology.mesh
-    key = ("fill samples", id(topology), round(float(pitch), 12), seed)
-    if cache is not None and key in cache:
-        return cache[key]
     area = mesh.area()
     target = FILL_SAMPLE_SHARE * hole_sample_target(area, pitch)
     spacing = math.sqrt(area / target)
     made = sample_surface(mesh, spacing, max_samples=int(math.ceil(target)), seed=seed)
     for a in made:
         a.setflags(write=False)
-    if cache is not None:
-        cache[key] = made
     return made
 
 
