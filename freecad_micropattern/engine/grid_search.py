@@ -22,6 +22,7 @@ numba is optional: :func:`available` is False without it, and callers keep the k
 
 import numpy as np
 
+from . import run_cache
 from .compiled import in_threads
 from .compiled import available
 from .compiled import nb as _nb
@@ -347,17 +348,10 @@ def grid_kept(points, cell, cache):
     points when neither thinning nor filling changed them (a run's arrays are not changed
     in place)."""
     points = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
-    if cache is None:
-        return grid_for(points, cell)
     # keyed by where the coordinates are: the entry keeps the array alive, so no other
     # array can be there while it is kept
     key = ("points grid", float(cell), points.ctypes.data, points.shape)
-    kept = cache.get(key)
-    if kept is not None:
-        return kept[1]
-    grid = grid_for(points, cell)
-    cache[key] = (points, grid)
-    return grid
+    return run_cache.kept(cache, key, lambda: (points, grid_for(points, cell)))[1]
 
 
 def grid_for(points, cell):
