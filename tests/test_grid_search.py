@@ -242,3 +242,12 @@ def test_a_runs_grid_is_kept_per_points_array():
     assert grid_search.grid_kept(pts, 0.5, None) is not grid
     d, i = grid_search.grid_kept(pts, 0.5, cache).nearest(pts[:10], 0.2)
     np.testing.assert_array_equal(i, np.arange(10))
+
+
+def test_a_far_querys_cubes_are_clipped_before_they_are_integers():
+    """A query at 1e300 mm: its cube bounds are clipped to the grid as floats (int() of a
+    float past int64 is no number; the searches once relied on range() of that being empty)."""
+    lo = np.zeros(3)
+    a0, a1, a2, b0, b1, b2 = grid_search._cubes(1e300, -1e300, 0.0, 0.1, lo, 0.5)
+    top = grid_search.MAX_CELLS_PER_AXIS
+    assert (a0, b0) == (top, top) and (a1, b1) == (0, -1) and (a2, b2) == (0, 0)

@@ -61,14 +61,14 @@ if _nb is not None:
     def _cubes(q0, q1, q2, radius, lo, cell):
         """The cubes (first and last along each axis) the ball of ``radius`` about q touches,
         clipped to the grid (a far query's coordinates would spill into the next axis' bits
-        of the key)."""
+        of the key) before they are made integers (a float past int64 has no integer)."""
         top = float(MAX_CELLS_PER_AXIS)
-        return (int(max(np.floor((q0 - radius - lo[0]) / cell), 0.0)),
-                int(max(np.floor((q1 - radius - lo[1]) / cell), 0.0)),
-                int(max(np.floor((q2 - radius - lo[2]) / cell), 0.0)),
-                int(min(np.floor((q0 + radius - lo[0]) / cell), top)),
-                int(min(np.floor((q1 + radius - lo[1]) / cell), top)),
-                int(min(np.floor((q2 + radius - lo[2]) / cell), top)))
+        return (int(min(max(np.floor((q0 - radius - lo[0]) / cell), 0.0), top)),
+                int(min(max(np.floor((q1 - radius - lo[1]) / cell), 0.0), top)),
+                int(min(max(np.floor((q2 - radius - lo[2]) / cell), 0.0), top)),
+                int(max(min(np.floor((q0 + radius - lo[0]) / cell), top), -1.0)),
+                int(max(min(np.floor((q1 + radius - lo[1]) / cell), top), -1.0)),
+                int(max(min(np.floor((q2 + radius - lo[2]) / cell), top), -1.0)))
 
     @_nb.njit(cache=True, nogil=True)
     def _bounds(points):
