@@ -132,43 +132,38 @@ class TriMesh:
 
 if _nb is not None:
     @_nb.njit(cache=True, nogil=True)
+    def _cross(vertices, triangles, t):
+        """Triangle t's (corner 1 - corner 0) × (corner 2 - corner 0), as numpy's cross
+        computes it: (c0, c1, c2) and its squared length summed x, y, z."""
+        i, j, k = triangles[t, 0], triangles[t, 1], triangles[t, 2]
+        a0 = vertices[j, 0] - vertices[i, 0]
+        a1 = vertices[j, 1] - vertices[i, 1]
+        a2 = vertices[j, 2] - vertices[i, 2]
+        b0 = vertices[k, 0] - vertices[i, 0]
+        b1 = vertices[k, 1] - vertices[i, 1]
+        b2 = vertices[k, 2] - vertices[i, 2]
+        c0 = a1 * b2 - a2 * b1
+        c1 = a2 * b0 - a0 * b2
+        c2 = a0 * b1 - a1 * b0
+        return c0, c1, c2, c0 * c0 + c1 * c1 + c2 * c2
+
+    @_nb.njit(cache=True, nogil=True)
     def _areas(vertices, triangles):
         """(m,) triangle areas: :meth:`TriMesh._areas_numpy`'s arithmetic, operation for
-        operation (cross product of the two sides from corner 0, its length, halved)."""
-        m = triangles.shape[0]
-        out = np.empty(m)
-        for t in range(m):
-            i, j, k = triangles[t, 0], triangles[t, 1], triangles[t, 2]
-            a0 = vertices[j, 0] - vertices[i, 0]
-            a1 = vertices[j, 1] - vertices[i, 1]
-            a2 = vertices[j, 2] - vertices[i, 2]
-            b0 = vertices[k, 0] - vertices[i, 0]
-            b1 = vertices[k, 1] - vertices[i, 1]
-            b2 = vertices[k, 2] - vertices[i, 2]
-            c0 = a1 * b2 - a2 * b1
-            c1 = a2 * b0 - a0 * b2
-            c2 = a0 * b1 - a1 * b0
-            out[t] = 0.5 * np.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
+        operation (the cross product's length, halved)."""
+        out = np.empty(triangles.shape[0])
+        for t in range(triangles.shape[0]):
+            out[t] = 0.5 * np.sqrt(_cross(vertices, triangles, t)[3])
         return out
 
     @_nb.njit(cache=True, nogil=True)
     def _facet_normals(vertices, triangles):
         """(m, 3) unit facet normals: :meth:`TriMesh._facet_normals_numpy`'s arithmetic,
         operation for operation (zero where the length is not positive, NaN included)."""
-        m = triangles.shape[0]
-        out = np.zeros((m, 3))
-        for t in range(m):
-            i, j, k = triangles[t, 0], triangles[t, 1], triangles[t, 2]
-            a0 = vertices[j, 0] - vertices[i, 0]
-            a1 = vertices[j, 1] - vertices[i, 1]
-            a2 = vertices[j, 2] - vertices[i, 2]
-            b0 = vertices[k, 0] - vertices[i, 0]
-            b1 = vertices[k, 1] - vertices[i, 1]
-            b2 = vertices[k, 2] - vertices[i, 2]
-            c0 = a1 * b2 - a2 * b1
-            c1 = a2 * b0 - a0 * b2
-            c2 = a0 * b1 - a1 * b0
-            length = np.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
+        out = np.zeros((triangles.shape[0], 3))
+        for t in range(triangles.shape[0]):
+            c0, c1, c2, square = _cross(vertices, triangles, t)
+            length = np.sqrt(square)
             if length > 0:
                 out[t, 0], out[t, 1], out[t, 2] = c0 / length, c1 / length, c2 / length
         return out
