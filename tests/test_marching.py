@@ -170,8 +170,18 @@ def test_the_compiled_slot_geometry_is_numpys(source, monkeypatch):
     for name in ("target", "a", "b", "order", "slot_starts", "sorted_target", "starts",
                  "vertices"):
         assert np.array_equal(getattr(compiled, name), getattr(numpy_made, name)), name
+    # where this numpy's einsum sums a row of three as (x0 + x2) + x1, as the loop does, the
+    # numbers are the same to the bit; elsewhere within an ulp
+    probe = np.random.default_rng(2).normal(size=(2000, 3))
+    squares = probe * probe
+    pairs_alike = np.array_equal(np.einsum("ij,ij->i", probe, probe),
+                                 (squares[:, 0] + squares[:, 2]) + squares[:, 1])
     for name in ("E", "W", "WW", "X", "wa", "wb"):
-        np.testing.assert_array_max_ulp(getattr(compiled, name), getattr(numpy_made, name), 1)
+        if pairs_alike:
+            assert np.array_equal(getattr(compiled, name), getattr(numpy_made, name)), name
+        else:
+            np.testing.assert_array_max_ulp(getattr(compiled, name), getattr(numpy_made, name),
+                                            1)
 
 
 @pytest.mark.parametrize("source", ["arc.stl", "seal.step"])

@@ -27,11 +27,13 @@ def vertex_normals(mesh):
     area weights would tilt them toward the side with more triangles.
     """
     if _nb is not None and mesh.n_triangles:
-        # the same numbers by compiled loops round numpy's arccos (0.10 -> 0.04 s at 467 k
-        # triangles, measured once, not in make bench)
+        # the same numbers by compiled loops round numpy's arccos, with the mesh's facet
+        # normals (made once per mesh; 0.10-0.12 -> 0.08 s at 467 k triangles, measured
+        # once, not in make bench)
         tris = np.ascontiguousarray(mesh.triangles, dtype=np.int64)
         vt = np.ascontiguousarray(mesh.vertices.T, dtype=np.float64)
-        cosang, facet = _corner_cosines(vt, tris, DIVISION_GUARD)
+        cosang = _corner_cosines(vt, tris, DIVISION_GUARD)
+        facet = np.ascontiguousarray(mesh.facet_normals().T)
         weight = np.arccos(np.clip(cosang, -1.0, 1.0))
         return _unit_rows(_weighted_sums(tris, weight, facet, mesh.n_vertices)).T.copy()
     return _vertex_normals_numpy(mesh)
@@ -63,12 +65,11 @@ def _vertex_normals_numpy(mesh):
 if _nb is not None:
     @_nb.njit(cache=True, nogil=True)
     def _corner_cosines(vt, tris, guard):
-        """((3, m) cosines of the corner angles (the arccos of which are the weights),
-        (3, m) unit facet normals): :func:`_vertex_normals_numpy`'s arithmetic, operation
-        for operation (vt: (3, n) coordinates as rows)."""
+        """(3, m) cosines of the corner angles (the arccos of which are the weights):
+        :func:`_vertex_normals_numpy`'s arithmetic, operation for operation (vt: (3, n)
+        coordinates as rows)."""
         m = tris.shape[0]
         cosang = np.empty((3, m))
-        facet = np.empty((3, m))
         p = np.empty((3, 3))
         side = np.empty((3, 3))
         length = np.empty(3)
@@ -81,15 +82,6 @@ if _nb is not None:
                     side[k, j] = p[(k + 1) % 3, j] - p[k, j]
                 length[k] = np.sqrt(side[k, 0] * side[k, 0] + side[k, 1] * side[k, 1]
                                     + side[k, 2] * side[k, 2])
-            b0, b1, b2 = p[2, 0] - p[0, 0], p[2, 1] - p[0, 1], p[2, 2] - p[0, 2]
-            c0 = side[0, 1] * b2 - side[0, 2] * b1
-            c1 = side[0, 2] * b0 - side[0, 0] * b2
-            c2 = side[0, 0] * b1 - side[0, 1] * b0
-            size = np.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
-            if size > 0:
-                facet[0, t], facet[1, t], facet[2, t] = c0 / size, c1 / size, c2 / size
-            else:                                   # zero stays zero (NaN too, as numpy)
-                facet[0, t] = facet[1, t] = facet[2, t] = 0.0
             for k in range(3):
                 q = (k + 2) % 3
                 dot = side[k, 0] * side[q, 0] + side[k, 1] * side[q, 1] + side[k, 2] * side[q, 2]
@@ -97,7 +89,7 @@ if _nb is not None:
                 if not den >= guard and den == den:  # np.maximum: NaN wins
                     den = guard
                 cosang[k, t] = -dot / den
-        return cosang, facet
+        return cosang
 
     @_nb.njit(cache=True, nogil=True)
     def _weighted_sums(tris, weight, facet, n):

@@ -446,8 +446,9 @@ def _choose(topology, settings, area, layout_q, cache, tell, report=True):
         # rows are marched on is made, which does not depend on them unless it is a plane
         with ThreadPoolExecutor(max_workers=1) as pool:
             future = pool.submit(_tried, topology, settings)
-            if _unflat_first(topology, settings, cache):
-                _samples_first(topology, settings, area, report, cache)
+            rows_on = _unflat_first(topology, settings, cache)
+            if rows_on is not None:
+                _samples_first(topology, rows_on, settings, area, report, cache)
             tried = future.result()
     else:
         tried = _tried(topology, settings)
@@ -539,15 +540,16 @@ def _shared_first(topology, settings, tried, cache):
 def _unflat_first(topology, settings, cache):
     """:func:`_shared_first` before the directions are known, where they do not matter:
     the default method may try geodesic rows, the direction is not fixed (no candidates
-    to find then) and the mesh is not one plane (whose flat rows skip the march)."""
+    to find then) and the mesh is not one plane (whose flat rows skip the march).  Returns
+    the topology the rows will be found on (the refined copy, or ``topology``), or None when
+    nothing was made."""
     from . import surface_rows
 
     may_march = settings.method in ("auto", "geodesic") and settings.direction_vector() is None
     if not may_march or surface_rows._plane(topology) is not None:
-        return False
-    surface_rows.prepare_march(topology, np.array([1.0, 0.0, 0.0]), settings.seed,
-                               refine_length(topology, settings), cache)
-    return True
+        return None
+    return surface_rows.prepare_march(topology, np.array([1.0, 0.0, 0.0]), settings.seed,
+                                      refine_length(topology, settings), cache)
 
 
 def _ranking_samples(area, d_eval):
@@ -558,18 +560,16 @@ def _ranking_samples(area, d_eval):
     return min(100_000, quality_mod.hole_sample_target(area, d_eval))
 
 
-def _samples_first(topology, settings, area, report, cache):
+def _samples_first(topology, rows_on, settings, area, report, cache):
     """Make, in ``cache``, the surface samples the geodesic candidates and the result will
     read, which depend on neither the direction nor the points: the ranking report's and the
     hole filling's at the evaluation pitch and, when the result is made at its own pitch,
     the filling's and (``report``) the report's there (made while the directions are found;
-    the candidates then share them instead of making them once each)."""
-    from . import quality as quality_mod, ridges, surface_rows
+    the candidates then share them instead of making them once each); rows_on: the
+    topology the rows are found on (:func:`_unflat_first`)."""
+    from . import quality as quality_mod, ridges
 
     d_eval = evaluation_pitch(area, settings.pitch)
-    fine = surface_rows.shared_copy(topology, np.array([1.0, 0.0, 0.0]), settings.seed,
-                                    refine_length(topology, settings), cache)
-    rows_on = fine[0] if fine is not None else topology
     quality_mod.hole_samples_of(d_eval, topology, 0, _ranking_samples(area, d_eval), cache)
     ridges.fill_samples(rows_on, d_eval, cache=cache)
     if d_eval != settings.pitch:

@@ -110,17 +110,13 @@ BENT_PROBES = 64
 def _surely_bent(mesh, angle):
     """True when a few facets spread evenly through the mesh already differ by more than
     2 ``angle`` (+ 1e-6 rad for rounding): then some facet is more than ``angle`` from the
-    mean normal, and :func:`_bent` would say so after computing every facet normal (0.23 s
-    for 467 k triangles; this answers a curved mesh at once).  False: look at them all."""
+    mean normal, and :func:`_bent` would say so after averaging every facet normal (0.23 s
+    for 467 k triangles before the facet normals were compiled and kept, ~0.07 s after;
+    this answers a curved mesh at once).  False: look at them all."""
     pick = np.unique(np.linspace(0, mesh.n_triangles - 1, BENT_PROBES).astype(np.int64))
-    c = mesh.vertices[mesh.triangles[pick]]
-    n = np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0])
-    length = np.linalg.norm(n, axis=1)
-    ok = length > 0
-    if np.count_nonzero(ok) < 2:
-        return False
-    n = n[ok] / length[ok, None]
-    return bool(np.any(n @ n[0] < np.cos(2.0 * angle + 1e-6)))
+    n = mesh.facet_normals()[pick]                  # made once per mesh, _bent reads them too
+    n = n[np.linalg.norm(n, axis=1) > 0]
+    return len(n) >= 2 and bool(np.any(n @ n[0] < np.cos(2.0 * angle + 1e-6)))
 
 
 def plane_normal(mesh, angle=1e-6):

@@ -136,11 +136,13 @@ def shared_copy(topology, direction, seed, refine_length, cache=None):
 
 def prepare_march(topology, direction, seed, refine_length, cache):
     """Make, in ``cache``, the refined copy and the march geometry of the mesh the rows along
-    ``direction`` are found on (nothing for one plane: its distance is not marched)."""
+    ``direction`` are found on (nothing for one plane: its distance is not marched); returns
+    the topology the rows are found on (the refined copy, or ``topology``)."""
     fine = shared_copy(topology, direction, seed, refine_length, cache)
     work = fine[0] if fine is not None else topology
     if geodesic.compiled_solver() and _plane(work) is None and work.mesh.n_triangles:
         geodesic.march_geometry(work.mesh, _mesh_cache(cache, work))
+    return work
 
 
 #: A refined copy has at most this many triangles, or twice the input's.
