@@ -276,6 +276,31 @@ def test_compiled_triangle_areas_are_numpys(scale):
     assert np.array_equal(glass.facet_normals(), glass._facet_normals_numpy())
 
 
+def test_compiled_area_covariance_is_numpys_to_rounding():
+    """The candidate directions' area covariance by its compiled passes is numpy's einsum
+    to rounding, on a glass turned by odd angles and far from the origin (where the
+    centroid's subtraction matters) and on a mesh with zero-area triangles."""
+    from scipy.spatial.transform import Rotation
+
+    from freecad_micropattern.engine import area_moments, compiled
+
+    if not compiled.available():
+        pytest.skip("numba is not installed: the numpy covariance is the only one")
+    glass = meshes.glass(120, 90)
+    turn = Rotation.from_euler("xyz", [23.7, -41.3, 67.9], degrees=True).as_matrix()
+    rng = np.random.default_rng(5)
+    junk = TriMesh(rng.normal(size=(200, 3)), rng.integers(0, 200, size=(3000, 3)))
+    junk.vertices[:5] = junk.vertices[5]
+    for mesh in (glass, TriMesh(glass.vertices @ turn.T + 2500.0, glass.triangles), junk):
+        w = mesh.triangle_areas()
+        fast = area_moments.area_covariance(mesh)
+        slow = area_moments._area_covariance_numpy(mesh, w, float(w.sum()))
+        assert np.allclose(fast, slow, rtol=0, atol=1e-12 * np.abs(slow).max())
+        assert np.array_equal(fast, fast.T)
+    flat = TriMesh(np.zeros((3, 3)), np.array([[0, 1, 2]]))
+    assert np.isnan(area_moments.area_covariance(flat)).all()
+
+
 @pytest.mark.parametrize("invert", [False, True])
 def test_segment_normals_split_between_cores_are_the_same(monkeypatch, invert):
     """normals_on_segments split between threads (tiny shares) gives the normals of one

@@ -9,6 +9,7 @@ from typing import Callable, Optional, Union
 import numpy as np
 
 from . import layouts, methods
+from .area_moments import area_covariance
 from .errors import SettingsError
 from .mesh import TriMesh
 from .normals import normals_at, normals_on_segments, vertex_normals
@@ -130,7 +131,7 @@ def candidate_directions(topology):
     """Directions tried by ``direction="auto"``: the surface's own axes, (k, 3) float64.
 
     The directions of the straight parts of its boundary (:func:`_boundary_lines`) and the
-    principal axes of its area (:func:`_area_covariance`), each snapped to the world
+    principal axes of its area (:func:`.area_moments.area_covariance`), each snapped to the world
     axis within :data:`SAME_DIRECTION_DEG` of it (an axis-aligned part gets exact x, y, z
     rows) and signed so its largest component is positive.  Where two axes are the same
     (within :data:`EQUAL_AXES` of each other's spread: a surface of revolution, a square)
@@ -140,7 +141,7 @@ def candidate_directions(topology):
     part turned 30° about x got straight rows along a world axis that crossed its top
     obliquely, 1.4 % fewer points).
     """
-    vals, vecs = np.linalg.eigh(_area_covariance(topology.mesh))
+    vals, vecs = np.linalg.eigh(area_covariance(topology.mesh))
     if not np.all(np.isfinite(vals)):
         return np.eye(3)
     axes = [vecs[:, i] for i in range(3)]
@@ -160,23 +161,6 @@ def candidate_directions(topology):
         if all(abs(v @ c) < np.cos(np.radians(SAME_DIRECTION_DEG)) for c in out):
             out.append(v)
     return np.array(out)
-
-
-def _area_covariance(mesh):
-    """(3, 3) covariance of the surface's area (mm²), exact over each triangle: ∫ x xᵀ dA
-    over a triangle is A/12 · (Σ vᵢ vᵢᵀ + s sᵀ) with s the sum of its corners.  (The
-    triangles' centroids weighted by area gave a 50 × 20 plane meshed as eight triangles
-    principal axes 22° off its edges.)  NaN when the area is zero."""
-    c = mesh.corners()
-    w = mesh.triangle_areas()
-    total = w.sum()
-    if not total > 0:
-        return np.full((3, 3), np.nan)
-    mu = (c.sum(axis=1) * w[:, None]).sum(axis=0) / (3.0 * total)
-    x = c - mu                                            # (m, 3 corners, 3)
-    s = x.sum(axis=1)
-    second = (np.einsum("m,mki,mkj->ij", w, x, x) + np.einsum("m,mi,mj->ij", w, s, s)) / 12.0
-    return second / total
 
 
 def _boundary_lines(topology, count=2, share=0.1):
