@@ -129,6 +129,24 @@ def test_direction_vector_and_auto():
     np.testing.assert_allclose(tilted.direction, np.array([0, 0.2, 1.0]) / np.hypot(0.2, 1.0))
 
 
+@pytest.mark.parametrize("pitch", [1.2, 0.5])
+def test_default_report_samples_the_surface_as_a_report_on_its_own_does(pitch):
+    """The default method's report is the one quality.measure makes of its points, with
+    about 30 surface samples a point, whether its candidates were ranked at the run's pitch
+    (1.2 mm: ~8 000 points, the winner's points kept) or at a coarser one (0.5 mm); the
+    candidates' ranking report (at most 100 000 samples) is not handed on as the run's."""
+    from freecad_micropattern.engine import patterning, quality
+
+    r = pattern(meshes.glass(120, 90), Settings(pitch=pitch))
+    area = r.topology.mesh.area()
+    assert (patterning.evaluation_pitch(area, pitch) == pitch) == (pitch == 1.2)
+    alone = quality.measure(r.points, pitch, r.topology, layout="square", tri=r.tri)
+    assert r.quality == alone
+    assert r.quality["surface_samples"] == pytest.approx(quality.hole_sample_target(area, pitch),
+                                                         abs=1)
+    assert r.quality["surface_samples"] > 2 * patterning.RANKING_SAMPLES
+
+
 def test_uniform_curved_surface_extrusion_direction_is_best():
     """Thesis 4.2: slicing along the extrusion (Z) gives the most points."""
     m = build_topology(read_mesh(os.path.join(SAMPLES, "arc.stl")))

@@ -473,7 +473,7 @@ def _choose(topology, settings, area, layout_q, cache, tell, report=True):
     meth, u = tried[i]
     samples, measured = results[i]
     best = (candidates[i]["score"], meth, u, samples if d_eval == settings.pitch else None,
-            measured if d_eval == settings.pitch else None)
+            measured if _ranked_as_reported(area, d_eval, settings.pitch) else None)
     return best, candidates
 
 
@@ -536,19 +536,35 @@ def _unflat_first(topology, settings, cache):
                                       refine_length(topology, settings), cache)
 
 
+#: Surface samples of the quality report that ranks the candidates, at most (the report's
+#: own are about 30 a point: quality.hole_sample_target).
+RANKING_SAMPLES = 100_000
+
+
 def _ranking_samples(area, d_eval):
-    """Surface samples of the quality report that ranks the candidates (at most 100 000:
-    fewer than the report's own)."""
+    """Surface samples of the quality report that ranks the candidates (at most
+    :data:`RANKING_SAMPLES`: fewer than the report's own)."""
     from . import quality as quality_mod
 
-    return min(100_000, quality_mod.hole_sample_target(area, d_eval))
+    return min(RANKING_SAMPLES, quality_mod.hole_sample_target(area, d_eval))
+
+
+def _ranked_as_reported(area, d_eval, pitch):
+    """True when the winner's ranking report is the run's report: made at the run's pitch
+    with as many surface samples as the report takes.  (Reusing it whenever the pitch was
+    the same gave runs of 3 300-40 000 points a holes figure from 100 000 samples, 3-30 a
+    point instead of 30: the 47 k glass at 0.6 mm reported 100 000, at 0.5 mm 1.45 million.)"""
+    from . import quality as quality_mod
+
+    return d_eval == pitch and quality_mod.hole_sample_target(area, pitch) <= RANKING_SAMPLES
 
 
 def _samples_first(topology, rows_on, settings, area, report, cache):
     """Make, in ``cache``, the surface samples the geodesic candidates and the result will
     read, which depend on neither the direction nor the points: the ranking report's and the
-    hole filling's at the evaluation pitch and, when the result is made at its own pitch,
-    the filling's and (``report``) the report's there (made while the directions are found;
+    hole filling's at the evaluation pitch, the filling's at the result's pitch when that is
+    another, and (``report``) the report's unless the winner's ranking report is the run's
+    (:func:`_ranked_as_reported`; all made while the directions are found;
     the candidates then share them instead of making them once each); rows_on: the
     topology the rows are found on (:func:`_unflat_first`)."""
     from . import quality as quality_mod, ridges
@@ -556,13 +572,13 @@ def _samples_first(topology, rows_on, settings, area, report, cache):
     d_eval = evaluation_pitch(area, settings.pitch)
     quality_mod.hole_samples_of(d_eval, topology, 0, _ranking_samples(area, d_eval), cache)
     ridges.fill_samples(rows_on, d_eval, cache=cache)
+    # not in threads beside the candidates: there they slowed the 467 k glass' whole
+    # call (4.0-4.1 -> 4.2-4.7 s) more than they sped the 47 k one (0.80-0.99 ->
+    # 0.72-0.92 s; interleaved runs in one session, not in make bench)
     if d_eval != settings.pitch:
-        # not in threads beside the candidates: there they slowed the 467 k glass' whole
-        # call (4.0-4.1 -> 4.2-4.7 s) more than they sped the 47 k one (0.80-0.99 ->
-        # 0.72-0.92 s; interleaved runs in one session, not in make bench)
         ridges.fill_samples(rows_on, settings.pitch, cache=cache)
-        if report:
-            quality_mod.hole_samples_of(settings.pitch, topology, cache=cache)
+    if report and not _ranked_as_reported(area, d_eval, settings.pitch):
+        quality_mod.hole_samples_of(settings.pitch, topology, cache=cache)
 
 
 def _normals(topology, samples, settings, mode):
