@@ -184,6 +184,45 @@ def test_the_compiled_slot_geometry_is_numpys(source, monkeypatch):
                                             1)
 
 
+def test_the_march_reads_the_mesh_in_locality_order_whatever_order_it_came_in():
+    """The march's copy of the mesh (marching.MarchMesh) numbers vertices by Morton code
+    and triangles by their lowest corner, so it does not depend on how the mesh came
+    numbered: the seal's tessellation shuffled (vertices and triangles) gets the distance
+    it got as made, to the march's tolerance; and the orders are permutations, the codes
+    rising, a vertex that is not finite taken in without error."""
+    topo = _step_topology("seal.step", 0.01)
+    mesh = topo.mesh
+    vo, to = marching.locality_order(mesh.vertices, mesh.triangles)
+    assert np.array_equal(np.sort(vo), np.arange(mesh.n_vertices))
+    assert np.array_equal(np.sort(to), np.arange(mesh.n_triangles))
+    span = float((mesh.vertices.max(axis=0) - mesh.vertices.min(axis=0)).max())
+    codes = marching._morton_codes(mesh.vertices, mesh.vertices.min(axis=0),
+                                   ((1 << marching.MORTON_BITS) - 1) / span)
+    assert np.all(np.diff(codes[vo].astype(np.float64)) >= 0)
+    new_id = np.empty(mesh.n_vertices, np.int64)
+    new_id[vo] = np.arange(mesh.n_vertices)
+    assert np.all(np.diff(new_id[mesh.triangles[to]].min(axis=1)) >= 0)
+
+    seeds, values = _plane_seeds(topo, (0.3, 0.8, -0.52))
+    as_made, _ = geodesic.distance_from_seeds(mesh, seeds, values)
+    rng = np.random.default_rng(7)
+    shuffle_v = rng.permutation(mesh.n_vertices)
+    old_to_new = np.empty(mesh.n_vertices, np.int64)
+    old_to_new[shuffle_v] = np.arange(mesh.n_vertices)
+    shuffled = type(mesh)(mesh.vertices[shuffle_v],
+                          old_to_new[mesh.triangles[rng.permutation(mesh.n_triangles)]])
+    again, _ = geodesic.distance_from_seeds(shuffled, old_to_new[seeds], values)
+    h = float(np.mean(np.linalg.norm(mesh.vertices[mesh.triangles[:, 1]]
+                                     - mesh.vertices[mesh.triangles[:, 0]], axis=1)))
+    assert np.isfinite(as_made).all()
+    assert np.abs(again[old_to_new] - as_made).max() < 1e-6 * h
+
+    bad = mesh.vertices.copy()
+    bad[0] = np.nan
+    vo_bad, _ = marching.locality_order(bad, mesh.triangles)
+    assert np.array_equal(np.sort(vo_bad), np.arange(mesh.n_vertices))
+
+
 @pytest.mark.parametrize("source", ["arc.stl", "seal.step"])
 def test_the_default_on_one_core_places_what_it_places_on_two(source, monkeypatch):
     """The default call with its side work in threads (the directions found while the

@@ -217,12 +217,12 @@ def compiled_solver():
 
 
 def march_geometry(mesh, cache=None):
-    """The corner-slot geometry the march reads (an ``_Updater``), made once per mesh and
-    kept in ``cache`` (a dict kept for this mesh) when given."""
+    """The corner-slot geometry the compiled march reads (a :class:`.marching.MarchMesh`),
+    made once per mesh and kept in ``cache`` (a dict kept for this mesh) when given."""
     key = ("march geometry", mesh.n_vertices, mesh.n_triangles)
     upd = cache.get(key) if cache is not None else None
     if upd is None:
-        upd = _Updater(mesh)
+        upd = marching.MarchMesh(mesh)
         if cache is not None:
             cache[key] = upd
     return upd

@@ -10,7 +10,9 @@ and on in tiny steps, so a vertex is handed out at most ``MAX_VISITS`` times; wo
 Gauss-Seidel rounds (``_settle``: every vertex once, then only those whose neighbour
 changed) finish from there.  The result is the fixed point the vectorised Jacobi sweeps
 converge to (within ``tol`` mm of an update), in about n log n compiled steps on ordinary
-meshes instead of thousands of passes driven from Python.
+meshes instead of thousands of passes driven from Python.  It reads the mesh renumbered for
+locality (:class:`MarchMesh`): the loads of a front's corners, not the arithmetic, are
+what it waits on.
 
 numba is optional: :func:`available` is False when it cannot be imported (an older
 FreeCAD bundle), and :mod:`.geodesic` then keeps its vectorised solver.  Compiled code
@@ -51,6 +53,48 @@ def slots_by_vertex(target, n):
     stable argsort of ``target`` (3m,) int64, by counting) and where each vertex's run of
     them starts."""
     return _slots_by_vertex(target, n)
+
+
+#: Bits a coordinate is quantised to for :func:`locality_order`'s Morton codes (3 × 21 = 63).
+MORTON_BITS = 21
+
+
+def locality_order(vertices, triangles):
+    """``(vertex order (n,), triangle order (m,))`` int64 that keep what is near on the
+    surface near in memory: the vertices by the Morton code of their position (coordinates
+    quantised to :data:`MORTON_BITS` bits over the bounding cube, ties in index order), the
+    triangles, renumbered so, by their lowest corner (ties in index order).  The march
+    reads a front's triangles and vertices together; in the mesh's own order they are far
+    apart (467 k triangles of the glass: 0.40-0.49 -> 0.23-0.28 s a march, measured once,
+    not in make bench).  vertices (n, 3) float64 mm, triangles (m, 3) int64."""
+    lo = vertices.min(axis=0) if len(vertices) else np.zeros(3)
+    span = float((vertices.max(axis=0) - lo).max()) if len(vertices) else 0.0
+    scale = ((1 << MORTON_BITS) - 1) / span if span > 0 and np.isfinite(span) else 0.0
+    vertex_order = np.argsort(_morton_codes(vertices, lo, scale), kind="stable")
+    new_id = np.empty(len(vertices), np.int64)
+    new_id[vertex_order] = np.arange(len(vertices), dtype=np.int64)
+    return vertex_order, _by_lowest_corner(new_id, triangles, len(vertices))
+
+
+class MarchMesh:
+    """What the compiled march reads of a mesh, in :func:`locality_order`: the corner slots
+    (slot 3i + k: corner k of local triangle i) with their targets, other corners and
+    geometry (:func:`slot_geometry`), and each local vertex's run of slots.
+    ``vertex_order`` (n,) maps local vertex ids to the mesh's (local j is vertex
+    ``vertex_order[j]``); the march takes and gives values in the mesh's own ids."""
+
+    def __init__(self, mesh):
+        self.n = mesh.n_vertices
+        self.vertex_order, tri_order = locality_order(mesh.vertices, mesh.triangles)
+        new_id = np.empty(self.n, np.int64)
+        new_id[self.vertex_order] = np.arange(self.n, dtype=np.int64)
+        t = np.ascontiguousarray(new_id[mesh.triangles[tri_order]])
+        self.target = t.reshape(-1)
+        self.a = np.ascontiguousarray(t[:, [1, 2, 0]].reshape(-1))
+        self.b = np.ascontiguousarray(t[:, [2, 0, 1]].reshape(-1))
+        self.E, self.W, self.WW, self.X, self.wa, self.wb = slot_geometry(
+            np.ascontiguousarray(mesh.vertices[self.vertex_order]), t)
+        self.order, self.slot_starts = slots_by_vertex(self.target, self.n)
 
 
 
@@ -216,6 +260,40 @@ if _nb is not None:
                 wb[i] = np.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
 
     @_nb.njit(cache=True, nogil=True)
+    def _morton_codes(vertices, lo, scale):
+        """(n,) uint64: the bits of the quantised x, y, z interleaved (0 where not finite)."""
+        top = (1 << MORTON_BITS) - 1
+        out = np.zeros(len(vertices), np.uint64)
+        for i in range(len(vertices)):
+            code = np.uint64(0)
+            for ax in range(3):
+                q = (vertices[i, ax] - lo[ax]) * scale
+                if not (q >= 0.0):              # NaN, or below the box by rounding
+                    q = 0.0
+                c = np.uint64(int(min(q, float(top))))
+                for bit in range(MORTON_BITS):
+                    code |= ((c >> np.uint64(bit)) & np.uint64(1)) << np.uint64(3 * bit + ax)
+            out[i] = code
+        return out
+
+    @_nb.njit(cache=True, nogil=True)
+    def _by_lowest_corner(new_id, triangles, n):
+        """(m,) the triangles by the lowest of their corners' new ids, stably (counting)."""
+        lowest = np.empty(len(triangles), np.int64)
+        starts = np.zeros(n + 1, np.int64)
+        for t in range(len(triangles)):
+            v = min(new_id[triangles[t, 0]], new_id[triangles[t, 1]], new_id[triangles[t, 2]])
+            lowest[t] = v
+            starts[v + 1] += 1
+        for v in range(n):
+            starts[v + 1] += starts[v]
+        order = np.empty(len(triangles), np.int64)
+        for t in range(len(triangles)):
+            order[starts[lowest[t]]] = t
+            starts[lowest[t]] += 1
+        return order
+
+    @_nb.njit(cache=True, nogil=True)
     def _slots_by_vertex(target, n):
         starts = np.zeros(n + 1, np.int64)
         for v in target:
@@ -246,9 +324,10 @@ def march(upd, phi, fixed, tol, max_visits=MAX_VISITS, max_rounds=MAX_ROUNDS):
     """Lower ``phi`` in place to the discrete eikonal solution: the heap march, then the
     settling rounds (the first of which checks every vertex).
 
-    upd: the :class:`.geodesic._Updater` of the mesh (corner slots and their geometry);
-    phi: (n,) float64 mm, the seeds' values and ``inf`` elsewhere; fixed: (n,) bool, the
-    seeds (never changed); tol: mm, the smallest change that is propagated.
+    upd: the :class:`MarchMesh` of the mesh (corner slots and their geometry, in locality
+    order); phi: (n,) float64 mm, the seeds' values and ``inf`` elsewhere, in the mesh's
+    vertex ids; fixed: (n,) bool, the seeds (never changed); tol: mm, the smallest change
+    that is propagated.
     Returns a dict: ``vertices_handed_out``, ``vertices_at_visit_limit`` (by the heap),
     ``settling_rounds``, ``unsettled_vertices`` (still changing when the rounds stopped: 0
     unless ``max_rounds`` was reached).
@@ -256,9 +335,12 @@ def march(upd, phi, fixed, tol, max_visits=MAX_VISITS, max_rounds=MAX_ROUNDS):
     if _nb is None:
         raise RuntimeError("numba is not available")
     geometry = (upd.E, upd.W, upd.WW, upd.X, upd.wa, upd.wb)
-    pops, capped = _march(phi, fixed, upd.slot_starts, upd.order, upd.target, upd.a, upd.b,
-                          *geometry, float(tol), int(max_visits))
-    rounds, left = _settle(phi, fixed, upd.slot_starts, upd.order, upd.a, upd.b, *geometry,
-                           float(tol), int(max_rounds))
+    local = np.ascontiguousarray(phi[upd.vertex_order])
+    local_fixed = np.ascontiguousarray(fixed[upd.vertex_order])
+    pops, capped = _march(local, local_fixed, upd.slot_starts, upd.order, upd.target, upd.a,
+                          upd.b, *geometry, float(tol), int(max_visits))
+    rounds, left = _settle(local, local_fixed, upd.slot_starts, upd.order, upd.a, upd.b,
+                           *geometry, float(tol), int(max_rounds))
+    phi[upd.vertex_order] = local
     return {"vertices_handed_out": int(pops), "vertices_at_visit_limit": int(capped),
             "settling_rounds": int(rounds), "unsettled_vertices": int(left)}
