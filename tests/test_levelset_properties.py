@@ -291,6 +291,43 @@ def test_compiled_chains_are_the_lock_step_chains(case):
     assert compiled.report == plain.report
 
 
+@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(cases)
+def test_compiled_segment_lengths_are_numpys(case):
+    """The segments' lengths by the compiled pass against numpy's take and einsum: the same
+    bits where this numpy sums a row of three as (x0 + x2) + x1, as the pass does, else
+    within an ulp."""
+    topo, f, levels, segs = _compiled_case(levelset, case)
+    compiled, plain = segs.segment_lengths(), segs._segment_lengths_numpy()
+    probe = np.random.default_rng(3).normal(size=(500, 3))
+    squares = probe * probe
+    if np.array_equal(np.einsum("ij,ij->i", probe, probe),
+                      (squares[:, 0] + squares[:, 2]) + squares[:, 1]):
+        np.testing.assert_array_equal(compiled, plain)
+    else:
+        np.testing.assert_array_max_ulp(compiled, plain, 1)
+
+
+def test_compiled_links_are_numpys_at_non_manifold_nodes():
+    """Chains' links (the one segment ending at a node to the one starting there) by the
+    compiled pass against numpy's counts, on random node lists where many nodes start or end
+    several segments (non-manifold, the chain breaks there) or none."""
+    if chains_mod._nb is None:
+        pytest.skip("numba is not installed")
+    rng = np.random.default_rng(11)
+    for _ in range(200):
+        k, s = int(rng.integers(1, 300)), int(rng.integers(1, 400))
+        start, end = rng.integers(0, k, s), rng.integers(0, k, s)
+        compiled = chains_mod._links(start, end, k)
+        saved, chains_mod._nb = chains_mod._nb, None
+        try:
+            plain = chains_mod._links(start, end, k)
+        finally:
+            chains_mod._nb = saved
+        for a, b in zip(compiled, plain):
+            np.testing.assert_array_equal(a, b)
+
+
 def test_compiled_chains_fall_back_where_the_walks_would(monkeypatch):
     """A chain longer than the walk's step budget, and more loops on a level than rounds:
     both walks give up and pointer doubling makes the same chains."""

@@ -260,6 +260,48 @@ def _rank_all(nxt, prv, lengths):
     return chain_of_head[head], before, rank.astype(np.int64), heads, closed
 
 
+def _links(seg_start, seg_end, k):
+    """``(next, prev)`` (s,) int64 of segments running from node seg_start to node seg_end
+    (s,) among k nodes: s -> n only where s is the one segment ending at a node and n the
+    one starting there (a non-manifold node breaks the chain); -1 where there is none."""
+    if _nb is not None and len(seg_start):
+        return _links_kernel(seg_start, seg_end, k)    # the same arrays, in one pass
+    s = len(seg_start)
+    seg_ids = np.arange(s, dtype=np.int64)
+    start_count = np.bincount(seg_start, minlength=k)
+    end_count = np.bincount(seg_end, minlength=k)
+    out_seg = np.full(k, -1, dtype=np.int64)
+    out_seg[seg_start] = seg_ids
+    out_seg[start_count != 1] = -1    # a node shared by more segments: break
+    nxt = out_seg[seg_end]
+    ok = (nxt >= 0) & (end_count[seg_end] == 1)
+    nxt = np.where(ok, nxt, -1)
+    prv = np.full(s, -1, dtype=np.int64)
+    prv[nxt[nxt >= 0]] = seg_ids[nxt >= 0]
+    return nxt, prv
+
+
+if _nb is not None:
+    @_nb.njit(cache=True, nogil=True)
+    def _links_kernel(seg_start, seg_end, k):
+        s = len(seg_start)
+        starts = np.zeros(k, np.int64)
+        ends = np.zeros(k, np.int64)
+        out_seg = np.full(k, -1, np.int64)
+        for i in range(s):
+            starts[seg_start[i]] += 1
+            ends[seg_end[i]] += 1
+            out_seg[seg_start[i]] = i
+        nxt = np.full(s, -1, np.int64)
+        prv = np.full(s, -1, np.int64)
+        for i in range(s):
+            node = seg_end[i]
+            if ends[node] == 1 and starts[node] == 1:
+                nxt[i] = out_seg[node]
+                prv[out_seg[node]] = i
+        return nxt, prv
+
+
 def chain_segments(segs, topology=None, each_segment_alone=False):
     """Join the segments of :class:`~.levelset.LevelSegments` into chains.
 
@@ -273,24 +315,12 @@ def chain_segments(segs, topology=None, each_segment_alone=False):
     s = segs.n_segments
     k = len(segs.node_edge)
     lengths = segs.segment_lengths()
-    seg_ids = np.arange(s, dtype=np.int64)
     if each_segment_alone:
         nxt = np.full(s, -1, dtype=np.int64)
         prv = np.full(s, -1, dtype=np.int64)
         n_breaks = 0
     else:
-        start_count = np.bincount(segs.seg_start, minlength=k)
-        end_count = np.bincount(segs.seg_end, minlength=k)
-        out_seg = np.full(k, -1, dtype=np.int64)
-        out_seg[segs.seg_start] = seg_ids
-        out_seg[start_count != 1] = -1    # a node shared by more segments: break
-        nxt = out_seg[segs.seg_end]
-        # s -> n only when s is the one segment ending at the node and n the
-        # one starting there (a non-manifold node breaks the chain).
-        ok = (nxt >= 0) & (end_count[segs.seg_end] == 1)
-        nxt = np.where(ok, nxt, -1)
-        prv = np.full(s, -1, dtype=np.int64)
-        prv[nxt[nxt >= 0]] = seg_ids[nxt >= 0]
+        nxt, prv = _links(segs.seg_start, segs.seg_end, k)
         n_breaks = 0
         if topology is not None:
             # A chain should only end on a boundary edge.

@@ -62,6 +62,16 @@ class LevelSegments:
 
     def segment_lengths(self):
         """(s,) float64 segment lengths, mm."""
+        if _nb is not None and self.n_segments:
+            # one compiled pass (1.2 M segments: 0.06-0.12 -> 0.01 s, measured once, not in
+            # make bench), the squares summed as numpy's einsum sums a row of three on this
+            # machine ((x0 + x2) + x1): the same bits here, within an ulp where it pairs
+            # them otherwise
+            return _lengths(self.node_points, self.seg_start, self.seg_end)
+        return self._segment_lengths_numpy()
+
+    def _segment_lengths_numpy(self):
+        """:meth:`segment_lengths` by numpy alone."""
         d = self.node_points.take(self.seg_end, axis=0) - \
             self.node_points.take(self.seg_start, axis=0)       # take: faster than [ ]
         return np.sqrt(np.einsum("ij,ij->i", d, d))
@@ -183,6 +193,18 @@ def level_segments(topology, field, levels):
 
 
 if _nb is not None:
+    @_nb.njit(cache=True, nogil=True)
+    def _lengths(points, start, end):
+        """(s,) |points[end] - points[start]| (:meth:`LevelSegments.segment_lengths`)."""
+        out = np.empty(len(start))
+        for i in range(len(start)):
+            a, b = start[i], end[i]
+            d0 = points[b, 0] - points[a, 0]
+            d1 = points[b, 1] - points[a, 1]
+            d2 = points[b, 2] - points[a, 2]
+            out[i] = np.sqrt((d0 * d0 + d2 * d2) + d1 * d1)
+        return out
+
     @_nb.njit(cache=True, nogil=True)
     def _nodes_kernel(ev, field, place, levels, vertices):
         """The nodes of :func:`level_segments` (node_edge, node_level, node_t, node_points)
