@@ -60,11 +60,16 @@ def samples_from_placed(topology, segs, placed):
 
 def subset(samples, keep):
     """The samples where ``keep`` (N,) bool is True."""
-    return Samples(samples.tri[keep], None if samples.bary_ is None else samples.bary_[keep],
-                   samples.points[keep], samples.row[keep], samples.chain[keep], dict(samples.info),
-                   None if samples.seg is None else samples.seg[keep],
-                   None if samples.frac is None else samples.frac[keep], samples.segs,
-                   samples.topology)
+    # the mask read once, each array taken by index (a mask read again for every array took
+    # 0.09 s for 1.2 M points, measured once)
+    at = np.flatnonzero(keep)
+
+    def take(a):
+        return None if a is None else a.take(at, axis=0)
+
+    return Samples(take(samples.tri), take(samples.bary_), take(samples.points),
+                   take(samples.row), take(samples.chain), dict(samples.info), take(samples.seg),
+                   take(samples.frac), samples.segs, samples.topology)
 
 
 def drop_near_boundary(samples, topology, margin):
