@@ -203,6 +203,34 @@ def test_the_python_api_checks_its_limits(tmp_path):
     assert os.listdir(str(tmp_path)) == []
 
 
+_CRASH = """
+import ctypes, sys
+import freecad_micropattern.cad.texture.solid          # FreeCAD imported, its handlers set
+from freecad_micropattern.cad.texture import worker
+if sys.argv[1] == "worker":
+    worker.die_on_crash()
+ctypes.string_at(0)                                    # a segmentation fault
+"""
+
+
+@pytest.mark.parametrize("how", ["worker", "freecad"])
+def test_a_crash_in_the_child_ends_it_by_its_signal(how):
+    """The worker puts the crash signals back to their default action after importing
+    FreeCAD (whose own SIGSEGV handler allocates memory, and so waited for ever when the
+    signal came inside malloc): a segmentation fault then ends the process by SIGSEGV at
+    once, its Python stack on stderr; FreeCAD's handler (the control) turns it into exit
+    code 1 instead, so its handler was there to replace."""
+    proc = subprocess.run([PY, "-c", _CRASH, how], capture_output=True, text=True, timeout=120,
+                          env=_env())
+    if how == "worker":
+        assert proc.returncode == -signal.SIGSEGV, proc.stderr[-2000:]
+        assert "Fatal Python error: Segmentation fault" in proc.stderr
+        assert "string_at" in proc.stderr           # where it crashed, from faulthandler
+    else:
+        assert proc.returncode == 1, proc.stderr[-2000:]
+        assert "Fatal Python error" not in proc.stderr
+
+
 def test_how_a_child_failed_becomes_the_parents_error(tmp_path):
     staging = supervisor._Staging(str(tmp_path / "t.step"), str(tmp_path / "t.json"))
     try:

@@ -215,8 +215,8 @@ def test_a_build_whose_child_crashes_leaves_freecad_and_the_document_alone(seal_
     finally:
         tex.Proxy.cancel = None
     assert killed
-    # FreeCAD's own SIGSEGV handler in the child turns the signal into exit code 1
-    assert tex.Status.startswith("error: the texture's child process ended ")
+    # the child dies by the signal (worker.die_on_crash: not FreeCAD's own handler)
+    assert tex.Status.startswith("error: the texture's child process ended by signal SIGSEGV")
     assert "without saying why" in tex.Status
     assert "Texture keeps no result and the part is unchanged" in tex.Status
     assert tex.Proxy.last_result is None and not tex.Valid

@@ -131,6 +131,29 @@ def _limit_memory(size):
     resource.setrlimit(resource.RLIMIT_AS, (int(size), int(size)))
 
 
+#: The signals of a crash in native code.
+CRASH_SIGNALS = ("SIGSEGV", "SIGBUS", "SIGFPE", "SIGILL", "SIGABRT")
+
+
+def die_on_crash():
+    """Make a crash in native code end this process at once, its Python stacks on stderr.
+
+    FreeCAD's own handler of SIGSEGV and SIGABRT (installed when FreeCAD is imported) prints
+    a backtrace, which allocates memory: a crash inside the allocator (seen: the signal
+    arriving while ``realloc`` held its lock) then waits on that lock for ever, and the
+    parent heard nothing until its time limit, half an hour by default.  Put back to the
+    default action, with :mod:`faulthandler` (which allocates nothing) before it, the crash
+    kills the process and the parent says which signal ended it."""
+    import faulthandler
+    import signal
+
+    for name in CRASH_SIGNALS:
+        number = getattr(signal, name, None)
+        if number is not None:
+            signal.signal(number, signal.SIG_DFL)
+    faulthandler.enable(file=sys.stderr, all_threads=True)
+
+
 def _run(job, channel):
     """Import the CAD layer, set the memory limit, texture; raises what texture_command raises
     (a ``"kind": "solid"`` job: what texture_solid raises, see :mod:`.isolated`)."""
@@ -138,6 +161,7 @@ def _run(job, channel):
     if job.get("kind") == "solid":
         from . import solid, solid_job  # noqa: F401
 
+        die_on_crash()
         _limit_memory(job["memory_limit"])
         solid_job.run_solid_job(job, channel.progress)
         return
@@ -150,6 +174,7 @@ def _run(job, channel):
     from . import files
 
     settings = Settings.from_mapping(job["settings"])
+    die_on_crash()
     _limit_memory(job["memory_limit"])
     files.texture_command(job["input"], settings, job["feature"], job["diameter"], job["depth"],
                           job["out"], job["report"], write_to=(job["stage_step"],
