@@ -135,7 +135,7 @@ def test_default_report_samples_the_surface_as_a_report_on_its_own_does(pitch):
     about 30 surface samples a point, whether its candidates were ranked at the run's pitch
     (1.2 mm: ~8 000 points, the winner's points kept) or at a coarser one (0.5 mm); the
     candidates' ranking report (at most 100 000 samples) is not handed on as the run's."""
-    from freecad_micropattern.engine import patterning, quality
+    from freecad_micropattern.engine import patterning, quality, run_start
 
     r = pattern(meshes.glass(120, 90), Settings(pitch=pitch))
     area = r.topology.mesh.area()
@@ -144,7 +144,7 @@ def test_default_report_samples_the_surface_as_a_report_on_its_own_does(pitch):
     assert r.quality == alone
     assert r.quality["surface_samples"] == pytest.approx(quality.hole_sample_target(area, pitch),
                                                          abs=1)
-    assert r.quality["surface_samples"] > 2 * patterning.RANKING_SAMPLES
+    assert r.quality["surface_samples"] > 2 * run_start.RANKING_SAMPLES
 
 
 def test_uniform_curved_surface_extrusion_direction_is_best():

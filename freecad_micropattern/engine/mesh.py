@@ -1,5 +1,6 @@
 """The triangle mesh the engine works on."""
 
+import threading
 from dataclasses import dataclass, field
 from typing import Optional
 
@@ -7,6 +8,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .compiled import nb as _nb
+
+#: Held while a memo is made (:meth:`TriMesh.memo`); re-entrant, a memo may read another.
+_MEMO_LOCK = threading.RLock()
 
 
 @dataclass
@@ -59,10 +63,17 @@ class TriMesh:
         hit = self._memo.get(name)
         if hit is not None and hit[0] == key:
             return hit[1]
-        value = make()
-        if isinstance(value, np.ndarray):
-            value.setflags(write=False)
-        self._memo[name] = (key, value)
+        # made once when threads ask at the same time (the run's first samples are made on
+        # both cores, both asking for the sampling order of one mesh): one makes, the other
+        # waits for it
+        with _MEMO_LOCK:
+            hit = self._memo.get(name)
+            if hit is not None and hit[0] == key:
+                return hit[1]
+            value = make()
+            if isinstance(value, np.ndarray):
+                value.setflags(write=False)
+            self._memo[name] = (key, value)
         return value
 
     @property

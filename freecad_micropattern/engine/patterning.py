@@ -8,7 +8,7 @@ from typing import Callable, Optional, Union
 
 import numpy as np
 
-from . import layouts, methods
+from . import layouts, methods, run_start
 from .area_moments import area_covariance
 from .errors import SettingsError
 from .mesh import TriMesh
@@ -425,20 +425,17 @@ def _choose(topology, settings, area, layout_q, cache, tell, report=True):
     from . import quality as quality_mod
 
     parallel = (os.cpu_count() or 1) > 1
+    d_eval = evaluation_pitch(area, settings.pitch)
     if parallel:
-        # the directions (the area's principal axes) found while the mesh the geodesic
-        # rows are marched on is made, which does not depend on them unless it is a plane
-        with ThreadPoolExecutor(max_workers=1) as pool:
-            future = pool.submit(_tried, topology, settings)
-            rows_on = _unflat_first(topology, settings, cache)
-            if rows_on is not None:
-                _samples_first(topology, rows_on, settings, area, report, cache)
-            tried = future.result()
+        # the directions (the area's principal axes) found while what the candidates share
+        # is made (run_start.start)
+        tried = run_start.start(topology, settings, area, d_eval,
+                                refine_length(topology, settings), report, cache,
+                                lambda: _tried(topology, settings))
     else:
         tried = _tried(topology, settings)
     if len(tried) <= 1:
         return (0.0, tried[0][0], tried[0][1], None, None), []
-    d_eval = evaluation_pitch(area, settings.pitch)
     done = []
 
     def evaluate(candidate):
@@ -447,7 +444,7 @@ def _choose(topology, settings, area, layout_q, cache, tell, report=True):
         # ranking candidates needs fewer samples than the report (at most 100 000)
         measured = quality_mod.measure_detailed(
             samples.points, d_eval, topology, layout=layout_q,
-            hole_samples=_ranking_samples(area, d_eval), tri=samples.tri, cache=cache)
+            hole_samples=run_start.ranking_samples(area, d_eval), tri=samples.tri, cache=cache)
         done.append(candidate)
         tell(0.7 * len(done) / len(tried))
         return samples, measured
@@ -455,7 +452,8 @@ def _choose(topology, settings, area, layout_q, cache, tell, report=True):
     workers = min(len(tried), CANDIDATE_THREADS) if parallel else 1
     tell(0.0)
     if workers > 1:
-        _shared_first(topology, settings, tried, cache)
+        run_start.shared_first(topology, settings, tried, refine_length(topology, settings),
+                               cache)
         with ThreadPoolExecutor(max_workers=workers) as pool:
             results = list(pool.map(evaluate, tried))
     else:
@@ -473,7 +471,7 @@ def _choose(topology, settings, area, layout_q, cache, tell, report=True):
     meth, u = tried[i]
     samples, measured = results[i]
     best = (candidates[i]["score"], meth, u, samples if d_eval == settings.pitch else None,
-            measured if _ranked_as_reported(area, d_eval, settings.pitch) else None)
+            measured if run_start.ranked_as_reported(area, d_eval, settings.pitch) else None)
     return best, candidates
 
 
@@ -507,78 +505,6 @@ HOLES_STEP = 0.001
 #: 7.8 s in one measurement with other work running, not in make bench; make bench's
 #: *whole call* has the default).
 CANDIDATE_THREADS = 3
-
-
-def _shared_first(topology, settings, tried, cache):
-    """Make what every geodesic candidate reads before they run side by side: the refined
-    copy of the mesh and the march's corner geometry on it (one each, not one per thread)."""
-    from . import surface_rows
-
-    for meth, u in tried:
-        if meth == "geodesic":
-            surface_rows.prepare_march(topology, u, settings.seed,
-                                       refine_length(topology, settings), cache)
-            return
-
-
-def _unflat_first(topology, settings, cache):
-    """:func:`_shared_first` before the directions are known, where they do not matter:
-    the default method may try geodesic rows, the direction is not fixed (no candidates
-    to find then) and the mesh is not one plane (whose flat rows skip the march).  Returns
-    the topology the rows will be found on (the refined copy, or ``topology``), or None when
-    nothing was made."""
-    from . import surface_rows
-
-    may_march = settings.method in ("auto", "geodesic") and settings.direction_vector() is None
-    if not may_march or surface_rows._plane(topology) is not None:
-        return None
-    return surface_rows.prepare_march(topology, np.array([1.0, 0.0, 0.0]), settings.seed,
-                                      refine_length(topology, settings), cache)
-
-
-#: Surface samples of the quality report that ranks the candidates, at most (the report's
-#: own are about 30 a point: quality.hole_sample_target).
-RANKING_SAMPLES = 100_000
-
-
-def _ranking_samples(area, d_eval):
-    """Surface samples of the quality report that ranks the candidates (at most
-    :data:`RANKING_SAMPLES`: fewer than the report's own)."""
-    from . import quality as quality_mod
-
-    return min(RANKING_SAMPLES, quality_mod.hole_sample_target(area, d_eval))
-
-
-def _ranked_as_reported(area, d_eval, pitch):
-    """True when the winner's ranking report is the run's report: made at the run's pitch
-    with as many surface samples as the report takes.  (Reusing it whenever the pitch was
-    the same gave runs of 3 300-40 000 points a holes figure from 100 000 samples, 3-30 a
-    point instead of 30: the 47 k glass at 0.6 mm reported 100 000, at 0.5 mm 1.45 million.)"""
-    from . import quality as quality_mod
-
-    return d_eval == pitch and quality_mod.hole_sample_target(area, pitch) <= RANKING_SAMPLES
-
-
-def _samples_first(topology, rows_on, settings, area, report, cache):
-    """Make, in ``cache``, the surface samples the geodesic candidates and the result will
-    read, which depend on neither the direction nor the points: the ranking report's and the
-    hole filling's at the evaluation pitch, the filling's at the result's pitch when that is
-    another, and (``report``) the report's unless the winner's ranking report is the run's
-    (:func:`_ranked_as_reported`; all made while the directions are found;
-    the candidates then share them instead of making them once each); rows_on: the
-    topology the rows are found on (:func:`_unflat_first`)."""
-    from . import quality as quality_mod, ridges
-
-    d_eval = evaluation_pitch(area, settings.pitch)
-    quality_mod.hole_samples_of(d_eval, topology, 0, _ranking_samples(area, d_eval), cache)
-    ridges.fill_samples(rows_on, d_eval, cache=cache)
-    # not in threads beside the candidates: there they slowed the 467 k glass' whole
-    # call (4.0-4.1 -> 4.2-4.7 s) more than they sped the 47 k one (0.80-0.99 ->
-    # 0.72-0.92 s; interleaved runs in one session, not in make bench)
-    if d_eval != settings.pitch:
-        ridges.fill_samples(rows_on, settings.pitch, cache=cache)
-    if report and not _ranked_as_reported(area, d_eval, settings.pitch):
-        quality_mod.hole_samples_of(settings.pitch, topology, cache=cache)
 
 
 def _normals(topology, samples, settings, mode):
