@@ -129,11 +129,26 @@ def test_direction_vector_and_auto():
     np.testing.assert_allclose(tilted.direction, np.array([0, 0.2, 1.0]) / np.hypot(0.2, 1.0))
 
 
-@pytest.mark.parametrize("pitch", [1.2, 0.5])
+def test_candidates_are_compared_at_a_coarser_pitch_only_where_it_saves_work():
+    """40 000 points' worth is the budget; a pitch up to √1.5 times finer than that keeps its
+    own (three candidates and the result made again would cost more than three at it)."""
+    from freecad_micropattern.engine import patterning
+
+    area = 40_000.0                                 # 1 mm gives the budget's points
+    assert patterning.evaluation_pitch(area, 2.0) == 2.0
+    assert patterning.evaluation_pitch(area, 1.0) == 1.0
+    assert patterning.evaluation_pitch(area, 0.9) == 0.9
+    assert patterning.evaluation_pitch(area, 0.82) == 0.82           # 1 / 0.82 < √1.5
+    assert patterning.evaluation_pitch(area, 0.8) == pytest.approx(1.0)
+    assert patterning.evaluation_pitch(area, 0.1) == pytest.approx(1.0)
+    assert patterning.budget_pitch(area, 0.9) == pytest.approx(1.0)  # the refined copy's
+
+
+@pytest.mark.parametrize("pitch", [1.2, 0.35])
 def test_default_report_samples_the_surface_as_a_report_on_its_own_does(pitch):
     """The default method's report is the one quality.measure makes of its points, with
     about 30 surface samples a point, whether its candidates were ranked at the run's pitch
-    (1.2 mm: ~8 000 points, the winner's points kept) or at a coarser one (0.5 mm); the
+    (1.2 mm: ~8 000 points, the winner's points kept) or at a coarser one (0.35 mm); the
     candidates' ranking report (at most 100 000 samples) is not handed on as the run's."""
     from freecad_micropattern.engine import patterning, quality, run_start
 

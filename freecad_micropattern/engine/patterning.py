@@ -253,23 +253,37 @@ def _run_method(topology, settings, direction, method=None, pitch=None, cache=No
 
 def refine_length(topology, settings):
     """Longest mesh edge (mm) the geodesic rows are found on: twice the pitch candidates are
-    compared at (:func:`evaluation_pitch`), so the field varies inside long CAD triangles,
-    the refined copy does not grow with a finer pitch (and is capped, see
+    compared at for big runs (:func:`budget_pitch`), so the field varies inside long CAD
+    triangles, the refined copy does not grow with a finer pitch (and is capped, see
     ``surface_rows.REFINED_TRIANGLES``), and one distance field serves the candidates and
     the result."""
-    return 2.0 * evaluation_pitch(topology_area(topology), settings.pitch)
+    return 2.0 * budget_pitch(topology_area(topology), settings.pitch)
 
 
 AUTO_METHODS = ("geodesic", "slicing-chain", "slicing-chain-modified")
+
+#: Candidates are compared at a coarser pitch only when it is more than this many times the
+#: run's: three candidates of N points cost about what three of N (d / d_eval)² and the
+#: result again at N cost while (d / d_eval)² > 2/3.
+COARSER_FROM = float(np.sqrt(1.5))
+
+
+def budget_pitch(area, pitch, budget=40000):
+    """The run's pitch d mm, or the coarser one that puts ~``budget`` points on ``area``
+    mm²."""
+    return max(pitch, float(np.sqrt(area / budget)))
 
 
 def evaluation_pitch(area, pitch, budget=40000):
     """Pitch used to compare candidates: the real one, or coarser for big runs.
 
-    Quality figures are ratios, so a pattern of ~``budget`` points ranks
-    candidates as well as one of millions, at a fraction of the cost.
+    Quality figures are ratios, so a pattern of ~``budget`` points ranks candidates as well
+    as one of millions, at a fraction of the cost; the coarser pitch is used only where it
+    saves work (:data:`COARSER_FROM`: the 47 k glass at 0.5 mm, 48 000 points, compared
+    its candidates at 0.55 mm and then made the winner again).
     """
-    return max(pitch, float(np.sqrt(area / budget)))
+    coarse = budget_pitch(area, pitch, budget)
+    return coarse if coarse > COARSER_FROM * pitch else float(pitch)
 
 
 def pattern(mesh: Union[TriMesh, Topology], settings: Settings, quality: bool = True,
