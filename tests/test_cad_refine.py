@@ -12,17 +12,40 @@ from freecad_micropattern.cad import check_points, pattern_faces  # noqa: E402
 from freecad_micropattern.cad.refine import refine_points  # noqa: E402
 from freecad_micropattern.cad.tessellate import tessellate_faces  # noqa: E402
 from freecad_micropattern.engine import Settings  # noqa: E402
+from freecad_micropattern.engine.tolerances import STEP_TOLERANCE  # noqa: E402
 
 
+
+def _revolved(profile, turn=None):
+    """A face of a SurfaceOfRevolution about z of the B-spline through ``profile`` ((r, z)
+    pairs, in the x-z plane, tilted out of it by 10° so the basis curve is no meridian),
+    all the way round or ``turn`` radians of it."""
+    import math
+
+    tilt = math.radians(10.0)
+    pts = [FreeCAD.Vector(r * math.cos(tilt), r * math.sin(tilt), z) for r, z in profile]
+    curve = Part.BSplineCurve()
+    curve.interpolate(pts)
+    surface = Part.SurfaceOfRevolution(curve, FreeCAD.Vector(0, 0, 0), FreeCAD.Vector(0, 0, 1))
+    u1 = 2.0 * math.pi if turn is None else turn
+    return surface.toShape(0.0, u1, curve.FirstParameter, curve.LastParameter).Faces[0]
+
+
+VASE = [(4.0, 0.0), (5.5, 2.0), (3.0, 5.0), (3.5, 7.0), (6.0, 9.0)]
+DOME = [(0.0, 5.0), (2.0, 4.6), (3.6, 3.0), (4.5, 0.0)]         # touches the axis at the top
 
 FACES = {
+    "revolution": lambda: _revolved(VASE),
+    "revolution_part": lambda: _revolved(VASE, 4.4),
+    "revolution_pole": lambda: _revolved(DOME),
     "bspline": lambda: MAKE.wavy_face(),
     "cylinder": lambda: Part.makeCylinder(4, 6).Faces[0],
     "sphere": lambda: Part.makeSphere(4).Faces[0],
     "torus": lambda: Part.makeTorus(5, 2).Faces[0],
     "cone_apex": lambda: Part.makeCone(4, 0, 5).Faces[0],
 }
-PITCH = {"bspline": 1.0, "cylinder": 0.4, "sphere": 0.4, "torus": 0.4, "cone_apex": 0.4}
+PITCH = {"bspline": 1.0, "cylinder": 0.4, "sphere": 0.4, "torus": 0.4, "cone_apex": 0.4,
+         "revolution": 0.3, "revolution_part": 0.3, "revolution_pole": 0.2}
 
 
 @pytest.mark.parametrize("name", sorted(FACES))
@@ -39,6 +62,53 @@ def test_every_point_on_the_exact_face_with_exact_normal(name):
     assert r.refinement["not_converged"] == 0
     # The chord error removed is about the deflection, never much more.
     assert r.quality["offset_max_mm"] <= 1.5 * r.tessellation["deflection_mm"]
+
+
+@pytest.mark.parametrize("name, meridian", [("revolution", True), ("revolution_part", False),
+                                           ("revolution_pole", True)])
+def test_a_whole_surface_of_revolution_is_projected_in_its_meridian(name, meridian, monkeypatch):
+    """A face that goes all the way round is projected by its meridian (cad/meridian.py: v by
+    steps along the profile, u in closed form), a face cut short in u by the two-parameter
+    steps; a point on the axis (above the dome's pole) is left to those.  Either way every
+    point lands where the two-parameter steps put it and OCC's own projection does, with the
+    surface's normal there."""
+    from freecad_micropattern.cad import meridian as meridian_mod
+    from freecad_micropattern.cad import refine
+    from freecad_micropattern.cad.surface_eval import evaluator
+
+    face = FACES[name]()
+    used = []
+    whole = meridian_mod.project
+    monkeypatch.setattr(meridian_mod, "project", lambda *a: used.append(
+        whole(*a)) or used[-1])
+    r = pattern_faces([(name, face)], Settings(pitch=PITCH[name]), check=None)
+    assert r.refinement["evaluation"] == {"revolution": r.count} and r.count > 300
+    assert (used != [] and used[0] is not None) == meridian
+    surface = face.Surface
+    bounds = refine.clamp_bounds(face, surface)
+    ev = evaluator(surface, bounds)
+    # off the surface along and across it, from the mesh points' starts
+    tess = tessellate_faces([face], 0.01)
+    res = engine.pattern(tess.mesh, Settings(pitch=PITCH[name]), quality=False)
+    cuv, _ = refine.topology_corner_uv(tess, res.topology)
+    start = np.einsum("ik,ikj->ij", res.bary, cuv[res.tri])
+    p = res.points + 0.03 * res.normals
+    if name == "revolution_pole":           # a point on the axis above the pole: by 2-D
+        top = int(np.argmax(p[:, 2]))
+        p = np.vstack([p, [0.0, 0.0, p[top, 2] + 0.01]])
+        start = np.vstack([start, start[top]])
+        assert not meridian_mod.project(ev, p[-1:], start[-1:], bounds, 10, 1e-8)[5][0]
+    both = refine._project_split(surface, p, start, bounds, ev)
+    plain = refine.project(surface, p, start, bounds, ev=ev)
+    # each stops within its step tolerance of the foot point
+    assert np.abs(both[1] - plain[1]).max() < STEP_TOLERANCE
+    assert np.abs(both[2] - plain[2]).max() < STEP_TOLERANCE
+    assert np.abs(ev.value(both[0]) - both[1]).max() < 1e-9       # uv and point agree
+    assert np.abs(ev.normal(both[0]) - both[2]).max() < 1e-9
+    idx = np.random.default_rng(2).choice(len(p), 100, replace=False)
+    for i in idx:
+        u, v = surface.parameter(FreeCAD.Vector(*p[i]))
+        assert np.linalg.norm(np.array(tuple(surface.value(u, v))) - both[1][i]) < 1e-7
 
 
 def test_refined_point_is_the_closest_point_of_the_mesh_point():

@@ -29,6 +29,7 @@ from ..engine.compiled import in_threads
 from ..engine.errors import SettingsError
 from ..engine.tolerances import (DIVISION_GUARD, RELATIVE_EPS, SINGULAR_DET_EPS,
                                  STEP_TOLERANCE)
+from . import meridian
 from .freecad_env import import_freecad
 from .surface_eval import evaluator, first_form
 
@@ -191,9 +192,35 @@ SPLIT_FROM = 100_000
 
 def _project_split(surface, p, start, bounds, ev):
     """:func:`project` of ``p`` from ``start`` with ``ev``, the points shared among threads
-    where :data:`SPLIT_FROM` says (the same result)."""
+    where :data:`SPLIT_FROM` says (the same result); on a surface of revolution that goes
+    all the way round, by its meridian (:mod:`.meridian`) where the points are off the
+    axis."""
     if ev.kind == "occ":
         return project(surface, p, start, bounds, ev=ev)
+    if ev.kind == "revolution":
+        return _by_meridian(surface, p, start, bounds, ev)
+    return _project_split_2d(surface, p, start, bounds, ev)
+
+
+def _by_meridian(surface, p, start, bounds, ev):
+    """:func:`_project_split` on a surface of revolution: the meridian's one-parameter steps
+    (1.2 M points of the glass: 2.2-2.4 s by the two-parameter steps in two threads, see
+    make bench's *whole call*), the two-parameter ones where it leaves points."""
+    parts = in_threads(lambda a, b: meridian.project(ev, p[a:b], start[a:b], bounds,
+                                                     MAX_ITERATIONS, STEP_TOLERANCE),
+                       len(p), SPLIT_FROM)
+    if parts[0] is None:                        # the face is cut short in u
+        return _project_split_2d(surface, p, start, bounds, ev)
+    out = [np.concatenate([part[j] for part in parts]) for j in range(6)]
+    rest = np.flatnonzero(~out[5])
+    if len(rest):
+        for j, value in enumerate(project(surface, p[rest], start[rest], bounds, ev=ev)):
+            out[j][rest] = value
+    return tuple(out[:5])
+
+
+def _project_split_2d(surface, p, start, bounds, ev):
+    """:func:`project` split among threads where :data:`SPLIT_FROM` says."""
     parts = in_threads(lambda a, b: project(surface, p[a:b], start[a:b], bounds, ev=ev),
                        len(p), SPLIT_FROM)
     return parts[0] if len(parts) == 1 else tuple(
