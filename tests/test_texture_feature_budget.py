@@ -191,6 +191,16 @@ def test_a_prebuilt_result_is_used_only_for_the_same_inputs(seal_doc):
         stale.report["volume"]["expected"]
 
 
+def _catches(pid, number):
+    """True when process ``pid`` has a handler for signal ``number`` (/proc's SigCgt)."""
+    try:
+        with open("/proc/%d/status" % pid) as fh:
+            mask = next(int(line.split()[1], 16) for line in fh if line.startswith("SigCgt:"))
+    except (OSError, StopIteration, ValueError):
+        return False
+    return bool(mask >> (int(number) - 1) & 1)
+
+
 def test_a_build_whose_child_crashes_leaves_freecad_and_the_document_alone(seal_doc):
     """The child killed by a segmentation fault in the middle of the build (as an
     OpenCASCADE crash would): this process goes on, the feature's Status says how the child
@@ -204,7 +214,10 @@ def test_a_build_whose_child_crashes_leaves_freecad_and_the_document_alone(seal_
 
     def crash_the_child():
         pids = _texture_children()
-        if pids and not killed:
+        # once the child has put its crash handlers in place (faulthandler catches SIGBUS,
+        # FreeCAD's own handler does not): a signal during its import of FreeCAD would meet
+        # FreeCAD's handler, which exits with code 1
+        if pids and not killed and _catches(pids[0], signal.SIGBUS):
             os.kill(pids[0], signal.SIGSEGV)
             killed.append(pids[0])
         return False

@@ -157,11 +157,16 @@ def die_on_crash():
 def _run(job, channel):
     """Import the CAD layer, set the memory limit, texture; raises what texture_command raises
     (a ``"kind": "solid"`` job: what texture_solid raises, see :mod:`.isolated`)."""
-    # Everything the run imports is imported before the limit: the limit is for the work.
+    # FreeCAD first and its crash handler replaced at once (the window in which a crash
+    # meets FreeCAD's own is its import); everything the run imports is imported before the
+    # limit: the limit is for the work.
+    from ..freecad_env import import_freecad
+
+    import_freecad()
+    die_on_crash()
     if job.get("kind") == "solid":
         from . import solid, solid_job  # noqa: F401
 
-        die_on_crash()
         _limit_memory(job["memory_limit"])
         solid_job.run_solid_job(job, channel.progress)
         return
@@ -174,7 +179,6 @@ def _run(job, channel):
     from . import files
 
     settings = Settings.from_mapping(job["settings"])
-    die_on_crash()
     _limit_memory(job["memory_limit"])
     files.texture_command(job["input"], settings, job["feature"], job["diameter"], job["depth"],
                           job["out"], job["report"], write_to=(job["stage_step"],
