@@ -219,6 +219,14 @@ def _by_meridian(surface, p, start, bounds, ev):
     return tuple(out[:5])
 
 
+def _values_split(ev, uv):
+    """(n, 3) S(uv) of (n, 2) parameters, shared among threads like :func:`project` where the
+    evaluation is numpy's (the same values)."""
+    if ev.kind == "occ":
+        return ev.value(uv)
+    return np.concatenate(in_threads(lambda a, b: ev.value(uv[a:b]), len(uv), SPLIT_FROM))
+
+
 def _project_split_2d(surface, p, start, bounds, ev):
     """:func:`project` split among threads where :data:`SPLIT_FROM` says."""
     parts = in_threads(lambda a, b: project(surface, p[a:b], start[a:b], bounds, ev=ev),
@@ -247,7 +255,7 @@ def _refine_face(tess, k, p, start, far_limit, fallback, counts):
     bounds = clamp_bounds(tess.faces[k], surface)
     ev = evaluator(surface, bounds)
     start = start.copy()
-    s0 = ev.value(start)
+    s0 = _values_split(ev, start)
     d0 = np.linalg.norm(p - s0, axis=1)
     far = np.nonzero(d0 > far_limit)[0]
     if len(far):
