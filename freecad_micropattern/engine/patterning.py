@@ -262,9 +262,9 @@ def refine_length(topology, settings):
 
 AUTO_METHODS = ("geodesic", "slicing-chain", "slicing-chain-modified")
 
-#: Candidates are compared at a coarser pitch only when it is more than this many times the
-#: run's: three candidates of N points cost about what three of N (d / d_eval)² and the
-#: result again at N cost while (d / d_eval)² > 2/3.
+#: Candidates are compared at a coarser pitch d_eval only when it is more than this many
+#: times the run's d: three candidates at d (N points each) cost less than three at d_eval
+#: (N (d / d_eval)² each) and the result made again at d (N) while (d_eval / d)² < 1.5.
 COARSER_FROM = float(np.sqrt(1.5))
 
 
