@@ -162,6 +162,18 @@ def test_default_report_samples_the_surface_as_a_report_on_its_own_does(pitch):
     assert r.quality["surface_samples"] > 2 * run_start.RANKING_SAMPLES
 
 
+@pytest.mark.parametrize("method", ["slicing-chain", "geodesic", "slicing-chain-modified"])
+def test_a_fixed_direction_runs_report_is_the_report_of_its_points(method):
+    """With the direction fixed (no candidates) the report's surface samples are made in a
+    thread while the points are placed; the report is still the one quality.measure makes
+    of the points afterwards."""
+    from freecad_micropattern.engine import quality
+
+    r = pattern(meshes.glass(120, 90), Settings(pitch=0.9, method=method, direction="y"))
+    assert r.count > 1000 and "candidates" not in r.info
+    assert r.quality == quality.measure(r.points, 0.9, r.topology, layout="square", tri=r.tri)
+
+
 def test_uniform_curved_surface_extrusion_direction_is_best():
     """Thesis 4.2: slicing along the extrusion (Z) gives the most points."""
     m = build_topology(read_mesh(os.path.join(SAMPLES, "arc.stl")))

@@ -815,8 +815,12 @@ def bench_whole_call(quick=False):
             del os.environ["MICROPATTERN_SOLVER"]
         rows.append(dict(triangles=raw.n_triangles, pitch=pitch, planes=len(levels),
                          cs=t_cs, sc=t_sc, sc_again=t_sc_again,
-                         sc_quality=res_q.timings["quality"],
-                         sc_engine=t_scq - res_q.timings["quality"], default=t_def,
+                         # what the report adds to the whole call, against the call
+                         # without it (both warm): work the run does for the report while
+                         # it places the points counts where it makes the user wait
+                         sc_quality=t_scq - (t_sc if t_sc_again is None else t_sc_again),
+                         sc_quality_stage=res_q.timings["quality"],
+                         sc_engine=t_sc if t_sc_again is None else t_sc_again, default=t_def,
                          default_timings=res.timings, default_points=res.count,
                          default_method=res.info.get("method"), prep=t_prep, prep_vn=t_vn,
                          vectorised=t_vec, same_points=bool(res_vec.count == res.count),
@@ -857,9 +861,11 @@ def bench_whole_call(quick=False):
             again, r["sc"],
             "≥ 10× crossSections (%.1f×)" % (r["cs"] / r["sc"]) if big else "< 0.15 s",
             verdict(r["cs"] / r["sc"] >= 10 if big else r["sc"] < 0.15)))
-        md.append("| | | slicing-chain: its quality report against its engine | %.2f vs %.2f | "
-                  "report ≤ engine | %s |" % (r["sc_quality"], r["sc_engine"],
-                                             verdict(r["sc_quality"] <= r["sc_engine"])))
+        md.append("| | | slicing-chain: what its quality report adds to the whole call (the "
+                  "call with it less the call without; its own stage %.2f s) against the call "
+                  "without it | %.2f vs %.2f | report ≤ engine | %s |" % (
+                      r["sc_quality_stage"], r["sc_quality"], r["sc_engine"],
+                      verdict(r["sc_quality"] <= r["sc_engine"])))
         md.append("| | | topology prep (weld, edges, orientation; + vertex normals) | %.2f (%.2f) "
                   "| %s | %s |" % (r["prep"], r["prep_vn"], "< 0.5 s" if big else "",
                                    verdict(r["prep_vn"] < 0.5) if big else ""))

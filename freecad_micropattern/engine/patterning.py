@@ -330,6 +330,12 @@ def pattern(mesh: Union[TriMesh, Topology], settings: Settings, quality: bool = 
     normals_ahead = _vertex_normals_ahead(topology, mode)
     layout_q = layouts.coverage_layout(settings.layout_used)
     cache = {}
+    if quality and settings.direction_vector() is not None:
+        # no candidates to try: the report's surface samples (they depend on neither the
+        # direction nor the points) are made in a thread while the points are placed
+        from . import quality as quality_mod
+
+        quality_mod.hole_samples_ahead(settings.pitch, topology, cache=cache)
     best, candidates = _choose(topology, settings, area, layout_q, cache, tell, quality)
     _, method_used, direction, samples, measured = best
     q, detail = measured if measured is not None else (None, None)
