@@ -87,6 +87,10 @@ def test_a_whole_surface_of_revolution_is_projected_in_its_meridian(name, meridi
     surface = face.Surface
     bounds = refine.clamp_bounds(face, surface)
     ev = evaluator(surface, bounds)
+    assert meridian_mod.whole_turn(bounds) == meridian
+    if not meridian:
+        with pytest.raises(ValueError):
+            meridian_mod.project(ev, np.ones((1, 3)), np.zeros((1, 2)), bounds, 10, 1e-8)
     # off the surface along and across it, from the mesh points' starts
     tess = tessellate_faces([face], 0.01)
     res = engine.pattern(tess.mesh, Settings(pitch=PITCH[name]), quality=False)

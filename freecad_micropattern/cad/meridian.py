@@ -6,8 +6,8 @@ angle, and there it is the plane distance between (ρ, z) of p and (ρ(v), z(v))
 profile (ρ the distance from the axis, z the height along it).  So the foot point is a
 one-parameter problem, v by Gauss-Newton on the profile, and u follows in closed form
 (p's angle less the profile point's).  Exact wherever u is free, that is on a face that
-goes all the way round; a face cut short in u, a point on the axis or a profile point on
-it is left to :func:`.refine.project`'s two-parameter steps.
+goes all the way round (:func:`whole_turn`); a face cut short in u, a point on the axis or
+a profile point on it is left to :func:`.refine.project`'s two-parameter steps.
 """
 
 import numpy as np
@@ -28,12 +28,21 @@ def _frame(d):
 
 
 def _profile(ev, frame, v):
-    """The basis curve at v (n,) in the axis frame: (x, y, z, x', y', z') (n,) each, x and y
-    across the axis, z along it (mm, mm per unit of v)."""
+    """The basis curve at v (n,) in the axis frame: (x, y, z, ρ, ρ', z') (n,) each, x and y
+    across the axis, z along it, ρ = |(x, y)| (mm, mm per unit of v)."""
     c, dc = ev.curve.eval(v)
     q = (c - ev.loc) @ frame.T
     dq = dc @ frame.T
-    return q[:, 0], q[:, 1], q[:, 2], dq[:, 0], dq[:, 1], dq[:, 2]
+    x, y = q[:, 0], q[:, 1]
+    rho = np.hypot(x, y)
+    d_rho = (x * dq[:, 0] + y * dq[:, 1]) / np.maximum(rho, DIVISION_GUARD)
+    return x, y, q[:, 2], rho, d_rho, dq[:, 2]
+
+
+def whole_turn(bounds):
+    """True when the clamp box (u0, u1, v0, v1) leaves u free: the face goes all the way
+    round (:func:`.refine.clamp_bounds` makes u infinite then)."""
+    return not (np.isfinite(bounds[0]) or np.isfinite(bounds[1]))
 
 
 def project(ev, points, uv, bounds, max_iterations, tolerance):
@@ -44,13 +53,14 @@ def project(ev, points, uv, bounds, max_iterations, tolerance):
     in u); a point stops once its step along the profile is at most ``tolerance`` mm, at
     most ``max_iterations`` steps.  Returns :func:`.refine.project`'s ``(uv, s, normal,
     iterations, converged)`` and ``handled`` (n,) bool, False where the 2-D steps must
-    answer (near the axis, or where the profile has no tangent); None when the face is cut
-    short in u.  The foot point and its normal come from the profile (S = ρ(v) along p's
-    direction from the axis at height z(v); the normal, Su × Sv made unit, is
-    (z' r̂ - ρ' d) / |(ρ', z')|), not from evaluating the surface again.
+    answer (near the axis, or where the profile has no tangent).  Raises ValueError when
+    the face is cut short in u (:func:`whole_turn`).  The foot point and its normal come
+    from the profile (S = ρ(v) along p's direction from the axis at height z(v); the normal,
+    Su × Sv made unit, is (z' r̂ - ρ' d) / |(ρ', z')|), not from evaluating the surface
+    again.
     """
-    if np.isfinite(bounds[0]) or np.isfinite(bounds[1]):
-        return None
+    if not whole_turn(bounds):
+        raise ValueError("the face does not go all the way round: u is bounded")
     frame = _frame(ev.d)
     pf = (np.asarray(points, dtype=np.float64).reshape(-1, 3) - ev.loc) @ frame.T
     rp = np.hypot(pf[:, 0], pf[:, 1])
@@ -64,9 +74,7 @@ def project(ev, points, uv, bounds, max_iterations, tolerance):
     for _ in range(max_iterations):
         if len(active) == 0:
             break
-        x, y, z, dx, dy, dz = _profile(ev, frame, v[active])
-        rho = np.hypot(x, y)
-        d_rho = (x * dx + y * dy) / np.maximum(rho, DIVISION_GUARD)
+        _, _, z, rho, d_rho, dz = _profile(ev, frame, v[active])
         e_rho, e_z = rp[active] - rho, zp[active] - z
         den = d_rho * d_rho + dz * dz
         ok = den > 0
@@ -81,9 +89,7 @@ def project(ev, points, uv, bounds, max_iterations, tolerance):
         converged[active[done]] = True
         active = active[~done]
         v[active] = moved[~done]
-    x, y, z, dx, dy, dz = _profile(ev, frame, v)
-    rho = np.hypot(x, y)
-    d_rho = (x * dx + y * dy) / np.maximum(rho, DIVISION_GUARD)
+    x, y, z, rho, d_rho, dz = _profile(ev, frame, v)
     tangent = np.hypot(d_rho, dz)
     handled = (rp > AXIS_GAP) & (rho > AXIS_GAP) & (tangent > 0) & np.isfinite(v)
     # u: p's angle less the profile point's, on the turn nearest the start

@@ -190,28 +190,30 @@ def project(surface, points, uv, bounds, max_iterations=MAX_ITERATIONS, toleranc
 SPLIT_FROM = 100_000
 
 
+def _in_shares(work, count):
+    """``work(a, b)`` over 0..count, in one thread a core where :data:`SPLIT_FROM` says, the
+    shares' arrays (or tuples of arrays) joined in order: the same as one call."""
+    parts = in_threads(work, count, SPLIT_FROM)
+    if len(parts) == 1:
+        return parts[0]
+    if isinstance(parts[0], tuple):
+        return tuple(np.concatenate(column) for column in zip(*parts))
+    return np.concatenate(parts)
+
+
 def _project_split(surface, p, start, bounds, ev):
     """:func:`project` of ``p`` from ``start`` with ``ev``, the points shared among threads
     where :data:`SPLIT_FROM` says (the same result); on a surface of revolution that goes
-    all the way round, by its meridian (:mod:`.meridian`) where the points are off the
-    axis."""
+    all the way round, by its meridian (:mod:`.meridian`; 1.2 M points of the glass:
+    refinement 2.1-3.2 -> 1.3-2.0 s), the two-parameter steps where it leaves points."""
     if ev.kind == "occ":
         return project(surface, p, start, bounds, ev=ev)
-    if ev.kind == "revolution":
-        return _by_meridian(surface, p, start, bounds, ev)
-    return _project_split_2d(surface, p, start, bounds, ev)
-
-
-def _by_meridian(surface, p, start, bounds, ev):
-    """:func:`_project_split` on a surface of revolution: the meridian's one-parameter steps
-    (1.2 M points of the glass: 2.2-2.4 s by the two-parameter steps in two threads, see
-    make bench's *whole call*), the two-parameter ones where it leaves points."""
-    parts = in_threads(lambda a, b: meridian.project(ev, p[a:b], start[a:b], bounds,
-                                                     MAX_ITERATIONS, STEP_TOLERANCE),
-                       len(p), SPLIT_FROM)
-    if parts[0] is None:                        # the face is cut short in u
-        return _project_split_2d(surface, p, start, bounds, ev)
-    out = [np.concatenate([part[j] for part in parts]) for j in range(6)]
+    if ev.kind != "revolution" or not meridian.whole_turn(bounds):
+        return _in_shares(lambda a, b: project(surface, p[a:b], start[a:b], bounds, ev=ev),
+                          len(p))
+    out = list(_in_shares(lambda a, b: meridian.project(ev, p[a:b], start[a:b], bounds,
+                                                        MAX_ITERATIONS, STEP_TOLERANCE),
+                          len(p)))
     rest = np.flatnonzero(~out[5])
     if len(rest):
         for j, value in enumerate(project(surface, p[rest], start[rest], bounds, ev=ev)):
@@ -224,15 +226,7 @@ def _values_split(ev, uv):
     evaluation is numpy's (the same values)."""
     if ev.kind == "occ":
         return ev.value(uv)
-    return np.concatenate(in_threads(lambda a, b: ev.value(uv[a:b]), len(uv), SPLIT_FROM))
-
-
-def _project_split_2d(surface, p, start, bounds, ev):
-    """:func:`project` split among threads where :data:`SPLIT_FROM` says."""
-    parts = in_threads(lambda a, b: project(surface, p[a:b], start[a:b], bounds, ev=ev),
-                       len(p), SPLIT_FROM)
-    return parts[0] if len(parts) == 1 else tuple(
-        np.concatenate([part[j] for part in parts]) for j in range(5))
+    return _in_shares(lambda a, b: ev.value(uv[a:b]), len(uv))
 
 
 def _angle_deg(a, b):

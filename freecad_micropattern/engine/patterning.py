@@ -331,8 +331,10 @@ def pattern(mesh: Union[TriMesh, Topology], settings: Settings, quality: bool = 
     layout_q = layouts.coverage_layout(settings.layout_used)
     cache = {}
     if quality and settings.direction_vector() is not None:
-        # no candidates to try: the report's surface samples (they depend on neither the
-        # direction nor the points) are made in a thread while the points are placed
+        # the direction fixed (no start of run_start's to make them): the report's surface
+        # samples (they depend on neither the direction nor the points) are made in a thread
+        # while the points are placed; with method "auto" the methods' ranking report may be
+        # the run's instead (runs under ~3 300 points, whose samples cost little)
         from . import quality as quality_mod
 
         quality_mod.hole_samples_ahead(settings.pitch, topology, cache=cache)
