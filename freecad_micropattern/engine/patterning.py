@@ -330,14 +330,8 @@ def pattern(mesh: Union[TriMesh, Topology], settings: Settings, quality: bool = 
     normals_ahead = _vertex_normals_ahead(topology, mode)
     layout_q = layouts.coverage_layout(settings.layout_used)
     cache = {}
-    if quality and settings.direction_vector() is not None:
-        # the direction fixed (no start of run_start's to make them): the report's surface
-        # samples (they depend on neither the direction nor the points) are made in a thread
-        # while the points are placed; with method "auto" the methods' ranking report may be
-        # the run's instead (runs under ~3 300 points, whose samples cost little)
-        from . import quality as quality_mod
-
-        quality_mod.hole_samples_ahead(settings.pitch, topology, cache=cache)
+    if quality:
+        _report_samples_ahead(topology, settings, cache)
     best, candidates = _choose(topology, settings, area, layout_q, cache, tell, quality)
     _, method_used, direction, samples, measured = best
     q, detail = measured if measured is not None else (None, None)
@@ -368,6 +362,18 @@ def pattern(mesh: Union[TriMesh, Topology], settings: Settings, quality: bool = 
                          None if direction is None else np.asarray(direction, float),
                          q if quality else {}, timings, info, settings, topology,
                          detail if quality else None)
+
+
+def _report_samples_ahead(topology, settings, cache):
+    """With the direction fixed (no start of :func:`.run_start.start` to make them), the
+    report's surface samples (they depend on neither the direction nor the points) started
+    in a thread, into ``cache``, while the points are placed; with method "auto" the
+    methods' ranking report may be the run's instead (runs under ~3 300 points, whose
+    samples cost little)."""
+    if settings.direction_vector() is not None:
+        from . import quality as quality_mod
+
+        quality_mod.hole_samples_ahead(settings.pitch, topology, cache=cache)
 
 
 def _vertex_normals_ahead(topology, mode):
