@@ -40,6 +40,34 @@ def test_unique_rows_matches_numpy():
     np.testing.assert_array_equal(u[inv], a)
 
 
+@pytest.mark.parametrize("case", ["STL repeats", "signed zeros", "a NaN", "all one row"])
+def test_unique_rows_by_hash_is_the_lexsorted_weld(case, monkeypatch):
+    """Many float rows are grouped by a hash table: the same unique rows, in the same order,
+    and the same inverse as the lexsort gives (a row's group stands for its earliest copy:
+    of 0.0 and -0.0, the one that came first); a NaN sends the rows to the lexsort."""
+    from freecad_micropattern.engine import compiled
+    from freecad_micropattern.engine import topology as topology_mod
+
+    rng = np.random.default_rng(11)
+    base = rng.random((6000, 3)) * 100.0 - 50.0
+    a = {"STL repeats": base[rng.integers(0, len(base), 40000)],
+         "signed zeros": np.where(rng.random((30000, 3)) < 0.5, 0.0, -0.0) +
+         np.repeat(rng.integers(0, 3, (30000, 1)), 3, axis=1) * 0.0,
+         "a NaN": np.concatenate([base[rng.integers(0, len(base), 20000)], [[np.nan, 1, 2]]]),
+         "all one row": np.tile([1.5, -2.0, 0.0], (20000, 1))}[case]
+    assert len(a) >= topology_mod.HASHED_FROM
+    if case == "signed zeros":
+        a[:, 1] = rng.integers(0, 4, len(a)).astype(float)
+    u, inv = unique_rows(a)
+    if compiled.available() and case != "a NaN":
+        assert topology_mod._unique_by_hash(a) is not None      # the hashed path ran
+    monkeypatch.setattr(topology_mod, "HASHED_FROM", 10 ** 12)
+    u_sorted, inv_sorted = unique_rows(a)
+    assert u.tobytes() == u_sorted.tobytes()    # bit for bit: which of 0.0 and -0.0 is kept
+    np.testing.assert_array_equal(inv, inv_sorted)
+    assert np.array_equal(u[inv], a, equal_nan=True)
+
+
 def test_degenerate_and_duplicate_triangles_are_dropped_and_counted():
     m = meshes.plane(10, 10, 4, 4)
     tris = np.vstack([m.triangles, [[0, 0, 1]], m.triangles[:1]])

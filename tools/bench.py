@@ -77,6 +77,17 @@ def to_trimesh(fc_mesh, source):
     return TriMesh(verts, np.array(facets, dtype=np.int64), source=source)
 
 
+def median_of(fn, repeat):
+    """(the ``repeat`` times sorted, the output of the median run)."""
+    runs = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        out = fn()
+        runs.append((time.perf_counter() - t, out))
+    runs.sort(key=lambda run: run[0])
+    return [t for t, _ in runs], runs[len(runs) // 2][1]
+
+
 def best_of(fn, repeat):
     times = []
     out = None
@@ -789,11 +800,18 @@ def bench_whole_call(quick=False):
     def verdict(ok):
         return "met" if ok else "**not met**"
 
+    from freecad_micropattern.engine import read_mesh
+
     rows = []
     cases = [(0.012, 0.5)] if quick else [(0.012, 0.5), (0.001, 0.1)]
+    # numba compiles the engine's functions on the first call after an install (then loads
+    # them from its cache): one small run of each kind first, timed apart
+    small = read_mesh(glass_mesh(0.012)[1])
+    t_first, _ = best_of(lambda: [pattern(small, Settings(pitch=2.0, **kw)) for kw in (
+        {}, {"method": "slicing-chain", "direction": "y"})], 1)
     for deflection, pitch in cases:
         fc, path, _ = glass_mesh(deflection)
-        raw = to_trimesh(fc, path)
+        raw = read_mesh(path)             # as a user reads the STL: every vertex repeated
         t_prep, topo = best_of(lambda: build_topology(raw), 1 if pitch < 0.5 else 3)
         t_vn, _ = best_of(lambda: topology_vertex_normals(build_topology(raw)), 1)
         sc = Settings(pitch=pitch, direction="y", method="slicing-chain")
@@ -805,7 +823,8 @@ def bench_whole_call(quick=False):
         t_sc_again = best_of(lambda: pattern(raw, sc, quality=False), 1)[0] if pitch < 0.5 \
             else None
         t_scq, res_q = best_of(lambda: pattern(raw, sc), 1)
-        t_def, res = best_of(lambda: pattern(raw, Settings(pitch=pitch)), 1)
+        t_defs, res = median_of(lambda: pattern(raw, Settings(pitch=pitch)), 3)
+        t_def = t_defs[1]
         # the same call with the distance solved by the vectorised numpy passes (the solver
         # before the compiled march, and the one used where numba cannot be imported)
         os.environ["MICROPATTERN_SOLVER"] = "vectorised"
@@ -821,6 +840,7 @@ def bench_whole_call(quick=False):
                          sc_quality=t_scq - (t_sc if t_sc_again is None else t_sc_again),
                          sc_quality_stage=res_q.timings["quality"],
                          sc_engine=t_sc if t_sc_again is None else t_sc_again, default=t_def,
+                         default_runs=t_defs,
                          default_timings=res.timings, default_points=res.count,
                          default_method=res.info.get("method"), prep=t_prep, prep_vn=t_vn,
                          vectorised=t_vec, same_points=bool(res_vec.count == res.count),
@@ -829,14 +849,21 @@ def bench_whole_call(quick=False):
               "(%.1fx), default %.2f s (%.2fx), prep %.2f s (+ vertex normals %.2f s)"
               % (raw.n_triangles, pitch, t_cs, t_sc, t_cs / t_sc, t_def, t_cs / t_def, t_prep,
                  t_vn), flush=True)
-    e2e = None if quick else _end_to_end_with_memory(
-        [os.path.join(SAMPLES, "glass.step"), "--pitch", "0.1"])
+    # three runs as new processes, the median reported (one run varied by ±0.8 s)
+    e2e = None if quick else sorted(
+        (_end_to_end_with_memory([os.path.join(SAMPLES, "glass.step"), "--pitch", "0.1"])
+         for _ in range(3)), key=lambda run: run[0])
     md = ["## Whole call: what a user waits for", "",
-          "From a raw `TriMesh` (the glass sample meshed by MeshPart, as read from its STL) with "
-          "the default settings unless named: the whole `pattern()` call (topology, direction "
-          "choice, placement, normals and, where said, the quality report), against FreeCAD's "
-          "`Mesh.crossSections` alone on the same mesh and the same planes, in the same run "
-          "(issue 16's targets; *met* or **not met**).", "",
+          "From a raw `TriMesh` as `read_mesh` gives it (the glass sample meshed by MeshPart "
+          "and written as binary STL: every vertex repeated, so the topology prep welds them) "
+          "with the default settings unless named: the whole `pattern()` call (topology, "
+          "direction choice, placement, normals and, where said, the quality report), against "
+          "FreeCAD's `Mesh.crossSections` alone on the same mesh and the same planes, in the "
+          "same run (issue 16's targets; *met* or **not met**). The default and the CLI are "
+          "the median of three runs (all three given). Before any of it, one small run of the "
+          "default and one of slicing-chain took %.2f s: on the first call after an install "
+          "numba compiles the engine's functions (tens of seconds), later processes load them "
+          "from its cache." % t_first, "",
           "| triangles | d mm | what | seconds | target | |", "|---:|---:|---|---:|---|---|"]
     for r in rows:
         big = r["pitch"] < 0.5
@@ -846,9 +873,11 @@ def bench_whole_call(quick=False):
                   % (r["triangles"], r["pitch"], r["planes"], r["cs"]))
         target = ("≥ 3× crossSections (%.2f×)" % (r["cs"] / r["default"])) if big else "< 0.5 s"
         met = r["cs"] / r["default"] >= 3 if big else r["default"] < 0.5
-        md.append("| | | default (%s, %d candidates tried), with quality: %d points; %s | %.2f "
-                  "| %s | %s |" % (r["default_method"], r["candidates"], r["default_points"],
-                                   stages, r["default"], target, verdict(met)))
+        md.append("| | | default (%s, %d candidates tried), with quality: %d points; %s; "
+                  "runs %s s | %.2f | %s | %s |" % (
+                      r["default_method"], r["candidates"], r["default_points"], stages,
+                      " / ".join("%.2f" % x for x in r["default_runs"]), r["default"], target,
+                      verdict(met)))
         md.append("| | | the same default call, the distance by the vectorised numpy solver "
                   "(before the compiled march; where numba is missing) | %.2f | %s | |" % (
                       r["vectorised"], "compiled march %.1f× faster%s" % (
@@ -870,12 +899,14 @@ def bench_whole_call(quick=False):
                   "| %s | %s |" % (r["prep"], r["prep_vn"], "< 0.5 s" if big else "",
                                    verdict(r["prep_vn"] < 0.5) if big else ""))
     if e2e is not None:
-        dt, peak, rep = e2e
+        dt, peak, rep = e2e[1]
         stages = ", ".join("%s %.1f" % (k, v) for k, v in rep["timings"].items()
                            if k not in ("read", "cad_total", "run_total", "total"))
+        peak = max(run[1] for run in e2e)
         md.append("| glass.step | 0.1 | CLI end to end, CSV and report written: %d points; %s "
-                  "| %.1f | < 8 s, < 2 GB (peak %.0f MB) | %s |" % (
-                      rep["counts"]["points"], stages, dt, peak, verdict(dt < 8 and peak < 2048)))
+                  "(the median run); runs %s s | %.1f | < 8 s, < 2 GB (peak %.0f MB) | %s |" % (
+                      rep["counts"]["points"], stages, " / ".join("%.1f" % run[0] for run in e2e),
+                      dt, peak, verdict(dt < 8 and peak < 2048)))
     md += ["", "Row spacing and the uniformity targets of the default: section *uniformity*.", ""]
     return "\n".join(md), rows
 

@@ -67,11 +67,16 @@ def unique_rows(a):
     """Unique rows of a 2-D array, sorted, and the inverse index.
 
     a: (n, k).  Returns ``(unique (u, k), inverse (n,) int64)``.  Uses one
-    lexsort, which is several times faster than ``np.unique(axis=0)``.
+    lexsort, which is several times faster than ``np.unique(axis=0)``, or for many float
+    rows a compiled hash table (:func:`_unique_by_hash`, the same arrays).
     """
     a = np.asarray(a)
     if len(a) == 0:
         return a.copy(), np.zeros(0, dtype=np.int64)
+    if _nb is not None and len(a) >= HASHED_FROM and a.dtype == np.float64 and a.ndim == 2:
+        found = _unique_by_hash(a)
+        if found is not None:
+            return found
     order = lex_order(a)
     s = a[order]
     new = _run_starts(s)
@@ -79,6 +84,75 @@ def unique_rows(a):
     inverse = np.empty(len(a), dtype=np.int64)
     inverse[order] = group
     return s[new], inverse
+
+
+#: Rows from which :func:`unique_rows` finds equal rows in a hash table where numba is (the
+#: distinct rows alone are then sorted by their columns; an STL's 1.4 M repeated vertices of
+#: 467 k triangles: 0.60 -> 0.1 s; the whole prep is timed in make bench, *whole call*).
+HASHED_FROM = 10_000
+
+
+def _unique_by_hash(a):
+    """:func:`unique_rows` of a (n, k) float64 array, the same arrays: rows grouped by a
+    compiled hash table of their bits (-0.0 read as 0.0, which compares equal), each group
+    standing for its earliest row (the one the stable lexsort keeps), and only the distinct
+    rows sorted.  None where a value is not finite (NaN equals nothing, so no row with one
+    is a repeat): the caller sorts all the rows."""
+    if not np.isfinite(a).all():
+        return None
+    group, first = _first_seen_groups(np.ascontiguousarray(a + 0.0).view(np.uint64))
+    distinct = a[first]
+    lex = lex_order(distinct)
+    rank = np.empty(len(distinct), dtype=np.int64)
+    rank[lex] = np.arange(len(distinct), dtype=np.int64)
+    return distinct[lex], rank[group]
+
+
+if _nb is not None:
+    @_nb.njit(cache=True, nogil=True)
+    def _first_seen_groups(bits):
+        """(group (n,) int64 of each row, first (g,) int64 row of each group in the order
+        they first occur) of the rows of (n, k) uint64 ``bits`` equal bit for bit: an open
+        addressing table (twice the rows, linear probing) keyed by a splitmix64-like mix of
+        the columns."""
+        n, k = bits.shape
+        shift = 64
+        size = 1
+        while size < 2 * n:
+            size *= 2
+            shift -= 1
+        mask = size - 1
+        table = np.full(size, -1, np.int32)
+        group = np.empty(n, np.int64)
+        first = np.empty(n, np.int64)
+        count = 0
+        for i in range(n):
+            h = np.uint64(0)
+            for c in range(k):
+                h ^= bits[i, c]
+                h *= np.uint64(0xBF58476D1CE4E5B9)
+                h ^= h >> np.uint64(31)
+            h *= np.uint64(0x94D049BB133111EB)
+            slot = np.int64(h >> np.uint64(shift)) if shift < 64 else np.int64(0)
+            while True:
+                g = table[slot]
+                if g < 0:
+                    table[slot] = count
+                    first[count] = i
+                    group[i] = count
+                    count += 1
+                    break
+                r = first[g]
+                same = True
+                for c in range(k):
+                    if bits[r, c] != bits[i, c]:
+                        same = False
+                        break
+                if same:
+                    group[i] = g
+                    break
+                slot = (slot + 1) & mask
+        return group, first[:count]
 
 
 #: Rows sharing their first column beyond this share: one lexsort of all columns instead.
@@ -308,9 +382,8 @@ def build_topology(mesh: TriMesh, weld_tolerance: Optional[float] = None) -> "To
                             % (mesh.source or "mesh"))
     # Weld only the vertices that triangles use.
     used = np.flatnonzero(np.bincount(tris.reshape(-1), minlength=len(verts)))  # sorted
-    diag = float(np.linalg.norm(np.ptp(verts[used], axis=0))) if len(used) else 0.0
-    tol = diag * RELATIVE_EPS if weld_tolerance is None else float(weld_tolerance)
-    unique, index = weld_vertices(verts[used], tol)
+    sub, tol = _to_weld(verts, used, weld_tolerance)
+    unique, index = weld_vertices(sub, tol)
     vertex_map = np.full(len(verts), -1, dtype=np.int64)
     vertex_map[used] = index
     tris = vertex_map[tris]
@@ -374,6 +447,17 @@ def _compact(tris, unique, vertex_map):
     known = (vertex_map >= 0) & (vertex_map < len(remap))
     vertex_map = np.where(known, remap[np.where(known, vertex_map, 0)], -1)
     return tris_c.reshape(-1, 3).astype(np.int64), unique[used], vertex_map
+
+
+def _to_weld(verts, used, weld_tolerance):
+    """(the used vertices (u, 3), the weld tolerance mm: ``weld_tolerance``, or None for
+    :data:`RELATIVE_EPS` of their bounding box's diagonal)."""
+    sub = verts if len(used) == len(verts) else verts[used]     # an STL uses every vertex
+    if weld_tolerance is not None:
+        return sub, float(weld_tolerance)
+    # column by column: numpy's reduction along axis 0 of (n, 3) is several times slower
+    diag = float(np.linalg.norm([np.ptp(sub[:, c]) for c in range(3)])) if len(used) else 0.0
+    return sub, diag * RELATIVE_EPS
 
 
 def _in_first_use_order(tris, unique, vertex_map):
