@@ -147,6 +147,32 @@ def test_the_compiled_encoder_writes_the_numpy_encoders_bytes(monkeypatch):
                             for s in range(0, len(table), 3 * writers._BLOCK_ROWS))
 
 
+def test_write_rows_streams_the_encoders_bytes_block_by_block():
+    """A table of several blocks written by :func:`writers.write_rows` (the compiled blocks
+    from buffers kept between blocks, a block holding a NaN by the numpy and repr path) is
+    the bytes ``encode_rows`` gives block by block, and the buffers are made once."""
+    import io
+
+    from freecad_micropattern.engine import fixed_text, writers
+
+    block = 16 * writers._BLOCK_ROWS
+    table = np.random.default_rng(9).normal(size=(2 * block + 777, 11)) * 80.0
+    table[block + 5, 2] = np.nan
+    sink = io.BytesIO()
+    writers.write_rows(sink, table)
+    expected = b"".join(writers.encode_rows(table[s:s + block])
+                        for s in range(0, len(table), block))
+    assert sink.getvalue() == expected
+    assert expected.splitlines()[block + 5].split(b",")[2] == b"nan"
+    if fixed_text.available():
+        buffers = []
+        first = b"".join(fixed_text.encode_pieces(table[:block], buffers))
+        made = [b.ctypes.data for b in buffers]
+        again = b"".join(fixed_text.encode_pieces(table[-block:], buffers))
+        assert [b.ctypes.data for b in buffers] == made         # reused, not made again
+        assert first == _numpy_bytes(table[:block]) and again == _numpy_bytes(table[-block:])
+
+
 def test_atomic_write_keeps_the_old_file_when_the_writer_raises(tmp_path):
     path = tmp_path / "out.csv"
     path.write_text("good old content\n")

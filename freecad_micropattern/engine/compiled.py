@@ -23,15 +23,24 @@ except Exception:                       # ImportError, or a numba/numpy mismatch
 MAX_THREADS = 8
 
 
+def in_threads_plan(count, parallel_from):
+    """The shares ``[(start, stop), ...]`` of 0..count :func:`in_threads` runs: one when count
+    is below ``parallel_from`` or the machine has one core, else one a core."""
+    workers = min(os.cpu_count() or 1, MAX_THREADS)
+    if count < parallel_from or workers < 2:
+        return [(0, count)]
+    cuts = np.linspace(0, count, workers + 1).astype(np.int64)
+    return [(int(cuts[k]), int(cuts[k + 1])) for k in range(workers)]
+
+
 def in_threads(kernel, count, parallel_from):
     """``[kernel(start, stop), ...]`` over 0..count in order: one call when count is below
     ``parallel_from`` or the machine has one core, else one share a core, run in threads."""
-    workers = min(os.cpu_count() or 1, MAX_THREADS)
-    if count < parallel_from or workers < 2:
-        return [kernel(0, count)]
-    cuts = np.linspace(0, count, workers + 1).astype(np.int64)
-    with ThreadPoolExecutor(max_workers=workers) as pool:
-        return list(pool.map(lambda k: kernel(int(cuts[k]), int(cuts[k + 1])), range(workers)))
+    shares = in_threads_plan(count, parallel_from)
+    if len(shares) == 1:
+        return [kernel(*shares[0])]
+    with ThreadPoolExecutor(max_workers=len(shares)) as pool:
+        return list(pool.map(lambda share: kernel(*share), shares))
 
 
 def available():

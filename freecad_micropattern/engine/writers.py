@@ -37,7 +37,7 @@ _BLOCK_ROWS = 4096
 _FIXED_LIMIT = 1e8
 #: Tables of at least this many rows are encoded by the compiled loop where numba is
 #: (:mod:`.fixed_text`: the same bytes; 1.2 M rows of 11 columns 1.9 s -> 0.95 s, measured
-#: once, not in make bench).
+#: once, not in make bench; 0.25 s since, see :func:`write_rows`).
 COMPILED_FROM_ROWS = 20_000
 
 
@@ -315,6 +315,30 @@ def encode_rows(values):
     return b"".join(out)
 
 
+def write_rows(handle, table):
+    """Write the CSV text of ``table`` (n, k) float64 to the binary ``handle``, block by
+    block (:func:`encode_rows`'s bytes); a large table's blocks encoded by the compiled loop
+    into buffers kept for the whole table and written from them (1.2 M rows of 11 columns
+    encoded in 0.25 s, written to a file in 0.37 s; measured once, not in make bench)."""
+    buffers = []
+    compiled = len(table) >= COMPILED_FROM_ROWS and _compiled_text()
+    for start in range(0, len(table), 16 * _BLOCK_ROWS):
+        block = table[start:start + 16 * _BLOCK_ROWS]
+        if compiled and np.all(np.abs(block) < _FIXED_LIMIT):
+            from . import fixed_text
+
+            for piece in fixed_text.encode_pieces(block, buffers):
+                handle.write(piece)
+        else:
+            handle.write(encode_rows(block))
+
+
+def _compiled_text():
+    from . import fixed_text           # numba is imported only for a large table
+
+    return fixed_text.available()
+
+
 # ---------------------------------------------------------------- machine CSV
 
 def machine_table(machine_xyz, b_deg, a_deg, points, normals, extra_columns=None):
@@ -369,8 +393,7 @@ def write_machine_csv(path: PathLike, machine_xyz: ArrayLike, b_deg: ArrayLike,
     def write(handle):
         if header:
             handle.write((",".join(names) + "\n").encode("ascii"))
-        for start in range(0, len(table), 16 * _BLOCK_ROWS):
-            handle.write(encode_rows(table[start:start + 16 * _BLOCK_ROWS]))
+        write_rows(handle, table)
 
     return atomic_write(path, write, mode="wb")
 
