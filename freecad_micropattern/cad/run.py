@@ -15,6 +15,7 @@ from typing import List
 import numpy as np
 
 from .. import engine
+from ..engine import blas_threads
 from ..engine.errors import MicroPatternError, SettingsError
 from ..engine.layouts import coverage_layout
 from ..engine.patterning import estimate_points
@@ -149,6 +150,7 @@ def _report(progress, stage, fraction=0.0):
         pass
 
 
+@blas_threads.one_thread
 def pattern_faces(faces, settings, check=CHECK_POINTS, _timings=None, progress=None):
     """Pattern faces as one surface.
 
@@ -253,6 +255,7 @@ def _measure(tess, res, ref, settings, labels, check):
     return q, detail, flatten
 
 
+@blas_threads.one_thread
 def pattern_mesh(mesh, settings, source=None, _timings=None, progress=None):
     """Pattern a :class:`engine.TriMesh` (an STL/VRML file): no refinement, face_labels ["mesh"]."""
     timings = dict(_timings or {})

@@ -4,6 +4,7 @@ import os
 import sys
 import time
 
+from freecad_micropattern.engine import blas_threads
 from freecad_micropattern.engine.errors import MicroPatternError
 
 from . import compute
@@ -127,6 +128,7 @@ def _plot(job, outcome, report, progress):
     report["timings"]["map"] = time.perf_counter() - t
 
 
+@blas_threads.one_thread
 def run_job(job, progress, command="pattern"):
     """Pattern, solve the machine, write the CSV and the report.  Returns the report dict."""
     from freecad_micropattern.engine import writers

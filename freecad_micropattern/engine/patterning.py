@@ -8,7 +8,7 @@ from typing import Callable, Optional, Union
 
 import numpy as np
 
-from . import layouts, methods, run_start
+from . import blas_threads, layouts, methods, run_start
 from .area_moments import area_covariance
 from .errors import SettingsError
 from .mesh import TriMesh
@@ -286,6 +286,7 @@ def evaluation_pitch(area, pitch, budget=40000):
     return coarse if coarse > COARSER_FROM * pitch else float(pitch)
 
 
+@blas_threads.one_thread
 def pattern(mesh: Union[TriMesh, Topology], settings: Settings, quality: bool = True,
             progress: Optional[Callable[[float], None]] = None) -> "PatternResult":
     """Place a uniform pattern of points on a mesh.
