@@ -51,11 +51,12 @@ def start(topology, settings, area, d_eval, refine, report, cache, find_tried):
     """``find_tried()`` (the candidates), with what they share made meanwhile where the
     directions do not matter: the default method may try geodesic rows, the direction is
     not fixed (no candidates to find then) and the mesh is not one plane (whose flat rows
-    skip the march).  One thread finds the directions and makes the samples on ``topology``
-    (the ranking report's at the evaluation pitch d_eval mm and, with ``report``, the
-    report's at the run's pitch unless :func:`ranked_as_reported`); this one makes the
-    refined copy, its march geometry and the hole filling's samples on it (at d_eval and,
-    when it is another, at the run's pitch).  area: mm²; refine: :func:`shared_first`'s."""
+    skip the march).  One thread finds the directions and makes the ranking report's samples
+    on ``topology`` at the evaluation pitch d_eval mm (and, with ``report``, starts the
+    report's at the run's pitch in a thread of their own, unless :func:`ranked_as_reported`);
+    this one makes the refined copy, its march geometry and the hole filling's samples on it
+    (at d_eval and, when it is another, at the run's pitch).  area: mm²; refine:
+    :func:`shared_first`'s."""
     from . import quality, ridges, surface_rows
 
     may_march = settings.method in ("auto", "geodesic") and settings.direction_vector() is None
@@ -67,7 +68,9 @@ def start(topology, settings, area, d_eval, refine, report, cache, find_tried):
         if early:
             quality.hole_samples_of(d_eval, topology, 0, ranking_samples(area, d_eval), cache)
             if report and not ranked_as_reported(area, d_eval, pitch):
-                quality.hole_samples_of(pitch, topology, cache=cache)
+                # read at the end only: made beside the candidates, not before them (this
+                # thread ended 0.1 s after the other at 47 k and at 467 k triangles)
+                quality.hole_samples_ahead(pitch, topology, cache=cache)
         return tried
 
     with ThreadPoolExecutor(max_workers=1) as pool:
