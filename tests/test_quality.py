@@ -274,6 +274,31 @@ def test_distance_to_boundary_max_distance():
     assert np.all(np.isinf(got[~near]))
 
 
+@pytest.mark.parametrize("name", ["glass.stl", "arc.stl", "plane.stl"])
+def test_distance_to_boundary_skips_only_triangles_far_from_the_boundary(name):
+    """Given the samples' triangles, samples on triangles wholly farther than max_distance
+    from the boundary are answered without a query: the same distances as without them, for
+    the report's surface samples and a pattern's points, at reaches below, near and above
+    the triangles' size (the plane's two long CAD triangles span the whole face)."""
+    from freecad_micropattern.engine import Settings, pattern, read_mesh
+    from freecad_micropattern.engine.quality import _near_boundary_triangles, sample_surface
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    topo = build_topology(read_mesh(os.path.join(root, "resources", "samples", name)))
+    samples, tri = sample_surface(topo.mesh, 0.2, seed=3)
+    res = pattern(topo, Settings(pitch=0.4, method="slicing-chain", direction="y"),
+                  quality=False)
+    skipped = 0
+    for reach in (0.3, 0.05, 2.0, 25.0, 0.3):          # a smaller one reuses the search
+        for p, t in ((samples, tri), (res.points, res.tri)):
+            want = distance_to_boundary(p, topo, 0.1, max_distance=reach)
+            got = distance_to_boundary(p, topo, 0.1, max_distance=reach, tri=t)
+            assert np.array_equal(got, want)
+            skipped += int(np.count_nonzero(~_near_boundary_triangles(topo, reach)[t]))
+    if name == "glass.stl":                    # the arc's and plane's triangles reach across
+        assert skipped > 0                      # the shortcut was taken
+
+
 def test_distance_to_boundary_closed_meshes():
     tet = TriMesh([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]],
                   [[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])

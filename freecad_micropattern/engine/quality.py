@@ -202,7 +202,7 @@ def boundary_resolution(topology, pitch):
     return min(0.5 * float(pitch), median) if median > 0 else 0.5 * float(pitch)
 
 
-def distance_to_boundary(samples, topology, resolution, max_distance=None):
+def distance_to_boundary(samples, topology, resolution, max_distance=None, tri=None):
     """Euclidean distance from every sample to the nearest boundary edge.
 
     samples: (s, 3) float64 mm; topology: :class:`Topology`; resolution: mm,
@@ -214,22 +214,83 @@ def distance_to_boundary(samples, topology, resolution, max_distance=None):
 
     max_distance: mm or None; distances greater than it are returned as
     ``inf`` (and cost almost nothing), which is all a threshold test needs.
+    tri: optional (s,) int64, the triangle of ``topology.mesh`` each sample lies on; with
+    max_distance, the samples on triangles wholly farther than it from the boundary
+    (:func:`_near_boundary_triangles`) are ``inf`` without a query (the same distances).
 
     Returns (s,) float64 mm; all ``inf`` when the mesh has no boundary.
     """
-    return distance_to_segments(samples, topology.boundary_segments(), resolution, max_distance)
-
-
-def distance_to_segments(samples, seg, resolution, max_distance=None):
-    """Exact Euclidean distance from every sample (s, 3) to the nearest of the segments
-    ``seg`` (k, 2, 3), mm; see :func:`distance_to_boundary` (all ``inf`` without segments)."""
-    samples = np.asarray(samples, dtype=np.float64).reshape(-1, 3)
-    seg = np.asarray(seg, dtype=np.float64).reshape(-1, 2, 3)
+    seg = topology.boundary_segments()
+    if tri is None or max_distance is None or len(seg) == 0 or len(samples) == 0:
+        return distance_to_segments(samples, seg, resolution, max_distance)
+    near = np.flatnonzero(_near_boundary_triangles(topology, float(max_distance))[tri])
     out = np.full(len(samples), np.inf)
-    if len(seg) == 0 or len(samples) == 0:
-        return out
-    if not resolution > 0:
-        raise SettingsError("boundary resolution must be > 0 mm, got %r" % (resolution,))
+    out[near] = distance_to_segments(np.asarray(samples, dtype=np.float64)[near], seg,
+                                     resolution, max_distance)
+    return out
+
+
+#: Triangles longer than this quantile of the longest sides count as near the boundary
+#: without a look (a few slivers 5 mm long among 0.35 mm triangles made every corner's
+#: search reach 5 mm).
+LONG_SIDE_QUANTILE = 0.99
+
+
+def _near_boundary_triangles(topology, reach):
+    """(m,) bool, kept on the topology per ``reach`` mm: False for a triangle every point of
+    which is farther than ``reach`` from the boundary edges.  A point p of triangle t is
+    within its longest side of each corner c, so its distance is at least D(c) less that
+    side, for any lower bound D(c) of the corner's distance: here the distance to the
+    nearest of points put along the edges at most h apart, less h/2 (found up to ``reach``
+    plus the :data:`LONG_SIDE_QUANTILE` of the sides and h/2, beyond which the bound is
+    inf; a triangle with a longer side is near).  A pattern's points and the report's
+    samples lie mostly far from the boundary: 2 M samples of the glass at 0.1 mm are then
+    looked up on the few percent of triangles near it (0.08 -> 0.02 s, measured once)."""
+    kept = topology.__dict__.setdefault("_near_boundary", {})
+    if reach not in kept:
+        mesh = topology.mesh
+        side = mesh.memo("longest sides", lambda: _longest_sides(mesh))
+        # a little slack for the rounding of the sums: a triangle at the limit is near
+        slack = ROUNDING_EPS * (float(np.abs(mesh.vertices).max()) + 1.0)
+        long = float(np.quantile(side, LONG_SIDE_QUANTILE))
+        nearest, h = _corner_reach(topology, reach + long + slack, max(reach, slack))
+        bound = (nearest - 0.5 * h)[mesh.triangles].max(axis=1) - side
+        kept[reach] = (side > long) | (bound <= reach + slack)
+    return kept[reach]
+
+
+def _corner_reach(topology, needed, h):
+    """(distances (n,) mm from the mesh's vertices to the nearest of points along the
+    boundary edges at most h' apart, inf beyond a radius r with r - h'/2 >= ``needed``;
+    h'): kept on the topology and used again while its radius is enough (a run asks at the
+    candidates' pitch, then at its own, finer one), else made with spacing ``h``."""
+    have = topology.__dict__.get("_corner_reach")
+    if have is not None and have[0] - 0.5 * have[1] >= needed:
+        return have[2], have[1]
+    pts, _, h = _segment_points(topology.boundary_segments(), h)
+    radius = needed + 0.5 * h
+    grid = grid_search.grid_for(pts, radius)
+    if grid is not None:
+        nearest, _ = grid.nearest(topology.mesh.vertices, radius)
+    else:
+        nearest, _ = cKDTree(pts).query(topology.mesh.vertices, k=1, distance_upper_bound=radius,
+                                        workers=-1)
+    topology._corner_reach = (radius, h, nearest)
+    return nearest, h
+
+
+def _longest_sides(mesh):
+    """(m,) the longest side of each triangle, mm."""
+    corners = mesh.corners()
+    return np.sqrt(np.max([np.sum((corners[:, (k + 1) % 3] - corners[:, k]) ** 2, axis=1)
+                           for k in range(3)], axis=0))
+
+
+def _segment_points(seg, resolution):
+    """(points (p, 3) mm along the segments (k, 2, 3), each segment's ends and its pieces'
+    ends, the segment of each point (p,) int64, h mm: no two neighbours on a segment are
+    farther apart): h is ``resolution``, or coarser where the segments would otherwise get
+    more than ~MAX_BOUNDARY_POINTS points or ~MAX_PIECES_PER_EDGE pieces each."""
     length = np.linalg.norm(seg[:, 1] - seg[:, 0], axis=1)
     # The distances are exact at any resolution; at most ~MAX_BOUNDARY_POINTS points (a margin
     # of 1e-300 mm asked for more pieces than an int64 holds: an internal error), and no edge
@@ -243,6 +304,20 @@ def distance_to_segments(samples, seg, resolution, max_distance=None):
     first = np.repeat(np.cumsum(pieces + 1) - (pieces + 1), pieces + 1)
     frac = (np.arange(len(owner)) - first) / np.repeat(pieces, pieces + 1)
     pts = seg[owner, 0] + frac[:, None] * (seg[owner, 1] - seg[owner, 0])
+    return pts, owner, h
+
+
+def distance_to_segments(samples, seg, resolution, max_distance=None):
+    """Exact Euclidean distance from every sample (s, 3) to the nearest of the segments
+    ``seg`` (k, 2, 3), mm; see :func:`distance_to_boundary` (all ``inf`` without segments)."""
+    samples = np.asarray(samples, dtype=np.float64).reshape(-1, 3)
+    seg = np.asarray(seg, dtype=np.float64).reshape(-1, 2, 3)
+    out = np.full(len(samples), np.inf)
+    if len(seg) == 0 or len(samples) == 0:
+        return out
+    if not resolution > 0:
+        raise SettingsError("boundary resolution must be > 0 mm, got %r" % (resolution,))
+    pts, owner, h = _segment_points(seg, resolution)
     owner = np.append(owner, -1)          # index len(pts) = "no neighbour"
     tree = cKDTree(pts)
     n_pts = len(pts)
@@ -449,7 +524,7 @@ def _make_hole_samples(d, topology, seed, hole_samples):
                                          max_samples=int(math.ceil(target)), seed=seed)
     margin = HOLE_MARGIN * d
     interior = distance_to_boundary(samples, topology, resolution=boundary_resolution(topology, d),
-                                    max_distance=margin) > margin
+                                    max_distance=margin, tri=sample_tri) > margin
     for a in (samples, sample_tri, interior):
         a.setflags(write=False)
     return samples, sample_tri, interior, spacing

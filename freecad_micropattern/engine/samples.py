@@ -82,7 +82,8 @@ def drop_near_boundary(samples, topology, margin):
         return samples, 0
     from .quality import distance_to_boundary
 
-    gap = distance_to_boundary(samples.points, topology, margin / 2.0, max_distance=margin)
+    gap = distance_to_boundary(samples.points, topology, margin / 2.0, max_distance=margin,
+                               tri=samples.tri)
     keep = gap >= margin * (1.0 - MARGIN_SLACK)
     n_edge = int((~keep).sum())
     if n_edge:
