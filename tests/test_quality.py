@@ -275,7 +275,7 @@ def test_distance_to_boundary_max_distance():
 
 
 @pytest.mark.parametrize("name", ["glass.stl", "arc.stl", "plane.stl"])
-def test_distance_to_boundary_skips_only_triangles_far_from_the_boundary(name):
+def test_distance_to_boundary_skips_only_triangles_far_from_the_boundary(name, monkeypatch):
     """Given the samples' triangles, samples on triangles wholly farther than max_distance
     from the boundary are answered without a query: the same distances as without them, for
     the report's surface samples and a pattern's points, at reaches below, near and above
@@ -288,6 +288,10 @@ def test_distance_to_boundary_skips_only_triangles_far_from_the_boundary(name):
     samples, tri = sample_surface(topo.mesh, 0.2, seed=3)
     res = pattern(topo, Settings(pitch=0.4, method="slicing-chain", direction="y"),
                   quality=False)
+    from freecad_micropattern.engine import quality as quality_mod
+
+    # the look at the triangles first for every query here, not only for many samples each
+    monkeypatch.setattr(quality_mod, "SAMPLES_PER_TRIANGLE", 0)
     skipped = 0
     for reach in (0.3, 0.05, 2.0, 25.0, 0.3):          # a smaller one reuses the search
         for p, t in ((samples, tri), (res.points, res.tri)):

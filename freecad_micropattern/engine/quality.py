@@ -215,13 +215,15 @@ def distance_to_boundary(samples, topology, resolution, max_distance=None, tri=N
     max_distance: mm or None; distances greater than it are returned as
     ``inf`` (and cost almost nothing), which is all a threshold test needs.
     tri: optional (s,) int64, the triangle of ``topology.mesh`` each sample lies on; with
-    max_distance, the samples on triangles wholly farther than it from the boundary
-    (:func:`_near_boundary_triangles`) are ``inf`` without a query (the same distances).
+    max_distance and at least :data:`SAMPLES_PER_TRIANGLE` samples a triangle, the samples
+    on triangles wholly farther than it from the boundary (:func:`_near_boundary_triangles`)
+    are ``inf`` without a query (the same distances).
 
     Returns (s,) float64 mm; all ``inf`` when the mesh has no boundary.
     """
     seg = topology.boundary_segments()
-    if tri is None or max_distance is None or len(seg) == 0 or len(samples) == 0:
+    if tri is None or max_distance is None or len(seg) == 0 or \
+            len(samples) < SAMPLES_PER_TRIANGLE * topology.mesh.n_triangles:
         return distance_to_segments(samples, seg, resolution, max_distance)
     near = np.flatnonzero(_near_boundary_triangles(topology, float(max_distance))[tri])
     out = np.full(len(samples), np.inf)
@@ -229,6 +231,13 @@ def distance_to_boundary(samples, topology, resolution, max_distance=None, tri=N
                                      resolution, max_distance)
     return out
 
+
+#: Samples a triangle from which :func:`distance_to_boundary` looks at the triangles first:
+#: the look costs about what 4 queries a triangle do (467 k triangles: 0.1 s), so it pays
+#: for the report's samples on a mesh coarser than the pattern (the 47 k glass at 0.5 mm:
+#: 30 a triangle, the report 0.02-0.03 s sooner), not for a pattern's points (about one a
+#: triangle: slicing-chain's 47 k call 0.003-0.02 s slower with it).
+SAMPLES_PER_TRIANGLE = 8
 
 #: Triangles longer than this quantile of the longest sides count as near the boundary
 #: without a look (a few slivers 5 mm long among 0.35 mm triangles made every corner's

@@ -82,8 +82,7 @@ def drop_near_boundary(samples, topology, margin):
         return samples, 0
     from .quality import distance_to_boundary
 
-    gap = distance_to_boundary(samples.points, topology, margin / 2.0, max_distance=margin,
-                               tri=samples.tri)
+    gap = distance_to_boundary(samples.points, topology, margin / 2.0, max_distance=margin)
     keep = gap >= margin * (1.0 - MARGIN_SLACK)
     n_edge = int((~keep).sum())
     if n_edge:

@@ -88,7 +88,8 @@ def unique_rows(a):
 
 #: Rows from which :func:`unique_rows` finds equal rows in a hash table where numba is (the
 #: distinct rows alone are then sorted by their columns; an STL's 1.4 M repeated vertices of
-#: 467 k triangles: 0.60 -> 0.1 s; the whole prep is timed in make bench, *whole call*).
+#: 467 k triangles: 0.60 -> 0.18 s, the prep 0.71 -> 0.24-0.33 s, measured once; the whole
+#: prep is timed in make bench, *whole call*).
 HASHED_FROM = 10_000
 
 
@@ -122,7 +123,7 @@ if _nb is not None:
             size *= 2
             shift -= 1
         mask = size - 1
-        table = np.full(size, -1, np.int32)
+        table = np.full(size, -1, np.int32)       # group numbers: fewer than 2^31 rows
         group = np.empty(n, np.int64)
         first = np.empty(n, np.int64)
         count = 0
