@@ -795,6 +795,26 @@ def _end_to_end_with_memory(args):
         return float(dt), float(peak_kb) / 1024.0, json.load(fh)
 
 
+def _first_runs_with_an_empty_cache(mesh_path):
+    """Seconds of one small default run and one slicing-chain run of the mesh at
+    ``mesh_path`` in a new process whose numba cache (NUMBA_CACHE_DIR) is empty."""
+    import subprocess
+    import tempfile
+
+    code = ("import sys, time\n"
+            "from freecad_micropattern.engine import Settings, pattern, read_mesh\n"
+            "mesh = read_mesh(sys.argv[1])\n"
+            "t = time.perf_counter()\n"
+            "for kw in ({}, {'method': 'slicing-chain', 'direction': 'y'}):\n"
+            "    pattern(mesh, Settings(pitch=2.0, **kw))\n"
+            "print(time.perf_counter() - t)\n")
+    with tempfile.TemporaryDirectory(prefix="mp_bench_numba_") as cache:
+        done = subprocess.run([sys.executable, "-c", code, mesh_path], cwd=ROOT, check=True,
+                              env=dict(os.environ, NUMBA_CACHE_DIR=cache),
+                              stdout=subprocess.PIPE, text=True)
+    return float(done.stdout.split()[-1])
+
+
 def bench_whole_call(quick=False):
     """Issue 16: what a user waits for, from the mesh or file they have, with the defaults."""
     def verdict(ok):
@@ -805,8 +825,11 @@ def bench_whole_call(quick=False):
     rows = []
     cases = [(0.012, 0.5)] if quick else [(0.012, 0.5), (0.001, 0.1)]
     # numba compiles the engine's functions on the first call after an install (then loads
-    # them from its cache): one small run of each kind first, timed apart
-    small = read_mesh(glass_mesh(0.012)[1])
+    # them from its cache): one small run of each kind first, timed apart, and the same in a
+    # new process with an empty cache
+    small_path = glass_mesh(0.012)[1]
+    small = read_mesh(small_path)
+    t_cold = _first_runs_with_an_empty_cache(small_path)
     t_first, _ = best_of(lambda: [pattern(small, Settings(pitch=2.0, **kw)) for kw in (
         {}, {"method": "slicing-chain", "direction": "y"})], 1)
     for deflection, pitch in cases:
@@ -861,9 +884,10 @@ def bench_whole_call(quick=False):
           "FreeCAD's `Mesh.crossSections` alone on the same mesh and the same planes, in the "
           "same run (issue 16's targets; *met* or **not met**). The default and the CLI are "
           "the median of three runs (all three given). Before any of it, one small run of the "
-          "default and one of slicing-chain took %.2f s: on the first call after an install "
-          "numba compiles the engine's functions (tens of seconds), later processes load them "
-          "from its cache." % t_first, "",
+          "default and one of slicing-chain took %.2f s; the same two in a new process whose "
+          "numba cache is empty, as on the first run after an install, %.1f s (numba compiles "
+          "the engine's functions then; later processes load them from its cache)."
+          % (t_first, t_cold), "",
           "| triangles | d mm | what | seconds | target | |", "|---:|---:|---|---:|---|---|"]
     for r in rows:
         big = r["pitch"] < 0.5

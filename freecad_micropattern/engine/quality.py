@@ -252,9 +252,9 @@ def _near_boundary_triangles(topology, reach):
     side, for any lower bound D(c) of the corner's distance: here the distance to the
     nearest of points put along the edges at most h apart, less h/2 (found up to ``reach``
     plus the :data:`LONG_SIDE_QUANTILE` of the sides and h/2, beyond which the bound is
-    inf; a triangle with a longer side is near).  A pattern's points and the report's
-    samples lie mostly far from the boundary: 2 M samples of the glass at 0.1 mm are then
-    looked up on the few percent of triangles near it (0.08 -> 0.02 s, measured once)."""
+    inf; a triangle with a longer side is near).  The report's samples lie mostly far from
+    the boundary: the 47 k glass' 1.4 M at 0.5 mm are then looked up on the few percent of
+    triangles near it (0.06-0.09 -> 0.025-0.04 s, measured once)."""
     kept = topology.__dict__.setdefault("_near_boundary", {})
     if reach not in kept:
         mesh = topology.mesh
