@@ -4,7 +4,7 @@ The engine's matrix products are (n, 3) by (3, 3) or (3,): one pass over memory.
 (numpy's BLAS on Debian 12) shares each between its own threads, which then wait for the next
 call spinning on ``sched_yield``: on two cores they took 18 % of the CPU samples of the glass'
 refinement (perf) and slowed the threads doing the work.  With one BLAS thread the glass at
-0.1 mm through the CLI took 10.0 s of CPU instead of 12.3 s (8.4 s instead of 8.9 s end to
+0.1 mm through the CLI took 10.0 s of CPU instead of 11.6 s (8.4 s instead of 8.9 s end to
 end, four interleaved runs each; make bench's *whole call* has the CLI).  The products are
 the same to the bit: OpenBLAS shares out rows, and each is summed alike whoever sums it.
 
