@@ -293,7 +293,7 @@ def test_distance_to_boundary_skips_only_triangles_far_from_the_boundary(name, m
     # the look at the triangles first for every query here, not only for many samples each
     monkeypatch.setattr(quality_mod, "SAMPLES_PER_TRIANGLE", 0)
     skipped = 0
-    for reach in (0.3, 0.05, 2.0, 25.0, 0.3):          # a smaller one reuses the search
+    for reach in (0.3, 0.05, 2.0, 25.0, 0.3):          # the last one kept from the first
         for p, t in ((samples, tri), (res.points, res.tri)):
             want = distance_to_boundary(p, topo, 0.1, max_distance=reach)
             got = distance_to_boundary(p, topo, 0.1, max_distance=reach, tri=t)

@@ -22,6 +22,7 @@ from scipy.spatial import cKDTree
 from . import creases, grid_search, hole_regions, run_cache
 from .surface_sampling import sample_surface  # noqa: F401  (re-exported: ridges, tests)
 from .errors import SettingsError
+from .subdivision import side_lengths
 from .tolerances import DUPLICATE_DISTANCE, ROUNDING_EPS
 
 #: Hole sample counts: the figure is a share of samples, about 30 per pattern point (stratified
@@ -258,41 +259,25 @@ def _near_boundary_triangles(topology, reach):
     kept = topology.__dict__.setdefault("_near_boundary", {})
     if reach not in kept:
         mesh = topology.mesh
-        side = mesh.memo("longest sides", lambda: _longest_sides(mesh))
+        side = side_lengths(mesh).max(axis=1)
         # a little slack for the rounding of the sums: a triangle at the limit is near
         slack = ROUNDING_EPS * (float(np.abs(mesh.vertices).max()) + 1.0)
         long = float(np.quantile(side, LONG_SIDE_QUANTILE))
-        nearest, h = _corner_reach(topology, reach + long + slack, max(reach, slack))
+        pts, _, h = _segment_points(topology.boundary_segments(), max(reach, slack))
+        radius = reach + long + slack + 0.5 * h
+        nearest = _nearest_within(pts, mesh.vertices, radius, radius)
         bound = (nearest - 0.5 * h)[mesh.triangles].max(axis=1) - side
         kept[reach] = (side > long) | (bound <= reach + slack)
     return kept[reach]
 
 
-def _corner_reach(topology, needed, h):
-    """(distances (n,) mm from the mesh's vertices to the nearest of points along the
-    boundary edges at most h' apart, inf beyond a radius r with r - h'/2 >= ``needed``;
-    h'): kept on the topology and used again while its radius is enough (a run asks at the
-    candidates' pitch, then at its own, finer one), else made with spacing ``h``."""
-    have = topology.__dict__.get("_corner_reach")
-    if have is not None and have[0] - 0.5 * have[1] >= needed:
-        return have[2], have[1]
-    pts, _, h = _segment_points(topology.boundary_segments(), h)
-    radius = needed + 0.5 * h
-    grid = grid_search.grid_for(pts, radius)
+def _nearest_within(pts, queries, radius, cell):
+    """(q,) mm: each query's distance to the nearest of ``pts`` (p, 3), inf beyond
+    ``radius``: by a grid of ``cell`` mm cubes where numba is, else a k-d tree (the same)."""
+    grid = grid_search.grid_for(pts, cell) if np.isfinite(radius) else None
     if grid is not None:
-        nearest, _ = grid.nearest(topology.mesh.vertices, radius)
-    else:
-        nearest, _ = cKDTree(pts).query(topology.mesh.vertices, k=1, distance_upper_bound=radius,
-                                        workers=-1)
-    topology._corner_reach = (radius, h, nearest)
-    return nearest, h
-
-
-def _longest_sides(mesh):
-    """(m,) the longest side of each triangle, mm."""
-    corners = mesh.corners()
-    return np.sqrt(np.max([np.sum((corners[:, (k + 1) % 3] - corners[:, k]) ** 2, axis=1)
-                           for k in range(3)], axis=0))
+        return grid.nearest(queries, radius)[0]
+    return cKDTree(pts).query(queries, k=1, distance_upper_bound=radius, workers=-1)[0]
 
 
 def _segment_points(seg, resolution):
@@ -340,11 +325,7 @@ def distance_to_segments(samples, seg, resolution, max_distance=None):
         # Most samples are far from the boundary: drop them with one cheap query (by a grid
         # where numba is: the same answer; 0.35-0.5 s by the tree, 0.085 s by the grid for
         # the glass' 2 M samples at 0.1 mm, measured once, not in make bench)
-        grid = grid_search.grid_for(pts, BOUNDARY_GRID_CELL * bound) if np.isfinite(bound) else None
-        if grid is not None:
-            r1, _ = grid.nearest(samples, bound)
-        else:
-            r1, _ = tree.query(samples, k=1, distance_upper_bound=bound, workers=-1)
+        r1 = _nearest_within(pts, samples, bound, BOUNDARY_GRID_CELL * bound)
         pending = pending[np.isfinite(r1)]
     k = min(8, n_pts)
     while len(pending):

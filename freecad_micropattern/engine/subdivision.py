@@ -160,6 +160,13 @@ def split_long_edges(mesh, max_edge, max_triangles, drive=None):
             parent, rounds)
 
 
+def side_lengths(mesh):
+    """(m, 3) float64 mm, the length of each triangle's sides (side k from corner k to
+    corner k + 1)."""
+    c = mesh.vertices[mesh.triangles]
+    return np.linalg.norm(c[:, [1, 2, 0]] - c, axis=2)
+
+
 def barycentric(points, corners):
     """(N, 3) float64 barycentric coordinates of ``points`` (N, 3) in triangles ``corners``
     (N, 3, 3), in each triangle's plane (least squares for points off it)."""

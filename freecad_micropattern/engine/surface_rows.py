@@ -32,7 +32,7 @@ from .samples import Samples, drop_near_boundary, samples_from_placed
 from .placement import place_along_chains
 from .quality import distance_to_segments
 from .tolerances import LENGTH_FLOOR, RELATIVE_EPS
-from .subdivision import (barycentric, plane_normal, planar_faces, split_long_edges,
+from .subdivision import (barycentric, plane_normal, planar_faces, side_lengths, split_long_edges,
                           split_slivers)
 from .ridges import fill_holes, thin_crowded
 from .topology import build_topology
@@ -166,14 +166,14 @@ def refined(topology, length, cache=None):
     planar = planar_faces(mesh)
     if mesh.face_ids is not None and mesh.n_triangles:
         budget = max(REFINED_TRIANGLES, 2 * mesh.n_triangles)
-        sides = _side_lengths(mesh)
+        sides = side_lengths(mesh)
         # large curved triangles that are not slivers are bisected like planes
         fat = (sides.min(axis=1) > length) & (sides.max(axis=1) < SLIVER_ASPECT * sides.min(axis=1))
         drive = planar | fat
         parent = np.arange(mesh.n_triangles, dtype=np.int64)
         if drive.any():
             mesh, parent, _ = split_long_edges(mesh, length, budget, drive)
-        slivers = ~planar[parent] & (_side_lengths(mesh).max(axis=1) > length)
+        slivers = ~planar[parent] & (side_lengths(mesh).max(axis=1) > length)
         cut = None
         if slivers.any():
             cut = split_slivers(mesh, _strip_length(mesh, slivers, length, budget), slivers)
@@ -188,16 +188,10 @@ def refined(topology, length, cache=None):
     return out
 
 
-def _side_lengths(mesh):
-    """(m, 3) float64 mm, the length of each triangle's sides."""
-    c = mesh.vertices[mesh.triangles]
-    return np.linalg.norm(c[:, [1, 2, 0]] - c, axis=2)
-
-
 def _strip_length(mesh, slivers, length, budget):
     """The piece length for :func:`split_slivers`: ``length``, or longer where the strips
     would pass ``budget`` triangles (a sliver makes about one per piece of each long side)."""
-    pieces = np.ceil(_side_lengths(mesh)[slivers] / length).sum()
+    pieces = np.ceil(side_lengths(mesh)[slivers] / length).sum()
     return length * max(1.0, float(pieces) / max(1, budget - mesh.n_triangles))
 
 

@@ -300,15 +300,14 @@ def encode_rows(values):
     values = np.asarray(values, dtype=np.float64)
     if values.ndim != 2:
         raise ValueError("expected an (n, k) array, got shape %s" % (values.shape,))
-    if len(values) >= COMPILED_FROM_ROWS:
-        from . import fixed_text           # numba is imported only for a large table
+    if len(values) >= COMPILED_FROM_ROWS and _compiled_text() and _fixed(values):
+        from . import fixed_text
 
-        if fixed_text.available() and np.all(np.abs(values) < _FIXED_LIMIT):
-            return fixed_text.encode(values)       # the same bytes, faster
+        return fixed_text.encode(values)           # the same bytes, faster
     out = []
     for start in range(0, len(values), _BLOCK_ROWS):
         block = values[start:start + _BLOCK_ROWS]
-        if np.all(np.abs(block) < _FIXED_LIMIT):      # also False for nan/inf
+        if _fixed(block):
             out.append(_encode_fixed(block))
         else:
             out.append(_encode_slow(block))
@@ -324,7 +323,7 @@ def write_rows(handle, table):
     compiled = len(table) >= COMPILED_FROM_ROWS and _compiled_text()
     for start in range(0, len(table), 16 * _BLOCK_ROWS):
         block = table[start:start + 16 * _BLOCK_ROWS]
-        if compiled and np.all(np.abs(block) < _FIXED_LIMIT):
+        if compiled and _fixed(block):
             from . import fixed_text
 
             for piece in fixed_text.encode_pieces(block, buffers):
@@ -334,9 +333,16 @@ def write_rows(handle, table):
 
 
 def _compiled_text():
-    from . import fixed_text           # numba is imported only for a large table
+    """True when the compiled encoder can run (numba is imported only for a large table)."""
+    from . import fixed_text
 
     return fixed_text.available()
+
+
+def _fixed(block):
+    """True when every value of ``block`` can be written fixed-point (finite, below 1e8;
+    False for nan and inf)."""
+    return bool(np.all(np.abs(block) < _FIXED_LIMIT))
 
 
 # ---------------------------------------------------------------- machine CSV
