@@ -191,16 +191,6 @@ def test_a_prebuilt_result_is_used_only_for_the_same_inputs(seal_doc):
         stale.report["volume"]["expected"]
 
 
-def _catches(pid, number):
-    """True when process ``pid`` has a handler for signal ``number`` (/proc's SigCgt)."""
-    try:
-        with open("/proc/%d/status" % pid) as fh:
-            mask = next(int(line.split()[1], 16) for line in fh if line.startswith("SigCgt:"))
-    except (OSError, StopIteration, ValueError):
-        return False
-    return bool(mask >> (int(number) - 1) & 1)
-
-
 def test_a_build_whose_child_crashes_leaves_freecad_and_the_document_alone(seal_doc):
     """The child killed by a segmentation fault in the middle of the build (as an
     OpenCASCADE crash would): this process goes on, the feature's Status says how the child
@@ -210,23 +200,25 @@ def test_a_build_whose_child_crashes_leaves_freecad_and_the_document_alone(seal_
     doc, part, pattern = seal_doc
     before = _scratch_folders()
     tex = _slow_texture(pattern)
-    killed = []
+    killed, reported = [], []
 
     def crash_the_child():
         pids = _texture_children()
-        # once the child has put its crash handlers in place (faulthandler catches SIGBUS,
-        # FreeCAD's own handler does not): a signal during its import of FreeCAD would meet
-        # FreeCAD's handler, which exits with code 1
-        if pids and not killed and _catches(pids[0], signal.SIGBUS):
+        # once the child has said how far it is: its first progress line comes from the work,
+        # after it put its crash handlers in place (worker.die_on_crash).  A signal before,
+        # during its import of FreeCAD, would meet FreeCAD's handler (exit code 1) or, on
+        # Debian 13, the one of OpenMPI's UCX that FreeCAD loads; neither is ours to test
+        if pids and reported and not killed:
             os.kill(pids[0], signal.SIGSEGV)
             killed.append(pids[0])
         return False
 
+    tex.Proxy.progress = lambda fraction, text: reported.append(fraction)
     tex.Proxy.cancel = crash_the_child
     try:
         doc.recompute()
     finally:
-        tex.Proxy.cancel = None
+        tex.Proxy.cancel = tex.Proxy.progress = None
     assert killed
     # the child dies by the signal (worker.die_on_crash: not FreeCAD's own handler)
     assert tex.Status.startswith("error: the texture's child process ended by signal SIGSEGV")
