@@ -222,3 +222,37 @@ def test_the_quick_bent_check_gives_the_full_checks_answer(tilt):
     assert (sd.plane_normal(m) is None) == full
     if tilt >= 1e-3:
         assert quick                          # a curved mesh is told at once
+
+
+@pytest.mark.parametrize("threads", [False, True])
+def test_compiled_barycentric_coordinates_are_numpys(threads, monkeypatch):
+    """barycentric_on (compiled, one pass, in threads from a size) against barycentric's numpy
+    expressions on a default pattern's own points on the bundled glass, the same points lifted
+    off their triangles and pushed out of them, and a triangle with no area (its centre)."""
+    import os
+
+    from freecad_micropattern.engine import read_mesh, subdivision
+
+    if subdivision._nb is None:
+        pytest.skip("numba is not installed")
+    if threads:
+        monkeypatch.setattr(subdivision, "BARYCENTRIC_PARALLEL_FROM", 100)
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    res = pattern(read_mesh(os.path.join(root, "resources", "samples", "glass.stl")),
+                  Settings(pitch=1.5), quality=False)
+    mesh = res.topology.mesh
+    rng = np.random.default_rng(3)
+    lifted = res.points + rng.normal(0.0, 0.05, res.points.shape)
+    outside = res.points + 2.0 * (res.points - mesh.corners()[res.tri].mean(axis=1))
+    flat = TriMesh(np.array([[0.0, 0, 0], [1, 1, 1], [2, 2, 2]]), np.array([[0, 1, 2]]))
+    cases = [(mesh, res.points, res.tri), (mesh, lifted, res.tri), (mesh, outside, res.tri),
+             (flat, np.array([[5.0, 0, 0]]), np.array([0]))]
+    for m, pts, tri in cases:
+        compiled = subdivision.barycentric_on(m, pts, tri)
+        numpy_ = barycentric(pts, m.vertices[m.triangles[tri]])
+        np.testing.assert_allclose(compiled, numpy_, rtol=0, atol=1e-12)
+        assert np.allclose(compiled.sum(axis=1), 1.0) and compiled.min() >= 0.0
+    on = subdivision.barycentric_on(mesh, res.points, res.tri)
+    assert np.abs(np.einsum("ij,ijk->ik", on, mesh.corners()[res.tri]) - res.points).max() < 1e-9
+    np.testing.assert_allclose(subdivision.barycentric_on(flat, [[5.0, 0, 0]], [0]),
+                               [[1 / 3, 1 / 3, 1 / 3]], rtol=0, atol=1e-15)

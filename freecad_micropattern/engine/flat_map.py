@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import creases
-from .subdivision import barycentric
+from .subdivision import barycentric_on
 
 
 @dataclass
@@ -98,9 +98,7 @@ class Projection:
 
 def corner_weights(topology, xyz, tri):
     """(n, 3) barycentric coordinates of ``xyz`` (n, 3) in triangles ``tri`` (n,)."""
-    mesh = topology.mesh
-    return barycentric(np.asarray(xyz, dtype=np.float64).reshape(-1, 3),
-                       mesh.vertices[mesh.triangles[tri]])
+    return barycentric_on(topology.mesh, xyz, tri)
 
 
 def panels(topology, pitch, points, tri, detail, labels=None, flatten=None, areas=None):

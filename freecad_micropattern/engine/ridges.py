@@ -23,7 +23,7 @@ from . import grid_search, run_cache
 from .quality import (CROWDED_BELOW, GRID_CELL, HOLE_MARGIN, LazyTree, boundary_resolution,
                       distance_to_boundary, hole_sample_target, point_tree, sample_surface)
 from .samples import Samples, subset
-from .subdivision import barycentric
+from .subdivision import barycentric_on
 
 #: Surface samples looked at for holes, per sample the quality report takes (it takes ~30
 #: per point: a hole of one cell is still seen by ~10).
@@ -151,7 +151,7 @@ def fill_holes(samples, topology, pitch, margin=0.0, limit=CROWDED_BELOW, seed=1
     pairs = crowded_pairs(cand, pitch, found, cand_regions, limit)
     chosen = np.flatnonzero(keep_mask(len(cand), pairs, -gap))
     pts, tri, near = cand[chosen], cand_tri[chosen], near[chosen]
-    bary = barycentric(pts, mesh.vertices[mesh.triangles[tri]])
+    bary = barycentric_on(mesh, pts, tri)
     order = np.argsort(np.concatenate([np.arange(n, dtype=np.float64), near + 0.5]),
                        kind="stable")
     info = dict(samples.info)

@@ -15,7 +15,7 @@ sides into equal pieces and each sliver into a strip of short triangles.
 
 import numpy as np
 
-from .compiled import nb as _nb
+from .compiled import in_threads, nb as _nb
 from .mesh import TriMesh
 from .tolerances import RELATIVE_EPS
 from .topology import build_edges
@@ -165,6 +165,59 @@ def side_lengths(mesh):
     corner k + 1)."""
     c = mesh.vertices[mesh.triangles]
     return np.linalg.norm(c[:, [1, 2, 0]] - c, axis=2)
+
+
+def barycentric_on(mesh, points, tri):
+    """(N, 3) float64 barycentric coordinates of ``points`` (N, 3) mm in the triangles ``tri``
+    (N,) int64 of ``mesh`` (:class:`TriMesh`): :func:`barycentric`, compiled (one pass, in
+    threads, without the (N, 3, 3) table of corners) where numba imports."""
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    tri = np.asarray(tri, dtype=np.int64).reshape(-1)
+    if _nb is None:
+        return barycentric(points, mesh.vertices[mesh.triangles[tri]])
+    out = np.empty((len(points), 3))
+    verts = np.ascontiguousarray(mesh.vertices, dtype=np.float64)
+    tris = np.ascontiguousarray(mesh.triangles, dtype=np.int64)
+    points = np.ascontiguousarray(points)
+    in_threads(lambda a, b: _barycentric_kernel(points, verts, tris, tri, out, a, b),
+               len(points), BARYCENTRIC_PARALLEL_FROM)
+    return out
+
+
+#: Points from which :func:`barycentric_on` splits its work between threads.
+BARYCENTRIC_PARALLEL_FROM = 200_000
+
+
+if _nb is not None:
+    @_nb.njit(cache=True, nogil=True)
+    def _barycentric_kernel(points, verts, tris, tri, out, start, stop):
+        """Rows start..stop of :func:`barycentric_on`: the same operations in the same order
+        as :func:`barycentric`'s numpy expressions."""
+        for i in range(start, stop):
+            t = tri[i]
+            a, b, c = tris[t, 0], tris[t, 1], tris[t, 2]
+            e1x, e1y, e1z = verts[b, 0] - verts[a, 0], verts[b, 1] - verts[a, 1], \
+                verts[b, 2] - verts[a, 2]
+            e2x, e2y, e2z = verts[c, 0] - verts[a, 0], verts[c, 1] - verts[a, 1], \
+                verts[c, 2] - verts[a, 2]
+            wx, wy, wz = points[i, 0] - verts[a, 0], points[i, 1] - verts[a, 1], \
+                points[i, 2] - verts[a, 2]
+            d11 = e1x * e1x + e1y * e1y + e1z * e1z
+            d12 = e1x * e2x + e1y * e2y + e1z * e2z
+            d22 = e2x * e2x + e2y * e2y + e2z * e2z
+            w1 = wx * e1x + wy * e1y + wz * e1z
+            w2 = wx * e2x + wy * e2y + wz * e2z
+            det = d11 * d22 - d12 * d12
+            if det > 0:
+                u = (d22 * w1 - d12 * w2) / det
+                v = (d11 * w2 - d12 * w1) / det
+            else:
+                u = v = 1.0 / 3.0
+            l0 = min(max(1.0 - u - v, 0.0), 1.0)
+            l1 = min(max(u, 0.0), 1.0)
+            l2 = min(max(v, 0.0), 1.0)
+            total = l0 + l1 + l2
+            out[i, 0], out[i, 1], out[i, 2] = l0 / total, l1 / total, l2 / total
 
 
 def barycentric(points, corners):

@@ -32,8 +32,8 @@ from .samples import Samples, drop_near_boundary, samples_from_placed
 from .placement import place_along_chains
 from .quality import distance_to_segments
 from .tolerances import LENGTH_FLOOR, RELATIVE_EPS
-from .subdivision import (barycentric, plane_normal, planar_faces, side_lengths, split_long_edges,
-                          split_slivers)
+from .subdivision import (barycentric_on, plane_normal, planar_faces, side_lengths,
+                          split_long_edges, split_slivers)
 from .ridges import fill_holes, thin_crowded
 from .topology import build_topology
 
@@ -198,7 +198,7 @@ def _strip_length(mesh, slivers, length, budget):
 def _to_coarse(samples, coarse, fine):
     """The samples found on the refined copy, on ``coarse``'s triangles (same points)."""
     tri = fine[1][samples.tri]
-    bary = barycentric(samples.points, coarse.mesh.vertices[coarse.mesh.triangles[tri]])
+    bary = barycentric_on(coarse.mesh, samples.points, tri)
     info = dict(samples.info)
     info["refined_mesh"] = {"triangles": int(fine[0].mesh.n_triangles),
                             "from_triangles": int(coarse.mesh.n_triangles),
