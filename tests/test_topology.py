@@ -283,6 +283,48 @@ def test_compiled_vertex_normals_are_numpys(case):
     assert got.dtype == expected.dtype and np.array_equal(got, expected, equal_nan=True)
 
 
+@pytest.mark.parametrize("threads", [False, True])
+def test_compiled_smooth_normals_are_numpys(threads, monkeypatch):
+    """normals_at's compiled smooth normals equal its numpy expressions to the last bit, both
+    ways round: at the points of a default pattern of the bundled glass (its own output), and
+    on a mesh with zero-area triangles and repeated corners, where a vertex normal can be zero
+    and the facet's stands in; an index past the triangles raises numpy's IndexError."""
+    from freecad_micropattern.engine import Settings, compiled, normals, pattern
+    from freecad_micropattern.engine.readers import read_mesh
+
+    if not compiled.available():
+        pytest.skip("numba is not installed: the numpy normals are the only ones")
+    if threads:
+        monkeypatch.setattr(normals, "SPLIT_FROM", 50)
+    res = pattern(read_mesh(os.path.join(SAMPLES, "glass.stl")), Settings(pitch=1.5),
+                  quality=False)
+    rng = np.random.default_rng(8)
+    verts = rng.normal(size=(40, 3))
+    verts[10:20] = verts[0]
+    tris = rng.integers(0, 40, size=(200, 3))
+    tris[:30, 1] = tris[:30, 0]
+    tris[np.isin(tris, [36, 37, 38])] = 0
+    tris[-2:] = [[36, 37, 38], [36, 38, 37]]        # a two-sided flap: its vertex normals are 0
+    odd = TriMesh(verts, tris)
+    odd_tri = rng.integers(0, 200, size=500)
+    odd_tri[:20] = 198 + np.arange(20) % 2
+    odd_bary = rng.dirichlet(np.ones(3), size=500)
+    odd_bary[20:50] = [1.0, 0.0, 0.0]
+    assert not normals.vertex_normals(odd)[36:39].any()
+    for mesh, tri, bary in ((res.topology.mesh, res.tri, res.bary), (odd, odd_tri, odd_bary)):
+        for invert in (False, True):
+            got = normals.normals_at(mesh, tri, bary, invert=invert)
+            with monkeypatch.context() as m:
+                m.setattr(TriMesh, "compiled_reads", lambda self, tri: False)
+                expected = normals.normals_at(mesh, tri, bary, invert=invert)
+            assert np.array_equal(got, expected, equal_nan=True)
+            if mesh is odd:                         # the flap's points: its facet's normals
+                flap = odd.facet_normals()[odd_tri[:20]]
+                assert np.array_equal(got[:20], -flap if invert else flap)
+    with pytest.raises(IndexError):
+        normals.normals_at(odd, np.array([0, 200]), odd_bary[:2])
+
+
 @pytest.mark.parametrize("scale", [1e-6, 1.0, 1e6])
 def test_compiled_triangle_areas_are_numpys(scale):
     """Triangle areas and facet normals by the compiled loops equal numpy's cross-product

@@ -99,6 +99,14 @@ class TriMesh:
             return self._facet_normals_numpy()
         return self.memo("facet normals", make)
 
+    def compiled_reads(self, tri):
+        """True when a compiled loop may read the corners of the triangles ``tri`` (ints)
+        unchecked: :meth:`_indices_valid` and each of ``tri`` (at least one) is a triangle of
+        this mesh (else numpy's indexing raises the error)."""
+        tri = np.asarray(tri)
+        return tri.size > 0 and int(tri.min()) >= 0 and int(tri.max()) < len(self.triangles) \
+            and self._indices_valid()
+
     def _indices_valid(self):
         """True when the compiled loops can read the triangles' corners: numba is there and
         every index is a vertex (else numpy's indexing raises the error)."""

@@ -92,6 +92,24 @@ if _nb is not None:
         return cosang
 
     @_nb.njit(cache=True, nogil=True)
+    def _smooth_kernel(tris, vn, facet, tri, bary, sign, out, start, stop):
+        """Rows start..stop of :func:`_smooth_compiled`, times ``sign`` (+1 or -1)."""
+        for i in range(start, stop):
+            t = tri[i]
+            a, b, c = tris[t, 0], tris[t, 1], tris[t, 2]
+            wa, wb, wc = bary[i, 0], bary[i, 1], bary[i, 2]
+            x = wa * vn[a, 0] + wb * vn[b, 0] + wc * vn[c, 0]
+            y = wa * vn[a, 1] + wb * vn[b, 1] + wc * vn[c, 1]
+            z = wa * vn[a, 2] + wb * vn[b, 2] + wc * vn[c, 2]
+            length = np.sqrt(x * x + y * y + z * z)
+            if length > 0:                      # NaN is not: the facet's normal, as numpy's
+                out[i, 0], out[i, 1], out[i, 2] = sign * (x / length), sign * (y / length), \
+                    sign * (z / length)
+            else:
+                out[i, 0], out[i, 1], out[i, 2] = sign * facet[t, 0], sign * facet[t, 1], \
+                    sign * facet[t, 2]
+
+    @_nb.njit(cache=True, nogil=True)
     def _weighted_sums(tris, weight, facet, n):
         """(3, n) sums at each vertex of its corners' weight times facet normal, in
         ``np.bincount``'s order: corner 0 of every triangle, then 1, then 2."""
@@ -148,6 +166,9 @@ def normals_at(mesh, tri, bary, mode="smooth", invert=False, vnormals=None):
         n = mesh.facet_normals()[tri]
     elif mode == "smooth":
         vn = vertex_normals(mesh) if vnormals is None else vnormals
+        if mesh.compiled_reads(tri) and np.shape(vn) == (mesh.n_vertices, 3) and \
+                np.shape(bary) == (np.size(tri), 3):
+            return _smooth_compiled(mesh, tri, bary, vn, invert)
         corners = mesh.triangles[tri]                               # (N, 3)
         n = np.einsum("ik,ikj->ij", bary, vn[corners])
         n = _unit(n)
@@ -157,6 +178,22 @@ def normals_at(mesh, tri, bary, mode="smooth", invert=False, vnormals=None):
     else:
         raise ValueError("unknown normal mode %r" % (mode,))
     return -n if invert else n
+
+
+def _smooth_compiled(mesh, tri, bary, vn, invert):
+    """:func:`normals_at`'s smooth normals by one compiled pass (in threads from
+    :data:`SPLIT_FROM` points): the vertex normals weighted by the barycentrics, made unit, the
+    facet's normal where that has no length; (N, 3)."""
+    tri = np.ascontiguousarray(tri, dtype=np.int64).reshape(-1)
+    bary = np.ascontiguousarray(bary, dtype=np.float64).reshape(-1, 3)
+    vn = np.ascontiguousarray(vn, dtype=np.float64)
+    tris = np.ascontiguousarray(mesh.triangles, dtype=np.int64)
+    facet = mesh.facet_normals()
+    out = np.empty((len(tri), 3))
+    sign = -1.0 if invert else 1.0
+    in_threads(lambda a, b: _smooth_kernel(tris, vn, facet, tri, bary, sign, out, a, b),
+               len(tri), SPLIT_FROM)
+    return out
 
 
 def normals_on_segments(topology, segs, seg, frac, vnormals, invert=False):

@@ -173,7 +173,7 @@ def barycentric_on(mesh, points, tri):
     threads, without the (N, 3, 3) table of corners) where numba imports."""
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     tri = np.asarray(tri, dtype=np.int64).reshape(-1)
-    if _nb is None:
+    if not mesh.compiled_reads(tri):
         return barycentric(points, mesh.vertices[mesh.triangles[tri]])
     out = np.empty((len(points), 3))
     verts = np.ascontiguousarray(mesh.vertices, dtype=np.float64)
