@@ -224,3 +224,27 @@ def test_the_compiled_smoothness_check_keeps_the_creases(part, box, monkeypatch)
     if part == "box":
         for name in ("region", "a", "b", "sides"):
             assert np.array_equal(getattr(quick, name), getattr(plain, name))
+
+
+def test_covered_asks_only_the_queries_it_is_told_to(box):
+    """creases.covered with ``where``: the answers of the queries asked (copied out as the
+    report did before) and False for the others, along the surface across the box's edges
+    and, without creases, by the grid's first-point search; on the box pattern's own quality
+    samples (its report's surface samples and points)."""
+    from freecad_micropattern.engine import grid_search
+
+    d = 2.0
+    r = pattern_faces(_box_faces(box), Settings(pitch=d, direction="x"))
+    topo = r.engine.topology
+    found = creases.find(topo, d)
+    samples, sample_tri, interior, _ = quality.hole_samples_of(d, topo)
+    tree = quality.point_tree(r.engine.points)
+    grid = grid_search.grid_for(r.engine.points, quality.GRID_CELL * d)
+    radius = 0.5 * d                       # some samples covered, some not
+    for crease_set in (found, None):
+        asked = creases.covered(crease_set, samples, sample_tri, r.engine.points, r.engine.tri,
+                                tree, radius, grid, where=interior)
+        inner = creases.covered(crease_set, samples[interior], sample_tri[interior],
+                                r.engine.points, r.engine.tri, tree, radius, grid)
+        np.testing.assert_array_equal(asked[interior], inner)
+        assert not asked[~interior].any() and inner.any() and not inner.all()

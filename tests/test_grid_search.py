@@ -200,6 +200,11 @@ def test_any_point_within_is_a_finite_nearest():
         hit = grid.any_within(queries, radius)
         np.testing.assert_array_equal(hit, np.isfinite(dist))
         assert hit.any() and (~hit).any()
+        # only the queries asked for: the answers of those, False for the rest
+        where = rng.random(len(queries)) < 0.6
+        asked = grid.any_within(queries, radius, where=where)
+        np.testing.assert_array_equal(asked, hit & where)
+        np.testing.assert_array_equal(grid.any_within(queries[where], radius), hit[where])
 
 
 @pytest.mark.parametrize("scale, offset, cell_share", [

@@ -155,14 +155,20 @@ def nearest_within(creases, queries, q_tri, points, p_tri, tree, upper, grid=Non
                    dist, idx, upper=upper)
 
 
-def covered(creases, queries, q_tri, points, p_tri, tree, upper, grid=None):
+def covered(creases, queries, q_tri, points, p_tri, tree, upper, grid=None, where=None):
     """(s,) bool: a point within ``upper`` mm of each query (along the surface where
     ``creases``), as a finite :func:`nearest_within`; without creases the grid's search stops
-    at the first point it finds (2 M samples 0.35 -> 0.15 s, measured once)."""
+    at the first point it finds (2 M samples 0.35 -> 0.15 s, measured once).  where: (s,)
+    bool, the queries to look for (False for the others), or None: all."""
     if creases is None and grid is not None:
-        return grid.any_within(queries, upper)
-    return np.isfinite(nearest_within(creases, queries, q_tri, points, p_tri, tree, upper,
-                                      grid))
+        return grid.any_within(queries, upper, where)
+    if where is None:
+        return np.isfinite(nearest_within(creases, queries, q_tri, points, p_tri, tree, upper,
+                                          grid))
+    out = np.zeros(len(queries), dtype=bool)
+    out[where] = covered(creases, queries[where], q_tri[where], points, p_tri, tree, upper,
+                         grid)
+    return out
 
 
 def nearest(creases, queries, q_region, points, p_region, tree, dist, idx, upper=np.inf,

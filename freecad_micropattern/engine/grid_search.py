@@ -139,9 +139,10 @@ if _nb is not None:
         return False
 
     @_nb.njit(cache=True, nogil=True)
-    def _any(queries, lo, cell, radius, table, shift, pts, out, start, stop):
+    def _any(queries, where, lo, cell, radius, table, shift, pts, out, start, stop):
         """out[i]: a point closer than ``radius`` to query i (its own cube looked in first,
-        the search stops at the first point found)."""
+        the search stops at the first point found); False where ``where`` (bool, empty: every
+        query) is."""
         mask = np.int64(len(table) - 1)
         r2 = radius * radius
         for i in range(start, stop):
@@ -149,7 +150,7 @@ if _nb is not None:
             q1 = queries[i, 1]
             q2 = queries[i, 2]
             out[i] = False
-            if not np.isfinite(q0 + q1 + q2):
+            if (len(where) and not where[i]) or not np.isfinite(q0 + q1 + q2):
                 continue
             a0, a1, a2, b0, b1, b2 = _cubes(q0, q1, q2, radius, lo, cell)
             o0, o1, o2 = _cubes(q0, q1, q2, 0.0, lo, cell)[:3]
@@ -292,13 +293,17 @@ class Grid:
                 break
             bits += 2
 
-    def any_within(self, queries, radius):
+    def any_within(self, queries, radius, where=None):
         """(s,) bool: a point closer than ``radius`` mm to each query (s, 3) mm; the same as
-        a finite :meth:`nearest`, found sooner (the search stops at the first point)."""
+        a finite :meth:`nearest`, found sooner (the search stops at the first point).
+        where: (s,) bool, the queries to look for (False for the others), or None: all (no
+        copy of the ones asked, as ``queries[where]`` would make)."""
         queries = np.ascontiguousarray(queries, dtype=np.float64).reshape(-1, 3)
         out = np.empty(len(queries), dtype=np.bool_)
-        args = (queries, self.lo, self.cell, float(radius), self.table, self.shift, self.points,
-                out)
+        where = (np.zeros(0, dtype=np.bool_) if where is None
+                 else np.ascontiguousarray(where, dtype=np.bool_).reshape(len(queries)))
+        args = (queries, where, self.lo, self.cell, float(radius), self.table, self.shift,
+                self.points, out)
         in_threads(lambda a, b: _any(*args, a, b), len(queries), PARALLEL_FROM)
         return out
 

@@ -527,20 +527,19 @@ def _holes(tree, d, topology, area, made, found=None, points=None, tri=None, gri
     along the surface (the points and their triangles ``tri`` given with it), or None; grid:
     a :class:`~.grid_search.Grid` of the points, or None."""
     samples, sample_tri, interior, spacing = made
-    inner = samples[interior]
-    if tree is None:
-        hole = np.ones(len(inner), dtype=bool)
-    elif len(inner) == 0:
-        hole = np.zeros(0, dtype=bool)
+    n_s, n_i = len(samples), int(np.count_nonzero(interior))
+    if tree is None or n_i == 0:
+        hole = interior
     else:
-        hole = ~creases.covered(found, inner, sample_tri[interior], points, tri, tree,
-                                HOLE_RADIUS * d, grid)
-    n_s, n_i, n_h = len(samples), int(len(inner)), int(np.count_nonzero(hole))
+        # the interior samples asked in place (their copy cost as much as the search)
+        hole = interior & ~creases.covered(found, samples, sample_tri, points, tri, tree,
+                                           HOLE_RADIUS * d, grid, where=interior)
+    hole_pts, hole_tri = samples[hole], sample_tri[hole]
+    n_h = len(hole_pts)
     interior_area = area * n_i / n_s if n_s else 0.0
     holes = n_h / n_i if n_i else None
     holes_area = interior_area * holes if holes is not None else 0.0
-    hole_tri = sample_tri[interior][hole]
-    regions = hole_regions.group(inner[hole], hole_tri, topology.mesh.face_ids, spacing,
+    regions = hole_regions.group(hole_pts, hole_tri, topology.mesh.face_ids, spacing,
                                  area / n_s if n_s else 0.0)
     figures = {
         "holes": holes,
@@ -554,5 +553,5 @@ def _holes(tree, d, topology, area, made, found=None, points=None, tri=None, gri
     figures.update(hole_regions.summary(regions, holes_area))
     margin = np.flatnonzero(~interior)
     margin = margin[::max(1, -(-len(margin) // MAX_MARGIN_KEPT))]
-    return figures, QualityDetail(None, None, inner[hole], hole_tri, regions, samples[margin],
+    return figures, QualityDetail(None, None, hole_pts, hole_tri, regions, samples[margin],
                                   sample_tri[margin], spacing, d)
