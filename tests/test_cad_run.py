@@ -265,3 +265,50 @@ def test_micro_pitch_on_a_small_radius_follows_the_arc():
     assert q["coverage"] > 0.95 and q["deviation_max"] < 1e-6
     fine = r.engine.info["refined_mesh"]
     assert fine["triangles"] < 20_000, fine
+
+
+def test_a_report_made_beside_the_callers_work_is_the_report_made_at_once():
+    """pattern_faces(quality_beside=True) returns before its quality report, which finish()
+    waits for: the same points and, after it, the same figures as the report made at once,
+    on the bundled seal's faces; finish() twice is once."""
+    faces = select_faces(Part.read(os.path.join(HERE, "..", "resources", "samples", "seal.step")),
+                         "all")
+    settings = Settings(pitch=0.5)
+    at_once = pattern_faces(faces, settings)
+    beside = pattern_faces(faces, settings, quality_beside=True)
+    np.testing.assert_array_equal(beside.points, at_once.points)
+    assert beside.quality is None and beside.quality_detail is None and beside.pending
+    assert beside.finish() is beside and beside.pending is None
+    assert beside.finish() is beside
+    timed = {"exact_check"}                 # its points checked within a time budget
+    assert {k: v for k, v in beside.quality.items() if k not in timed} == \
+        {k: v for k, v in at_once.quality.items() if k not in timed}
+    assert beside.quality["exact_check"]["points"] == at_once.quality["exact_check"]["points"]
+    assert beside.area == at_once.area and beside.timings["quality"] > 0
+    assert beside.timings["total"] == pytest.approx(sum(
+        beside.timings[k] for k in ("load", "tessellate", "pattern", "refine", "quality")))
+    np.testing.assert_array_equal(beside.quality_detail.holes, at_once.quality_detail.holes)
+    np.testing.assert_array_equal(beside.quality_detail.margin, at_once.quality_detail.margin)
+
+
+def test_a_command_line_run_whose_report_fails_writes_nothing(tmp_path, monkeypatch, capsys):
+    """The command line solves the machine and writes its CSV while the report is made in a
+    thread: a report that fails then leaves no CSV and no report (the run's transaction), and
+    says what failed."""
+    import shutil
+
+    from freecad_micropattern import cli
+    from freecad_micropattern.cad import run as cad_run
+
+    def broken(*args, **kwargs):
+        raise MicroPatternError("the report broke")
+
+    step = tmp_path / "seal.step"
+    shutil.copy(os.path.join(HERE, "..", "resources", "samples", "seal.step"), step)
+    monkeypatch.setattr(cad_run, "_measure", broken)
+    assert cli.main(["pattern", str(step), "--pitch", "0.5", "--quiet"]) != 0
+    assert "the report broke" in capsys.readouterr().err
+    assert sorted(os.listdir(tmp_path)) == ["seal.step"]
+    monkeypatch.undo()                      # and the same run whole writes both
+    assert cli.main(["pattern", str(step), "--pitch", "0.5", "--quiet"]) == 0
+    assert sorted(os.listdir(tmp_path)) == ["seal.step", "seal_Results.csv", "seal_Results.json"]

@@ -537,7 +537,7 @@ def test_cad_results_are_reported(tmp_path, monkeypatch, capsys):
     """The CAD layer's result (face labels, tessellation, quality) reaches the report."""
     calls = []
 
-    def pattern_file(path, settings, faces="all", progress=None):
+    def pattern_file(path, settings, faces="all", progress=None, quality_beside=False):
         calls.append((path, settings.pitch, faces))
         pts = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
         nrm = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [0.0, 0.6, 0.8]])

@@ -6,9 +6,11 @@ reads a STEP/IGES/BREP/FCStd file (or an STL/VRML mesh) first;
 ``describe_file(path)`` is what the ``info`` command prints.
 """
 
+import functools
 import math
 import os
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import List
 
@@ -70,6 +72,19 @@ class CadPatternResult:
     quality_detail: object = None
     flatten: object = None
     face_areas: dict = None
+    pending: object = None
+
+    def finish(self):
+        """Wait for a quality report made beside the caller's own work
+        (``pattern_faces(..., quality_beside=True)``) and fill quality, quality_detail,
+        flatten and the quality and total timings; nothing when there is none.  Raises what
+        the report raised.  Returns self."""
+        pending, self.pending = self.pending, None
+        if pending is not None:
+            (self.quality, self.quality_detail, self.flatten), seconds = pending.result()
+            self.timings["quality"] = seconds
+            self.timings["total"] = _total(self.timings)
+        return self
 
     @property
     def count(self):
@@ -91,7 +106,7 @@ class CadPatternResult:
     @property
     def area(self):
         """Area (mm²) of the patterned faces (exact where the quality report measured it)."""
-        area = self.quality.get("area_mm2", self.tessellation.get("area_mm2"))
+        area = (self.quality or {}).get("area_mm2", self.tessellation.get("area_mm2"))
         if area is None and self.engine is not None:
             return self.engine.area
         return None if area is None else float(area)
@@ -150,8 +165,20 @@ def _report(progress, stage, fraction=0.0):
         pass
 
 
+def _total(timings):
+    """The seconds of a run's stages (load, tessellate, pattern, refine, quality)."""
+    return sum(timings[k] for k in ("load", "tessellate", "pattern", "refine", "quality"))
+
+
+def _timed(work):
+    """``(work(), seconds it took)``."""
+    t = time.perf_counter()
+    return work(), time.perf_counter() - t
+
+
 @blas_threads.one_thread
-def pattern_faces(faces, settings, check=CHECK_POINTS, _timings=None, progress=None):
+def pattern_faces(faces, settings, check=CHECK_POINTS, _timings=None, progress=None,
+                  quality_beside=False):
     """Pattern faces as one surface.
 
     faces:    list of ``(label, Part.Face)`` or ``Part.Face`` (a solid or shell
@@ -165,6 +192,11 @@ def pattern_faces(faces, settings, check=CHECK_POINTS, _timings=None, progress=N
               None: every point; about 0.4 ms a point on B-spline faces).
     progress: optional callable ``progress(stage, fraction)`` (fraction of the
               whole run, 0-1), for the CLI's and the GUI's progress display.
+    quality_beside: True makes the quality report in a thread and returns before it ends:
+              the result's quality, quality_detail and flatten are None until
+              :meth:`CadPatternResult.finish`, which the caller must call (the command
+              line solves the machine and writes the CSV meanwhile; the caller must not
+              use FreeCAD until then).
     Returns :class:`CadPatternResult`.
     """
     timings = dict(_timings or {})
@@ -194,12 +226,18 @@ def pattern_faces(faces, settings, check=CHECK_POINTS, _timings=None, progress=N
                  settings.normals, settings.invert_normals)
     timings["refine"] = time.perf_counter() - t2
 
-    t3 = time.perf_counter()
     _report(progress, "quality")
-    q, detail, flatten = _measure(tess, res, ref, settings, labels, check)
-    timings["quality"] = time.perf_counter() - t3
-    timings["total"] = sum(timings[k]
-                           for k in ("load", "tessellate", "pattern", "refine", "quality"))
+    measure = functools.partial(_measure, tess, res, ref, settings, labels, check)
+    pending = None
+    if quality_beside:
+        pool = ThreadPoolExecutor(max_workers=1)
+        pending = pool.submit(_timed, measure)
+        pool.shutdown(wait=False)            # the thread ends with its one task
+        q = detail = flatten = None
+        timings["quality"] = 0.0
+    else:
+        (q, detail, flatten), timings["quality"] = _timed(measure)
+    timings["total"] = _total(timings)
 
     tess_info = tess.summary()
     tess_info["area_mm2"] = area
@@ -210,7 +248,8 @@ def pattern_faces(faces, settings, check=CHECK_POINTS, _timings=None, progress=N
                             refinement=ref.info,
                             info={"engine": res.info, "engine_timings": res.timings},
                             quality_detail=detail, flatten=flatten,
-                            face_areas={k: float(f.Area) for k, f in enumerate(face_list)})
+                            face_areas={k: float(f.Area) for k, f in enumerate(face_list)},
+                            pending=pending)
 
 
 def _tessellate(face_list, labels, settings, area, points):
@@ -268,8 +307,7 @@ def pattern_mesh(mesh, settings, source=None, _timings=None, progress=None):
     timings["tessellate"] = 0.0
     timings["refine"] = 0.0
     timings["quality"] = res.timings.get("quality", 0.0)
-    timings["total"] = sum(timings[k]
-                           for k in ("load", "tessellate", "pattern", "refine", "quality"))
+    timings["total"] = _total(timings)
     q = dict(res.quality)
     q["normal_mode"] = res.info.get("normal_mode")
     n = len(res.points)
@@ -283,12 +321,14 @@ def pattern_mesh(mesh, settings, source=None, _timings=None, progress=None):
                             quality_detail=res.quality_detail)
 
 
-def pattern_file(path, settings, faces="all", check=CHECK_POINTS, progress=None):
+def pattern_file(path, settings, faces="all", check=CHECK_POINTS, progress=None,
+                 quality_beside=False):
     """Pattern the selected faces of a CAD file, or a whole STL/VRML mesh.
 
     path: .step/.stp/.iges/.igs/.brep/.brp/.FCStd or .stl/.wrl/.vrml/.wrz;
     faces: face spec (see :func:`~.faces.select_faces`), ``"all"`` by default;
-    mesh files accept only ``"all"``.  Returns :class:`CadPatternResult`.
+    mesh files accept only ``"all"``; quality_beside: see :func:`pattern_faces` (a mesh's
+    report is made at once).  Returns :class:`CadPatternResult`.
     """
     name = os.fspath(path)
     t0 = time.perf_counter()
@@ -303,7 +343,7 @@ def pattern_file(path, settings, faces="all", check=CHECK_POINTS, progress=None)
     model = load_cad(name)
     chosen = select_faces(model, faces)
     out = pattern_faces(chosen, settings, check=check, _timings={"load": time.perf_counter() - t0},
-                        progress=progress)
+                        progress=progress, quality_beside=quality_beside)
     out.source = name
     return out
 

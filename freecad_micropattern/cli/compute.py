@@ -19,7 +19,8 @@ class Outcome:
     ``face_ids`` (n,) ints or None; ``bounds`` [[xmin, ymin, zmin],
     [xmax, ymax, zmax]] in mm or None; ``pipeline`` "cad" or "engine"; ``detail`` the
     quality computation's :class:`QualityDetail` (or None) and ``map_panels()`` the faces
-    laid flat for the uniformity map (or None).
+    laid flat for the uniformity map (or None).  ``pending``: the CAD result whose quality
+    report is still being made (quality, detail and area are filled by :meth:`finish`).
     """
 
     def __init__(self, points, normals, face_ids=None, face_labels=None, row=None, chain=None,
@@ -43,6 +44,28 @@ class Outcome:
         self.pipeline = pipeline
         self.detail = detail
         self.map_panels = map_panels
+        self.pending = None
+
+    def finish(self, raise_errors=True):
+        """Wait for a CAD run's quality report, made in a thread while the machine is solved
+        and the CSV written (``cad.pattern_file(..., quality_beside=True)``), and take its
+        figures, detail, area and timings; nothing when there is none.  Raises what the
+        report raised, unless ``raise_errors`` is False (another error is on its way: only
+        the thread's end is waited for)."""
+        result, self.pending = self.pending, None
+        if result is None:
+            return
+        try:
+            result.finish()
+        except BaseException:
+            if raise_errors:
+                raise
+            return
+        self.quality = dict(result.quality)
+        self.detail = result.quality_detail
+        self.area = result.area
+        for key in ("quality", "total"):
+            self.timings[key] = result.timings[key]
 
 
 def _outcome(result, job, pipeline, extra_timings=None):
@@ -57,14 +80,20 @@ def _outcome(result, job, pipeline, extra_timings=None):
     timings = dict(extra_timings or {})
     timings.update(result.timings)
     direction = result.direction
-    return Outcome(np.asarray(result.points, float).reshape(-1, 3),
-                   np.asarray(result.normals, float).reshape(-1, 3),
-                   result.face_ids, result.face_labels, result.row, result.chain,
-                   dict(result.quality), timings, dict(result.tessellation), dict(result.info),
-                   result.settings or job.settings,
-                   None if direction is None else np.asarray(direction, float).tolist(),
-                   result.area, result.bounds, pipeline,
-                   getattr(result, "quality_detail", None), getattr(result, "map_panels", None))
+    pending = getattr(result, "pending", None) is not None
+    outcome = Outcome(np.asarray(result.points, float).reshape(-1, 3),
+                      np.asarray(result.normals, float).reshape(-1, 3),
+                      result.face_ids, result.face_labels, result.row, result.chain,
+                      None if pending else dict(result.quality), timings,
+                      dict(result.tessellation), dict(result.info),
+                      result.settings or job.settings,
+                      None if direction is None else np.asarray(direction, float).tolist(),
+                      result.area, result.bounds, pipeline,
+                      getattr(result, "quality_detail", None),
+                      getattr(result, "map_panels", None))
+    if pending:
+        outcome.pending = result
+    return outcome
 
 
 def across(bounds):
@@ -139,8 +168,11 @@ def compute_pattern(job, progress):
         raise cad_layer.cad_unavailable(job.input, reason)
     t = time.perf_counter()
     with progress.stage("patterning %s" % os.path.basename(job.input)):
+        # the quality report made in a thread while run.py solves the machine and writes
+        # the CSV (they do not need it; the glass at 0.1 mm: the report and those two stages
+        # 1.6-2.0 s one after the other, 1.3-1.7 s side by side, measured once)
         result = cad.pattern_file(job.input, job.settings, faces=job.faces,
-                                  progress=progress.percent)
+                                  progress=progress.percent, quality_beside=True)
     outcome = _outcome(result, job, "cad")
     outcome.timings.setdefault("read", outcome.timings.get("load", 0.0))
     outcome.timings["cad_total"] = time.perf_counter() - t

@@ -145,7 +145,12 @@ def _write_outputs(job, outcome, progress, command, t0):
     from freecad_micropattern.engine import writers
 
     n = len(outcome.points)
-    solved, machine, machine_report, machine_timings = _machine(job, outcome, progress)
+    try:
+        solved, machine, machine_report, machine_timings = _machine(job, outcome, progress)
+    except BaseException:
+        outcome.finish(raise_errors=False)      # no thread of the run outlives it
+        raise
+    outcome.finish()
     timings = dict(outcome.timings)
     timings.update(machine_timings)
     timings["run_total"] = time.perf_counter() - t0
