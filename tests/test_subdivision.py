@@ -256,3 +256,25 @@ def test_compiled_barycentric_coordinates_are_numpys(threads, monkeypatch):
     assert np.abs(np.einsum("ij,ijk->ik", on, mesh.corners()[res.tri]) - res.points).max() < 1e-9
     np.testing.assert_allclose(subdivision.barycentric_on(flat, [[5.0, 0, 0]], [0]),
                                [[1 / 3, 1 / 3, 1 / 3]], rtol=0, atol=1e-15)
+
+
+def test_compiled_side_lengths_are_numpys(monkeypatch):
+    """side_lengths by its compiled pass equals the numpy expression to the last bit: on the
+    bundled glass and on a mesh far from the origin with repeated corners."""
+    import os
+
+    from freecad_micropattern.engine import read_mesh, subdivision
+
+    if subdivision._nb is None:
+        pytest.skip("numba is not installed")
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    rng = np.random.default_rng(6)
+    odd = TriMesh(rng.normal(size=(50, 3)) * 1e-3 + 1e4, rng.integers(0, 50, size=(400, 3)))
+    odd.triangles[:40, 2] = odd.triangles[:40, 0]
+    for mesh in (read_mesh(os.path.join(root, "resources", "samples", "glass.stl")), odd):
+        got = subdivision.side_lengths(mesh)
+        with monkeypatch.context() as m:
+            m.setattr(TriMesh, "_indices_valid", lambda self: False)
+            expected = subdivision.side_lengths(mesh)
+        assert np.array_equal(got, expected) and got.shape == (mesh.n_triangles, 3)
+    assert (subdivision.side_lengths(odd)[:40, 2] == 0).all()

@@ -928,7 +928,8 @@ def bench_whole_call(quick=False):
                            if k not in ("read", "cad_total", "run_total", "total"))
         peak = max(run[1] for run in e2e)
         md.append("| glass.step | 0.1 | CLI end to end, CSV and report written: %d points; %s "
-                  "(the median run); runs %s s | %.1f | < 8 s, < 2 GB (peak %.0f MB) | %s |" % (
+                  "(the median run; the quality report in a thread beside machine and "
+                  "write_csv); runs %s s | %.1f | < 8 s, < 2 GB (peak %.0f MB) | %s |" % (
                       rep["counts"]["points"], stages, " / ".join("%.1f" % run[0] for run in e2e),
                       dt, peak, verdict(dt < 8 and peak < 2048)))
     md += ["", "Row spacing and the uniformity targets of the default: section *uniformity*.", ""]

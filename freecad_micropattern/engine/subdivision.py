@@ -38,7 +38,7 @@ def _split_round(verts, tris, parent, drive, max_edge):
     length = np.linalg.norm(verts[edge_verts[:, 0]] - verts[edge_verts[:, 1]], axis=1)
     n_edges = len(length)
     rank = np.empty(n_edges, dtype=np.int64)
-    rank[np.lexsort((np.arange(n_edges), length))] = np.arange(n_edges)
+    rank[np.argsort(length, kind="stable")] = np.arange(n_edges)   # ties by edge id
     longest = tri_edges[np.arange(len(tris)), np.argmax(rank[tri_edges], axis=1)]
     driving = np.bincount(tri_edges[drive].reshape(-1), minlength=n_edges)
     terminal = ((driving > 0) & (np.bincount(longest[drive], minlength=n_edges) == driving)
@@ -162,9 +162,27 @@ def split_long_edges(mesh, max_edge, max_triangles, drive=None):
 
 def side_lengths(mesh):
     """(m, 3) float64 mm, the length of each triangle's sides (side k from corner k to
-    corner k + 1)."""
+    corner k + 1); by one compiled pass where numba imports (the same numbers)."""
+    if mesh._indices_valid():
+        out = np.empty((mesh.n_triangles, 3))
+        _side_lengths(np.ascontiguousarray(mesh.vertices, dtype=np.float64),
+                      np.ascontiguousarray(mesh.triangles, dtype=np.int64), out)
+        return out
     c = mesh.vertices[mesh.triangles]
     return np.linalg.norm(c[:, [1, 2, 0]] - c, axis=2)
+
+
+if _nb is not None:
+    @_nb.njit(cache=True, nogil=True)
+    def _side_lengths(verts, tris, out):
+        """:func:`side_lengths`' numpy expression, operation for operation."""
+        for t in range(tris.shape[0]):
+            for k in range(3):
+                a, b = tris[t, k], tris[t, (k + 1) % 3]
+                x = verts[b, 0] - verts[a, 0]
+                y = verts[b, 1] - verts[a, 1]
+                z = verts[b, 2] - verts[a, 2]
+                out[t, k] = np.sqrt(x * x + y * y + z * z)
 
 
 def barycentric_on(mesh, points, tri):
