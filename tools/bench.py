@@ -13,6 +13,7 @@ Tessellations of the glass sample are cached in ``build/bench/``.
 """
 
 import argparse
+import gc
 import os
 import platform
 import sys
@@ -872,7 +873,14 @@ def bench_whole_call(quick=False):
               "(%.1fx), default %.2f s (%.2fx), prep %.2f s (+ vertex normals %.2f s)"
               % (raw.n_triangles, pitch, t_cs, t_sc, t_cs / t_sc, t_def, t_cs / t_def, t_prep,
                  t_vn), flush=True)
-    # three runs as new processes, the median reported (one run varied by ±0.8 s)
+    # three runs as new processes, the median reported (one run varied by ±0.8 s); first the
+    # meshes of this process let go (the runs should not share the machine with its
+    # gigabytes) and one untimed small run, which compiles what only the CAD layer runs on a
+    # new checkout (the engine's first runs are timed above)
+    raw = topo = res = res_q = res_vec = fc = None
+    gc.collect()
+    if not quick:
+        _end_to_end_with_memory([os.path.join(SAMPLES, "glass.step"), "--pitch", "2"])
     e2e = None if quick else sorted(
         (_end_to_end_with_memory([os.path.join(SAMPLES, "glass.step"), "--pitch", "0.1"])
          for _ in range(3)), key=lambda run: run[0])
@@ -883,8 +891,9 @@ def bench_whole_call(quick=False):
           "direction choice, placement, normals and, where said, the quality report), against "
           "FreeCAD's `Mesh.crossSections` alone on the same mesh and the same planes, in the "
           "same run (issue 16's targets; *met* or **not met**). The default and the CLI are "
-          "the median of three runs (all three given). Before any of it, one small run of the "
-          "default and one of slicing-chain took %.2f s; the same two in a new process whose "
+          "the median of three runs (all three given; the CLI's after one untimed run at "
+          "d = 2 mm). Before any of it, one small run of the default and one of slicing-chain "
+          "took %.2f s; the same two in a new process whose "
           "numba cache is empty, as on the first run after an install, %.1f s (numba compiles "
           "the engine's functions then; later processes load them from its cache)."
           % (t_first, t_cold), "",
