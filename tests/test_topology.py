@@ -315,7 +315,7 @@ def test_compiled_smooth_normals_are_numpys(threads, monkeypatch):
         for invert in (False, True):
             got = normals.normals_at(mesh, tri, bary, invert=invert)
             with monkeypatch.context() as m:
-                m.setattr(TriMesh, "compiled_reads", lambda self, tri: False)
+                m.setattr(TriMesh, "compiled_reads", lambda self, tri=None: False)
                 expected = normals.normals_at(mesh, tri, bary, invert=invert)
             assert np.array_equal(got, expected, equal_nan=True)
             if mesh is odd:                         # the flap's points: its facet's normals

@@ -20,7 +20,7 @@ def area_covariance(mesh):
     total = float(w.sum())
     if not total > 0:
         return np.full((3, 3), np.nan)
-    if mesh._indices_valid():
+    if mesh.compiled_reads():
         # one compiled pass for the centroid, one for the moments (467 k triangles:
         # 0.37-0.42 s by numpy's einsum, measured once, not in make bench)
         mu = _centroid(mesh.vertices, mesh.triangles, w) / (3.0 * total)

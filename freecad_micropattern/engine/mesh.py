@@ -99,10 +99,12 @@ class TriMesh:
             return self._facet_normals_numpy()
         return self.memo("facet normals", make)
 
-    def compiled_reads(self, tri):
-        """True when a compiled loop may read the corners of the triangles ``tri`` (ints)
-        unchecked: :meth:`_indices_valid` and each of ``tri`` (at least one) is a triangle of
-        this mesh (else numpy's indexing raises the error)."""
+    def compiled_reads(self, tri=None):
+        """True when a compiled loop may read the corners of the triangles ``tri`` (ints; None:
+        every triangle) unchecked: :meth:`_indices_valid` and each of ``tri`` (at least one)
+        is a triangle of this mesh (else numpy's indexing raises the error)."""
+        if tri is None:
+            return self._indices_valid()
         tri = np.asarray(tri)
         return tri.size > 0 and int(tri.min()) >= 0 and int(tri.max()) < len(self.triangles) \
             and self._indices_valid()

@@ -163,7 +163,7 @@ def split_long_edges(mesh, max_edge, max_triangles, drive=None):
 def side_lengths(mesh):
     """(m, 3) float64 mm, the length of each triangle's sides (side k from corner k to
     corner k + 1); by one compiled pass where numba imports (the same numbers)."""
-    if mesh._indices_valid():
+    if mesh.compiled_reads():
         out = np.empty((mesh.n_triangles, 3))
         _side_lengths(np.ascontiguousarray(mesh.vertices, dtype=np.float64),
                       np.ascontiguousarray(mesh.triangles, dtype=np.int64), out)
@@ -188,7 +188,8 @@ if _nb is not None:
 def barycentric_on(mesh, points, tri):
     """(N, 3) float64 barycentric coordinates of ``points`` (N, 3) mm in the triangles ``tri``
     (N,) int64 of ``mesh`` (:class:`TriMesh`): :func:`barycentric`, compiled (one pass, in
-    threads, without the (N, 3, 3) table of corners) where numba imports."""
+    threads, without the (N, 3, 3) table of corners; to rounding, see the kernel) where numba
+    imports."""
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     tri = np.asarray(tri, dtype=np.int64).reshape(-1)
     if not mesh.compiled_reads(tri):
@@ -209,8 +210,9 @@ BARYCENTRIC_PARALLEL_FROM = 200_000
 if _nb is not None:
     @_nb.njit(cache=True, nogil=True)
     def _barycentric_kernel(points, verts, tris, tri, out, start, stop):
-        """Rows start..stop of :func:`barycentric_on`: the same operations in the same order
-        as :func:`barycentric`'s numpy expressions."""
+        """Rows start..stop of :func:`barycentric_on`: :func:`barycentric`'s formulas, its
+        three-term dot products summed in plain order (numpy's einsum sums them (x0 + x2) +
+        x1 here), so within 2e-12 of it on the tested meshes, not to the bit."""
         for i in range(start, stop):
             t = tri[i]
             a, b, c = tris[t, 0], tris[t, 1], tris[t, 2]
