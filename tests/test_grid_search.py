@@ -205,6 +205,28 @@ def test_any_point_within_is_a_finite_nearest():
         asked = grid.any_within(queries, radius, where=where)
         np.testing.assert_array_equal(asked, hit & where)
         np.testing.assert_array_equal(grid.any_within(queries[where], radius), hit[where])
+        # in a spatial order (as the surface samples come), where most queries are answered
+        # by the point found for the one before: the same answers
+        order = cKDTree(queries[:-2], balanced_tree=False).indices
+        np.testing.assert_array_equal(grid.any_within(queries[order], radius), hit[order])
+
+
+def test_any_point_within_the_reports_own_samples():
+    """The holes figure's question on what the product makes: a pattern's points and the
+    surface samples of its report (spatially sorted, most answered by the point found for
+    the sample before), with a strip of points taken away so that some have none."""
+    res = pattern(read_mesh(os.path.join(SAMPLES, "glass.stl")),
+                  Settings(pitch=1.0, method="slicing-chain", direction="y"), quality=False)
+    pts = res.points[np.abs(res.points[:, 0] - np.median(res.points[:, 0])) > 2.0]
+    samples, _, interior, _ = quality.hole_samples_of(1.0, res.topology)
+    radius = quality.HOLE_RADIUS * 1.0
+    grid = grid_search.grid_for(pts, quality.GRID_CELL * 1.0)
+    hit = grid.any_within(samples, radius)
+    dist, _ = cKDTree(pts).query(samples, distance_upper_bound=radius)
+    np.testing.assert_array_equal(hit, np.isfinite(dist) & (dist < radius))
+    assert 0.01 < 1.0 - hit.mean() < 0.5
+    np.testing.assert_array_equal(grid.any_within(samples, radius, where=interior),
+                                  hit & interior)
 
 
 @pytest.mark.parametrize("scale, offset, cell_share", [

@@ -129,22 +129,26 @@ if _nb is not None:
 
     @_nb.njit(cache=True, nogil=True)
     def _in_cube(q0, q1, q2, r2, key, table, mask, shift, pts):
-        """True when the cube ``key`` holds a point closer than √r2 to q."""
+        """The first point (its index in ``pts``) of the cube ``key`` closer than √r2 to q,
+        or -1."""
         h = _slot(table, key, mask, shift)
         if table[h, 0] == -1:
-            return False
+            return -1
         for j in range(table[h, 1], table[h, 2]):
             if _squared(q0, q1, q2, pts, j) < r2:
-                return True
-        return False
+                return j
+        return -1
 
     @_nb.njit(cache=True, nogil=True)
     def _any(queries, where, lo, cell, radius, table, shift, pts, out, start, stop):
-        """out[i]: a point closer than ``radius`` to query i (its own cube looked in first,
-        the search stops at the first point found); False where ``where`` (bool, empty: every
-        query) is."""
+        """out[i]: a point closer than ``radius`` to query i (the point found for the query
+        before looked at first, then the query's own cube; the search stops at the first
+        point found); False where ``where`` (bool, empty: every query) is.  Queries in a
+        spatial order (as the surface samples are) mostly find the point of the one before:
+        one distance instead of a cube search."""
         mask = np.int64(len(table) - 1)
         r2 = radius * radius
+        last = -1
         for i in range(start, stop):
             q0 = queries[i, 0]
             q1 = queries[i, 1]
@@ -152,25 +156,29 @@ if _nb is not None:
             out[i] = False
             if (len(where) and not where[i]) or not np.isfinite(q0 + q1 + q2):
                 continue
+            if last >= 0 and _squared(q0, q1, q2, pts, last) < r2:
+                out[i] = True
+                continue
             a0, a1, a2, b0, b1, b2 = _cubes(q0, q1, q2, radius, lo, cell)
             o0, o1, o2 = _cubes(q0, q1, q2, 0.0, lo, cell)[:3]
             own = (np.int64(o2) << 42) | (np.int64(o1) << 21) | np.int64(o0)
             inside = a0 <= o0 <= b0 and a1 <= o1 <= b1 and a2 <= o2 <= b2
-            if inside and _in_cube(q0, q1, q2, r2, own, table, mask, shift, pts):
-                out[i] = True
-                continue
+            j = _in_cube(q0, q1, q2, r2, own, table, mask, shift, pts) if inside else -1
             for c2 in range(a2, b2 + 1):
                 for c1 in range(a1, b1 + 1):
                     for c0 in range(a0, b0 + 1):
-                        key = (np.int64(c2) << 42) | (np.int64(c1) << 21) | np.int64(c0)
-                        if key != own and _in_cube(q0, q1, q2, r2, key, table, mask, shift,
-                                                   pts):
-                            out[i] = True
+                        if j >= 0:
                             break
-                    if out[i]:
+                        key = (np.int64(c2) << 42) | (np.int64(c1) << 21) | np.int64(c0)
+                        if key != own:
+                            j = _in_cube(q0, q1, q2, r2, key, table, mask, shift, pts)
+                    if j >= 0:
                         break
-                if out[i]:
+                if j >= 0:
                     break
+            if j >= 0:
+                out[i] = True
+                last = j
 
     @_nb.njit(cache=True, nogil=True)
     def _hinted(q0, q1, q2, i, hint, own, original, r2):

@@ -153,29 +153,31 @@ if _nb is not None:
                 continue
             _corner_edges(vertices, triangles, t, o, e1, e2)
             kk = float(kv)
+            # the corner and edges as scalars: read from the arrays, they were read again
+            # for every sample (out might alias them)
+            o0, o1, o2 = o[0], o[1], o[2]
+            a0, a1, a2 = e1[0], e1[1], e1[2]
+            b0, b1, b2 = e2[0], e2[1], e2[2]
             pos = strat_at[v]
-            for j in range(kv * kv):
-                r = int(np.floor(np.sqrt(float(j))))
-                if r * r > j:
-                    r -= 1
-                if (r + 1) * (r + 1) <= j:
-                    r += 1
-                q = j - r * r
-                x = u_strat[pos, 0]
-                y = u_strat[pos, 1]
-                if x + y > 1.0:
-                    x = 1.0 - x
-                    y = 1.0 - y
-                if q <= r:
-                    s = (q + x) / kk
-                    w = ((r - q) + y) / kk
-                else:
-                    s = ((q - r - 1) + 1 - x) / kk
-                    w = ((2 * r - q) + 1 - y) / kk
-                for c in range(3):
-                    out[pos, c] = o[c] + e1[c] * s + e2[c] * w
-                tri[pos] = t
-                pos += 1
+            # sub-triangle j = r² + q: row r by row, q along it (no square root a sample)
+            for r in range(kv):
+                for q in range(2 * r + 1):
+                    x = u_strat[pos, 0]
+                    y = u_strat[pos, 1]
+                    if x + y > 1.0:
+                        x = 1.0 - x
+                        y = 1.0 - y
+                    if q <= r:
+                        s = (q + x) / kk
+                        w = ((r - q) + y) / kk
+                    else:
+                        s = ((q - r - 1) + 1 - x) / kk
+                        w = ((2 * r - q) + 1 - y) / kk
+                    out[pos, 0] = o0 + a0 * s + b0 * w
+                    out[pos, 1] = o1 + a1 * s + b1 * w
+                    out[pos, 2] = o2 + a2 * s + b2 * w
+                    tri[pos] = t
+                    pos += 1
         n_strat = len(u_strat)
         for v in range(start, stop):
             t = visit[v]
