@@ -112,12 +112,16 @@ if _nb is not None:
                 table[h, 2] = 0
             table[h, 2] += 1
             slot_of[i] = h
+        # the cubes in the order of their keys (z, then y, then x), not of their slots: the
+        # points of neighbouring cubes then lie near each other in ``sorted_points``, not
+        # scattered over it by the hash (a search reads a few cubes side by side)
+        slots = np.flatnonzero(table[:, 0] != -1)
+        slots = slots[np.argsort(table[slots, 0])]
         at = 0
-        for h in range(len(table)):
-            if table[h, 0] != -1:
-                table[h, 1] = at
-                at += table[h, 2]
-                table[h, 2] = table[h, 1]        # the fill pointer, the end when done
+        for h in slots:
+            table[h, 1] = at
+            at += table[h, 2]
+            table[h, 2] = table[h, 1]            # the fill pointer, the end when done
         for i in range(n):
             h = slot_of[i]
             j = table[h, 2]
