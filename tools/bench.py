@@ -846,7 +846,9 @@ def bench_whole_call(quick=False):
         # the first large call of a process pays for its memory pages; a second one does not
         t_sc_again = best_of(lambda: pattern(raw, sc, quality=False), 1)[0] if pitch < 0.5 \
             else None
-        t_scq, res_q = best_of(lambda: pattern(raw, sc), 1)
+        # timed as the call without the report was (the best of as many), so that the
+        # difference is the report's and not one run's noise
+        t_scq, res_q = best_of(lambda: pattern(raw, sc), 1 if pitch < 0.5 else 3)
         t_defs, res = median_of(lambda: pattern(raw, Settings(pitch=pitch)), 3)
         t_def = t_defs[1]
         # the same call with the distance solved by the vectorised numpy passes (the solver
