@@ -211,6 +211,30 @@ def test_any_point_within_is_a_finite_nearest():
         np.testing.assert_array_equal(grid.any_within(queries[order], radius), hit[order])
 
 
+def test_nearest_point_by_the_grid_then_the_tree():
+    """The hole filling's nearest point of a gap: the grid's within a bound, the tree's past
+    it (queries far off the cloud, inside it, none at all): the k-d tree's distances, and
+    the tree is not built when the grid answers every query."""
+    rng = np.random.default_rng(5)
+    pts = _surface_cloud(30_000, 20.0, 1.0, rng)
+    queries = np.vstack([_surface_cloud(5_000, 20.0, 1.0, rng, spread=1.5),
+                         [[300.0, -40.0, 2.0]]])
+    grid = grid_search.grid_for(pts, 0.4)
+    ref_d, ref_i = cKDTree(pts).query(queries)
+    tree = quality.LazyTree(pts)
+    dist, idx = quality.nearest_point(queries, tree, grid, 0.3)
+    np.testing.assert_array_equal(dist, ref_d)
+    np.testing.assert_array_equal(idx, ref_i)
+    assert tree._tree is not None and np.count_nonzero(ref_d > 0.3) > 10
+    near = queries[ref_d < 0.3]
+    tree = quality.LazyTree(pts)
+    np.testing.assert_array_equal(quality.nearest_point(near, tree, grid, 0.3)[0],
+                                  ref_d[ref_d < 0.3])
+    assert tree._tree is None
+    np.testing.assert_array_equal(quality.nearest_point(queries, tree, None)[0], ref_d)
+    assert len(quality.nearest_point(queries[:0], tree, grid, 0.3)[0]) == 0
+
+
 def test_any_point_within_the_reports_own_samples():
     """The holes figure's question on what the product makes: a pattern's points and the
     surface samples of its report (spatially sorted, most answered by the point found for

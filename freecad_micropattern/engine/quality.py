@@ -173,6 +173,21 @@ def nearest_other(points, tree=None, within=None, grid=None):
     return out, near
 
 
+def nearest_point(queries, tree, grid=None, within=None):
+    """(distance (s,) mm, index (s,) int64) of the nearest point to each query (s, 3) mm, no
+    bound: by ``grid`` (a :class:`~.grid_search.Grid` of the points, or None) within
+    ``within`` mm first, the rest by ``tree`` (a :class:`LazyTree` is built only for them: a
+    k-d tree of 1.2 M points takes 0.2 s); the same distances as the tree's alone."""
+    queries = np.asarray(queries, dtype=np.float64).reshape(-1, 3)
+    if grid is None or within is None:
+        return tree.query(queries, k=1, workers=-1)
+    dist, idx = grid.nearest(queries, within)
+    far = np.flatnonzero(~np.isfinite(dist))
+    if len(far):
+        dist[far], idx[far] = tree.query(queries[far], k=1, workers=-1)
+    return dist, idx
+
+
 def _other_of_two(dist, idx, own):
     """(distance (k,), index (k,)) of the nearest other point, from a two-neighbour query
     ``dist, idx`` (k, 2) of the points numbered ``own`` (k,): a coincident point may come

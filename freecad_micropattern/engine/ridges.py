@@ -21,13 +21,18 @@ from scipy.sparse import coo_matrix
 from . import creases as creases_mod
 from . import grid_search, run_cache
 from .quality import (CROWDED_BELOW, GRID_CELL, HOLE_MARGIN, LazyTree, boundary_resolution,
-                      distance_to_boundary, hole_sample_target, point_tree, sample_surface)
+                      distance_to_boundary, hole_sample_target, nearest_point, point_tree,
+                      sample_surface)
 from .samples import Samples, subset
 from .subdivision import barycentric_on
 
 #: Surface samples looked at for holes, per sample the quality report takes (it takes ~30
 #: per point: a hole of one cell is still seen by ~10).
 FILL_SAMPLE_SHARE = 1.0 / 3.0
+
+#: A gap's nearest point is looked for by the points' grid this many pitches away first (the
+#: k-d tree, for the rest only, costs 0.2 s to build at 1.2 M points).
+FILL_NEAREST_WITHIN = 2.0
 
 
 def crowded_pairs(points, pitch, found=None, regions=None, limit=CROWDED_BELOW, cache=None):
@@ -146,7 +151,8 @@ def fill_holes(samples, topology, pitch, margin=0.0, limit=CROWDED_BELOW, seed=1
     if len(free) == 0:
         return samples, 0
     cand, cand_tri = cand[free], cand_tri[free]
-    gap, near = tree.query(cand, k=1, workers=-1)
+    # the candidates are farther than limit · d from every point: most have one within 2 d
+    gap, near = nearest_point(cand, tree, grid, FILL_NEAREST_WITHIN * pitch)
     cand_regions = None if found is None else found.region[cand_tri]
     pairs = crowded_pairs(cand, pitch, found, cand_regions, limit)
     chosen = np.flatnonzero(keep_mask(len(cand), pairs, -gap))
