@@ -15,7 +15,8 @@ The answers are exact: the same distances as ``cKDTree.query(..., distance_upper
 index ``n`` beyond the radius, among points at the same distance the lowest index; the
 same set of pairs as ``cKDTree.query_pairs``.  The occupied cubes are kept in an
 open-addressing hash table (a dense grid of a metre-long part at micron pitch would not fit
-in memory), filled by a counting sort.
+in memory), filled by a counting sort that lays the cubes' points out in the order of the
+cube keys, so that neighbouring cubes' points are near each other in memory.
 
 numba is optional: :func:`available` is False without it, and callers keep the k-d tree.
 """
