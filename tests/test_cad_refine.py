@@ -115,6 +115,92 @@ def test_a_whole_surface_of_revolution_is_projected_in_its_meridian(name, meridi
         assert np.linalg.norm(np.array(tuple(surface.value(u, v))) - both[1][i]) < 1e-7
 
 
+def _revolved_curve(curve):
+    """A whole face of the SurfaceOfRevolution of ``curve`` about z."""
+    import math
+
+    surface = Part.SurfaceOfRevolution(curve, FreeCAD.Vector(0, 0, 0), FreeCAD.Vector(0, 0, 1))
+    return surface.toShape(0.0, 2.0 * math.pi, curve.FirstParameter,
+                           curve.LastParameter).Faces[0]
+
+
+def _ring_profile():
+    """A closed (periodic) B-spline profile beside the axis: a ring's cross-section."""
+    import math
+
+    curve = Part.BSplineCurve()
+    curve.interpolate([FreeCAD.Vector(6.0 + 1.5 * math.cos(a) + 0.3 * math.cos(3 * a), 0.4,
+                                      1.2 * math.sin(a)) for a in np.linspace(0, 6.0, 9)],
+                      PeriodicFlag=True)
+    return curve
+
+
+def _arc_profile():
+    """A rational profile: half a circle of radius 2 about (5, 0.4, 0), from two rational
+    quadratic quarters (the middle poles weighted cos 45°)."""
+    import math
+
+    w = math.sqrt(0.5)
+    poles = [FreeCAD.Vector(x, 0.4, z) for x, z in ((5, -2), (7, -2), (7, 0), (7, 2), (5, 2))]
+    curve = Part.BSplineCurve()
+    curve.buildFromPolesMultsKnots(poles, [3, 2, 3], [0.0, 1.0, 2.0], False, 2,
+                                   [1.0, w, 1.0, w, 1.0])
+    return curve
+
+
+@pytest.mark.parametrize("name", ["vase", "ring", "arc", "glass"])
+def test_the_compiled_meridian_steps_are_numpys(name, monkeypatch):
+    """The meridian's steps in one compiled loop a point (cad/meridian_steps.py) against the
+    numpy steps they stand in for, on a plain, a periodic (a closed profile: parameters
+    wrap round) and a rational (a circle's arc) B-spline profile and the bundled glass STEP,
+    from the starts the refinement takes and from starts pushed a span or two off: the
+    same iterations and foot points within rounding, and the profile the polynomial gives
+    is scipy's spline's."""
+    from freecad_micropattern.cad import meridian, meridian_steps, refine
+    from freecad_micropattern.cad.surface_eval import evaluator
+
+    if meridian_steps._nb is None:
+        pytest.skip("numba is not installed")
+    if name == "glass":
+        face = Part.read(os.path.join(HERE, "..", "resources", "samples", "glass.step")).Faces[0]
+    else:
+        face = {"vase": lambda: _revolved(VASE), "ring": lambda: _revolved_curve(_ring_profile()),
+                "arc": lambda: _revolved_curve(_arc_profile())}[name]()
+    surface = face.Surface
+    bounds = refine.clamp_bounds(face, surface)
+    ev = evaluator(surface, bounds)
+    assert meridian_steps.usable(ev.curve) and meridian.whole_turn(bounds)
+    assert ev.curve.rational == (name == "arc") and (ev.curve.period is not None) == \
+        (name == "ring")
+    tess = tessellate_faces([face], 0.01)
+    res = engine.pattern(tess.mesh, Settings(pitch=0.3), quality=False)
+    cuv, _ = refine.topology_corner_uv(tess, res.topology)
+    start = np.einsum("ik,ikj->ij", res.bary, cuv[res.tri])
+    p = res.points + 0.02 * res.normals
+    rng = np.random.default_rng(4)
+    pushed = start + np.column_stack([np.zeros(len(start)), rng.normal(0.0, 0.2, len(start))])
+    for begin in (start, pushed):
+        compiled = meridian.project(ev, p, begin, bounds, 10, STEP_TOLERANCE)
+        with monkeypatch.context() as m:
+            m.setattr(meridian_steps, "usable", lambda curve: False)
+            plain = meridian.project(ev, p, begin, bounds, 10, STEP_TOLERANCE)
+        assert np.abs(compiled[1] - plain[1]).max() < STEP_TOLERANCE      # foot points
+        assert np.abs(compiled[2] - plain[2]).max() < 1e-6                # normals
+        assert np.mean(compiled[3] == plain[3]) > 0.999                   # iterations
+        np.testing.assert_array_equal(compiled[5], plain[5])
+        assert compiled[4].mean() > 0.99 and np.array_equal(compiled[4], plain[4])
+    # the polynomial's profile is scipy's spline's, anywhere on the curve and past its ends
+    frame = meridian._frame(ev.d)
+    lo, hi = ev.curve.spline.t[0], ev.curve.spline.t[-1]
+    v = np.concatenate([rng.uniform(lo, hi, 2000), ev.curve.spline.t, [lo - 0.1, hi + 0.1]])
+    got = meridian_steps.newton(ev, frame, np.zeros(len(v)), np.zeros(len(v)), v,
+                                (-np.inf, np.inf, lo - 1.0, hi + 1.0), 10, STEP_TOLERANCE,
+                                meridian.AXIS_GAP)[3]
+    want = np.column_stack(meridian._profile(ev, frame, v))
+    scale = 1.0 + np.abs(want).max(axis=0)
+    assert (np.abs(got - want) / scale).max() < 1e-12
+
+
 def test_refined_point_is_the_closest_point_of_the_mesh_point():
     face = MAKE.wavy_face()
     tess = tessellate_faces([face], 0.02)

@@ -13,6 +13,7 @@ a profile point on it is left to :func:`.refine.project`'s two-parameter steps.
 import numpy as np
 
 from ..engine.tolerances import DIVISION_GUARD
+from . import meridian_steps
 
 #: Points and profile points nearer the axis than this (mm) are left to the 2-D steps: their
 #: angle is rounding noise.
@@ -66,8 +67,32 @@ def project(ev, points, uv, bounds, max_iterations, tolerance):
     rp = np.hypot(pf[:, 0], pf[:, 1])
     zp = pf[:, 2]
     uv = np.array(uv, dtype=np.float64).reshape(-1, 2)
-    n = len(uv)
     v = np.clip(uv[:, 1], bounds[2], bounds[3])
+    if meridian_steps.usable(ev.curve):
+        # the same steps, a point at a time in a compiled loop without the GIL
+        v, iters, converged, prof = meridian_steps.newton(ev, frame, rp, zp, v, bounds,
+                                                          max_iterations, tolerance, AXIS_GAP)
+        x, y, z, rho, d_rho, dz = prof.T
+    else:
+        v, iters, converged = _steps(ev, frame, rp, zp, v, bounds, max_iterations, tolerance)
+        x, y, z, rho, d_rho, dz = _profile(ev, frame, v)
+    tangent = np.hypot(d_rho, dz)
+    handled = (rp > AXIS_GAP) & (rho > AXIS_GAP) & (tangent > 0) & np.isfinite(v)
+    # u: p's angle less the profile point's, on the turn nearest the start
+    u = np.arctan2(pf[:, 1], pf[:, 0]) - np.arctan2(y, x)
+    u = uv[:, 0] + np.mod(u - uv[:, 0] + np.pi, 2.0 * np.pi) - np.pi
+    out = np.column_stack([np.where(handled, u, uv[:, 0]), v])
+    radial = pf[:, :2] / np.maximum(rp, DIVISION_GUARD)[:, None]       # r̂ of p, frame x, y
+    s = np.column_stack([rho[:, None] * radial, z]) @ frame + ev.loc
+    normal = np.column_stack([dz[:, None] * radial, -d_rho]) / \
+        np.maximum(tangent, DIVISION_GUARD)[:, None] @ frame
+    return out, s, normal, iters, converged & handled, handled
+
+
+def _steps(ev, frame, rp, zp, v, bounds, max_iterations, tolerance):
+    """numpy's steps of :func:`project` (where :func:`.meridian_steps.usable` is False):
+    ``(v (n,), iterations (n,) int64, converged (n,) bool)``, v changed in place."""
+    n = len(v)
     iters = np.zeros(n, dtype=np.int64)
     converged = np.zeros(n, dtype=bool)
     active = np.flatnonzero(rp > AXIS_GAP)
@@ -89,15 +114,4 @@ def project(ev, points, uv, bounds, max_iterations, tolerance):
         converged[active[done]] = True
         active = active[~done]
         v[active] = moved[~done]
-    x, y, z, rho, d_rho, dz = _profile(ev, frame, v)
-    tangent = np.hypot(d_rho, dz)
-    handled = (rp > AXIS_GAP) & (rho > AXIS_GAP) & (tangent > 0) & np.isfinite(v)
-    # u: p's angle less the profile point's, on the turn nearest the start
-    u = np.arctan2(pf[:, 1], pf[:, 0]) - np.arctan2(y, x)
-    u = uv[:, 0] + np.mod(u - uv[:, 0] + np.pi, 2.0 * np.pi) - np.pi
-    out = np.column_stack([np.where(handled, u, uv[:, 0]), v])
-    radial = pf[:, :2] / np.maximum(rp, DIVISION_GUARD)[:, None]       # r̂ of p, frame x, y
-    s = np.column_stack([rho[:, None] * radial, z]) @ frame + ev.loc
-    normal = np.column_stack([dz[:, None] * radial, -d_rho]) / \
-        np.maximum(tangent, DIVISION_GUARD)[:, None] @ frame
-    return out, s, normal, iters, converged & handled, handled
+    return v, iters, converged
