@@ -152,10 +152,11 @@ def _arc_profile():
 def test_the_compiled_meridian_steps_are_numpys(name, monkeypatch):
     """The meridian's steps in one compiled loop a point (cad/meridian_steps.py) against the
     numpy steps they stand in for, on a plain, a periodic (a closed profile: parameters
-    wrap round) and a rational (a circle's arc) B-spline profile and the bundled glass STEP,
-    from the starts the refinement takes and from starts pushed a span or two off: the
-    same iterations and foot points within rounding, and the profile the polynomial gives
-    is scipy's spline's."""
+    wrap round) and a rational (half a circle, an inner knot repeated) B-spline profile and
+    the bundled glass STEP, from the starts the refinement takes and from starts pushed a
+    span or two off: the same iterations and foot points within rounding, and the profile
+    the polynomial gives is scipy's spline's.  The surface's value without derivatives is
+    the one with them."""
     from freecad_micropattern.cad import meridian, meridian_steps, refine
     from freecad_micropattern.cad.surface_eval import evaluator
 
@@ -189,6 +190,9 @@ def test_the_compiled_meridian_steps_are_numpys(name, monkeypatch):
         assert np.mean(compiled[3] == plain[3]) > 0.999                   # iterations
         np.testing.assert_array_equal(compiled[5], plain[5])
         assert compiled[4].mean() > 0.99 and np.array_equal(compiled[4], plain[4])
+    # the surface's points without its derivatives (the refinement's start distances) are
+    # the points it gives with them, to the bit
+    np.testing.assert_array_equal(ev.value(pushed), ev.evaluate(pushed)[0])
     # the polynomial's profile is scipy's spline's, anywhere on the curve and past its ends
     frame = meridian._frame(ev.d)
     lo, hi = ev.curve.spline.t[0], ev.curve.spline.t[-1]
@@ -206,6 +210,13 @@ def test_refined_point_is_the_closest_point_of_the_mesh_point():
     tess = tessellate_faces([face], 0.02)
     res = engine.pattern(tess.mesh, Settings(pitch=1.0, direction="x"), quality=False)
     ref = refine_points(tess, res.topology, res.tri, res.bary, res.points, res.normals)
+    # exact: the output is the projection, so its deviation and normal error, not computed,
+    # are what computing them gives
+    from freecad_micropattern.cad.refine import _angle_deg
+
+    np.testing.assert_array_equal(ref.deviation,
+                                  np.linalg.norm(ref.points - ref.projected, axis=1))
+    np.testing.assert_array_equal(ref.normal_error_deg, _angle_deg(ref.normals, ref.exact_normals))
     s = face.Surface
     idx = np.random.default_rng(1).choice(len(res.points), 200, replace=False)
     for i in idx:

@@ -324,9 +324,14 @@ def refine_points(tess, topology, tri, bary, points, normals, mode="exact", inve
     offset = np.linalg.norm(points - proj, axis=1)
     if mode == "exact":
         out_p, out_n = proj.copy(), exact_n.copy()
+        # the output is the projection: its distance and angle to it are 0 to the bit (the
+        # norm of p - p, the angle of n to itself, n × n being 0), not worth 0.07 s to
+        # compute at 1.2 M points
+        deviation, error = np.zeros(n), np.zeros(n)
     else:
         out_p, out_n = points.copy(), normals.copy()
-    deviation = np.linalg.norm(out_p - proj, axis=1)
+        deviation = np.linalg.norm(out_p - proj, axis=1)
+        error = _angle_deg(out_n, exact_n) if n else np.zeros(0)
     info = {
         "mode": mode,
         "points": int(n),
@@ -343,4 +348,4 @@ def refine_points(tess, topology, tri, bary, points, normals, mode="exact", inve
         "seconds": time.perf_counter() - t0,
     }
     return Refinement(out_p, out_n, uv, proj, exact_n, face, offset, deviation,
-                      _angle_deg(out_n, exact_n) if n else np.zeros(0), orientation, info)
+                      error, orientation, info)

@@ -282,11 +282,20 @@ class CurveEvaluator:
 
     period = None
 
-    def eval(self, t):
-        """(C (n, 3), C' (n, 3)) at (n,) parameters."""
+    def _wrapped(self, t):
         if self.period is not None:
             first, length = self.period
             t = first + np.mod(np.asarray(t, dtype=np.float64) - first, length)
+        return t
+
+    def value(self, t):
+        """C (n, 3) at (n,) parameters: :meth:`eval`'s, without the derivative."""
+        a = self.spline(self._wrapped(t))
+        return a if not self.rational else a[:, :3] / a[:, 3:]
+
+    def eval(self, t):
+        """(C (n, 3), C' (n, 3)) at (n,) parameters."""
+        t = self._wrapped(t)
         a, da = self.spline(t), self.d1(t)
         if not self.rational:
             return a, da
@@ -316,15 +325,31 @@ class RevolutionEvaluator(_Swept):
         self.d = self.dir / np.linalg.norm(self.dir)
         self.k = _skew(self.d)
 
-    def _eval(self, u, v):
-        c, dc = self.curve.eval(v)
+    def value(self, uv):
+        """S (n, 3) at (n, 2) parameters: :meth:`_eval`'s, without the derivatives (the
+        refinement's start distances: half the time)."""
+        uv = np.asarray(uv, dtype=np.float64).reshape(-1, 2)
+        s = np.empty((len(uv), 3))
+        for a in range(0, len(uv), CHUNK):
+            b = min(len(uv), a + CHUNK)
+            s[a:b] = self._turned(self.curve.value(uv[a:b, 1]), uv[a:b, 0])[0]
+        return s
+
+    def _turned(self, c, u):
+        """(S, the parts of it :meth:`_eval` reads again): the curve points c (n, 3) turned
+        by u (n,) about the axis."""
         q = c - self.loc
         cu, su_ = np.cos(u)[:, None], np.sin(u)[:, None]
         d, k = self.d, self.k
         along = (q @ d)[:, None] * d
         perp = q - along
         turn = q @ k                                   # d × q
-        s = self.loc + along + cu * perp + su_ * turn
+        return self.loc + along + cu * perp + su_ * turn, cu, su_, perp, turn
+
+    def _eval(self, u, v):
+        c, dc = self.curve.eval(v)
+        s, cu, su_, perp, turn = self._turned(c, u)
+        d, k = self.d, self.k
         d_u = cu * turn - su_ * perp
         dalong = (dc @ d)[:, None] * d
         d_v = dalong + cu * (dc - dalong) + su_ * (dc @ k)
