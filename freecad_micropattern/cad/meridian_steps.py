@@ -4,11 +4,12 @@ numpy's steps evaluate the profile of every point still moving by scipy's B-spli
 dozen array passes a step); the CLI glass' 1.2 M points took 0.22-0.25 s a share of them
 alone, 0.4-0.6 s beside the other share.  Here every point takes its own steps (the same
 step, the same shortening, the same stopping rules as numpy's), the profile evaluated from
-the spline's Taylor coefficients at each span's start (:func:`power_basis`, made once a
-curve by scipy) by Horner's rule, without the GIL: 0.10 s a share alone, measured once (not
-in make bench, whose *whole call* times the CLI).  The polynomial is the spline on its span;
-the sums differ from scipy's in rounding only (1e-13 mm on the glass), so a point whose step
-is within rounding of the tolerance may stop a step sooner or later: the foot points agree
+the spline's Taylor coefficients at each span's start
+(:meth:`.surface_eval.CurveEvaluator.span_polynomials`, made once a curve by scipy) by
+Horner's rule, without the GIL: 0.10 s a share alone, measured once (not in make bench,
+whose *whole call* times the CLI).  The polynomial is the spline on its span; the sums
+differ from scipy's in rounding only (1e-13 mm on the glass), so a point whose step is
+within rounding of the tolerance may stop a step sooner or later: the foot points agree
 within the step tolerance.  numba is optional: :func:`usable` is False without it, and
 numpy's steps run.
 """
@@ -45,35 +46,13 @@ def newton(ev, frame, rp, zp, v, bounds, max_iterations, tolerance, axis_gap):
     converged = np.zeros(n, dtype=np.bool_)
     profile = np.empty((n, 6))
     f64 = np.float64
-    _steps(np.ascontiguousarray(spline.t, dtype=f64), int(spline.k), power_basis(curve),
+    _steps(np.ascontiguousarray(spline.t, dtype=f64), int(spline.k), curve.span_polynomials(),
            bool(curve.rational), float(first), float(length),
            np.ascontiguousarray(ev.loc, dtype=f64), np.ascontiguousarray(frame, dtype=f64),
            np.ascontiguousarray(rp, dtype=f64), np.ascontiguousarray(zp, dtype=f64), v,
            float(bounds[2]), float(bounds[3]), int(max_iterations), float(tolerance),
            float(axis_gap), float(DIVISION_GUARD), iters, converged, profile)
     return v, iters, converged, profile
-
-
-def power_basis(curve):
-    """(spans, k + 1, dim) float64: the Taylor coefficients of ``curve``'s B-spline (scipy's
-    ``BSpline``, dim 3, or 4 homogeneous where rational) at the start t[l] of every span l
-    (from the right: S^(j)(t[l]) / j!), rows for spans 0..n-1 (those before k and the empty
-    ones are never read); kept on the curve.  On its span the polynomial is the spline."""
-    kept = getattr(curve, "_power_basis", None)
-    if kept is None:
-        spline = curve.spline
-        t, k = np.asarray(spline.t, dtype=np.float64), int(spline.k)
-        n = len(t) - k - 1
-        starts = t[:n]
-        factorial = 1.0
-        kept = np.empty((n, k + 1, spline.c.shape[1]))
-        for j in range(k + 1):
-            factorial *= max(j, 1)
-            # the derivative of the span's own piece (spline.derivative(j) would fail where
-            # an inner knot is repeated: the spline as a whole is not j times differentiable)
-            kept[:, j, :] = spline(starts, nu=j) / factorial
-        curve._power_basis = kept
-    return kept
 
 
 if _nb is not None:

@@ -105,7 +105,16 @@ class _Vectorised(OccEvaluator):
         return uv, s, su, sv
 
     def value(self, uv):
-        return self._all(uv)[1]
+        uv = np.asarray(uv, dtype=np.float64).reshape(-1, 2)
+        s = np.empty((len(uv), 3))
+        for a in range(0, len(uv), CHUNK):
+            b = min(len(uv), a + CHUNK)
+            s[a:b] = self._point(uv[a:b, 0], uv[a:b, 1])
+        return s
+
+    def _point(self, u, v):
+        """S (n, 3) alone; a subclass that can skip the derivatives says how."""
+        return self._eval(u, v)[0]
 
     def derivatives(self, uv):
         return self._all(uv)[2:]
@@ -281,6 +290,26 @@ class CurveEvaluator:
         self.d1 = self.spline.derivative(1)
 
     period = None
+    _polynomials = None
+
+    def span_polynomials(self):
+        """(spans, k + 1, dim) float64, made once: the Taylor coefficients of the spline
+        (dim 3, or 4 homogeneous where rational) at the start t[l] of every span l, from the
+        right (S^(j)(t[l]) / j!), rows for spans 0..n-1 (those before k and the empty ones
+        are never read).  On its span the polynomial is the spline."""
+        if self._polynomials is None:
+            spline = self.spline
+            t, k = np.asarray(spline.t, dtype=np.float64), int(spline.k)
+            n = len(t) - k - 1
+            out = np.empty((n, k + 1, spline.c.shape[1]))
+            factorial = 1.0
+            for j in range(k + 1):
+                factorial *= max(j, 1)
+                # the derivative of the span's own piece (spline.derivative(j) fails where an
+                # inner knot is repeated: the spline as a whole is not j times differentiable)
+                out[:, j, :] = spline(t[:n], nu=j) / factorial
+            self._polynomials = out
+        return self._polynomials
 
     def _wrapped(self, t):
         if self.period is not None:
@@ -325,15 +354,10 @@ class RevolutionEvaluator(_Swept):
         self.d = self.dir / np.linalg.norm(self.dir)
         self.k = _skew(self.d)
 
-    def value(self, uv):
-        """S (n, 3) at (n, 2) parameters: :meth:`_eval`'s, without the derivatives (the
-        refinement's start distances: half the time)."""
-        uv = np.asarray(uv, dtype=np.float64).reshape(-1, 2)
-        s = np.empty((len(uv), 3))
-        for a in range(0, len(uv), CHUNK):
-            b = min(len(uv), a + CHUNK)
-            s[a:b] = self._turned(self.curve.value(uv[a:b, 1]), uv[a:b, 0])[0]
-        return s
+    def _point(self, u, v):
+        """S (n, 3): :meth:`_eval`'s, without the derivatives (the refinement's start
+        distances: half the time)."""
+        return self._turned(self.curve.value(v), u)[0]
 
     def _turned(self, c, u):
         """(S, the parts of it :meth:`_eval` reads again): the curve points c (n, 3) turned

@@ -112,8 +112,10 @@ class TriMesh:
     def _indices_valid(self):
         """True when the compiled loops can read the triangles' corners: numba is there and
         every index is a vertex (else numpy's indexing raises the error)."""
-        return _nb is not None and len(self.triangles) > 0 and \
-            int(self.triangles.min()) >= 0 and int(self.triangles.max()) < len(self.vertices)
+        # kept for these arrays: every compiled loop of a run asks (a pass over the table)
+        return _nb is not None and len(self.triangles) > 0 and self.memo(
+            "indices valid", lambda: int(self.triangles.min()) >= 0
+            and int(self.triangles.max()) < len(self.vertices))
 
     def _facet_normals_numpy(self):
         """:meth:`facet_normals` by numpy alone."""
