@@ -28,6 +28,7 @@ from . import chains as chains_mod
 from . import geodesic, layouts, levelset
 from .geodesic import distance_from_seeds
 from .layouts import anchor_plane
+from .flips import flip_within_parents
 from .samples import Samples, drop_near_boundary, samples_from_placed
 from .placement import place_along_chains
 from .quality import distance_to_segments
@@ -180,8 +181,10 @@ def refined(topology, length, cache=None):
         if cut is not None:
             mesh, parent = cut[0], parent[cut[1]]
         if mesh is not topology.mesh:
+            mesh, flips = flip_within_parents(mesh, parent)
             fine = build_topology(mesh, weld_tolerance=0.0)
             fine.report["refine_length_mm"] = float(length)
+            fine.report["edges_flipped"] = flips
             out = (fine, parent[fine.kept_triangles])
     if cache is not None:
         cache[key] = out
