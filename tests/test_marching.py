@@ -118,11 +118,13 @@ def test_without_numba_the_vectorised_solver_runs():
 
 def test_where_slivers_slow_the_heap_the_rounds_settle_the_same_fixed_point(monkeypatch):
     """A B-spline face whose mid-height cut runs along one of its edges (test_cad_refine's
-    wavy face, rows along z): MeshPart leaves slivers 0.3 µm wide there, and the updates lower
-    a vertex by small steps thousands of times over (the first version of the march hung
-    there; capped at 64 visits it stopped mm short).  The heap stops at MAX_VISITS, the
-    settling rounds finish, and the result is the vectorised solver's fixed point run to
-    convergence (thousands of sweeps, not its usual 200)."""
+    wavy face, rows along z): MeshPart leaves slivers 0.3 µm wide there, and on the mesh's
+    own triangles the updates lower a vertex by small steps thousands of times over (the
+    first version of the march hung there; capped at 64 visits it stopped mm short).  The
+    heap stops at MAX_VISITS, the settling rounds finish, and the result is the vectorised
+    solver's fixed point run to convergence (thousands of sweeps, not its usual 200).  The
+    product solves through the intrinsic Delaunay triangles instead (test_intrinsic.py);
+    the march must still settle on any triangulation it is given."""
     from cad_support import MAKE
 
     from freecad_micropattern.cad import pattern_faces
@@ -132,20 +134,27 @@ def test_where_slivers_slow_the_heap_the_rounds_settle_the_same_fixed_point(monk
 
     def spy(mesh, seeds, values=None, cache=None):
         phi, info = geodesic.distance_from_seeds(mesh, seeds, values, cache)
-        calls.append((mesh, np.asarray(seeds), values, phi, info))
+        calls.append((mesh, np.asarray(seeds), values, info))
         return phi, info
 
     monkeypatch.setattr(surface_rows, "distance_from_seeds", spy)
     r = pattern_faces([("wavy", MAKE.wavy_face())], Settings(pitch=1.0, direction="z"),
                       check=None)
     assert r.count > 200
-    capped = [c for c in calls if c[4]["vertices_at_visit_limit"] > 0]
-    assert capped, [c[4] for c in calls]
-    for mesh, seeds, values, phi, info in calls:
-        assert info["vertices_handed_out"] <= marching.MAX_VISITS * mesh.n_vertices
+    runs = []
+    for mesh, seeds, values, info in calls:
         assert info["unsettled_vertices"] == 0 and info["unreached_vertices"] == 0
-    mesh, seeds, values, phi, info = capped[0]
-    assert info["settling_rounds"] > 100
+        own = marching.MarchMesh(mesh)                  # the mesh's own triangles
+        phi = np.full(mesh.n_vertices, np.inf)
+        phi[seeds] = values
+        fixed = np.zeros(mesh.n_vertices, dtype=bool)
+        fixed[seeds] = True
+        work = marching.march(own, phi, fixed, 1e-9 * float(np.mean(np.sqrt(own.E))))
+        runs.append((work["vertices_at_visit_limit"], mesh, seeds, values, phi, work))
+    capped, mesh, seeds, values, phi, work = max(runs, key=lambda run: run[0])
+    assert capped > 0, [run[-1] for run in runs]
+    assert work["vertices_handed_out"] <= marching.MAX_VISITS * mesh.n_vertices
+    assert work["unsettled_vertices"] == 0 and work["settling_rounds"] > 100
     start = geodesic.edge_graph_distance(mesh, seeds, values)
     ref, sweeps = geodesic.eikonal_refine(mesh, start, seeds, values, max_sweeps=50_000)
     assert sweeps > 1000

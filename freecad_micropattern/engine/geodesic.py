@@ -22,6 +22,12 @@ How the distance is computed, and why it is accurate enough for rows within
    their level difference apart along the surface, to the accuracy of the
    mesh's approximation of the surface; the uniformity benchmarks measure it.
 
+3. **Through the intrinsic Delaunay triangulation** of the mesh's vertices (where numba
+   is: :mod:`.intrinsic`): the planar update is ill-posed on caps (angles near 180°, in CAD
+   tessellations and in the copies cut from them), where the march crept for thousands of
+   rounds; Lawson's flips on edge lengths give triangles of the same surface without them,
+   and the distance is solved at the same vertices through those.
+
 Seeds are vertices with a known distance (0 on a boundary or a vertex set, or
 the exact distance to a cutting plane for vertices next to a plane cut).
 """
@@ -31,7 +37,7 @@ import os
 import numpy as np
 from scipy import sparse
 
-from . import marching
+from . import intrinsic, marching
 from .tolerances import CONVERGENCE_EPS, DIVISION_GUARD, RELATIVE_EPS
 
 
@@ -64,15 +70,21 @@ def edge_graph_distance(mesh, seeds, seed_values):
 
 
 class _Updater:
-    """Vectorised planar triangle updates (distance to a vertex through the opposite edge)."""
+    """Vectorised planar triangle updates (distance to a vertex through the opposite edge);
+    triangulation: ``(triangles (m', 3), lengths (m', 3) mm)`` of the mesh's vertices to
+    update through (:func:`intrinsic_of`), or None: the mesh's own triangles."""
 
-    def __init__(self, mesh):
-        t = mesh.triangles
+    def __init__(self, mesh, triangulation=None):
+        t = mesh.triangles if triangulation is None else triangulation[0]
         self.target = np.ascontiguousarray(t.reshape(-1), dtype=np.int64)  # corner k of i: 3i+k
         self.a = np.ascontiguousarray(t[:, [1, 2, 0]].reshape(-1), dtype=np.int64)
         self.b = np.ascontiguousarray(t[:, [2, 0, 1]].reshape(-1), dtype=np.int64)
         self.n = mesh.n_vertices
-        if marching.available() and len(t):
+        if triangulation is not None:
+            self.E, self.W, self.WW, self.X, self.wa, self.wb = \
+                intrinsic.slot_geometry_from_lengths(triangulation[1])
+            self.order, self.slot_starts = marching.slots_by_vertex(self.target, self.n)
+        elif marching.available() and len(t):
             # one compiled pass split between the cores, and the slots counted into their
             # vertices (0.46 -> 0.08 s at 467 k triangles, measured once, not in make bench)
             self.E, self.W, self.WW, self.X, self.wa, self.wb = marching.slot_geometry(
@@ -173,7 +185,8 @@ def _band_pass(upd, phi, order_by, fixed, h, tol, passes=4):
     return phi
 
 
-def eikonal_refine(mesh, phi0, seeds, seed_values, tol=None, max_passes=6, max_sweeps=200):
+def eikonal_refine(mesh, phi0, seeds, seed_values, tol=None, max_passes=6, max_sweeps=200,
+                   triangulation=None):
     """Turn an approximate distance into the discrete eikonal solution.
 
     phi0: (n,) approximate distance used only to order the vertices;
@@ -182,9 +195,10 @@ def eikonal_refine(mesh, phi0, seeds, seed_values, tol=None, max_passes=6, max_s
     estimate the previous one produced) until a pass changes nothing by more
     than ``tol``; whole-mesh Jacobi sweeps then settle what is left.  Updates
     only ever lower a value, so the result does not depend on the ordering.
+    triangulation: the triangles to update through (see :class:`_Updater`).
     Returns ``(phi (n,) float64 mm, passes + sweeps used)``.
     """
-    upd = _Updater(mesh)
+    upd = _Updater(mesh, triangulation)
     seeds = np.asarray(seeds, dtype=np.int64)
     phi = np.full(mesh.n_vertices, np.inf)
     phi[seeds] = seed_values
@@ -216,13 +230,31 @@ def compiled_solver():
     return marching.available() and os.environ.get("MICROPATTERN_SOLVER") != "vectorised"
 
 
+def intrinsic_of(mesh, cache=None):
+    """``(triangles (m, 3) int64, lengths (m, 3) mm, flips)``: the intrinsic Delaunay
+    triangulation of the mesh (:mod:`.intrinsic`) the distance is solved through, made once
+    per mesh and kept in ``cache`` when given; None where numba is missing (Lawson's flips
+    in Python would cost more than they save: the mesh's own triangles then)."""
+    if not marching.available():
+        return None
+    key = ("intrinsic delaunay", mesh.n_vertices, mesh.n_triangles)
+    out = cache.get(key) if cache is not None else None
+    if out is None:
+        out = intrinsic.intrinsic_delaunay(mesh.vertices, mesh.triangles)
+        if cache is not None:
+            cache[key] = out
+    return out
+
+
 def march_geometry(mesh, cache=None):
-    """The corner-slot geometry the compiled march reads (a :class:`.marching.MarchMesh`),
-    made once per mesh and kept in ``cache`` (a dict kept for this mesh) when given."""
+    """The corner-slot geometry the compiled march reads (a :class:`.marching.MarchMesh` of
+    :func:`intrinsic_of`'s triangles), made once per mesh and kept in ``cache`` (a dict kept
+    for this mesh) when given."""
     key = ("march geometry", mesh.n_vertices, mesh.n_triangles)
     upd = cache.get(key) if cache is not None else None
     if upd is None:
-        upd = marching.MarchMesh(mesh)
+        tris, lengths, _ = intrinsic_of(mesh, cache)
+        upd = marching.MarchMesh(mesh, tris, lengths)
         if cache is not None:
             cache[key] = upd
     return upd
@@ -248,9 +280,13 @@ def distance_from_seeds(mesh, seeds, seed_values=None, cache=None):
         work = marching.march(upd, phi, fixed, RELATIVE_EPS * h)
         unreached = ~np.isfinite(phi)
         return phi, dict({"solver": "compiled fast march", "seeds": int(len(seeds))}, **work,
-                         unreached_vertices=int(unreached.sum()))
+                         unreached_vertices=int(unreached.sum()),
+                         intrinsic_flips=int(intrinsic_of(mesh, cache)[2]))
     phi0 = edge_graph_distance(mesh, seeds, values)
-    phi, sweeps = eikonal_refine(mesh, phi0, seeds, values)
+    triangulation = intrinsic_of(mesh, cache)
+    phi, sweeps = eikonal_refine(mesh, phi0, seeds, values,
+                                 triangulation=None if triangulation is None
+                                 else triangulation[:2])
     unreached = ~np.isfinite(phi)
     with np.errstate(invalid="ignore"):         # inf - inf where the seeds do not reach
         gap = np.where(unreached, 0.0, phi - phi0)

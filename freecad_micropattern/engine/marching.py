@@ -81,19 +81,30 @@ class MarchMesh:
     (slot 3i + k: corner k of local triangle i) with their targets, other corners and
     geometry (:func:`slot_geometry`), and each local vertex's run of slots.
     ``vertex_order`` (n,) maps local vertex ids to the mesh's (local j is vertex
-    ``vertex_order[j]``); the march takes and gives values in the mesh's own ids."""
+    ``vertex_order[j]``); the march takes and gives values in the mesh's own ids.
 
-    def __init__(self, mesh):
+    triangles, lengths: another triangulation of the mesh's vertices, (m', 3) int64, and its
+    side lengths (m', 3) mm (side k from corner k to k + 1), the intrinsic Delaunay one of
+    :func:`.intrinsic.intrinsic_delaunay`; None: the mesh's own triangles, the geometry
+    from its coordinates."""
+
+    def __init__(self, mesh, triangles=None, lengths=None):
         self.n = mesh.n_vertices
-        self.vertex_order, tri_order = locality_order(mesh.vertices, mesh.triangles)
+        tris = mesh.triangles if triangles is None else np.asarray(triangles, np.int64)
+        self.vertex_order, tri_order = locality_order(mesh.vertices, tris)
         new_id = np.empty(self.n, np.int64)
         new_id[self.vertex_order] = np.arange(self.n, dtype=np.int64)
-        t = np.ascontiguousarray(new_id[mesh.triangles[tri_order]])
+        t = np.ascontiguousarray(new_id[tris[tri_order]])
         self.target = t.reshape(-1)
         self.a = np.ascontiguousarray(t[:, [1, 2, 0]].reshape(-1))
         self.b = np.ascontiguousarray(t[:, [2, 0, 1]].reshape(-1))
-        self.E, self.W, self.WW, self.X, self.wa, self.wb = slot_geometry(
-            np.ascontiguousarray(mesh.vertices[self.vertex_order]), t)
+        if lengths is None:
+            geometry = slot_geometry(np.ascontiguousarray(mesh.vertices[self.vertex_order]), t)
+        else:
+            from .intrinsic import slot_geometry_from_lengths
+
+            geometry = slot_geometry_from_lengths(np.asarray(lengths)[tri_order])
+        self.E, self.W, self.WW, self.X, self.wa, self.wb = geometry
         self.order, self.slot_starts = slots_by_vertex(self.target, self.n)
 
 
