@@ -816,6 +816,53 @@ def _first_runs_with_an_empty_cache(mesh_path):
     return float(done.stdout.split()[-1])
 
 
+#: The corpus through the CLI: every part at the pitch that gives about this many points ...
+CORPUS_CLI_POINTS = 300_000
+#: ... each run under this many seconds (the glass' target at four times the points).
+CORPUS_CLI_SECONDS = 8.0
+
+
+def _corpus_through_the_cli():
+    """``[(part, d mm, seconds, points, quality dict)]``: the default CLI end to end on every
+    part of tests/data/corpus.py (read back from STEP) at the pitch that gives about
+    :data:`CORPUS_CLI_POINTS` points, each run a new process (:func:`_end_to_end_with_memory`).
+    Before the fixes of this row (flips of the refined copy, the distance through the mesh
+    flipped away from its caps) a filleted block took 55-67 s and a loft 44 s."""
+    import math
+
+    sys.path.insert(0, os.path.join(ROOT, "tests", "data"))
+    from corpus import build
+
+    out = []
+    for name, path, _ in build(os.path.join(CACHE, "corpus")):
+        area = sum(f.Area for f in Part.read(path).Faces)
+        d = float("%.3g" % math.sqrt(area / CORPUS_CLI_POINTS))
+        dt, _, rep = _end_to_end_with_memory([path, "--pitch", repr(d)])
+        out.append((name, d, dt, rep["counts"]["points"], rep["quality"]))
+        print("whole call: corpus %-22s d=%g %.1f s" % (name, d, dt), flush=True)
+    return out
+
+
+def _corpus_row(runs):
+    """The whole-call table's row of :func:`_corpus_through_the_cli`'s runs."""
+    sys.path.insert(0, os.path.join(ROOT, "tests"))
+    from corpus_runs import meets_targets
+
+    seconds = np.array([run[2] for run in runs])
+    worst = runs[int(np.argmax(seconds))]
+    met = sum(meets_targets(run[4]) for run in runs)
+    missed = ", ".join("%s (within ±5 %% %.3f, holes %.2f %%)" % (
+        run[0], run[4].get("within5") or 0, 100 * (run[4].get("holes") or 0))
+        for run in runs if not meets_targets(run[4])) or "none"
+    return ("| corpus | ~%.0f k points | the default CLI end to end on each of the %d parts of "
+            "`tests/data/corpus.py` (STEP), CSV and report written, each a new process: median "
+            "%.1f s, slowest %s (%.1f s at d = %g mm, %d points); spacing targets met on %d of "
+            "%d (missed: %s) | %.1f | each < %.0f s | %s |" % (
+                CORPUS_CLI_POINTS / 1000, len(runs), float(np.median(seconds)), worst[0],
+                worst[2], worst[1], worst[3], met, len(runs), missed, worst[2],
+                CORPUS_CLI_SECONDS, "met" if worst[2] < CORPUS_CLI_SECONDS else "**not met**"))
+
+
 def bench_whole_call(quick=False):
     """Issue 16: what a user waits for, from the mesh or file they have, with the defaults."""
     def verdict(ok):
@@ -886,6 +933,7 @@ def bench_whole_call(quick=False):
     e2e = None if quick else sorted(
         (_end_to_end_with_memory([os.path.join(SAMPLES, "glass.step"), "--pitch", "0.1"])
          for _ in range(3)), key=lambda run: run[0])
+    corpus = None if quick else _corpus_through_the_cli()
     md = ["## Whole call: what a user waits for", "",
           "From a raw `TriMesh` as `read_mesh` gives it (the glass sample meshed by MeshPart "
           "and written as binary STL: every vertex repeated, so the topology prep welds them) "
@@ -943,6 +991,8 @@ def bench_whole_call(quick=False):
                   "write_csv); runs %s s | %.1f | < 8 s, < 2 GB (peak %.0f MB) | %s |" % (
                       rep["counts"]["points"], stages, " / ".join("%.1f" % run[0] for run in e2e),
                       dt, peak, verdict(dt < 8 and peak < 2048)))
+    if corpus is not None:
+        md.append(_corpus_row(corpus))
     md += ["", "Row spacing and the uniformity targets of the default: section *uniformity*.", ""]
     return "\n".join(md), rows
 
