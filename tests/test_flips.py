@@ -173,7 +173,8 @@ def test_without_numba_the_same_flips():
         "sys.path.insert(0, %r); sys.path.insert(0, %r)\n"
         "from test_flips import _scrambled\n"
         "from freecad_micropattern.engine import flips\n"
-        "assert flips._nb is None\n"
+        "from freecad_micropattern.engine import intrinsic\n"
+        "assert intrinsic._nb is None\n"
         "mesh, parent, _ = _scrambled()\n"
         "out, n = flips.flip_within_parents(mesh, parent)\n"
         "print(n); print(out.triangles.tolist())\n" % (ROOT, os.path.join(ROOT, "tests")))

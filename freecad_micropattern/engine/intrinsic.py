@@ -25,7 +25,7 @@ import math
 import numpy as np
 
 from .compiled import nb as _nb
-from .flips import _link, _neighbours
+from .edge_table import checked_edge_table
 
 #: A pair of triangles that is not Delaunay (its angles opposite the shared edge sum past
 #: 180°) is flipped when they sum past 180° and this (rad) ...
@@ -53,12 +53,47 @@ def intrinsic_delaunay(vertices, triangles, margin=ANGLE_MARGIN, cap=CAP_ANGLE):
     verts = np.ascontiguousarray(vertices, dtype=np.float64)
     c = verts[tris]
     lengths = np.linalg.norm(c[:, [1, 2, 0]] - c, axis=2) if len(tris) else np.zeros((0, 3))
-    if len(tris) < 2:
-        return tris, lengths, 0
-    nbr, side = _neighbours(tris)
-    flips = _lawson(tris, lengths, nbr, side, float(margin), float(cap),
-                    MAX_FLIPS_PER_TRIANGLE * len(tris))
+    flips = lawson(tris, lengths, None, margin, cap)
     return tris, lengths, int(flips)
+
+
+def lawson(tris, lengths, parent=None, margin=ANGLE_MARGIN, cap=CAP_ANGLE):
+    """Flip ``tris`` (m, 3) int64 and their side ``lengths`` (m, 3) mm in place (see
+    :func:`intrinsic_delaunay`); parent: (m,) int64, only edges between two triangles of one
+    parent are flipped, or None: any.  Returns the number of flips."""
+    if len(tris) < 2:
+        return 0
+    nbr, side = _neighbours(tris)
+    parent = np.zeros(0, np.int64) if parent is None else np.ascontiguousarray(parent, np.int64)
+    return int(_lawson(tris, lengths, nbr, side, parent, float(margin), float(cap),
+                       MAX_FLIPS_PER_TRIANGLE * len(tris)))
+
+
+def _neighbours(tris):
+    """(nbr (m, 3), side (m, 3)) int64: the triangle across side k of each triangle (side k
+    joins corners k and k + 1) and that side's number in it; -1 where the edge is a boundary
+    or non-manifold one, or its neighbour runs it the same way (no consistent flip)."""
+    tri_edges, edge_verts, count, edge_tris, _ = checked_edge_table(tris)
+    m = len(tris)
+    nbr = np.full((m, 3), -1, dtype=np.int64)
+    side = np.full((m, 3), -1, dtype=np.int64)
+    ok = (count == 2) & (edge_tris[:, 1] >= 0)
+    t = np.repeat(np.arange(m, dtype=np.int64), 3)
+    k = np.tile(np.arange(3, dtype=np.int64), m)
+    e = tri_edges.reshape(-1)
+    use = ok[e]
+    t, k, e = t[use], k[use], e[use]
+    other = np.where(edge_tris[e, 0] == t, edge_tris[e, 1], edge_tris[e, 0])
+    # the side of ``other`` on the same edge: the one that runs it the other way
+    start = tris[t, k]
+    back = np.full(len(t), -1, dtype=np.int64)
+    for s in range(3):
+        hit = (tri_edges[other, s] == e) & (tris[other, (s + 1) % 3] == start)
+        back[hit] = s
+    good = back >= 0
+    nbr[t[good], k[good]] = other[good]
+    side[t[good], k[good]] = back[good]
+    return nbr, side
 
 
 def slot_geometry_from_lengths(lengths):
@@ -101,12 +136,22 @@ def _area(a, b, c):
     return 0.25 * np.sqrt(prod) if prod > 0.0 else 0.0
 
 
-def _should_flip(lengths, nbr, side, tris, t, k, margin, cap):
-    """True when side k of triangle t is an interior edge whose opposite angles sum past
-    180° + margin, or past 180° with one of them above cap (a degenerate triangle's angle
-    on the edge counts as 180°)."""
+def _link(nbr, side, t, k, u, s):
+    """Make side k of t and side s of u neighbours (u < 0: no neighbour)."""
+    nbr[t, k] = u
+    side[t, k] = s
+    if u >= 0:
+        nbr[u, s] = t
+        side[u, s] = k
+
+
+def _should_flip(lengths, nbr, side, tris, parent, t, k, margin, cap):
+    """True when side k of triangle t is an interior edge (between two triangles of one
+    ``parent``, when it is not empty) whose opposite angles sum past 180° + margin, or past
+    180° with one of them above cap (a degenerate triangle's angle on the edge counts as
+    180°)."""
     u = nbr[t, k]
-    if u < 0:
+    if u < 0 or (len(parent) and parent[u] != parent[t]):
         return False
     s = side[t, k]
     if tris[t, (k + 2) % 3] == tris[u, (s + 2) % 3]:
@@ -137,7 +182,7 @@ def _diagonal(e, qc, cp, pd, dq):
     return np.sqrt((cx - dx) * (cx - dx) + (cy - dy) * (cy - dy))
 
 
-def _lawson(tris, lengths, nbr, side, margin, cap, max_flips):
+def _lawson(tris, lengths, nbr, side, parent, margin, cap, max_flips):
     """Lawson's flips over a stack of sides, every side once to start with; ``tris``,
     ``lengths``, ``nbr`` and ``side`` are changed in place.  Returns the number of flips."""
     m = len(tris)
@@ -152,7 +197,7 @@ def _lawson(tris, lengths, nbr, side, margin, cap, max_flips):
         top -= 1
         t = stack[top] // 3
         k = stack[top] % 3
-        if not _should_flip(lengths, nbr, side, tris, t, k, margin, cap):
+        if not _should_flip(lengths, nbr, side, tris, parent, t, k, margin, cap):
             continue
         u = nbr[t, k]
         s = side[t, k]
@@ -192,6 +237,7 @@ def _lawson(tris, lengths, nbr, side, margin, cap, max_flips):
 
 
 if _nb is not None:
+    _link = _nb.njit(cache=True, nogil=True)(_link)
     _area = _nb.njit(cache=True, nogil=True)(_area)
     _should_flip = _nb.njit(cache=True, nogil=True)(_should_flip)
     _diagonal = _nb.njit(cache=True, nogil=True)(_diagonal)
