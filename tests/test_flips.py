@@ -165,25 +165,28 @@ def test_a_delaunay_mesh_is_given_back_as_it_is():
     assert flips == 0 and out is mesh
 
 
-def test_without_numba_the_same_flips():
-    mesh, parent, _ = _scrambled()
-    out, flips = flip_within_parents(mesh, parent)
-    code = (
-        "import sys; sys.modules['numba'] = None\n"
-        "sys.path.insert(0, %r); sys.path.insert(0, %r)\n"
-        "from test_flips import _scrambled\n"
-        "from freecad_micropattern.engine import flips\n"
-        "from freecad_micropattern.engine import intrinsic\n"
-        "assert intrinsic._nb is None\n"
-        "mesh, parent, _ = _scrambled()\n"
-        "out, n = flips.flip_within_parents(mesh, parent)\n"
-        "print(n); print(out.triangles.tolist())\n" % (ROOT, os.path.join(ROOT, "tests")))
+def without_numba(body):
+    """What the Python lines ``body`` print, a value a line (read back by eval), run in a new
+    interpreter where numba cannot be imported, after ``mesh, parent, _ = _scrambled()``."""
+    code = ("import sys; sys.modules['numba'] = None\n"
+            "sys.path.insert(0, %r); sys.path.insert(0, %r)\n"
+            "from test_flips import _scrambled\n"
+            "from freecad_micropattern.engine import flips, intrinsic\n"
+            "assert intrinsic._nb is None\n"
+            "mesh, parent, _ = _scrambled()\n" % (ROOT, os.path.join(ROOT, "tests"))) + body
     run = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
                          text=True, timeout=300)
     assert run.returncode == 0, run.stderr
-    lines = run.stdout.strip().splitlines()
-    assert int(lines[0]) == flips
-    assert np.array_equal(np.array(eval(lines[1])), out.triangles)
+    return [eval(line) for line in run.stdout.strip().splitlines()]
+
+
+def test_without_numba_the_same_flips():
+    mesh, parent, _ = _scrambled()
+    out, flips = flip_within_parents(mesh, parent)
+    n, tris = without_numba("out, n = flips.flip_within_parents(mesh, parent)\n"
+                            "print(n); print(out.triangles.tolist())\n")
+    assert n == flips
+    assert np.array_equal(np.array(tris), out.triangles)
 
 
 @pytest.fixture(scope="module")
@@ -226,33 +229,41 @@ def test_the_refined_copy_of_a_real_part_loses_its_caps(turned_box, monkeypatch)
     assert caps_before > 0.15 and caps_after < caps_before / 3
 
 
-def test_the_default_on_the_turned_box_settles_its_distance_in_a_few_rounds(turned_box):
-    """The default call from the tessellation (every candidate direction, the final run at
-    0.1 mm): each distance field settles in far fewer rounds and visits, and the pattern
-    meets the spacing targets."""
+def pattern_with_distances(mesh, settings):
+    """(the default call's result, its distance fields: ``[(mesh, seeds, values, phi,
+    info)]`` as :func:`.geodesic.distance_from_seeds` gave them to the rows)."""
     calls = []
     orig = surface_rows.distance_from_seeds
 
-    def spy(mesh, seeds, values=None, cache=None):
-        phi, info = orig(mesh, seeds, values, cache)
-        calls.append((mesh.n_vertices, info))
+    def spy(on, seeds, values=None, cache=None):
+        phi, info = orig(on, seeds, values, cache)
+        calls.append((on, np.asarray(seeds), values, phi, info))
         return phi, info
 
     mp = pytest.MonkeyPatch()
     mp.setattr(surface_rows, "distance_from_seeds", spy)
     try:
-        r = pattern(turned_box, Settings(pitch=0.1))
+        return pattern(mesh, settings), calls
     finally:
         mp.undo()
+
+
+def test_the_default_on_the_turned_box_settles_its_distance_in_a_few_rounds(turned_box):
+    """The default call from the tessellation (every candidate direction, the final run at
+    0.1 mm): each distance field settles in far fewer rounds and visits, and the pattern
+    meets the spacing targets."""
+    r, calls = pattern_with_distances(turned_box, Settings(pitch=0.1))
     assert r.info["method"] == "geodesic" and r.info["refined_mesh"]["triangles"] > 100_000
     assert len(calls) >= 2
-    for n, info in calls:
+    for mesh, _, _, _, info in calls:
+        n = mesh.n_vertices
         assert info["unsettled_vertices"] == 0 and info["unreached_vertices"] == 0
         # before the flips: 9 980 and 12 622 rounds, 6-12 % of the vertices at the heap's
-        # visit limit, 5-10 visits a vertex; after: at most 1 237 rounds, 0.2 %, 1.5
-        assert info["settling_rounds"] < 3000, info
-        assert info["vertices_at_visit_limit"] < 0.005 * n, info
-        assert info["vertices_handed_out"] < 2 * n, info
+        # visit limit, 5-10 visits a vertex; with the flips inside parents alone at most
+        # 1 237 rounds, 0.2 %, 1.5; through the intrinsic flips too, 1-15 rounds
+        assert info["settling_rounds"] < 300, info
+        assert info["vertices_at_visit_limit"] < 0.001 * n, info
+        assert info["vertices_handed_out"] < 1.5 * n, info
     q = r.quality
     assert q["within5"] >= 0.95 and q["crowded"] <= 0.005 and q["holes"] <= 0.005
     assert q["coverage"] >= 0.97

@@ -6,13 +6,12 @@ square: its disc end meshed as a fan of the rim) the march through it settles at
 on the mesh's own triangles it crept for thousands of rounds without settling."""
 
 import os
-import subprocess
 import sys
 
 import numpy as np
 import pytest
 
-from freecad_micropattern.engine import Settings, geodesic, marching, pattern
+from freecad_micropattern.engine import Settings, geodesic, marching
 from freecad_micropattern.engine import surface_rows
 from freecad_micropattern.engine.edge_table import checked_edge_table
 from freecad_micropattern.engine.intrinsic import (ANGLE_MARGIN, CAP_ANGLE, _heron,
@@ -21,7 +20,8 @@ from freecad_micropattern.engine.intrinsic import (ANGLE_MARGIN, CAP_ANGLE, _her
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(ROOT, "tests"))
 
-from test_flips import _angles, _scrambled  # noqa: E402
+from test_flips import (_angles, _scrambled, pattern_with_distances,  # noqa: E402
+                        without_numba)
 
 
 def _left(tris, lengths, margin=ANGLE_MARGIN, cap=CAP_ANGLE, slack=1e-9):
@@ -104,22 +104,11 @@ def test_the_slot_geometry_from_lengths_is_the_one_from_coordinates():
 def test_without_numba_the_same_triangulation():
     mesh, _, _ = _scrambled()
     tris, lengths, flips = intrinsic_delaunay(mesh.vertices, mesh.triangles)
-    code = (
-        "import sys; sys.modules['numba'] = None\n"
-        "sys.path.insert(0, %r); sys.path.insert(0, %r)\n"
-        "from test_flips import _scrambled\n"
-        "from freecad_micropattern.engine import intrinsic\n"
-        "assert intrinsic._nb is None\n"
-        "mesh, _, _ = _scrambled()\n"
-        "t, L, n = intrinsic.intrinsic_delaunay(mesh.vertices, mesh.triangles)\n"
-        "print(n); print(t.tolist()); print(L.tolist())\n" % (ROOT, os.path.join(ROOT, "tests")))
-    run = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
-                         text=True, timeout=300)
-    assert run.returncode == 0, run.stderr
-    lines = run.stdout.strip().splitlines()
-    assert int(lines[0]) == flips
-    assert np.array_equal(np.array(eval(lines[1])), tris)
-    np.testing.assert_array_equal(np.array(eval(lines[2])), lengths)
+    n, t, L = without_numba("t, L, n = intrinsic.intrinsic_delaunay(mesh.vertices, "
+                            "mesh.triangles)\nprint(n); print(t.tolist()); print(L.tolist())\n")
+    assert n == flips
+    assert np.array_equal(np.array(t), tris)
+    np.testing.assert_array_equal(np.array(L), lengths)
 
 
 @pytest.fixture(scope="module")
@@ -135,20 +124,7 @@ def loft():
 
 
 def test_the_march_through_it_settles_where_the_mesh_own_triangles_did_not(loft):
-    calls = []
-    orig = surface_rows.distance_from_seeds
-
-    def spy(mesh, seeds, values=None, cache=None):
-        phi, info = orig(mesh, seeds, values, cache)
-        calls.append((mesh, np.asarray(seeds), values, phi, info))
-        return phi, info
-
-    mp = pytest.MonkeyPatch()
-    mp.setattr(surface_rows, "distance_from_seeds", spy)
-    try:
-        r = pattern(loft, Settings(pitch=0.25))
-    finally:
-        mp.undo()
+    r, calls = pattern_with_distances(loft, Settings(pitch=0.25))
     q = r.quality
     assert q["within5"] >= 0.95 and q["crowded"] <= 0.005 and q["holes"] <= 0.005
     assert len(calls) >= 2
@@ -177,8 +153,8 @@ def test_the_march_through_it_settles_where_the_mesh_own_triangles_did_not(loft)
 
 
 def test_the_compiled_and_vectorised_solvers_agree_through_it(loft):
-    """The march and the vectorised sweeps (run to convergence: 592 sweeps here, past their
-    usual 200) find the same fixed point through the intrinsic triangles."""
+    """The march and the vectorised sweeps (run to convergence, not stopped at their usual
+    200) find the same fixed point through the flipped triangles."""
     from freecad_micropattern.engine import build_topology
 
     fine = surface_rows.refined(build_topology(loft), 0.5)[0]
