@@ -37,6 +37,7 @@ ANGLE_MARGIN = math.radians(45.0)
 #: 0.949 at 300 k points, 0.967 so; a margin alone left caps against thin triangles, and a
 #: lofted part's march took 1 700 rounds instead of 1; measured once, not in make bench).
 CAP_ANGLE = math.radians(170.0)
+CAP_MARGIN = 1e-6
 #: At most this many flips a triangle (the flips end long before on any mesh; this only
 #: bounds the time).
 MAX_FLIPS_PER_TRIANGLE = 64
@@ -169,7 +170,7 @@ def _should_flip(lengths, nbr, side, tris, parent, t, k, margin, cap):
     alpha = np.arctan2(4.0 * area_t, qc * qc + cp * cp - e * e)
     beta = np.arctan2(4.0 * area_u, pd * pd + dq * dq - e * e)
     total = alpha + beta
-    return total > np.pi + margin or (total > np.pi + 1e-12 and max(alpha, beta) > cap)
+    return total > np.pi + margin or (total > np.pi + CAP_MARGIN and max(alpha, beta) > cap)
 
 
 def _diagonal(e, qc, cp, pd, dq):

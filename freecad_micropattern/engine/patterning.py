@@ -509,22 +509,29 @@ SCORE_TIE = 0.01
 
 
 def _winner(candidates):
-    """Index of the chosen candidate: the highest score, except that among the candidates
-    within ``SCORE_TIE`` of it the one leaving the least surface in holes (counted in steps
-    of ``HOLES_STEP``) wins, the highest score among those.  Scores that close differ with
-    the tessellation: a filleted plate's two best directions were 0.24 % apart as built and
-    0.8 % the other way round turned by 23.7° on OpenCASCADE 7.8, and the pattern changed
-    with the turn; the holes told them apart both times (0.05 % against 0.24 %).  Holes
-    closer than a step are no reason to give up points (the seal ring's 0.018 % against
-    0.004 % would have cost 11 of 2 431)."""
-    top = max(c["score"] for c in candidates)
-    ties = [i for i, c in enumerate(candidates) if c["score"] >= (1.0 - SCORE_TIE) * top]
-    return min(ties, key=lambda i: (round((candidates[i]["holes"] or 0.0) / HOLES_STEP),
-                                    -candidates[i]["score"], i))
+    """Index of the chosen candidate: the highest score, unless another within ``SCORE_TIE``
+    of it leaves at least ``HOLES_STEP`` less of the surface in holes (then the highest
+    score among those).  Scores that close differ with the tessellation: a filleted plate's
+    two best directions were 0.24 % apart as built and 0.8 % the other way round turned by
+    23.7° on OpenCASCADE 7.8, and the pattern changed with the turn; the holes told them
+    apart both times (0.05 % against 0.24 %).  Holes closer than a step are no reason to
+    give up points (the seal ring's 0.018 % against 0.004 % would have cost 11 of 2 431),
+    and are no reason either way: holes compared in rounded steps flipped the choice when
+    one candidate's holes lay near half a step (a filleted block's 0.048 % or 0.083 % by
+    how it was turned, against 0.005 %: a 1.8 % different pattern)."""
+    top = max(range(len(candidates)), key=lambda i: (candidates[i]["score"], -i))
+    best = candidates[top]["score"]
+
+    def holes(i):
+        return candidates[i]["holes"] or 0.0
+
+    fewer = [i for i, c in enumerate(candidates) if c["score"] >= (1.0 - SCORE_TIE) * best
+             and holes(i) <= holes(top) - HOLES_STEP]
+    return max(fewer, key=lambda i: (candidates[i]["score"], -i)) if fewer else top
 
 
-#: ... and their holes are compared in steps of this share of the surface (the holes
-#: target is 0.5 %).
+#: ... and a tied candidate wins only with at least this share of the surface less in holes
+#: (the holes target is 0.5 %).
 HOLES_STEP = 0.001
 
 

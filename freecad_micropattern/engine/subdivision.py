@@ -38,7 +38,12 @@ def _split_round(verts, tris, parent, drive, max_edge):
     length = np.linalg.norm(verts[edge_verts[:, 0]] - verts[edge_verts[:, 1]], axis=1)
     n_edges = len(length)
     rank = np.empty(n_edges, dtype=np.int64)
-    rank[np.argsort(length, kind="stable")] = np.arange(n_edges)   # ties by edge id
+    # ties by edge id; lengths equal but for rounding tie too (quantised to 1e-9 of the
+    # longest: the same part turned by 10° had its bisections, so its pattern, changed by
+    # the last bits of equal lengths)
+    quantum = RELATIVE_EPS * float(length.max()) if n_edges else 1.0
+    rank[np.argsort(np.round(length / quantum) if quantum > 0 else length,
+                    kind="stable")] = np.arange(n_edges)
     longest = tri_edges[np.arange(len(tris)), np.argmax(rank[tri_edges], axis=1)]
     driving = np.bincount(tri_edges[drive].reshape(-1), minlength=n_edges)
     terminal = ((driving > 0) & (np.bincount(longest[drive], minlength=n_edges) == driving)
