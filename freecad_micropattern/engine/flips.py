@@ -24,6 +24,7 @@ import numpy as np
 
 from .intrinsic import lawson
 from .mesh import TriMesh
+from .subdivision import side_lengths
 
 #: An edge is flipped when its opposite angles sum past 180° and this (rad): a little, so
 #: that four points on a circle, or rounding, never flip back and forth.
@@ -39,8 +40,7 @@ def flip_within_parents(mesh, parent):
     vertices, the same number of triangles, each the parent ``parent[i]`` (so the same
     ``face_ids``), wound as its parent; ``mesh`` itself when nothing was flipped."""
     tris = np.array(mesh.triangles, dtype=np.int64, copy=True).reshape(-1, 3)
-    c = mesh.vertices[tris]
-    lengths = np.linalg.norm(c[:, [1, 2, 0]] - c, axis=2)
+    lengths = side_lengths(mesh)
     flips = lawson(tris, lengths, parent, ANGLE_MARGIN, math.pi)
     if flips == 0:
         return mesh, 0

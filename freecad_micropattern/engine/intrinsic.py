@@ -26,6 +26,8 @@ import numpy as np
 
 from .compiled import nb as _nb
 from .edge_table import checked_edge_table
+from .mesh import TriMesh
+from .subdivision import side_lengths
 
 #: A pair of triangles that is not Delaunay (its angles opposite the shared edge sum past
 #: 180°) is flipped when they sum past 180° and this (rad) ...
@@ -51,9 +53,7 @@ def intrinsic_delaunay(vertices, triangles, margin=ANGLE_MARGIN, cap=CAP_ANGLE):
     triangle t (from corner k to k + 1) ``lengths[t, k]`` long.  Boundary and non-manifold
     edges are never flipped, nor an edge whose quad has one vertex twice."""
     tris = np.array(triangles, dtype=np.int64, copy=True).reshape(-1, 3)
-    verts = np.ascontiguousarray(vertices, dtype=np.float64)
-    c = verts[tris]
-    lengths = np.linalg.norm(c[:, [1, 2, 0]] - c, axis=2) if len(tris) else np.zeros((0, 3))
+    lengths = side_lengths(TriMesh(np.ascontiguousarray(vertices, dtype=np.float64), tris))
     flips = lawson(tris, lengths, None, margin, cap)
     return tris, lengths, int(flips)
 
@@ -74,10 +74,13 @@ def _neighbours(tris):
     """(nbr (m, 3), side (m, 3)) int64: the triangle across side k of each triangle (side k
     joins corners k and k + 1) and that side's number in it; -1 where the edge is a boundary
     or non-manifold one, or its neighbour runs it the same way (no consistent flip)."""
-    tri_edges, edge_verts, count, edge_tris, _ = checked_edge_table(tris)
+    tri_edges, _, count, edge_tris, _ = checked_edge_table(tris)
     m = len(tris)
     nbr = np.full((m, 3), -1, dtype=np.int64)
     side = np.full((m, 3), -1, dtype=np.int64)
+    if _nb is not None:
+        _link_sides(tris, tri_edges, count, edge_tris, nbr, side)
+        return nbr, side
     ok = (count == 2) & (edge_tris[:, 1] >= 0)
     t = np.repeat(np.arange(m, dtype=np.int64), 3)
     k = np.tile(np.arange(3, dtype=np.int64), m)
@@ -95,6 +98,21 @@ def _neighbours(tris):
     nbr[t[good], k[good]] = other[good]
     side[t[good], k[good]] = back[good]
     return nbr, side
+
+
+def _link_sides(tris, tri_edges, count, edge_tris, nbr, side):
+    """:func:`_neighbours`' numpy expressions as one loop (the same arrays; 0.25 s -> 0.01 s
+    at 467 k triangles, measured once, not in make bench)."""
+    for t in range(len(tris)):
+        for k in range(3):
+            e = tri_edges[t, k]
+            if count[e] != 2 or edge_tris[e, 1] < 0:
+                continue
+            other = edge_tris[e, 1] if edge_tris[e, 0] == t else edge_tris[e, 0]
+            for s in range(3):
+                if tri_edges[other, s] == e and tris[other, (s + 1) % 3] == tris[t, k]:
+                    nbr[t, k] = other
+                    side[t, k] = s
 
 
 def slot_geometry_from_lengths(lengths):
@@ -238,6 +256,7 @@ def _lawson(tris, lengths, nbr, side, parent, margin, cap, max_flips):
 
 
 if _nb is not None:
+    _link_sides = _nb.njit(cache=True, nogil=True)(_link_sides)
     _link = _nb.njit(cache=True, nogil=True)(_link)
     _area = _nb.njit(cache=True, nogil=True)(_area)
     _should_flip = _nb.njit(cache=True, nogil=True)(_should_flip)
