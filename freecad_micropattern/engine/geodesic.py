@@ -22,11 +22,12 @@ How the distance is computed, and why it is accurate enough for rows within
    their level difference apart along the surface, to the accuracy of the
    mesh's approximation of the surface; the uniformity benchmarks measure it.
 
-3. **Through the intrinsic Delaunay triangulation** of the mesh's vertices (where numba
-   is: :mod:`.intrinsic`): the planar update is ill-posed on caps (angles near 180°, in CAD
-   tessellations and in the copies cut from them), where the march crept for thousands of
-   rounds; Lawson's flips on edge lengths give triangles of the same surface without them,
-   and the distance is solved at the same vertices through those.
+3. **Through the mesh flipped away from its caps** (where numba is: :mod:`.intrinsic`):
+   the planar update is ill-posed on caps (angles near 180°, in CAD tessellations and in
+   the copies cut from them), where the march crept for thousands of rounds; Lawson's flips
+   on edge lengths alone, towards the intrinsic Delaunay triangulation, give triangles of
+   the same surface without them, and the distance is solved at the same vertices through
+   those (a mesh without caps keeps its own triangles).
 
 Seeds are vertices with a known distance (0 on a boundary or a vertex set, or
 the exact distance to a cutting plane for vertices next to a plane cut).
@@ -231,10 +232,11 @@ def compiled_solver():
 
 
 def intrinsic_of(mesh, cache=None):
-    """``(triangles (m, 3) int64, lengths (m, 3) mm, flips)``: the intrinsic Delaunay
-    triangulation of the mesh (:mod:`.intrinsic`) the distance is solved through, made once
-    per mesh and kept in ``cache`` when given; None where numba is missing (Lawson's flips
-    in Python would cost more than they save: the mesh's own triangles then)."""
+    """``(triangles (m, 3) int64, lengths (m, 3) mm, flips)``: the mesh flipped away from
+    its caps (:func:`.intrinsic.intrinsic_delaunay`), the triangles the distance is solved
+    through when ``flips`` > 0, made once per mesh and kept in ``cache`` when given; None
+    where numba is missing (Lawson's flips in Python would cost more than they save: the
+    mesh's own triangles then)."""
     if not marching.available():
         return None
     key = ("intrinsic delaunay", mesh.n_vertices, mesh.n_triangles)
@@ -253,8 +255,9 @@ def march_geometry(mesh, cache=None):
     key = ("march geometry", mesh.n_vertices, mesh.n_triangles)
     upd = cache.get(key) if cache is not None else None
     if upd is None:
-        tris, lengths, _ = intrinsic_of(mesh, cache)
-        upd = marching.MarchMesh(mesh, tris, lengths)
+        tris, lengths, flips = intrinsic_of(mesh, cache)
+        # nothing flipped: the geometry from the coordinates (compiled, the same numbers)
+        upd = marching.MarchMesh(mesh, tris, lengths) if flips else marching.MarchMesh(mesh)
         if cache is not None:
             cache[key] = upd
     return upd
@@ -283,10 +286,9 @@ def distance_from_seeds(mesh, seeds, seed_values=None, cache=None):
                          unreached_vertices=int(unreached.sum()),
                          intrinsic_flips=int(intrinsic_of(mesh, cache)[2]))
     phi0 = edge_graph_distance(mesh, seeds, values)
-    triangulation = intrinsic_of(mesh, cache)
+    flipped = intrinsic_of(mesh, cache)
     phi, sweeps = eikonal_refine(mesh, phi0, seeds, values,
-                                 triangulation=None if triangulation is None
-                                 else triangulation[:2])
+                                 triangulation=flipped[:2] if flipped and flipped[2] else None)
     unreached = ~np.isfinite(phi)
     with np.errstate(invalid="ignore"):         # inf - inf where the seeds do not reach
         gap = np.where(unreached, 0.0, phi - phi0)
