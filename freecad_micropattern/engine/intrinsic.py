@@ -39,6 +39,8 @@ ANGLE_MARGIN = math.radians(45.0)
 #: 0.949 at 300 k points, 0.967 so; a margin alone left caps against thin triangles, and a
 #: lofted part's march took 1 700 rounds instead of 1; measured once, not in make bench).
 CAP_ANGLE = math.radians(170.0)
+#: ... past 180° by this much at least (rad; four points on a circle, a regular polygon's
+#: fan, sum to 180° but for rounding).
 CAP_MARGIN = 1e-6
 #: At most this many flips a triangle (the flips end long before on any mesh; this only
 #: bounds the time).
