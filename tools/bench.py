@@ -826,8 +826,9 @@ def _corpus_through_the_cli():
     """``[(part, d mm, seconds, points, quality dict)]``: the default CLI end to end on every
     part of tests/data/corpus.py (read back from STEP) at the pitch that gives about
     :data:`CORPUS_CLI_POINTS` points, each run a new process (:func:`_end_to_end_with_memory`).
-    Before the fixes of this row (flips of the refined copy, the distance through the mesh
-    flipped away from its caps) a filleted block took 55-67 s and a loft 44 s."""
+    Before the fixes this row was made for (flips of the refined copy, the distance through
+    the mesh flipped away from its caps) a filleted block took 55-67 s and a loft 44 s
+    (measured by hand, one run each, not by this row)."""
     import math
 
     sys.path.insert(0, os.path.join(ROOT, "tests", "data"))

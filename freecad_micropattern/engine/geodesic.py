@@ -273,6 +273,9 @@ def distance_from_seeds(mesh, seeds, seed_values=None, cache=None):
     """
     seeds = np.asarray(seeds, dtype=np.int64)
     values = np.zeros(len(seeds)) if seed_values is None else np.asarray(seed_values, float)
+    # the flipped triangles once for this call when the caller keeps no cache (the march's
+    # geometry and the report's flip count both read them)
+    cache = {} if cache is None else cache
     if compiled_solver():
         upd = march_geometry(mesh, cache)
         phi = np.full(mesh.n_vertices, np.inf)

@@ -4,7 +4,8 @@ distance is solved on (:mod:`.geodesic`, :mod:`.marching`).
 The fast march's planar update is ill-posed on caps (a triangle with an angle near 180°):
 around them a vertex is lowered by ever smaller steps and the march's settling rounds creep
 (a lofted part's refined copy, 15 % of its triangles above 170°: 20 000 rounds, 34 s for one
-candidate direction, still mm short of the fixed point; measured once, not in make bench).
+candidate direction, still up to 0.66 mm short of the fixed point; measured once, not in
+make bench).
 CAD tessellations have such caps (a planar disc meshed as a fan of its rim; slivers along a
 B-spline face's edge), and so does any copy cut from them.
 
@@ -103,8 +104,9 @@ def _neighbours(tris):
 
 
 def _link_sides(tris, tri_edges, count, edge_tris, nbr, side):
-    """:func:`_neighbours`' numpy expressions as one loop (the same arrays; 0.25 s -> 0.01 s
-    at 467 k triangles, measured once, not in make bench)."""
+    """:func:`_neighbours`' numpy expressions as one loop (the same arrays; _neighbours
+    0.22-0.27 -> 0.09-0.10 s at 467 k triangles, most of it now the edge table; measured
+    once, not in make bench)."""
     for t in range(len(tris)):
         for k in range(3):
             e = tri_edges[t, k]

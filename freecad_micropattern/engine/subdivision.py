@@ -39,8 +39,7 @@ def _split_round(verts, tris, parent, drive, max_edge):
     n_edges = len(length)
     rank = np.empty(n_edges, dtype=np.int64)
     # ties by edge id; lengths equal but for rounding tie too (quantised to 1e-9 of the
-    # longest: the same part turned by 10° had its bisections, so its pattern, changed by
-    # the last bits of equal lengths)
+    # longest), so that their order does not hang on the last bits of the coordinates
     quantum = RELATIVE_EPS * float(length.max()) if n_edges else 1.0
     rank[np.argsort(np.round(length / quantum) if quantum > 0 else length,
                     kind="stable")] = np.arange(n_edges)
