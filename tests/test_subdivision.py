@@ -1,11 +1,17 @@
 """Splitting the long edges of planar faces for the geodesic rows (engine/subdivision.py)."""
 
+import os
+import sys
+
 import numpy as np
 import pytest
 
 import meshes
 from freecad_micropattern.engine import Settings, TriMesh, build_topology, pattern
+from freecad_micropattern.engine import subdivision
 from freecad_micropattern.engine.subdivision import barycentric, planar_faces, split_long_edges
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def _box_top_and_sides(a=100.0, b=60.0, h=20.0):
@@ -87,6 +93,45 @@ def test_only_the_driving_triangles_are_refined_and_their_neighbours_stay_confor
     np.testing.assert_allclose(np.bincount(parent, weights=fine.triangle_areas(),
                                            minlength=mesh.n_triangles),
                                mesh.triangle_areas(), rtol=1e-12)
+
+
+def _loft_through_ellipses(pitch=0.25):
+    """The corpus' loft through three ellipses, tessellated as the CLI does at ``pitch``: its
+    two planar ends are OpenCASCADE fans of their rims, whose longest-edge paths are long."""
+    sys.path.insert(0, os.path.join(ROOT, "tests", "data"))
+    import corpus
+    from freecad_micropattern.cad.tessellate import default_deflection, tessellate_faces
+
+    faces = corpus.loft_ellipses().Faces
+    area = sum(f.Area for f in faces)
+    return build_topology(tessellate_faces(faces, default_deflection(pitch, area)).mesh).mesh
+
+
+def _same_split(mesh, max_edge, budget, drive):
+    """The rounds looking only at the triangles with a side still too long give what rounds
+    over the whole mesh give: the same vertices, triangles (in order) and parents."""
+    fast = split_long_edges(mesh, max_edge, budget, drive)
+    whole = subdivision._bisect(mesh, max_edge, budget, drive, whole=True)
+    assert fast[2] == whole[2]
+    np.testing.assert_array_equal(fast[0].vertices, whole[0].vertices)
+    np.testing.assert_array_equal(fast[0].triangles, whole[0].triangles)
+    np.testing.assert_array_equal(fast[1], whole[1])
+    return fast
+
+
+def test_rounds_over_the_long_triangles_only_split_as_rounds_over_the_whole_mesh():
+    box = build_topology(_box_top_and_sides()).mesh
+    for max_edge, budget in ((3.0, 10 ** 6), (0.01, 5000), (25.0, 10 ** 6)):
+        _same_split(box, max_edge, budget, None)
+    bend = _plate_and_bend()
+    _same_split(bend, 2.0, 10 ** 6, planar_faces(bend))
+    loft = _loft_through_ellipses()
+    planar = planar_faces(loft)
+    assert planar.any() and not planar.all()
+    fine, parent, rounds = _same_split(loft, 1.0, 10 ** 6, planar)
+    assert rounds > 20 and fine.n_triangles > 2 * loft.n_triangles
+    # a budget reached in the middle stops both at the same round
+    _same_split(loft, 1.0, (loft.n_triangles + fine.n_triangles) // 2, planar)
 
 
 def test_a_budget_bounds_the_refinement():

@@ -22,16 +22,23 @@ from .topology import build_edges
 
 
 def _split_round(verts, tris, parent, drive, max_edge):
-    """One round of bisections: ``(vertices, triangles, parent, drive)``, or None when no
-    driving triangle has an edge longer than ``max_edge``.
+    """One round of bisections among ``tris`` (k, 3): ``(vertices, kept (k,) bool, new
+    triangles, their parents, their drive flags)``, or None when no driving triangle has an
+    edge longer than ``max_edge``.  ``kept`` marks the triangles left whole; the new ones
+    replace the others, in the order of the triangles they were cut from.
 
     The edges split are terminal edges of longest-edge propagation (Rivara's LEPP) among
-    the driving triangles (``drive`` (m,) bool): longer than ``max_edge`` and the longest
+    the driving triangles (``drive`` (k,) bool): longer than ``max_edge`` and the longest
     side of every driving triangle next to them (ties broken by edge id, the same on both
     sides).  A driving triangle so has at most its longest side split and is halved through
     the opposite corner (a sliver is halved along its length, never cut thinner); a
     triangle next to it that does not drive is cut along the one, two or three of its sides
     that were split, so neighbours share the new vertices and the mesh stays conforming.
+
+    ``tris`` may be part of a mesh: the round is the same on the whole mesh as long as it
+    holds every triangle with a side longer than ``max_edge`` (only those can have a side
+    split or decide whether one is; edge ids, ordered by their vertices, rank a subset's
+    edges as the whole mesh ranks them, and its longest edge is among them).
     """
     n = len(verts)
     tri_edges, edge_verts, _ = build_edges(tris)
@@ -64,8 +71,7 @@ def _split_round(verts, tris, parent, drive, max_edge):
     t = np.take_along_axis(tris, cols, axis=1)
     m = mid[np.take_along_axis(tri_edges, cols, axis=1)]           # midpoint of side k, or -1
     a, b, c, m01, m12, m20 = t[:, 0], t[:, 1], t[:, 2], m[:, 0], m[:, 1], m[:, 2]
-    pieces = [(count == 0, [tris])]
-    pieces.append((count == 1, [np.stack([a, m01, c], 1), np.stack([m01, b, c], 1)]))
+    pieces = [(count == 1, [np.stack([a, m01, c], 1), np.stack([m01, b, c], 1)])]
     # two sides: the corner at a, then the quad m01-b-c-m20 along its shorter diagonal
     via_c = (np.linalg.norm(all_verts[np.maximum(m01, 0)] - all_verts[c], axis=1)
              <= np.linalg.norm(all_verts[b] - all_verts[np.maximum(m20, 0)], axis=1))[:, None]
@@ -82,7 +88,8 @@ def _split_round(verts, tris, parent, drive, max_edge):
             out.append(tri[which])
             owner.append(parent[which])
             drives.append(drive[which])
-    return all_verts, np.concatenate(out), np.concatenate(owner), np.concatenate(drives)
+    return (all_verts, count == 0, np.concatenate(out), np.concatenate(owner),
+            np.concatenate(drives))
 
 
 def _bent(mesh, groups, n_groups, angle):
@@ -149,15 +156,44 @@ def split_long_edges(mesh, max_edge, max_triangles, drive=None):
         ``face_ids`` follow the parents; ``parent[i]`` is the input triangle that new
         triangle ``i`` lies in.
     """
+    return _bisect(mesh, max_edge, max_triangles, drive)
+
+
+def _long_sides(verts, tris, max_edge):
+    """(k,) bool: the triangles (k, 3) with a side longer than ``max_edge`` (mm)."""
+    corners = verts[tris]
+    sides = corners - np.roll(corners, -1, axis=1)
+    return np.einsum("ijk,ijk->ij", sides, sides).max(axis=1) > (
+        max_edge * (1.0 + RELATIVE_EPS)) ** 2
+
+
+def _bisect(mesh, max_edge, max_triangles, drive=None, whole=False):
+    """:func:`split_long_edges`.  Each round looks only at the triangles with a side still
+    longer than ``max_edge`` (the new ones among those of the last round): the same
+    triangles in the same order as rounds over the whole mesh (``whole``, for the tests),
+    whose late rounds, splitting a few edges along a long propagation path, cost as much
+    as the first (a loft's two planar fans: 78 rounds, 4.4 s of 12 over 100 k triangles)."""
     verts, tris = mesh.vertices, mesh.triangles
     parent = np.arange(len(tris), dtype=np.int64)
     drive = np.ones(len(tris), dtype=bool) if drive is None else np.asarray(drive, bool)
+    look = np.ones(len(tris), bool) if whole else _long_sides(verts, tris, max_edge)
     rounds = 0
-    while len(tris) < max_triangles:
-        step = _split_round(verts, tris, parent, drive, max_edge)
-        if step is None or len(step[1]) > max_triangles:
+    while len(tris) < max_triangles and look.any():
+        at = np.flatnonzero(look)
+        step = _split_round(verts, tris[at], parent[at], drive[at], max_edge)
+        if step is None:
             break
-        verts, tris, parent, drive = step
+        kept, new_tris, new_parent, new_drive = step[1:]
+        if len(tris) - len(at) + np.count_nonzero(kept) + len(new_tris) > max_triangles:
+            break
+        verts = step[0]
+        whole_ones = np.ones(len(tris), bool)
+        whole_ones[at[~kept]] = False
+        tris = np.concatenate([tris[whole_ones], new_tris])
+        parent = np.concatenate([parent[whole_ones], new_parent])
+        drive = np.concatenate([drive[whole_ones], new_drive])
+        look = np.concatenate([look[whole_ones], np.ones(len(new_tris), bool) if whole
+                               else _long_sides(verts, new_tris, max_edge)])
         rounds += 1
     face_ids = None if mesh.face_ids is None else mesh.face_ids[parent]
     return (TriMesh(verts, tris, face_ids=face_ids, source=mesh.source, meta=dict(mesh.meta)),
