@@ -172,7 +172,8 @@ def _bisect(mesh, max_edge, max_triangles, drive=None, whole=False):
     longer than ``max_edge`` (the new ones among those of the last round): the same
     triangles in the same order as rounds over the whole mesh (``whole``, for the tests),
     whose late rounds, splitting a few edges along a long propagation path, cost as much
-    as the first (a loft's two planar fans: 78 rounds, 4.4 s of 12 over 100 k triangles)."""
+    as the first (a loft's two planar fans: 78 rounds, 4.4 s of its 12 s CLI run over 100 k
+    triangles, measured once beside the test suite; 1.0 s so)."""
     verts, tris = mesh.vertices, mesh.triangles
     parent = np.arange(len(tris), dtype=np.int64)
     drive = np.ones(len(tris), dtype=bool) if drive is None else np.asarray(drive, bool)
