@@ -163,7 +163,7 @@ def test_the_compiled_and_vectorised_solvers_agree_through_it(loft):
     phi, info = geodesic.distance_from_seeds(fine.mesh, seeds, values)
     assert info["unsettled_vertices"] == 0 and info["intrinsic_flips"] > 0
     start = geodesic.edge_graph_distance(fine.mesh, seeds, values)
-    ref, used = geodesic.eikonal_refine(fine.mesh, start, seeds, values, max_sweeps=5000,
-                                        triangulation=geodesic.intrinsic_of(fine.mesh)[:2])
-    assert used < 5000
+    ref, used, left = geodesic.eikonal_refine(fine.mesh, start, seeds, values, max_sweeps=5000,
+                                              triangulation=geodesic.intrinsic_of(fine.mesh)[:2])
+    assert used < 5000 and left == 0
     assert np.abs(phi - ref).max() < 1e-7 * ref.max()

@@ -156,10 +156,13 @@ def test_where_slivers_slow_the_heap_the_rounds_settle_the_same_fixed_point(monk
     assert work["vertices_handed_out"] <= marching.MAX_VISITS * mesh.n_vertices
     assert work["unsettled_vertices"] == 0 and work["settling_rounds"] > 100
     start = geodesic.edge_graph_distance(mesh, seeds, values)
-    ref, sweeps = geodesic.eikonal_refine(mesh, start, seeds, values, max_sweeps=50_000)
-    assert sweeps > 1000
+    ref, sweeps, left = geodesic.eikonal_refine(mesh, start, seeds, values, max_sweeps=50_000)
+    assert sweeps > 1000 and left == 0
     reach = ref.max()
     assert np.abs(phi - ref).max() < 1e-7 * reach
+    # stopped at its usual 200 sweeps the vectorised solver says it had not settled
+    early, used, left = geodesic.eikonal_refine(mesh, start, seeds, values)
+    assert used < sweeps and left > 1e-9 * reach and np.abs(early - ref).max() > 1e-9 * reach
 
 
 @pytest.mark.parametrize("source", ["glass.stl", "seal.step"])

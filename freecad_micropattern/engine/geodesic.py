@@ -197,7 +197,9 @@ def eikonal_refine(mesh, phi0, seeds, seed_values, tol=None, max_passes=6, max_s
     than ``tol``; whole-mesh Jacobi sweeps then settle what is left.  Updates
     only ever lower a value, so the result does not depend on the ordering.
     triangulation: the triangles to update through (see :class:`_Updater`).
-    Returns ``(phi (n,) float64 mm, passes + sweeps used)``.
+    Returns ``(phi (n,) float64 mm, passes + sweeps used, change left mm)``: the last
+    sweep's largest change, 0 when the sweeps settled before ``max_sweeps`` (a CAD mesh's
+    caps can keep them creeping; the caller reports it).
     """
     upd = _Updater(mesh, triangulation)
     seeds = np.asarray(seeds, dtype=np.int64)
@@ -217,12 +219,14 @@ def eikonal_refine(mesh, phi0, seeds, seed_values, tol=None, max_passes=6, max_s
         order_by = phi
         if change <= max(tol, CONVERGENCE_EPS * h):
             break
-    for sweeps in range(1, max_sweeps + 1):
+    left = 0.0
+    for _ in range(max_sweeps):
         phi, change = upd.sweep(phi, fixed)
         used += 1
-        if change <= tol:
+        left = float(change) if change > tol else 0.0
+        if not left:
             break
-    return phi, used
+    return phi, used, left
 
 
 def compiled_solver():
@@ -290,11 +294,13 @@ def distance_from_seeds(mesh, seeds, seed_values=None, cache=None):
                          intrinsic_flips=int(intrinsic_of(mesh, cache)[2]))
     phi0 = edge_graph_distance(mesh, seeds, values)
     flipped = intrinsic_of(mesh, cache)
-    phi, sweeps = eikonal_refine(mesh, phi0, seeds, values,
-                                 triangulation=flipped[:2] if flipped and flipped[2] else None)
+    phi, sweeps, left = eikonal_refine(mesh, phi0, seeds, values,
+                                       triangulation=flipped[:2] if flipped and flipped[2]
+                                       else None)
     unreached = ~np.isfinite(phi)
     with np.errstate(invalid="ignore"):         # inf - inf where the seeds do not reach
         gap = np.where(unreached, 0.0, phi - phi0)
     return phi, {"solver": "vectorised band passes", "seeds": int(len(seeds)),
                  "passes": int(sweeps), "unreached_vertices": int(unreached.sum()),
+                 "unsettled_change_mm": left,
                  "edge_path_minus_surface_max_mm": float(np.nanmax(np.abs(gap)))}
