@@ -822,10 +822,20 @@ CORPUS_CLI_POINTS = 300_000
 CORPUS_CLI_SECONDS = 8.0
 
 
+#: The slowest parts of the first pass are run this many times more, their median kept: one
+#: run of a part varies by up to 1.8x on this machine (the loft through ellipses 6.6-12.6 s in
+#: six runs of one commit, the slow ones waiting: wall time above CPU time).
+CORPUS_CLI_REPEATS = 2
+#: ... the parts within this share of the slowest, or over the target.
+CORPUS_CLI_CLOSE = 0.8
+
+
 def _corpus_through_the_cli():
-    """``[(part, d mm, seconds, points, quality dict)]``: the default CLI end to end on every
-    part of tests/data/corpus.py (read back from STEP) at the pitch that gives about
-    :data:`CORPUS_CLI_POINTS` points, each run a new process (:func:`_end_to_end_with_memory`).
+    """``[(part, d mm, seconds, points, quality dict, runs)]``: the default CLI end to end on
+    every part of tests/data/corpus.py (read back from STEP) at the pitch that gives about
+    :data:`CORPUS_CLI_POINTS` points, each run a new process (:func:`_end_to_end_with_memory`);
+    the slowest parts run :data:`CORPUS_CLI_REPEATS` times more and their median kept (the
+    figures and ``runs``, their seconds, of the median run).
     Before the fixes this row was made for (flips of the refined copy, the distance through
     the mesh flipped away from its caps) a filleted block took 55-67 s and a loft 44 s
     (measured by hand, one run each, not by this row)."""
@@ -834,14 +844,29 @@ def _corpus_through_the_cli():
     sys.path.insert(0, os.path.join(ROOT, "tests", "data"))
     from corpus import build
 
+    def run(path, d):
+        dt, _, rep = _end_to_end_with_memory([path, "--pitch", repr(d)])
+        return dt, rep
+
     out = []
     for name, path, _ in build(os.path.join(CACHE, "corpus")):
         area = sum(f.Area for f in Part.read(path).Faces)
         d = float("%.3g" % math.sqrt(area / CORPUS_CLI_POINTS))
-        dt, _, rep = _end_to_end_with_memory([path, "--pitch", repr(d)])
-        out.append((name, d, dt, rep["counts"]["points"], rep["quality"]))
+        dt, rep = run(path, d)
+        out.append([name, d, dt, rep["counts"]["points"], rep["quality"], [dt], path])
         print("whole call: corpus %-22s d=%g %.1f s" % (name, d, dt), flush=True)
-    return out
+    slowest = max(row[2] for row in out)
+    for row in out:
+        if row[2] >= min(CORPUS_CLI_CLOSE * slowest, CORPUS_CLI_SECONDS):
+            runs = [(row[2], row[3], row[4])]
+            for _ in range(CORPUS_CLI_REPEATS):
+                dt, rep = run(row[6], row[1])
+                runs.append((dt, rep["counts"]["points"], rep["quality"]))
+            runs.sort(key=lambda r: r[0])
+            row[2:6] = list(runs[len(runs) // 2]) + [[r[0] for r in runs]]
+            print("whole call: corpus %-22s again: %s s" % (
+                row[0], " / ".join("%.1f" % t for t in row[5])), flush=True)
+    return [tuple(row[:6]) for row in out]
 
 
 def _corpus_row(runs):
@@ -855,13 +880,18 @@ def _corpus_row(runs):
     missed = ", ".join("%s (within ±5 %% %.3f, holes %.2f %%)" % (
         run[0], run[4].get("within5") or 0, 100 * (run[4].get("holes") or 0))
         for run in runs if not meets_targets(run[4])) or "none"
+    again = [run for run in runs if len(run[5]) > 1]
     return ("| corpus | ~%.0f k points | the default CLI end to end on each of the %d parts of "
             "`tests/data/corpus.py` (STEP), CSV and report written, each a new process: median "
-            "%.1f s, slowest %s (%.1f s at d = %g mm, %d points); spacing targets met on %d of "
-            "%d (missed: %s) | %.1f | each < %.0f s | %s |" % (
+            "%.1f s, slowest %s (%.1f s at d = %g mm, %d points); the %d parts within %.0f %% of "
+            "the first pass' slowest or over the target run %d times more, their median kept "
+            "(%s); spacing targets met on %d of %d (missed: %s) | %.1f | each < %.0f s | %s |" % (
                 CORPUS_CLI_POINTS / 1000, len(runs), float(np.median(seconds)), worst[0],
-                worst[2], worst[1], worst[3], met, len(runs), missed, worst[2],
-                CORPUS_CLI_SECONDS, "met" if worst[2] < CORPUS_CLI_SECONDS else "**not met**"))
+                worst[2], worst[1], worst[3], len(again), 100 * CORPUS_CLI_CLOSE,
+                CORPUS_CLI_REPEATS, "; ".join("%s %s s" % (run[0], " / ".join(
+                    "%.1f" % t for t in run[5])) for run in again), met, len(runs), missed,
+                worst[2], CORPUS_CLI_SECONDS,
+                "met" if worst[2] < CORPUS_CLI_SECONDS else "**not met**"))
 
 
 def bench_whole_call(quick=False):
