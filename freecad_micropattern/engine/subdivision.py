@@ -160,11 +160,12 @@ def split_long_edges(mesh, max_edge, max_triangles, drive=None):
 
 
 def _long_sides(verts, tris, max_edge):
-    """(k,) bool: the triangles (k, 3) with a side longer than ``max_edge`` (mm)."""
+    """(k,) bool: the triangles (k, 3) with a side longer than ``max_edge`` (mm); a few more
+    than :func:`_split_round` would split (it splits past ``max_edge`` (1 + 1e-9)), never
+    fewer, whatever the rounding of squares against norms."""
     corners = verts[tris]
     sides = corners - np.roll(corners, -1, axis=1)
-    return np.einsum("ijk,ijk->ij", sides, sides).max(axis=1) > (
-        max_edge * (1.0 + RELATIVE_EPS)) ** 2
+    return np.einsum("ijk,ijk->ij", sides, sides).max(axis=1) > max_edge ** 2
 
 
 def _bisect(mesh, max_edge, max_triangles, drive=None, whole=False):
@@ -172,8 +173,9 @@ def _bisect(mesh, max_edge, max_triangles, drive=None, whole=False):
     longer than ``max_edge`` (the new ones among those of the last round): the same
     triangles in the same order as rounds over the whole mesh (``whole``, for the tests),
     whose late rounds, splitting a few edges along a long propagation path, cost as much
-    as the first (a loft's two planar fans: 78 rounds, 4.4 s of its 12 s CLI run over 100 k
-    triangles, measured once beside the test suite; 1.0 s so)."""
+    as the first (a loft's two planar fans: 78 rounds over 100 k triangles took 4.4 s of its
+    12 s CLI run, and 1.0 s looking at the long triangles only; measured once each, beside
+    the test suite)."""
     verts, tris = mesh.vertices, mesh.triangles
     parent = np.arange(len(tris), dtype=np.int64)
     drive = np.ones(len(tris), dtype=bool) if drive is None else np.asarray(drive, bool)
