@@ -8,7 +8,7 @@ import pytest
 
 import meshes
 from freecad_micropattern.engine import Settings, TriMesh, build_topology, pattern
-from freecad_micropattern.engine import subdivision
+from freecad_micropattern.engine import subdivision, surface_rows
 from freecad_micropattern.engine.subdivision import barycentric, planar_faces, split_long_edges
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -128,10 +128,13 @@ def test_rounds_over_the_long_triangles_only_split_as_rounds_over_the_whole_mesh
     loft = _loft_through_ellipses()
     planar = planar_faces(loft)
     assert planar.any() and not planar.all()
-    fine, parent, rounds = _same_split(loft, 1.0, 10 ** 6, planar)
+    # driven as the refined copy drives it: its planes and its large curved triangles
+    drive = surface_rows.bisected(loft, 1.0, planar)
+    assert (drive & ~planar).any()
+    fine, parent, rounds = _same_split(loft, 1.0, 10 ** 6, drive)
     assert rounds > 20 and fine.n_triangles > 2 * loft.n_triangles
     # a budget reached in the middle stops both at the same round
-    _same_split(loft, 1.0, (loft.n_triangles + fine.n_triangles) // 2, planar)
+    _same_split(loft, 1.0, (loft.n_triangles + fine.n_triangles) // 2, drive)
 
 
 def test_a_budget_bounds_the_refinement():
@@ -217,17 +220,13 @@ def test_compiled_strips_are_the_python_strips(part, monkeypatch):
     """split_slivers' compiled strips against its Python loop, on real tessellations whose
     slivers are cut at three lengths: the same vertices, triangles (order and winding) and
     parents."""
-    import os
-
     from cad_support import Part
     from freecad_micropattern.cad.tessellate import tessellate_faces
-    from freecad_micropattern.engine import subdivision
 
     if subdivision._nb is None:
         pytest.skip("numba is not installed")
     if part == "seal":
-        root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-        shape = Part.read(os.path.join(root, "resources", "samples", "seal.step"))
+        shape = Part.read(os.path.join(ROOT, "resources", "samples", "seal.step"))
     elif part == "filleted box":
         box = Part.makeBox(20, 10, 5)
         shape = box.makeFillet(2.0, box.Edges)

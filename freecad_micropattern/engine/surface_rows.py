@@ -167,10 +167,7 @@ def refined(topology, length, cache=None):
     planar = planar_faces(mesh)
     if mesh.face_ids is not None and mesh.n_triangles:
         budget = max(REFINED_TRIANGLES, 2 * mesh.n_triangles)
-        sides = side_lengths(mesh)
-        # large curved triangles that are not slivers are bisected like planes
-        fat = (sides.min(axis=1) > length) & (sides.max(axis=1) < SLIVER_ASPECT * sides.min(axis=1))
-        drive = planar | fat
+        drive = bisected(mesh, length, planar)
         parent = np.arange(mesh.n_triangles, dtype=np.int64)
         if drive.any():
             mesh, parent, _ = split_long_edges(mesh, length, budget, drive)
@@ -189,6 +186,14 @@ def refined(topology, length, cache=None):
     if cache is not None:
         cache[key] = out
     return out
+
+
+def bisected(mesh, length, planar):
+    """(m,) bool: the triangles :func:`refined` bisects for ``length`` mm: the planar faces'
+    (``planar`` (m,) bool) and the curved faces' large ones that are not slivers."""
+    sides = side_lengths(mesh)
+    fat = (sides.min(axis=1) > length) & (sides.max(axis=1) < SLIVER_ASPECT * sides.min(axis=1))
+    return planar | fat
 
 
 def _strip_length(mesh, slivers, length, budget):
