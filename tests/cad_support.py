@@ -25,6 +25,15 @@ def _data_module():
 MAKE = _data_module()
 
 
+def tessellated(faces, pitch):
+    """The TriMesh of ``faces`` (Part.Face list) at the deflection the CLI takes by default
+    for pitch ``pitch`` mm on their area."""
+    from freecad_micropattern.cad.tessellate import default_deflection, tessellate_faces
+
+    faces = list(faces)
+    return tessellate_faces(faces, default_deflection(pitch, sum(f.Area for f in faces))).mesh
+
+
 @pytest.fixture(scope="module")
 def data(tmp_path_factory):
     """Folder with the generated CAD test files (tray.step/.iges/.brep, parts.FCStd, ...)."""

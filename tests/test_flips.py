@@ -194,17 +194,14 @@ def turned_box():
     """A 40 x 30 x 10 box with a 10 mm hole through it, its long edges filleted r 2, turned
     37.3° about (1, 2, 3), tessellated as the CLI does at d = 0.1 mm: planes in two
     triangles, fillets in strips."""
-    from cad_support import FreeCAD, Part
-    from freecad_micropattern.cad.tessellate import default_deflection, tessellate_faces
+    from cad_support import FreeCAD, Part, tessellated
 
     box = Part.makeBox(40, 30, 10).cut(
         Part.makeCylinder(5, 20, FreeCAD.Vector(20, 15, -5)))
     box = box.makeFillet(2.0, [e for e in box.Edges if abs(e.Length - 40) < 1e-6
                                or abs(e.Length - 30) < 1e-6])
     box.rotate(FreeCAD.Vector(0, 0, 0), FreeCAD.Vector(1, 2, 3), 37.3)
-    faces = box.Faces
-    area = sum(f.Area for f in faces)
-    return tessellate_faces(faces, default_deflection(0.1, area)).mesh
+    return tessellated(box.Faces, 0.1)
 
 
 def test_the_refined_copy_of_a_real_part_loses_its_caps(turned_box, monkeypatch):

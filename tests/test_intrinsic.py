@@ -116,11 +116,9 @@ def loft():
     """The corpus' loft from a circle to a square, tessellated as the CLI does at 0.25 mm."""
     sys.path.insert(0, os.path.join(ROOT, "tests", "data"))
     import corpus
-    from freecad_micropattern.cad.tessellate import default_deflection, tessellate_faces
+    from cad_support import tessellated
 
-    faces = corpus.loft_round_square().Faces
-    area = sum(f.Area for f in faces)
-    return tessellate_faces(faces, default_deflection(0.25, area)).mesh
+    return tessellated(corpus.loft_round_square().Faces, 0.25)
 
 
 def test_the_march_through_it_settles_where_the_mesh_own_triangles_did_not(loft):

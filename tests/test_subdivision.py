@@ -100,11 +100,9 @@ def _loft_through_ellipses(pitch=0.25):
     two planar ends are OpenCASCADE fans of their rims, whose longest-edge paths are long."""
     sys.path.insert(0, os.path.join(ROOT, "tests", "data"))
     import corpus
-    from freecad_micropattern.cad.tessellate import default_deflection, tessellate_faces
+    from cad_support import tessellated
 
-    faces = corpus.loft_ellipses().Faces
-    area = sum(f.Area for f in faces)
-    return build_topology(tessellate_faces(faces, default_deflection(pitch, area)).mesh).mesh
+    return build_topology(tessellated(corpus.loft_ellipses().Faces, pitch)).mesh
 
 
 def _same_split(mesh, max_edge, budget, drive):

@@ -824,7 +824,7 @@ CORPUS_CLI_SECONDS = 8.0
 
 #: The slowest parts of the first pass are run this many times more, their median kept: one
 #: run of a part varies by up to 1.8x on this machine (the loft through ellipses 6.6-12.6 s in
-#: six runs of one commit, the slow ones waiting: wall time above CPU time).
+#: six runs of one commit by hand, the slow ones waiting: wall time above CPU time).
 CORPUS_CLI_REPEATS = 2
 #: ... the parts within this share of the slowest, or over the target.
 CORPUS_CLI_CLOSE = 0.8

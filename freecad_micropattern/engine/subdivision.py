@@ -162,10 +162,8 @@ def split_long_edges(mesh, max_edge, max_triangles, drive=None):
 def _long_sides(verts, tris, max_edge):
     """(k,) bool: the triangles (k, 3) with a side longer than ``max_edge`` (mm); a few more
     than :func:`_split_round` would split (it splits past ``max_edge`` (1 + 1e-9)), never
-    fewer, whatever the rounding of squares against norms."""
-    corners = verts[tris]
-    sides = corners - np.roll(corners, -1, axis=1)
-    return np.einsum("ijk,ijk->ij", sides, sides).max(axis=1) > max_edge ** 2
+    fewer, whatever the last bit of a length."""
+    return side_lengths(TriMesh(verts, tris)).max(axis=1, initial=0.0) > max_edge
 
 
 def _bisect(mesh, max_edge, max_triangles, drive=None, whole=False):
