@@ -43,10 +43,18 @@ run: deps
 DEBIAN13_ROOT ?= $(or $(MICROPATTERN_TRIXIE_ROOT),/var/cache/micropattern/trixie)
 SUITE = PYTHONDONTWRITEBYTECODE=1 /usr/bin/python3 -m pytest $(PYTEST_ARGS) -p no:cacheprovider tests
 
-test: deps lint
-	@rc=0; \
+# The two runs go at the same time (one after the other took 27 min on 2 cores; most of a
+# run is one busy core): the 1.0 run's output is kept in a file and printed when both are
+# done.  They share only the checkout, where nothing but numba's caches is written (one
+# file per Python version).  Ctrl-C or a TERM to make stops both (the root's script passes
+# TERM on to its suite).
+test: deps lint debian13-root
+	@log=$$(mktemp); rc=0; cd "$(ROOT)"; \
+	$(DEBIAN13_SUITE) > "$$log" 2>&1 & pid=$$!; \
+	trap 'kill -TERM $$pid 2>/dev/null; wait $$pid; rm -f "$$log"; exit 130' INT TERM; \
 	$(MAKE) --no-print-directory -f "$(ROOT)/Makefile" test-debian12 || rc=1; \
-	$(MAKE) --no-print-directory -f "$(ROOT)/Makefile" test-debian13 || rc=1; \
+	echo "== the suite on FreeCAD 1.0 (Debian 13 root $(DEBIAN13_ROOT)), run at the same time =="; \
+	wait $$pid || rc=1; cat "$$log"; rm -f "$$log"; \
 	if [ $$rc -ne 0 ]; then echo "make test: the suite failed on FreeCAD 0.20.2 or 1.0 (see above)" >&2; fi; \
 	exit $$rc
 
@@ -56,10 +64,13 @@ test-debian12: deps
 	cd "$(ROOT)" && $(SUITE)
 
 # The suite on FreeCAD 1.0 (Debian 13), inside the cached Debian 13 root.
+# (run from $(ROOT))
+DEBIAN13_SUITE = bash tools/debian13_root.sh --root "$(DEBIAN13_ROOT)" run --private-tmp \
+    --env "CI=$${CI:-}" -- /bin/sh -c 'cd "$$0" && $(SUITE)' "$(ROOT)"
+
 test-debian13: debian13-root
 	@echo "== the suite on FreeCAD 1.0 (Debian 13 root $(DEBIAN13_ROOT)) =="
-	cd "$(ROOT)" && bash tools/debian13_root.sh --root "$(DEBIAN13_ROOT)" run --private-tmp --env "CI=$${CI:-}" -- \
-	    /bin/sh -c 'cd "$$0" && $(SUITE)' "$(ROOT)"
+	cd "$(ROOT)" && $(DEBIAN13_SUITE)
 
 debian13-root:
 	@bash "$(ROOT)/tools/debian13_root.sh" --root "$(DEBIAN13_ROOT)" ensure
