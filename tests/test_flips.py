@@ -44,7 +44,7 @@ def _scrambled(seed=0, n=40):
         made = ids[dt.simplices]
         # counter-clockwise, as the parent
         p = xy[made]
-        turn = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+        turn = _cross2(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
         made[turn < 0] = made[turn < 0][:, [0, 2, 1]]
         reference.append({tuple(sorted(t)) for t in made.tolist()})
         tris.append(made)
@@ -54,6 +54,12 @@ def _scrambled(seed=0, n=40):
     verts = np.concatenate([xy, np.zeros((len(xy), 1))], axis=1)
     tris = _scramble(verts, tris, parent, rng)
     return TriMesh(verts, tris), parent, reference
+
+
+def _cross2(a, b):
+    """The z of the cross product of 2-D vectors a, b (..., 2): numpy 2 deprecates
+    ``np.cross`` of 2-D vectors (14 000 warnings a run on FreeCAD 1.0's numpy 2.2)."""
+    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
 
 
 def _scramble(verts, tris, parent, rng, rounds=400):
@@ -70,7 +76,7 @@ def _scramble(verts, tris, parent, rng, rounds=400):
         c = [v for v in tris[t] if v not in (i, j)][0]
         d = [v for v in tris[u] if v not in (i, j)][0]
         xy = verts[:, :2]
-        side = lambda a, b, p: np.cross(xy[b] - xy[a], xy[p] - xy[a])  # noqa: E731
+        side = lambda a, b, p: _cross2(xy[b] - xy[a], xy[p] - xy[a])  # noqa: E731
         # convex: i and j on either side of c-d, c and d on either side of i-j
         if side(c, d, i) * side(c, d, j) >= 0 or side(i, j, c) * side(i, j, d) >= 0:
             continue
