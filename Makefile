@@ -46,8 +46,8 @@ SUITE = PYTHONDONTWRITEBYTECODE=1 /usr/bin/python3 -m pytest $(PYTEST_ARGS) -p n
 # The two runs go at the same time (one after the other took 27 min on 2 cores; most of a
 # run is one busy core): the 1.0 run's output is kept in a file and printed when both are
 # done.  They share only the checkout, where nothing but numba's caches is written (one
-# file per Python version).  Ctrl-C or a TERM to make stops both (the root's script passes
-# TERM on to its suite).
+# file per Python version).  Ctrl-C, or a TERM to make's process group, stops both (the
+# root's script passes TERM on to its suite; checked: no process left behind).
 test: deps lint debian13-root
 	@log=$$(mktemp); rc=0; cd "$(ROOT)"; \
 	$(DEBIAN13_SUITE) > "$$log" 2>&1 & pid=$$!; \
