@@ -109,6 +109,39 @@ def _one(make, inside, timeout):
     return {"seconds": seconds, "status": status, **figures}
 
 
+#: A case whose first run took less than this is run REPEATS times in all, the median kept
+#: (the glass varied 7-20 s between single runs on this machine, measured by hand once).
+REPEAT_BELOW = 20.0
+REPEATS = 3
+
+
+def _timed(make, inside, timeout):
+    """:func:`_one`, three times when the first run was short: the median run's result, with
+    ``runs`` (every run's seconds)."""
+    first = _one(make, inside, timeout)
+    done = [first]
+    if first["status"] == "ok" and first["seconds"] < REPEAT_BELOW:
+        done += [_one(make, inside, timeout) for _ in range(REPEATS - 1)]
+    done.sort(key=lambda r: r["seconds"])
+    out = dict(done[len(done) // 2])
+    out["runs"] = [r["seconds"] for r in done]
+    return out
+
+
+def _warm_up(inside):
+    """One small untimed texture run (pattern, texture and STEP writing): numba compiles
+    what a new checkout has not cached yet for that Python (15 s or more) then, not in the
+    first timed case."""
+    out = os.path.join(OUT, "warm-up-" + ("1.0" if inside else "0.20"))
+    shutil.rmtree(out, ignore_errors=True)
+    os.makedirs(out)
+    cmd = [PYTHON, "-m", "freecad_micropattern", "texture", os.path.join(SAMPLES, "seal.step"),
+           "--faces", "Face2", "--feature", "sphere", "--diameter", "0.4", "--depth", "0.01",
+           "--pitch", "2", "--out", os.path.join(out, "t.step"), "--quiet"]
+    _, seconds, status = _run(cmd, inside, 900)
+    return "%.1f s" % seconds if status == "ok" else status
+
+
 def _version(inside):
     code = ("import sys; sys.path.insert(0, %r); from freecad_micropattern.cad.freecad_env "
             "import import_freecad; F, P = import_freecad()[:2]; "
@@ -116,6 +149,14 @@ def _version(inside):
     stdout, _, status = _run([PYTHON, "-c", code], inside, 120)
     parts = stdout.split() if stdout else []
     return tuple(parts[:2]) if len(parts) >= 2 else ("? (%s)" % status, "?")
+
+
+def _runs(r):
+    """The median seconds of a :func:`_timed` result, every run in brackets when several."""
+    text = _fmt(r["seconds"], "%.1f")
+    if len(r.get("runs", ())) > 1:
+        text += " (%s)" % " / ".join("%.1f" % t for t in r["runs"])
+    return text
 
 
 def _fmt(value, form):
@@ -128,10 +169,11 @@ def bench_versions(quick=False):
                    check=True)
     versions = {"0.20": _version(False), "1.0": _version(True)}
     cases = CASES[:2] if quick else CASES
+    warm = {"0.20": _warm_up(False), "1.0": _warm_up(True)}
     rows, raw = [], []
     for title, make in cases:
-        host = _one(make, False, 900)
-        root = _one(make, True, 900)
+        host = _timed(make, False, 900)
+        root = _timed(make, True, 900)
         raw.append({"case": title, "0.20": host, "1.0": root})
         print("versions: %s: 0.20 %.1f s (%s), 1.0 %.1f s (%s)"
               % (title, host["seconds"], host["status"], root["seconds"], root["status"]),
@@ -154,7 +196,7 @@ def bench_versions(quick=False):
                 bits.append(r["status"])
             checks.append("%s: %s" % (name, ", ".join(bits)))
         rows.append("| %s | %s | %s | %s | %s |" % (
-            title, _fmt(host["seconds"], "%.1f"), _fmt(root["seconds"], "%.1f"),
+            title, _runs(host), _runs(root),
             _fmt(ratio, "%.2f×"), "; ".join(checks)))
     md = ["## FreeCAD 0.20.2 and 1.0: the same cases on both (issue 12)", "",
           "Each case is run as a user runs it, in its own process, once on this machine "
@@ -164,7 +206,12 @@ def bench_versions(quick=False):
           "their 118° points as cones lofted from each hole's rim (OpenCASCADE 7.8 never "
           "finished the cone/cylinder intersections of the pointed tools). The volume error "
           "is the texture's own check; *STEP back* the volume difference after writing the "
-          "STEP file and reading it back." % (versions["0.20"] + versions["1.0"]), "",
+          "STEP file and reading it back. Before the cases, one small untimed texture run on "
+          "each version (numba compiles then what the checkout has not cached: warm-up %s on "
+          "0.20.2, %s on 1.0); a case whose first run took under %.0f s is run %d times, the "
+          "median given (all runs in brackets)." % (
+              versions["0.20"] + versions["1.0"] + (warm["0.20"], warm["1.0"], REPEAT_BELOW,
+                                                    REPEATS)), "",
           "| case | 0.20.2 s | 1.0 s | ratio | checks |", "|---|---:|---:|---:|---|"] + rows
     md.append("")
     return "\n".join(md), {"versions": versions, "cases": raw}
