@@ -1044,10 +1044,20 @@ def bench_coarse(quick=False):
     return run(quick)
 
 
+def bench_holes_samples(quick=False):
+    """Issue 16: the holes figure's cost and what it sees at fewer samples a point
+    (tools/bench_holes.py), on the whole-call section's 47 k mesh."""
+    sys.path.insert(0, os.path.join(ROOT, "tools"))
+    from bench_holes import bench_holes as run
+
+    return run(glass_mesh(0.012)[1], quick)
+
+
 SECTIONS = {"engine": bench_engine, "refine": bench_refine, "uniformity": bench_uniformity,
             "speed": bench_speed_revolution, "machine": bench_machine, "gui": bench_gui,
             "texture": bench_texture, "versions": bench_versions, "corpus": bench_corpus,
-            "map": bench_map, "whole call": bench_whole_call, "coarse pitch": bench_coarse}
+            "map": bench_map, "whole call": bench_whole_call, "holes samples": bench_holes_samples,
+            "coarse pitch": bench_coarse}
 
 
 MARK = "<!-- bench section: %s -->"
