@@ -63,8 +63,8 @@ test-debian12: deps
 	@echo "== the suite on this machine's FreeCAD (Debian 12) =="
 	cd "$(ROOT)" && $(SUITE)
 
-# The suite on FreeCAD 1.0 (Debian 13), inside the cached Debian 13 root.
-# (run from $(ROOT))
+# The suite on FreeCAD 1.0 (Debian 13), inside the cached Debian 13 root (DEBIAN13_SUITE is
+# run from $(ROOT): the script's path is relative).
 DEBIAN13_SUITE = bash tools/debian13_root.sh --root "$(DEBIAN13_ROOT)" run --private-tmp \
     --env "CI=$${CI:-}" -- /bin/sh -c 'cd "$$0" && $(SUITE)' "$(ROOT)"
 

@@ -116,8 +116,8 @@ REPEATS = 3
 
 
 def _timed(make, inside, timeout):
-    """:func:`_one`, three times when the first run was short: the median run's result, with
-    ``runs`` (every run's seconds)."""
+    """:func:`_one`, REPEATS times when the first run took under REPEAT_BELOW seconds: the
+    median run's result, with ``runs`` (every run's seconds, sorted)."""
     first = _one(make, inside, timeout)
     done = [first]
     if first["status"] == "ok" and first["seconds"] < REPEAT_BELOW:
