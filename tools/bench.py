@@ -503,7 +503,9 @@ def bench_gui(quick=False):
           "engine's result handed over (best of three); the engine's share is shown beside it. "
           "Target (issue 5): 200 k points draw and recompute in under 2 s. The live preview runs "
           "in a worker thread; the longest gap between 20 ms timer beats while it ran is the "
-          "freeze a designer would feel.", "",
+          "freeze a designer would feel (test 2: a cylinder face at 0.5 mm, the session's first "
+          "preview, whose worker also loads the engine's compiled code and matplotlib for the "
+          "map; the same job run again in one process gave 0.03 s, measured once by hand).", "",
           "| points | engine s | feature recompute + draw s (CPU s) | redraw only s "
           "| longest GUI event gap s |",
           "|---:|---:|---:|---:|---:|",
