@@ -505,7 +505,7 @@ def bench_gui(quick=False):
           "in a worker thread; the longest gap between 20 ms timer beats while it ran is the "
           "freeze a designer would feel (test 2: a cylinder face at 0.5 mm, the session's first "
           "preview, whose worker also loads the engine's compiled code and matplotlib for the "
-          "map; the same job run again in one process gave 0.03 s, measured once by hand).", "",
+          "map).", "",
           "| points | engine s | feature recompute + draw s (CPU s) | redraw only s "
           "| longest GUI event gap s |",
           "|---:|---:|---:|---:|---:|",
@@ -1052,7 +1052,7 @@ def bench_holes_samples(quick=False):
     sys.path.insert(0, os.path.join(ROOT, "tools"))
     from bench_holes import bench_holes as run
 
-    return run(glass_mesh(0.012)[1], quick)
+    return run(glass_mesh(0.012)[1], best_of, quick)
 
 
 SECTIONS = {"engine": bench_engine, "refine": bench_refine, "uniformity": bench_uniformity,

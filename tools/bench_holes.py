@@ -38,8 +38,9 @@ def _taken(points, candidates, rng):
     return np.array(keep, dtype=np.int64)
 
 
-def bench_holes(mesh_path, quick=False):
-    """(markdown, rows) for the mesh at ``mesh_path`` (an STL)."""
+def bench_holes(mesh_path, best_of, quick=False):
+    """(markdown, rows) for the mesh at ``mesh_path`` (an STL); best_of: ``tools/bench.py``'s
+    timer, ``best_of(fn, repeat) -> (seconds, fn's output)``."""
     from freecad_micropattern.engine import Settings, pattern, read_mesh
     from freecad_micropattern.engine import quality as Q
     from freecad_micropattern.engine.topology import build_topology
@@ -48,11 +49,7 @@ def bench_holes(mesh_path, quick=False):
     topo = build_topology(raw)
     chain = Settings(pitch=PITCH, direction="y", method="slicing-chain")
     pts = pattern(topo, chain, quality=False).points
-    engine = []
-    for _ in range(5):
-        t = time.perf_counter()
-        pattern(raw, chain, quality=False)
-        engine.append(time.perf_counter() - t)
+    engine = best_of(lambda: pattern(raw, chain, quality=False), 5)[0]
     area = topo.mesh.area()
     far = Q.distance_to_boundary(pts, topo, Q.boundary_resolution(topo, PITCH)) > 2 * PITCH
     own = Q.measure_detailed(pts, PITCH, topo)[1].holes
@@ -83,7 +80,7 @@ def bench_holes(mesh_path, quick=False):
           "%d points at d = %g mm on %d triangles; %d far from the boundary and the pattern's own "
           "holes to take out from; %d draws of %d. The slicing-chain call without its report: "
           "%.3f s. The report keeps %d samples a point (at most %d in all)." % (
-              len(pts), PITCH, topo.mesh.n_triangles, len(candidates), DRAWS, TAKEN, min(engine),
+              len(pts), PITCH, topo.mesh.n_triangles, len(candidates), DRAWS, TAKEN, engine,
               Q.HOLE_SAMPLES_PER_POINT, Q.MAX_HOLE_SAMPLES), "",
           "| samples a point | samples | report alone s (median of %d) | one-point holes seen | "
           "each draw |" % DRAWS, "|---:|---:|---:|---:|---|"]
