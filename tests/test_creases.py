@@ -237,7 +237,7 @@ def test_covered_asks_only_the_queries_it_is_told_to(box):
     r = pattern_faces(_box_faces(box), Settings(pitch=d, direction="x"))
     topo = r.engine.topology
     found = creases.find(topo, d)
-    samples, sample_tri, interior, _ = quality.hole_samples_of(d, topo)
+    samples, sample_tri, interior = quality.hole_samples_of(d, topo).arrays()
     tree = quality.point_tree(r.engine.points)
     grid = grid_search.grid_for(r.engine.points, quality.GRID_CELL * d)
     radius = 0.5 * d                       # some samples covered, some not

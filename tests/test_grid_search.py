@@ -242,7 +242,7 @@ def test_any_point_within_the_reports_own_samples():
     res = pattern(read_mesh(os.path.join(SAMPLES, "glass.stl")),
                   Settings(pitch=1.0, method="slicing-chain", direction="y"), quality=False)
     pts = res.points[np.abs(res.points[:, 0] - np.median(res.points[:, 0])) > 2.0]
-    samples, _, interior, _ = quality.hole_samples_of(1.0, res.topology)
+    samples, _, interior = quality.hole_samples_of(1.0, res.topology).arrays()
     radius = quality.HOLE_RADIUS * 1.0
     grid = grid_search.grid_for(pts, quality.GRID_CELL * 1.0)
     hit = grid.any_within(samples, radius)

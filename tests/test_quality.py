@@ -281,17 +281,16 @@ def test_distance_to_boundary_skips_only_triangles_far_from_the_boundary(name, m
     the report's surface samples and a pattern's points, at reaches below, near and above
     the triangles' size (the plane's two long CAD triangles span the whole face)."""
     from freecad_micropattern.engine import Settings, pattern, read_mesh
-    from freecad_micropattern.engine.quality import _near_boundary_triangles, sample_surface
+    from freecad_micropattern.engine import boundary_distance
+    from freecad_micropattern.engine.boundary_distance import _near_boundary_triangles
 
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     topo = build_topology(read_mesh(os.path.join(root, "resources", "samples", name)))
     samples, tri = sample_surface(topo.mesh, 0.2, seed=3)
     res = pattern(topo, Settings(pitch=0.4, method="slicing-chain", direction="y"),
                   quality=False)
-    from freecad_micropattern.engine import quality as quality_mod
-
     # the look at the triangles first for every query here, not only for many samples each
-    monkeypatch.setattr(quality_mod, "SAMPLES_PER_TRIANGLE", 0)
+    monkeypatch.setattr(boundary_distance, "SAMPLES_PER_TRIANGLE", 0)
     skipped = 0
     for reach in (0.3, 0.05, 2.0, 25.0, 0.3):          # the last one kept from the first
         for p, t in ((samples, tri), (res.points, res.tri)):
@@ -372,7 +371,7 @@ def test_sample_surface_deterministic_and_capped():
 def test_distance_to_segments_is_exact_far_from_a_finely_divided_boundary(monkeypatch):
     """Samples far from a boundary divided much finer than their distance (the k-nearest
     query certifies none of them: the ball query does): the exact distances, by brute force."""
-    from freecad_micropattern.engine import quality as q
+    from freecad_micropattern.engine import boundary_distance as q
 
     rng = np.random.default_rng(11)
     corners = np.cumsum(rng.normal(0, 1, (40, 3)), axis=0)          # a skew polyline
@@ -426,7 +425,7 @@ def test_surface_samples_made_ahead_are_the_reports_own():
     cache = {}
     made = q.hole_samples_of(0.4, topo, cache=cache)
     assert q.hole_samples_of(0.4, topo, cache=cache) is made
-    assert not any(a.flags.writeable for a in made[:3])
+    assert not any(a.flags.writeable for a in made.arrays() + (made.margin, made.margin_points))
     ahead = q.measure_detailed(pts, 0.4, topo, tri=res.tri, cache=cache)[0]
     fresh = q.measure_detailed(pts, 0.4, topo, tri=res.tri)[0]
     assert json.dumps(ahead, sort_keys=True) == json.dumps(fresh, sort_keys=True)

@@ -145,14 +145,35 @@ if _nb is not None:
         return -1
 
     @_nb.njit(cache=True, nogil=True)
-    def _any(queries, where, lo, cell, radius, table, shift, pts, out, start, stop):
-        """out[i]: a point closer than ``radius`` to query i (the point found for the query
-        before looked at first, then the query's own cube; the search stops at the first
-        point found); False where ``where`` (bool, empty: every query) is.  Queries in a
-        spatial order (as the surface samples are) mostly find the point of the one before:
-        one distance instead of a cube search."""
-        mask = np.int64(len(table) - 1)
+    def first_within(q0, q1, q2, radius, lo, cell, table, mask, shift, pts, last):
+        """A point (its index in ``pts``) closer than ``radius`` to q, or -1: the point
+        ``last`` (found for the query before; -1: none) looked at first, then the query's
+        own cube, then the others the ball touches; the search stops at the first point."""
         r2 = radius * radius
+        if last >= 0 and _squared(q0, q1, q2, pts, last) < r2:
+            return last
+        a0, a1, a2, b0, b1, b2 = _cubes(q0, q1, q2, radius, lo, cell)
+        o0, o1, o2 = _cubes(q0, q1, q2, 0.0, lo, cell)[:3]
+        own = (np.int64(o2) << 42) | (np.int64(o1) << 21) | np.int64(o0)
+        inside = a0 <= o0 <= b0 and a1 <= o1 <= b1 and a2 <= o2 <= b2
+        j = _in_cube(q0, q1, q2, r2, own, table, mask, shift, pts) if inside else -1
+        for c2 in range(a2, b2 + 1):
+            for c1 in range(a1, b1 + 1):
+                for c0 in range(a0, b0 + 1):
+                    if j >= 0:
+                        return j
+                    key = (np.int64(c2) << 42) | (np.int64(c1) << 21) | np.int64(c0)
+                    if key != own:
+                        j = _in_cube(q0, q1, q2, r2, key, table, mask, shift, pts)
+        return j
+
+    @_nb.njit(cache=True, nogil=True)
+    def _any(queries, where, lo, cell, radius, table, shift, pts, out, start, stop):
+        """out[i]: a point closer than ``radius`` to query i (:func:`first_within`, the
+        point found for the query before looked at first); False where ``where`` (bool,
+        empty: every query) is.  Queries in a spatial order (as the surface samples are)
+        mostly find the point of the one before: one distance instead of a cube search."""
+        mask = np.int64(len(table) - 1)
         last = -1
         for i in range(start, stop):
             q0 = queries[i, 0]
@@ -161,26 +182,7 @@ if _nb is not None:
             out[i] = False
             if (len(where) and not where[i]) or not np.isfinite(q0 + q1 + q2):
                 continue
-            if last >= 0 and _squared(q0, q1, q2, pts, last) < r2:
-                out[i] = True
-                continue
-            a0, a1, a2, b0, b1, b2 = _cubes(q0, q1, q2, radius, lo, cell)
-            o0, o1, o2 = _cubes(q0, q1, q2, 0.0, lo, cell)[:3]
-            own = (np.int64(o2) << 42) | (np.int64(o1) << 21) | np.int64(o0)
-            inside = a0 <= o0 <= b0 and a1 <= o1 <= b1 and a2 <= o2 <= b2
-            j = _in_cube(q0, q1, q2, r2, own, table, mask, shift, pts) if inside else -1
-            for c2 in range(a2, b2 + 1):
-                for c1 in range(a1, b1 + 1):
-                    for c0 in range(a0, b0 + 1):
-                        if j >= 0:
-                            break
-                        key = (np.int64(c2) << 42) | (np.int64(c1) << 21) | np.int64(c0)
-                        if key != own:
-                            j = _in_cube(q0, q1, q2, r2, key, table, mask, shift, pts)
-                    if j >= 0:
-                        break
-                if j >= 0:
-                    break
+            j = first_within(q0, q1, q2, radius, lo, cell, table, mask, shift, pts, last)
             if j >= 0:
                 out[i] = True
                 last = j

@@ -7,6 +7,8 @@ the numpy expressions it stands in for, which run without it: 0.57 s -> 0.15 s f
 glass' 1.4 M samples at 0.5 mm, measured once, not in make bench).
 """
 
+from dataclasses import dataclass
+
 import numpy as np
 from scipy.spatial import cKDTree
 
@@ -30,6 +32,60 @@ def _allocate(expected, rng):
     return np.diff(edges).astype(np.int64)
 
 
+@dataclass
+class SamplePlan:
+    """Where :func:`sample_surface`'s samples go, before they are placed: enough to place
+    all of them (:func:`place`) or only those of some triangles (:mod:`.hole_scan`), the same
+    numbers either way.
+
+    visit: (m,) int64, the triangles in the order visited (spatially coherent); counts, k:
+    (m,) int64, the samples and the strata per side of each visited triangle (k² stratified
+    samples, counts − k² uniform in the triangle); u_strat (k²-sum, 2), u_rest (rest, 2):
+    the uniform numbers; strat_at, rest_at: (m,) int64, the index of each visited
+    triangle's first stratified and first other sample among all the samples (the
+    stratified samples of every triangle come first, in the visit order, then the others).
+    """
+
+    visit: np.ndarray
+    counts: np.ndarray
+    k: np.ndarray
+    u_strat: np.ndarray
+    u_rest: np.ndarray
+    strat_at: np.ndarray
+    rest_at: np.ndarray
+
+    @property
+    def n(self):
+        """The number of samples."""
+        return len(self.u_strat) + len(self.u_rest)
+
+
+def plan_samples(mesh, spacing, max_samples=None, seed=0):
+    """The :class:`SamplePlan` of :func:`sample_surface` (the same arguments), or None when
+    the surface has no area or the cap is below one sample."""
+    if not spacing > 0:
+        raise SettingsError("sample spacing must be > 0 mm, got %r" % (spacing,))
+    rng = np.random.default_rng(seed)
+    areas = mesh.triangle_areas()
+    total = float(areas.sum())
+    cap = np.inf if max_samples is None else max_samples
+    if total <= 0 or cap < 1:
+        return None
+    target = int(min(cap, max(1, round(total / (spacing * spacing)))))
+    # an unbalanced tree builds fastest (as quality.point_tree); its indices are the order
+    visit = mesh.memo("centroid order", lambda: cKDTree(
+        mesh.corners().mean(axis=1), balanced_tree=False, compact_nodes=False).indices.copy())
+    counts = _allocate(areas[visit] * (target / total), rng)
+    k = np.floor(np.sqrt(counts)).astype(np.int64)
+    n_strat = int((k * k).sum())
+    # the random numbers drawn in one order either way: the stratified part's, the rest's
+    u_strat = rng.random((n_strat, 2))
+    u_rest = rng.random((int(counts.sum()) - n_strat, 2))
+    strat_at = np.cumsum(k * k) - k * k
+    rest_at = np.cumsum(counts - k * k) - (counts - k * k) + n_strat
+    return SamplePlan(visit.astype(np.int64), counts, k, u_strat, u_rest, strat_at, rest_at)
+
+
 def sample_surface(mesh, spacing, max_samples=None, seed=0):
     """Area-uniform samples of a mesh surface, about one per spacing².
 
@@ -47,39 +103,47 @@ def sample_surface(mesh, spacing, max_samples=None, seed=0):
     Returns ``(samples (s, 3) float64 mm, triangle (s,) int64)``; the same
     seed gives the same samples, with numba or without.
     """
-    if not spacing > 0:
-        raise SettingsError("sample spacing must be > 0 mm, got %r" % (spacing,))
-    rng = np.random.default_rng(seed)
-    areas = mesh.triangle_areas()
-    total = float(areas.sum())
-    cap = np.inf if max_samples is None else max_samples
-    if total <= 0 or cap < 1:
+    return place(mesh, plan_samples(mesh, spacing, max_samples, seed))
+
+
+def place(mesh, plan):
+    """(samples (s, 3) float64 mm, triangle (s,) int64): every sample of ``plan`` (a
+    :class:`SamplePlan` of ``mesh``, or None: none)."""
+    if plan is None:
         return np.zeros((0, 3)), np.zeros(0, dtype=np.int64)
-    target = int(min(cap, max(1, round(total / (spacing * spacing)))))
-    # an unbalanced tree builds fastest (as quality.point_tree); its indices are the order
-    visit = mesh.memo("centroid order", lambda: cKDTree(
-        mesh.corners().mean(axis=1), balanced_tree=False, compact_nodes=False).indices.copy())
-    counts = _allocate(areas[visit] * (target / total), rng)
-    k = np.floor(np.sqrt(counts)).astype(np.int64)
-    n_strat = int((k * k).sum())
-    # the random numbers drawn in one order either way: the stratified part's, the rest's
-    u_strat = rng.random((n_strat, 2))
-    u_rest = rng.random((int(counts.sum()) - n_strat, 2))
     if _nb is not None:
-        samples = np.empty((len(u_strat) + len(u_rest), 3))
-        tri = np.empty(len(samples), dtype=np.int64)
+        samples = np.empty((plan.n, 3))
+        tri = np.empty(plan.n, dtype=np.int64)
         # each triangle's samples have their places (the stratified ones first, then the
         # rest), so shares of the triangles are placed in threads, the same numbers
-        strat_at = np.cumsum(k * k) - k * k
-        rest_at = np.cumsum(counts - k * k) - (counts - k * k) + n_strat
-        args = (visit.astype(np.int64), counts, k, mesh.vertices,
-                np.asarray(mesh.triangles, np.int64), u_strat, u_rest, samples, tri, strat_at,
-                rest_at)
-        in_threads(lambda a, b: _place(*args, a, b), len(counts), PARALLEL_FROM)
+        args = (plan.visit, plan.counts, plan.k, mesh.vertices,
+                np.asarray(mesh.triangles, np.int64), plan.u_strat, plan.u_rest, samples, tri,
+                plan.strat_at, plan.rest_at)
+        in_threads(lambda a, b: _place(*args, a, b), len(plan.counts), PARALLEL_FROM)
         return samples, tri
     v = mesh.vertices.take(mesh.triangles, axis=0)
     origin, edge1, edge2 = v[:, 0], v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]
-    return _place_numpy(visit, counts, k, origin, edge1, edge2, u_strat, u_rest)
+    return _place_numpy(plan.visit, plan.counts, plan.k, origin, edge1, edge2, plan.u_strat,
+                        plan.u_rest)
+
+
+def place_some(mesh, plan, vs):
+    """(samples (p, 3) float64 mm, triangle (p,) int64, index (p,) int64): the samples of
+    ``plan`` (a :class:`SamplePlan` of ``mesh``) on the visited triangles ``vs`` (visit
+    positions, (t,) int64), triangle by triangle, each with its index among all the plan's
+    samples: the same numbers as :func:`place` puts at those indices.  Needs numba."""
+    vs = np.asarray(vs, dtype=np.int64)
+    n = plan.counts[vs]
+    dest = np.cumsum(n) - n
+    total = int(n.sum())
+    samples = np.empty((total, 3))
+    tri = np.empty(total, dtype=np.int64)
+    index = np.empty(total, dtype=np.int64)
+    args = (vs, dest, plan.visit, plan.counts, plan.k, mesh.vertices,
+            np.asarray(mesh.triangles, np.int64), plan.u_strat, plan.u_rest, plan.strat_at,
+            plan.rest_at, samples, tri, index)
+    in_threads(lambda a, b: _place_some(*args, a, b), len(vs), PARALLEL_FROM)
+    return samples, tri, index
 
 
 def _place_numpy(visit, counts, k, origin, edge1, edge2, u_strat, u_rest):
@@ -137,61 +201,85 @@ if _nb is not None:
             e2[c] = vertices[triangles[t, 2], c] - o[c]
 
     @_nb.njit(cache=True, nogil=True)
-    def _place(visit, counts, k, vertices, triangles, u_strat, u_rest, out, tri, strat_at,
-               rest_at, start, stop):
-        """The samples of :func:`_place_numpy` of the triangles ``visit[start:stop]`` (the
-        same arithmetic in the same order, the corner and edge vectors made where they are
-        needed, so the same numbers), written into ``out`` (s, 3) and ``tri`` (s,): the
-        stratified ones from ``strat_at[v]``, the rest from ``rest_at[v]``."""
-        o = np.empty(3)
-        e1 = np.empty(3)
-        e2 = np.empty(3)
-        for v in range(start, stop):
-            t = visit[v]
-            kv = k[v]
-            if kv == 0:
-                continue
-            _corner_edges(vertices, triangles, t, o, e1, e2)
-            kk = float(kv)
-            # the corner and edges as scalars: read from the arrays, they were read again
-            # for every sample (out might alias them)
-            o0, o1, o2 = o[0], o[1], o[2]
-            a0, a1, a2 = e1[0], e1[1], e1[2]
-            b0, b1, b2 = e2[0], e2[1], e2[2]
-            pos = strat_at[v]
-            # sub-triangle j = r² + q: row r by row, q along it (no square root a sample)
-            for r in range(kv):
-                for q in range(2 * r + 1):
-                    x = u_strat[pos, 0]
-                    y = u_strat[pos, 1]
-                    if x + y > 1.0:
-                        x = 1.0 - x
-                        y = 1.0 - y
-                    if q <= r:
-                        s = (q + x) / kk
-                        w = ((r - q) + y) / kk
-                    else:
-                        s = ((q - r - 1) + 1 - x) / kk
-                        w = ((2 * r - q) + 1 - y) / kk
-                    out[pos, 0] = o0 + a0 * s + b0 * w
-                    out[pos, 1] = o1 + a1 * s + b1 * w
-                    out[pos, 2] = o2 + a2 * s + b2 * w
-                    tri[pos] = t
-                    pos += 1
-        n_strat = len(u_strat)
-        for v in range(start, stop):
-            t = visit[v]
-            if counts[v] == k[v] * k[v]:
-                continue
-            _corner_edges(vertices, triangles, t, o, e1, e2)
-            pos = rest_at[v]
-            for _ in range(counts[v] - k[v] * k[v]):
-                x = u_rest[pos - n_strat, 0]
-                y = u_rest[pos - n_strat, 1]
+    def _place_triangle(t, kv, rest, vertices, triangles, u_strat, u_rest, us, ur, out, tri,
+                        at_strat, at_rest, o, e1, e2):
+        """Triangle t's samples into ``out`` (s, 3) and ``tri`` (s,): its kv² stratified ones
+        from ``u_strat[us:]`` at ``out[at_strat:]``, its ``rest`` others from ``u_rest[ur:]``
+        at ``out[at_rest:]`` (the arithmetic of :func:`_place_numpy` in its order, the
+        corner and edge vectors in o, e1, e2 (3,) scratch, so the same numbers)."""
+        if kv == 0 and rest == 0:
+            return
+        _corner_edges(vertices, triangles, t, o, e1, e2)
+        kk = float(kv)
+        # the corner and edges as scalars: read from the arrays, they were read again
+        # for every sample (out might alias them)
+        o0, o1, o2 = o[0], o[1], o[2]
+        a0, a1, a2 = e1[0], e1[1], e1[2]
+        b0, b1, b2 = e2[0], e2[1], e2[2]
+        j = 0
+        # sub-triangle j = r² + q: row r by row, q along it (no square root a sample)
+        for r in range(kv):
+            for q in range(2 * r + 1):
+                x = u_strat[us + j, 0]
+                y = u_strat[us + j, 1]
                 if x + y > 1.0:
                     x = 1.0 - x
                     y = 1.0 - y
-                for c in range(3):
-                    out[pos, c] = o[c] + e1[c] * x + e2[c] * y
-                tri[pos] = t
-                pos += 1
+                if q <= r:
+                    s = (q + x) / kk
+                    w = ((r - q) + y) / kk
+                else:
+                    s = ((q - r - 1) + 1 - x) / kk
+                    w = ((2 * r - q) + 1 - y) / kk
+                out[at_strat + j, 0] = o0 + a0 * s + b0 * w
+                out[at_strat + j, 1] = o1 + a1 * s + b1 * w
+                out[at_strat + j, 2] = o2 + a2 * s + b2 * w
+                tri[at_strat + j] = t
+                j += 1
+        for j in range(rest):
+            x = u_rest[ur + j, 0]
+            y = u_rest[ur + j, 1]
+            if x + y > 1.0:
+                x = 1.0 - x
+                y = 1.0 - y
+            for c in range(3):
+                out[at_rest + j, c] = o[c] + e1[c] * x + e2[c] * y
+            tri[at_rest + j] = t
+
+    @_nb.njit(cache=True, nogil=True)
+    def _place(visit, counts, k, vertices, triangles, u_strat, u_rest, out, tri, strat_at,
+               rest_at, start, stop):
+        """The samples of :func:`_place_numpy` of the triangles ``visit[start:stop]``,
+        written into ``out`` (s, 3) and ``tri`` (s,): the stratified ones from
+        ``strat_at[v]``, the rest from ``rest_at[v]``."""
+        o = np.empty(3)
+        e1 = np.empty(3)
+        e2 = np.empty(3)
+        n_strat = len(u_strat)
+        for v in range(start, stop):
+            _place_triangle(visit[v], k[v], counts[v] - k[v] * k[v], vertices, triangles,
+                            u_strat, u_rest, strat_at[v], rest_at[v] - n_strat, out, tri,
+                            strat_at[v], rest_at[v], o, e1, e2)
+
+    @_nb.njit(cache=True, nogil=True)
+    def _place_some(vs, dest, visit, counts, k, vertices, triangles, u_strat, u_rest,
+                    strat_at, rest_at, out, tri, index, start, stop):
+        """The samples of the visited triangles ``vs[start:stop]`` (visit positions), packed:
+        those of vs[i] from ``dest[i]`` on in ``out`` (p, 3), ``tri`` (p,) and ``index`` (p,),
+        each sample's index among all the plan's samples (the same numbers as :func:`_place`
+        puts there)."""
+        o = np.empty(3)
+        e1 = np.empty(3)
+        e2 = np.empty(3)
+        n_strat = len(u_strat)
+        for i in range(start, stop):
+            v = vs[i]
+            kk = k[v] * k[v]
+            rest = counts[v] - kk
+            _place_triangle(visit[v], k[v], rest, vertices, triangles, u_strat, u_rest,
+                            strat_at[v], rest_at[v] - n_strat, out, tri, dest[i],
+                            dest[i] + kk, o, e1, e2)
+            for j in range(kk):
+                index[dest[i] + j] = strat_at[v] + j
+            for j in range(rest):
+                index[dest[i] + kk + j] = rest_at[v] + j
