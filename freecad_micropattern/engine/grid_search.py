@@ -31,8 +31,10 @@ from .compiled import nb as _nb
 #: Cube coordinates are packed in 21 bits each (a 63-bit key); a point cloud wider than
 #: this many cubes along an axis is left to the k-d tree (:func:`grid_for` returns None).
 MAX_CELLS_PER_AXIS = (1 << 21) - 2
-#: Fewer queries than this run in one thread (starting threads costs more).
-PARALLEL_FROM = 50_000
+#: Fewer queries than this run in one thread (starting threads costs more; the 44 k points
+#: of the 47 k glass at 0.5 mm found their nearest neighbours in 0.010 s in one thread,
+#: 0.007 s in two, measured once).
+PARALLEL_FROM = 20_000
 
 
 

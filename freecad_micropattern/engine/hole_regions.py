@@ -19,6 +19,8 @@ from scipy.spatial import cKDTree
 LINK_SPACINGS = 3.0
 #: Neighbours looked at per sample to link it (a k-nearest graph: memory stays linear).
 LINK_NEIGHBOURS = 10
+#: Hole samples from which the link query runs in threads.
+THREADS_FROM = 50_000
 #: Regions listed in the report (largest first).
 LISTED = 5
 
@@ -53,8 +55,10 @@ def group(samples, sample_tri, face_ids, spacing, sample_area):
                            np.zeros(0, dtype=np.int64))
     k = min(LINK_NEIGHBOURS + 1, h)
     if k > 1:
+        # in threads only for many samples (starting them cost a third of the query
+        # for 5 k, measured once)
         dist, nb = cKDTree(samples).query(samples, k=k, distance_upper_bound=LINK_SPACINGS
-                                          * spacing, workers=-1)
+                                          * spacing, workers=-1 if h > THREADS_FROM else 1)
         near = np.isfinite(dist[:, 1:])
         rows = np.repeat(np.arange(h), k - 1)[near.ravel()]
         cols = nb[:, 1:][near]
@@ -75,10 +79,10 @@ def group(samples, sample_tri, face_ids, spacing, sample_area):
     by = np.lexsort((off, label))                         # per region, nearest the mean first
     starts = np.searchsorted(label[by], np.arange(r))
     first = by[starts]
-    lo = np.full((r, 3), np.inf)
-    hi = np.full((r, 3), -np.inf)
-    np.minimum.at(lo, label, samples)
-    np.maximum.at(hi, label, samples)
+    # the boxes by runs of the regions in that order (ufunc.at took a quarter of the
+    # grouping: 2 of 8 ms for the 47 k glass' 5 k hole samples, numpy 1.24)
+    lo = np.minimum.reduceat(samples[by], starts, axis=0)
+    hi = np.maximum.reduceat(samples[by], starts, axis=0)
     if face_ids is not None:
         f = np.asarray(face_ids, dtype=np.int64)[np.asarray(sample_tri, dtype=np.int64)]
         nf = int(f.max()) + 1
