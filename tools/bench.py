@@ -896,6 +896,10 @@ def _corpus_row(runs):
                 "met" if worst[2] < CORPUS_CLI_SECONDS else "**not met**"))
 
 
+#: Runs of each 47 k call in section *whole call* (the best kept).
+SMALL_CALL_RUNS = 9
+
+
 def bench_whole_call(quick=False):
     """Issue 16: what a user waits for, from the mesh or file they have, with the defaults."""
     def verdict(ok):
@@ -922,13 +926,17 @@ def bench_whole_call(quick=False):
         levels = plane_levels(topo.mesh.vertices[:, 1], pitch, sc.margin_mm)
         planes = [(FreeCAD.Vector(0, float(y), 0), FreeCAD.Vector(0, 1, 0)) for y in levels]
         t_cs, _ = best_of(lambda: fc.crossSections(planes, 1e-6), 1 if len(levels) > 400 else 3)
-        t_sc, _ = best_of(lambda: pattern(raw, sc, quality=False), 1 if pitch < 0.5 else 3)
+        # the 47 k calls take a tenth of a second: the best of nine each, so that one run
+        # slowed by the machine's other work (this one's CPU steal reaches 50 %) decides
+        # neither side of the report's difference
+        small_runs = 1 if pitch < 0.5 else SMALL_CALL_RUNS
+        t_sc, _ = best_of(lambda: pattern(raw, sc, quality=False), small_runs)
         # the first large call of a process pays for its memory pages; a second one does not
         t_sc_again = best_of(lambda: pattern(raw, sc, quality=False), 1)[0] if pitch < 0.5 \
             else None
         # timed as the call without the report was (the best of as many), so that the
         # difference is the report's and not one run's noise
-        t_scq, res_q = best_of(lambda: pattern(raw, sc), 1 if pitch < 0.5 else 3)
+        t_scq, res_q = best_of(lambda: pattern(raw, sc), small_runs)
         t_defs, res = median_of(lambda: pattern(raw, Settings(pitch=pitch)), 3)
         t_def = t_defs[1]
         # the same call with the distance solved by the vectorised numpy passes (the solver
@@ -999,7 +1007,7 @@ def bench_whole_call(quick=False):
                       r["vectorised"], "compiled march %.1f× faster%s" % (
                           r["vectorised"] / r["default"],
                           "" if r["same_points"] else " (point counts differ)")))
-        again = "" if r.get("sc_again") is None else (
+        again = (" (the best of %d)" % SMALL_CALL_RUNS) if r.get("sc_again") is None else (
             " (the first call of the process; called again in it: %.2f s, %.1f×)"
             % (r["sc_again"], r["cs"] / r["sc_again"]))
         md.append("| | | slicing-chain, no quality%s | %.2f | %s | %s |" % (
@@ -1007,8 +1015,9 @@ def bench_whole_call(quick=False):
             "≥ 10× crossSections (%.1f×)" % (r["cs"] / r["sc"]) if big else "< 0.15 s",
             verdict(r["cs"] / r["sc"] >= 10 if big else r["sc"] < 0.15)))
         md.append("| | | slicing-chain: what its quality report adds to the whole call (the "
-                  "call with it less the call without; its own stage %.2f s) against the call "
+                  "call with it less the call without%s; its own stage %.2f s) against the call "
                   "without it | %.2f vs %.2f | report ≤ engine | %s |" % (
+                      "" if big else ", the best of %d each" % SMALL_CALL_RUNS,
                       r["sc_quality_stage"], r["sc_quality"], r["sc_engine"],
                       verdict(r["sc_quality"] <= r["sc_engine"])))
         md.append("| | | topology prep (weld, edges, orientation; + vertex normals) | %.2f (%.2f) "
