@@ -896,8 +896,25 @@ def _corpus_row(runs):
                 "met" if worst[2] < CORPUS_CLI_SECONDS else "**not met**"))
 
 
-#: Runs of each 47 k call in section *whole call* (the best kept).
+#: Section *whole call* times the 47 k slicing-chain call without and with its report in
+#: this many rounds, each the best of SMALL_CALL_RUNS calls; the medians are reported.
+SMALL_ROUNDS = 5
 SMALL_CALL_RUNS = 9
+
+
+def _report_rounds(raw, settings):
+    """``([(without s, with s), ...], a result with the report)``: :data:`SMALL_ROUNDS`
+    rounds of the best of :data:`SMALL_CALL_RUNS` calls of ``pattern(raw, settings)``
+    without its quality report, then as many with it.  The calls take a tenth of a second,
+    and this machine's speed drifts by a third within minutes (its CPU steal reaches 50 %):
+    side by side in rounds, a slow stretch raises both sides of one round, not the
+    difference."""
+    rounds, res = [], None
+    for _ in range(SMALL_ROUNDS):
+        without = best_of(lambda: pattern(raw, settings, quality=False), SMALL_CALL_RUNS)[0]
+        with_it, res = best_of(lambda: pattern(raw, settings), SMALL_CALL_RUNS)
+        rounds.append((without, with_it))
+    return rounds, res
 
 
 def bench_whole_call(quick=False):
@@ -926,17 +943,19 @@ def bench_whole_call(quick=False):
         levels = plane_levels(topo.mesh.vertices[:, 1], pitch, sc.margin_mm)
         planes = [(FreeCAD.Vector(0, float(y), 0), FreeCAD.Vector(0, 1, 0)) for y in levels]
         t_cs, _ = best_of(lambda: fc.crossSections(planes, 1e-6), 1 if len(levels) > 400 else 3)
-        # the 47 k calls take a tenth of a second: the best of nine each, so that one run
-        # slowed by the machine's other work (this one's CPU steal reaches 50 %) decides
-        # neither side of the report's difference
-        small_runs = 1 if pitch < 0.5 else SMALL_CALL_RUNS
-        t_sc, _ = best_of(lambda: pattern(raw, sc, quality=False), small_runs)
-        # the first large call of a process pays for its memory pages; a second one does not
-        t_sc_again = best_of(lambda: pattern(raw, sc, quality=False), 1)[0] if pitch < 0.5 \
-            else None
-        # timed as the call without the report was (the best of as many), so that the
-        # difference is the report's and not one run's noise
-        t_scq, res_q = best_of(lambda: pattern(raw, sc), small_runs)
+        if pitch < 0.5:
+            t_sc = best_of(lambda: pattern(raw, sc, quality=False), 1)[0]
+            # the first large call of a process pays for its memory pages; a second one
+            # does not
+            t_sc_again = best_of(lambda: pattern(raw, sc, quality=False), 1)[0]
+            # timed as the call without the report was, so that the difference is the
+            # report's and not one run's noise
+            t_scq, res_q = best_of(lambda: pattern(raw, sc), 1)
+            rounds = None
+        else:
+            rounds, res_q = _report_rounds(raw, sc)
+            t_sc = t_sc_again = float(np.median([r[0] for r in rounds]))
+            t_scq = t_sc + float(np.median([r[1] - r[0] for r in rounds]))
         t_defs, res = median_of(lambda: pattern(raw, Settings(pitch=pitch)), 3)
         t_def = t_defs[1]
         # the same call with the distance solved by the vectorised numpy passes (the solver
@@ -947,7 +966,8 @@ def bench_whole_call(quick=False):
         finally:
             del os.environ["MICROPATTERN_SOLVER"]
         rows.append(dict(triangles=raw.n_triangles, pitch=pitch, planes=len(levels),
-                         cs=t_cs, sc=t_sc, sc_again=t_sc_again,
+                         cs=t_cs, sc=t_sc, sc_again=t_sc_again if pitch < 0.5 else None,
+                         rounds=rounds,
                          # what the report adds to the whole call, against the call
                          # without it (both warm): work the run does for the report while
                          # it places the points counts where it makes the user wait
@@ -1007,9 +1027,11 @@ def bench_whole_call(quick=False):
                       r["vectorised"], "compiled march %.1f× faster%s" % (
                           r["vectorised"] / r["default"],
                           "" if r["same_points"] else " (point counts differ)")))
-        again = (" (the best of %d)" % SMALL_CALL_RUNS) if r.get("sc_again") is None else (
-            " (the first call of the process; called again in it: %.2f s, %.1f×)"
-            % (r["sc_again"], r["cs"] / r["sc_again"]))
+        if r.get("sc_again") is None:
+            again = " (the median of %d rounds' best of %d)" % (SMALL_ROUNDS, SMALL_CALL_RUNS)
+        else:
+            again = (" (the first call of the process; called again in it: %.2f s, %.1f×)"
+                     % (r["sc_again"], r["cs"] / r["sc_again"]))
         md.append("| | | slicing-chain, no quality%s | %.2f | %s | %s |" % (
             again, r["sc"],
             "≥ 10× crossSections (%.1f×)" % (r["cs"] / r["sc"]) if big else "< 0.15 s",
@@ -1017,7 +1039,9 @@ def bench_whole_call(quick=False):
         md.append("| | | slicing-chain: what its quality report adds to the whole call (the "
                   "call with it less the call without%s; its own stage %.2f s) against the call "
                   "without it | %.2f vs %.2f | report ≤ engine | %s |" % (
-                      "" if big else ", the best of %d each" % SMALL_CALL_RUNS,
+                      "" if big else ", in %d rounds of the best of %d calls each: %s s" % (
+                          SMALL_ROUNDS, SMALL_CALL_RUNS, " / ".join(
+                              "%.3f vs %.3f" % (b - a, a) for a, b in r["rounds"])),
                       r["sc_quality_stage"], r["sc_quality"], r["sc_engine"],
                       verdict(r["sc_quality"] <= r["sc_engine"])))
         md.append("| | | topology prep (weld, edges, orientation; + vertex normals) | %.2f (%.2f) "

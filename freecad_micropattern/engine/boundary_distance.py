@@ -239,7 +239,7 @@ def _within_by_grid(samples, seg, owner, grid, bound, max_distance):
 
 
 if _nb is not None:
-    from .grid_search import _cubes, _slot, _squared
+    from .grid_search import _cubes, _squared, cube_points
 
     @_nb.njit(cache=True, nogil=True)
     def _segment_distance(p0, p1, p2, seg, s):
@@ -274,11 +274,8 @@ if _nb is not None:
                 for z in range(a2, c2 + 1):
                     for y in range(a1, c1 + 1):
                         for x in range(a0, c0 + 1):
-                            key = (np.int64(z) << 42) | (np.int64(y) << 21) | np.int64(x)
-                            h = _slot(table, key, mask, shift)
-                            if table[h, 0] == -1:
-                                continue
-                            for j in range(table[h, 1], table[h, 2]):
+                            first, end = cube_points(table, x, y, z, mask, shift)
+                            for j in range(first, end):
                                 if _squared(q0, q1, q2, pts, j) <= b2:
                                     d = _segment_distance(q0, q1, q2, seg, owner[index[j]])
                                     if d < best:

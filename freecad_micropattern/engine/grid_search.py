@@ -48,6 +48,16 @@ if _nb is not None:
         return h
 
     @_nb.njit(cache=True, nogil=True)
+    def cube_points(table, c0, c1, c2, mask, shift):
+        """(first, end): the positions in the grid's sorted points of cube (c0, c1, c2)'s
+        points; (0, 0) for a cube with none."""
+        key = (np.int64(c2) << 42) | (np.int64(c1) << 21) | np.int64(c0)
+        h = _slot(table, key, mask, shift)
+        if table[h, 0] == -1:
+            return 0, 0
+        return table[h, 1], table[h, 2]
+
+    @_nb.njit(cache=True, nogil=True)
     def _squared(q0, q1, q2, pts, j):
         """|q - pts[j]|², summed as scipy's k-d tree sums it (from 0, x then y then z), so the
         distances are its own to the last bit."""
@@ -234,11 +244,8 @@ if _nb is not None:
             for c2 in range(a2, b2 + 1):
                 for c1 in range(a1, b1 + 1):
                     for c0 in range(a0, b0 + 1):
-                        key = (np.int64(c2) << 42) | (np.int64(c1) << 21) | np.int64(c0)
-                        h = _slot(table, key, mask, shift)
-                        if table[h, 0] == -1:
-                            continue
-                        for j in range(table[h, 1], table[h, 2]):
+                        first, end = cube_points(table, c0, c1, c2, mask, shift)
+                        for j in range(first, end):
                             k = index[j]
                             if k == own:
                                 continue
@@ -274,11 +281,8 @@ if _nb is not None:
             for c2 in range(a2, b2 + 1):
                 for c1 in range(a1, b1 + 1):
                     for c0 in range(a0, b0 + 1):
-                        key = (np.int64(c2) << 42) | (np.int64(c1) << 21) | np.int64(c0)
-                        h = _slot(table, key, mask, shift)
-                        if table[h, 0] == -1 or table[h, 2] <= p + 1:
-                            continue
-                        for j in range(max(table[h, 1], p + 1), table[h, 2]):
+                        first, end = cube_points(table, c0, c1, c2, mask, shift)
+                        for j in range(max(first, p + 1), end):
                             s = _squared(q0, q1, q2, pts, j)
                             if s <= r2:
                                 if write:
