@@ -227,9 +227,10 @@ def _within_by_grid(samples, seg, owner, grid, bound, max_distance):
     each sample's exact distance to the segments (k, 2, 3) owning any of the boundary points
     within ``bound`` (max_distance + h/2, plus rounding) of it, found in ``grid`` (of the
     points, owner (p + 1,) their segments); inf beyond max_distance.  The nearest segment,
-    when within max_distance, has a point within bound, so it is among those measured; the
-    distance summed as :func:`_segment_distances` sums it (equal to rounding, 0.03 -> 0.003 s
-    for the 47 k glass' 60 k samples near its boundary at 0.5 mm, measured once)."""
+    when within max_distance, has a point within bound, so it is among those measured.  The
+    distances are :func:`_segment_distances`' steps, the same to rounding (einsum sums in
+    another order); the 47 k glass' 60 k samples near its boundary at 0.5 mm: 0.025-0.04 ->
+    0.004 s, measured once."""
     out = np.empty(len(samples))
     args = (np.ascontiguousarray(samples), np.ascontiguousarray(seg), owner, grid.lo,
             grid.cell, float(bound), grid.table, grid.shift, grid.points, grid.index,
