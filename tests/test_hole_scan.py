@@ -86,19 +86,26 @@ def test_uncovered_samples_are_those_the_grid_finds_no_point_for():
 
 def test_samples_placed_for_some_triangles_are_those_placed_for_all(monkeypatch):
     """place_some: the samples of a few visited triangles (in any order, with repeats and
-    none), with their indices, the same numbers place puts at those indices; in threads and
-    in one."""
+    none), with their indices, the same numbers place puts at those indices; in threads, in
+    one and by numpy without numba; the plan placed again and again is not changed."""
     mesh = read_mesh(os.path.join(SAMPLES, "glass.stl"))
     plan = surface_sampling.plan_samples(mesh, 0.1, max_samples=500_000, seed=4)
     every, every_tri = surface_sampling.place(mesh, plan)
     rng = np.random.default_rng(5)
-    for vs, share_from in ((rng.choice(len(plan.counts), 4000), 1),
-                           (np.arange(len(plan.counts))[::-1], 10 ** 9), (np.zeros(0), 1)):
+    for vs, share_from, nb in ((rng.choice(len(plan.counts), 4000), 1, surface_sampling._nb),
+                               (np.arange(len(plan.counts))[::-1], 10 ** 9,
+                                surface_sampling._nb),
+                               (np.zeros(0), 1, surface_sampling._nb),
+                               (rng.choice(len(plan.counts), 4000), 1, None),
+                               (np.arange(len(plan.counts)), 1, None)):
         monkeypatch.setattr(surface_sampling, "PARALLEL_FROM", share_from)
+        monkeypatch.setattr(surface_sampling, "_nb", nb)
         pts, tri, index = surface_sampling.place_some(mesh, plan, vs)
         assert len(index) == plan.counts[vs.astype(np.int64)].sum()
         np.testing.assert_array_equal(pts, every[index])
         np.testing.assert_array_equal(tri, every_tri[index])
+    again = surface_sampling.place(mesh, plan)             # numpy, after all the above
+    np.testing.assert_array_equal(again[0], every)
 
 
 def test_hole_samples_without_numba_are_the_same(monkeypatch):

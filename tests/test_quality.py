@@ -275,29 +275,33 @@ def test_distance_to_boundary_max_distance():
 
 
 @pytest.mark.parametrize("name", ["glass.stl", "arc.stl", "plane.stl"])
-def test_distance_to_boundary_skips_only_triangles_far_from_the_boundary(name, monkeypatch):
-    """Given the samples' triangles, samples on triangles wholly farther than max_distance
-    from the boundary are answered without a query: the same distances as without them, for
-    the report's surface samples and a pattern's points, at reaches below, near and above
-    the triangles' size (the plane's two long CAD triangles span the whole face)."""
-    from freecad_micropattern.engine import Settings, pattern, read_mesh
-    from freecad_micropattern.engine import boundary_distance
-    from freecad_micropattern.engine.boundary_distance import _near_boundary_triangles
+def test_triangles_far_from_the_boundary_hold_nothing_within_the_reach(name):
+    """A triangle called far from the boundary (what the report's margin skips) holds no
+    surface sample and no pattern point within the reach: the distances of what lies on far
+    triangles are all beyond it, for the report's surface samples and a pattern's points, at
+    reaches below, near and above the triangles' size (the plane's two long CAD triangles
+    span the whole face); the margin hole_scan makes from the near triangles alone is the
+    one every sample's distance gives."""
+    from freecad_micropattern.engine import Settings, hole_scan, pattern, read_mesh
+    from freecad_micropattern.engine.boundary_distance import near_boundary_triangles
 
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     topo = build_topology(read_mesh(os.path.join(root, "resources", "samples", name)))
     samples, tri = sample_surface(topo.mesh, 0.2, seed=3)
     res = pattern(topo, Settings(pitch=0.4, method="slicing-chain", direction="y"),
                   quality=False)
-    # the look at the triangles first for every query here, not only for many samples each
-    monkeypatch.setattr(boundary_distance, "SAMPLES_PER_TRIANGLE", 0)
     skipped = 0
     for reach in (0.3, 0.05, 2.0, 25.0, 0.3):          # the last one kept from the first
         for p, t in ((samples, tri), (res.points, res.tri)):
-            want = distance_to_boundary(p, topo, 0.1, max_distance=reach)
-            got = distance_to_boundary(p, topo, 0.1, max_distance=reach, tri=t)
-            assert np.array_equal(got, want)
-            skipped += int(np.count_nonzero(~_near_boundary_triangles(topo, reach)[t]))
+            far = ~near_boundary_triangles(topo, reach)[t]
+            assert not np.any(distance_to_boundary(p[far], topo, 0.1, max_distance=reach)
+                              <= reach)
+            skipped += int(np.count_nonzero(far))
+        made = hole_scan.make(topo, 0.2, None, 3, reach, 0.1)
+        want = np.flatnonzero(distance_to_boundary(samples, topo, 0.1, max_distance=reach)
+                              <= reach)
+        np.testing.assert_array_equal(made.margin, want)
+        np.testing.assert_array_equal(made.margin_points, samples[want])
     if name == "glass.stl":                    # the arc's and plane's triangles reach across
         assert skipped > 0                      # the shortcut was taken
 

@@ -50,7 +50,7 @@ def boundary_resolution(topology, pitch):
     return min(0.5 * float(pitch), median) if median > 0 else 0.5 * float(pitch)
 
 
-def distance_to_boundary(samples, topology, resolution, max_distance=None, tri=None):
+def distance_to_boundary(samples, topology, resolution, max_distance=None):
     """Euclidean distance from every sample to the nearest boundary edge.
 
     samples: (s, 3) float64 mm; topology: :class:`Topology`; resolution: mm,
@@ -62,30 +62,11 @@ def distance_to_boundary(samples, topology, resolution, max_distance=None, tri=N
 
     max_distance: mm or None; distances greater than it are returned as
     ``inf`` (and cost almost nothing), which is all a threshold test needs.
-    tri: optional (s,) int64, the triangle of ``topology.mesh`` each sample lies on; with
-    max_distance and at least :data:`SAMPLES_PER_TRIANGLE` samples a triangle, the samples
-    on triangles wholly farther than it from the boundary (:func:`_near_boundary_triangles`)
-    are ``inf`` without a query (the same distances).
 
     Returns (s,) float64 mm; all ``inf`` when the mesh has no boundary.
     """
-    seg = topology.boundary_segments()
-    if tri is None or max_distance is None or len(seg) == 0 or \
-            len(samples) < SAMPLES_PER_TRIANGLE * topology.mesh.n_triangles:
-        return distance_to_segments(samples, seg, resolution, max_distance)
-    near = np.flatnonzero(_near_boundary_triangles(topology, float(max_distance))[tri])
-    out = np.full(len(samples), np.inf)
-    out[near] = distance_to_segments(np.asarray(samples, dtype=np.float64)[near], seg,
-                                     resolution, max_distance)
-    return out
+    return distance_to_segments(samples, topology.boundary_segments(), resolution, max_distance)
 
-
-#: Samples a triangle from which :func:`distance_to_boundary` looks at the triangles first:
-#: the look costs about what 4 queries a triangle do (467 k triangles: 0.1 s), so it pays
-#: for the report's samples on a mesh coarser than the pattern (the 47 k glass at 0.5 mm:
-#: 30 a triangle, the report 0.02-0.03 s sooner), not for a pattern's points (about one a
-#: triangle: slicing-chain's 47 k call 0.003-0.02 s slower with it).
-SAMPLES_PER_TRIANGLE = 8
 
 #: Triangles longer than this quantile of the longest sides count as near the boundary
 #: without a look (a few slivers 5 mm long among 0.35 mm triangles made every corner's
@@ -93,7 +74,7 @@ SAMPLES_PER_TRIANGLE = 8
 LONG_SIDE_QUANTILE = 0.99
 
 
-def _near_boundary_triangles(topology, reach):
+def near_boundary_triangles(topology, reach):
     """(m,) bool, kept on the topology per ``reach`` mm: False for a triangle every point of
     which is farther than ``reach`` from the boundary edges.  A point p of triangle t is
     within its longest side of each corner c, so its distance is at least D(c) less that
@@ -101,8 +82,8 @@ def _near_boundary_triangles(topology, reach):
     nearest of points put along the edges at most h apart, less h/2 (found up to ``reach``
     plus the :data:`LONG_SIDE_QUANTILE` of the sides and h/2, beyond which the bound is
     inf; a triangle with a longer side is near).  The report's samples lie mostly far from
-    the boundary: the 47 k glass' 1.4 M at 0.5 mm are then looked up on the few percent of
-    triangles near it (0.06-0.09 -> 0.025-0.04 s, measured once)."""
+    the boundary: :mod:`.hole_scan` places and measures for its margin only those on the few
+    percent of triangles near it (the 47 k glass at 0.5 mm: 60 k of 1.45 M)."""
     kept = topology.__dict__.setdefault("_near_boundary", {})
     if reach not in kept:
         mesh = topology.mesh

@@ -85,17 +85,8 @@ def make(topology, spacing, max_samples, seed, margin, resolution):
     none = np.zeros(0, dtype=np.int64)
     if plan is None or len(topology.boundary_segments()) == 0:
         return _read_only(HoleSamples(mesh, plan, spacing, none, np.zeros((0, 3)), none))
-    if _nb is None:
-        # every sample placed and asked, as sample_surface and distance_to_boundary do
-        samples, tri = place(mesh, plan)
-        close = ~(boundary_distance.distance_to_boundary(
-            samples, topology, resolution, max_distance=margin, tri=tri) > margin)
-        index = np.flatnonzero(close)
-        made = HoleSamples(mesh, plan, spacing, index, samples[index], tri[index])
-        made._arrays = (samples, tri, ~close)
-        return _read_only(made)
     # a triangle wholly farther than the margin from the boundary has no sample within it
-    near = boundary_distance._near_boundary_triangles(topology, margin)[plan.visit]
+    near = boundary_distance.near_boundary_triangles(topology, margin)[plan.visit]
     points, tri, index = place_some(mesh, plan, np.flatnonzero(near & (plan.counts > 0)))
     close = ~(boundary_distance.distance_to_segments(
         points, topology.boundary_segments(), resolution, max_distance=margin) > margin)

@@ -83,7 +83,10 @@ def plan_samples(mesh, spacing, max_samples=None, seed=0):
     u_rest = rng.random((int(counts.sum()) - n_strat, 2))
     strat_at = np.cumsum(k * k) - k * k
     rest_at = np.cumsum(counts - k * k) - (counts - k * k) + n_strat
-    return SamplePlan(visit.astype(np.int64), counts, k, u_strat, u_rest, strat_at, rest_at)
+    plan = SamplePlan(visit.astype(np.int64), counts, k, u_strat, u_rest, strat_at, rest_at)
+    for a in (plan.visit, counts, k, u_strat, u_rest, strat_at, rest_at):
+        a.setflags(write=False)             # placed again and again, by threads too
+    return plan
 
 
 def sample_surface(mesh, spacing, max_samples=None, seed=0):
@@ -121,18 +124,24 @@ def place(mesh, plan):
                 plan.strat_at, plan.rest_at)
         in_threads(lambda a, b: _place(*args, a, b), len(plan.counts), PARALLEL_FROM)
         return samples, tri
-    v = mesh.vertices.take(mesh.triangles, axis=0)
-    origin, edge1, edge2 = v[:, 0], v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]
-    return _place_numpy(plan.visit, plan.counts, plan.k, origin, edge1, edge2, plan.u_strat,
-                        plan.u_rest)
+    return _place_numpy(plan.visit, plan.counts, plan.k, *_corner_edges_numpy(mesh),
+                        plan.u_strat, plan.u_rest)
 
 
 def place_some(mesh, plan, vs):
     """(samples (p, 3) float64 mm, triangle (p,) int64, index (p,) int64): the samples of
     ``plan`` (a :class:`SamplePlan` of ``mesh``) on the visited triangles ``vs`` (visit
-    positions, (t,) int64), triangle by triangle, each with its index among all the plan's
-    samples: the same numbers as :func:`place` puts at those indices.  Needs numba."""
+    positions, (t,) int64), each with its index among all the plan's samples (in an order of
+    their own): the same numbers as :func:`place` puts at those indices."""
     vs = np.asarray(vs, dtype=np.int64)
+    if _nb is None:
+        kk = plan.k[vs] * plan.k[vs]
+        strat = _runs(plan.strat_at[vs], kk)
+        rest = _runs(plan.rest_at[vs], plan.counts[vs] - kk)
+        samples, tri = _place_numpy(plan.visit[vs], plan.counts[vs], plan.k[vs],
+                                    *_corner_edges_numpy(mesh), plan.u_strat[strat],
+                                    plan.u_rest[rest - len(plan.u_strat)])
+        return samples, tri, np.concatenate([strat, rest])
     n = plan.counts[vs]
     dest = np.cumsum(n) - n
     total = int(n.sum())
@@ -144,6 +153,19 @@ def place_some(mesh, plan, vs):
             plan.rest_at, samples, tri, index)
     in_threads(lambda a, b: _place_some(*args, a, b), len(vs), PARALLEL_FROM)
     return samples, tri, index
+
+
+def _runs(starts, lengths):
+    """(sum(lengths),) int64: the runs starts[i] .. starts[i] + lengths[i] one after another."""
+    first = np.cumsum(lengths) - lengths
+    return np.repeat(starts - first, lengths) + np.arange(int(lengths.sum()), dtype=np.int64)
+
+
+def _corner_edges_numpy(mesh):
+    """(origin, edge1, edge2), each (m, 3) mm: every triangle's first corner and its two
+    edges from it."""
+    v = mesh.vertices.take(mesh.triangles, axis=0)
+    return v[:, 0], v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]
 
 
 def _place_numpy(visit, counts, k, origin, edge1, edge2, u_strat, u_rest):
@@ -185,10 +207,9 @@ def _place_numpy(visit, counts, k, origin, edge1, edge2, u_strat, u_rest):
 
 def _fold(u):
     """(x, y): the uniform samples ``u`` (n, 2) of the unit square folded into the triangle
-    x, y ≥ 0, x + y ≤ 1 (in place)."""
+    x, y ≥ 0, x + y ≤ 1 (``u`` is left as it is: a plan is placed more than once)."""
     fold = u.sum(axis=1) > 1.0
-    u[fold] = 1.0 - u[fold]
-    return u[:, 0], u[:, 1]
+    return (np.where(fold, 1.0 - u[:, 0], u[:, 0]), np.where(fold, 1.0 - u[:, 1], u[:, 1]))
 
 
 if _nb is not None:
