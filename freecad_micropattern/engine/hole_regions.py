@@ -80,7 +80,7 @@ def group(samples, sample_tri, face_ids, spacing, sample_area):
     starts = np.searchsorted(label[by], np.arange(r))
     first = by[starts]
     # the boxes by runs of the regions in that order (ufunc.at took a quarter of the
-    # grouping: 2 of 8 ms for the 47 k glass' 5 k hole samples, numpy 1.24)
+    # grouping: 2 of 8 ms for the 47 k glass' 5 k hole samples, numpy 1.24, measured once)
     lo = np.minimum.reduceat(samples[by], starts, axis=0)
     hi = np.maximum.reduceat(samples[by], starts, axis=0)
     if face_ids is not None:

@@ -96,7 +96,7 @@ def make(topology, spacing, max_samples, seed, margin, resolution):
 
 
 def _read_only(made):
-    for a in (made.margin, made.margin_points, made.margin_tri) + (made._arrays or ()):
+    for a in (made.margin, made.margin_points, made.margin_tri):
         a.setflags(write=False)
     return made
 
