@@ -169,6 +169,42 @@ def test_map_formats_and_points_denser_than_pixels(tmp_path):
     assert not os.path.exists(tmp_path / "m.txt")
 
 
+def test_histogram_counts_every_point_of_the_report_and_reads_plainly():
+    """The histogram beside the map is one step outline of the report's own nearest-neighbour
+    distances (200 bins over 0..2 d, every point counted, the bins' counts those of the
+    report's nn), on a log axis labelled 1, 10, 100, 1000, 10⁴…; the panel's extent holds
+    every point, boundary edge and hole sample.  The pattern: the CLI's sample part with rows
+    taken out, so the histogram has a tail."""
+    from matplotlib.patches import StepPatch
+
+    from freecad_micropattern.engine.plot import _extent, _power_of_ten
+
+    result = pattern(read_mesh(ARC_STL), Settings(pitch=D))
+    remove = np.zeros(result.count, dtype=bool)
+    remove[result.count // 3: result.count // 3 + 40] = True
+    keep = ~remove
+    q, det = quality.measure_detailed(result.points[keep], D, result.topology,
+                                      tri=result.tri[keep])
+    panels = flat_map.panels(result.topology, D, result.points[keep], result.tri[keep], det)
+    fig = uniformity_map(panels, D, q, det.nn, "arc")
+    hist = fig.axes[len(panels)]
+    steps = [c for c in hist.get_children() if isinstance(c, StepPatch)]
+    assert len(steps) == 1 and len(hist.patches) == 2       # the outline and the ±5 % span
+    counts, edges = steps[0].get_data()[:2]
+    expect, _ = np.histogram(np.clip(det.nn / D, 0, 2), bins=200, range=(0.0, 2.0))
+    assert np.array_equal(counts, expect) and counts.sum() == keep.sum()
+    assert np.allclose(edges, np.linspace(0.0, 2.0, 201))
+    assert hist.get_yscale() == "log" and hist.get_ylim()[1] > counts.max()
+    assert [_power_of_ten(v) for v in (1, 10, 100, 1000, 1e4, 1e6, 0.1)] == [
+        "1", "10", "100", "1000", "10⁴", "10⁶", "10⁻¹"]
+    assert render(fig, "png").startswith(b"\x89PNG")
+    for panel in panels:
+        lo, hi = _extent(panel)
+        for xy in (panel.points, panel.edges.reshape(-1, 2), panel.holes):
+            if len(xy):
+                assert np.all(xy >= lo) and np.all(xy <= hi)
+
+
 def test_cli_plot_svg_and_report_names_the_worst_region(tmp_path):
     out = tmp_path / "s.csv"
     proc = run_cli("pattern", os.path.join(SAMPLES, "seal.step"), "--faces", "Face1",
