@@ -87,16 +87,22 @@ def near_boundary_triangles(topology, reach):
     kept = topology.__dict__.setdefault("_near_boundary", {})
     if reach not in kept:
         mesh = topology.mesh
-        side = side_lengths(mesh).max(axis=1)
+        side = _row_max(side_lengths(mesh))
         # a little slack for the rounding of the sums: a triangle at the limit is near
         slack = ROUNDING_EPS * (float(np.abs(mesh.vertices).max()) + 1.0)
         long = float(np.quantile(side, LONG_SIDE_QUANTILE))
         pts, _, h = _segment_points(topology.boundary_segments(), max(reach, slack))
         radius = reach + long + slack + 0.5 * h
         nearest = _nearest_within(pts, mesh.vertices, radius, radius)
-        bound = (nearest - 0.5 * h)[mesh.triangles].max(axis=1) - side
+        bound = _row_max((nearest - 0.5 * h)[mesh.triangles]) - side
         kept[reach] = (side > long) | (bound <= reach + slack)
     return kept[reach]
+
+
+def _row_max(a):
+    """(n,) the largest of each row of ``a`` (n, 3): column by column, as numpy 1.24 reduces
+    a short axis six times slower."""
+    return np.maximum(np.maximum(a[:, 0], a[:, 1]), a[:, 2])
 
 
 def _nearest_within(pts, queries, radius, cell):

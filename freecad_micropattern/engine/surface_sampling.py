@@ -74,7 +74,7 @@ def plan_samples(mesh, spacing, max_samples=None, seed=0):
     target = int(min(cap, max(1, round(total / (spacing * spacing)))))
     # an unbalanced tree builds fastest (as quality.point_tree); its indices are the order
     visit = mesh.memo("centroid order", lambda: cKDTree(
-        mesh.corners().mean(axis=1), balanced_tree=False, compact_nodes=False).indices.copy())
+        _centroids(mesh), balanced_tree=False, compact_nodes=False).indices.copy())
     counts = _allocate(areas[visit] * (target / total), rng)
     k = np.floor(np.sqrt(counts)).astype(np.int64)
     n_strat = int((k * k).sum())
@@ -87,6 +87,13 @@ def plan_samples(mesh, spacing, max_samples=None, seed=0):
     for a in (plan.visit, counts, k, u_strat, u_rest, strat_at, rest_at):
         a.setflags(write=False)             # placed again and again, by threads too
     return plan
+
+
+def _centroids(mesh):
+    """(m, 3) mm, every triangle's centroid: the corners summed one by one (the same numbers
+    as ``corners().mean(axis=1)``, which numpy 1.24 reduces three times slower)."""
+    v, t = mesh.vertices, mesh.triangles
+    return (v[t[:, 0]] + v[t[:, 1]] + v[t[:, 2]]) / 3.0
 
 
 def sample_surface(mesh, spacing, max_samples=None, seed=0):
