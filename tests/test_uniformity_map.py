@@ -121,6 +121,23 @@ def test_arc_length_map_unrolls_a_cylinder_and_a_cone_to_their_true_size():
     assert np.ptp(top[:, 0]) == pytest.approx(2 * math.pi * 3, rel=2e-3)
 
 
+def test_running_trapezoid_is_scipys_to_the_bit():
+    """The arc-length map integrates |S_u| and |S_v| with its own running trapezoid (scipy's
+    integrate module costs a new process 50 ms to import): scipy's numbers exactly, along
+    either axis, on uneven nodes."""
+    from scipy.integrate import cumulative_trapezoid
+
+    from freecad_micropattern.cad.flat_faces import GRID, _running_trapezoid
+
+    rng = np.random.default_rng(7)
+    for _ in range(3):
+        y = rng.random((GRID, GRID)) * 40.0
+        x = np.cumsum(rng.random(GRID)) - 3.0
+        for axis in (0, 1):
+            assert np.array_equal(_running_trapezoid(y, x, axis),
+                                  cumulative_trapezoid(y, x, axis=axis, initial=0.0))
+
+
 def test_filleted_block_top_strip_is_named_and_drawn():
     """The top of a 40 × 30 block with filleted top edges, patterned by slicing-chain with
     planes across x: the fillets along y are cut along their length, so their rows are a

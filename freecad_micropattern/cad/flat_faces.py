@@ -15,7 +15,6 @@ sinusoidal projection (parallels true length, areas kept).  The derivatives come
 """
 
 import numpy as np
-from scipy.integrate import cumulative_trapezoid
 from scipy.interpolate import RegularGridInterpolator
 
 from ..engine.flat_map import corner_weights
@@ -24,6 +23,17 @@ from .surface_eval import evaluator
 
 #: Grid of the arc-length map, per parameter (odd: the middle line is a grid line).
 GRID = 65
+
+
+
+def _running_trapezoid(y, x, axis):
+    """The trapezoid rule's running integral of ``y`` (GRID, GRID) over the nodes ``x``
+    (GRID,) along ``axis``, 0 at the first node: scipy's ``cumulative_trapezoid(...,
+    initial=0)`` to the bit, without importing scipy.integrate (50 ms of a new process' first
+    map, for this one line)."""
+    ya = np.moveaxis(y, axis, 0)
+    run = np.cumsum(np.diff(x)[:, None] * (ya[1:] + ya[:-1]) / 2.0, axis=0)
+    return np.moveaxis(np.concatenate([np.zeros_like(ya[:1]), run]), 0, axis)
 
 
 class ArcLength:
@@ -66,9 +76,9 @@ class ArcLength:
         lu = np.linalg.norm(su, axis=1).reshape(GRID, GRID)             # [iu, iv]
         lv = np.linalg.norm(sv, axis=1).reshape(GRID, GRID)
         mid = GRID // 2
-        s = cumulative_trapezoid(lu, ug, axis=0, initial=0.0)
+        s = _running_trapezoid(lu, ug, axis=0)
         s -= s[mid:mid + 1, :]
-        t = cumulative_trapezoid(lv, vg, axis=1, initial=0.0)
+        t = _running_trapezoid(lv, vg, axis=1)
         t -= t[:, mid:mid + 1]
         make = lambda values: RegularGridInterpolator(  # noqa: E731
             (ug, vg), values, bounds_error=False, fill_value=None)
