@@ -85,6 +85,27 @@ def test_barycentric_coordinates_reproduce_points():
     assert np.all(r.bary >= -1e-12) and np.allclose(r.bary.sum(axis=1), 1.0)
 
 
+@pytest.mark.parametrize("sample", ["glass.stl", "arc.stl"])
+def test_compiled_segment_weights_are_the_numpy_ones_to_the_bit(sample):
+    """A slicing run's barycentric coordinates, made in one compiled pass, are the numpy
+    blend of its segments' start and end weights exactly, on the bundled STLs as read (the
+    seeded default's rows and a fixed direction's slices)."""
+    from freecad_micropattern.engine import levelset, read_mesh
+
+    mesh = read_mesh(os.path.join(SAMPLES, sample))
+    for settings in (Settings(pitch=0.5), Settings(pitch=0.7, direction="x",
+                                                   method="slicing-chain")):
+        s = pattern(mesh, settings, quality=False).samples
+        if s.segs is None:
+            continue
+        b0 = levelset.segment_end_weights(s.topology, s.segs, s.seg, at_end=False)
+        b1 = levelset.segment_end_weights(s.topology, s.segs, s.seg, at_end=True)
+        f = s.frac[:, None]
+        assert len(s.seg) > 100
+        assert np.array_equal(levelset.segment_weights(s.topology, s.segs, s.seg, s.frac),
+                              (1.0 - f) * b0 + f * b1)
+
+
 def test_closed_loops_are_divided_evenly():
     """A cylinder cut across its axis: every row is a loop split into equal steps."""
     radius, d = 10.0, 0.7

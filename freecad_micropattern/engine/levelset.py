@@ -322,3 +322,53 @@ def segment_end_weights(topology, segs, seg, at_end):
     bary[r, side] = 1.0 - t_side
     bary[r, (side + 1) % 3] = t_side
     return bary
+
+
+def segment_weights(topology, segs, seg, frac):
+    """(k, 3) float64: the barycentric coordinates, in ``seg_tri[seg]``, of the points a
+    fraction ``frac`` (k,) along segments ``seg`` (k,) int64:
+    ``(1 - frac) · start weights + frac · end weights`` (:func:`segment_end_weights`), in one
+    compiled pass where numba is (the same numbers; the numpy way gathered the segments'
+    arrays twice over: 0.15-0.2 s for a million points)."""
+    if _nb is None or not len(seg):
+        b0 = segment_end_weights(topology, segs, seg, at_end=False)
+        b1 = segment_end_weights(topology, segs, seg, at_end=True)
+        f = np.asarray(frac)[:, None]
+        return (1.0 - f) * b0 + f * b1
+    out = np.empty((len(seg), 3))
+    _weights(np.asarray(seg, np.int64), np.asarray(frac, np.float64), segs.seg_tri,
+             segs.seg_start, segs.seg_end, segs.seg_k_start, segs.seg_k_end, segs.node_t,
+             segs.node_edge, np.asarray(topology.mesh.triangles, np.int64),
+             np.asarray(topology.edge_verts, np.int64), out)
+    return out
+
+
+if _nb is not None:
+    @_nb.njit(cache=True, nogil=True)
+    def _side_weights(node, side, tri, node_t, node_edge, triangles, edge_verts, b):
+        """Into ``b`` (3,): the weights of ``node`` on side ``side`` of ``tri``, as
+        :func:`segment_end_weights` makes them."""
+        t = node_t[node]
+        corner = triangles[tri, side]
+        t_side = t if corner == edge_verts[node_edge[node], 0] else 1.0 - t
+        b[0] = 0.0
+        b[1] = 0.0
+        b[2] = 0.0
+        b[side] = 1.0 - t_side
+        b[(side + 1) % 3] = t_side
+
+    @_nb.njit(cache=True, nogil=True)
+    def _weights(seg, frac, seg_tri, seg_start, seg_end, k_start, k_end, node_t, node_edge,
+                 triangles, edge_verts, out):
+        b0 = np.empty(3)
+        b1 = np.empty(3)
+        for i in range(len(seg)):
+            s = seg[i]
+            tri = seg_tri[s]
+            _side_weights(seg_start[s], k_start[s], tri, node_t, node_edge, triangles,
+                          edge_verts, b0)
+            _side_weights(seg_end[s], k_end[s], tri, node_t, node_edge, triangles, edge_verts,
+                          b1)
+            f = frac[i]
+            for c in range(3):
+                out[i, c] = (1.0 - f) * b0[c] + f * b1[c]

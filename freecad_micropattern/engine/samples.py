@@ -43,10 +43,8 @@ class Samples:
     @property
     def bary(self):
         if self.bary_ is None:
-            b0 = levelset.segment_end_weights(self.topology, self.segs, self.seg, at_end=False)
-            b1 = levelset.segment_end_weights(self.topology, self.segs, self.seg, at_end=True)
-            f = self.frac[:, None]
-            self.bary_ = (1.0 - f) * b0 + f * b1
+            self.bary_ = levelset.segment_weights(self.topology, self.segs, self.seg,
+                                                  self.frac)
         return self.bary_
 
 
