@@ -25,7 +25,6 @@ from .surface_eval import evaluator
 GRID = 65
 
 
-
 def _running_trapezoid(y, x, axis):
     """The trapezoid rule's running integral of ``y`` (GRID, GRID) over the nodes ``x``
     (GRID,) along ``axis``, 0 at the first node: scipy's ``cumulative_trapezoid(...,

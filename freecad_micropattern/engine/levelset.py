@@ -360,6 +360,9 @@ if _nb is not None:
     @_nb.njit(cache=True, nogil=True)
     def _weights(seg, frac, seg_tri, seg_start, seg_end, k_start, k_end, node_t, node_edge,
                  triangles, edge_verts, out):
+        """Into ``out`` (k, 3): :func:`segment_weights` of every point, its segment's start
+        and end weights blended as numpy blends them (the same operations, the same bits);
+        the segments' indices are the engine's own, read unchecked."""
         b0 = np.empty(3)
         b1 = np.empty(3)
         for i in range(len(seg)):
