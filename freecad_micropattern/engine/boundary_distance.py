@@ -147,7 +147,6 @@ def distance_to_segments(samples, seg, resolution, max_distance=None):
         raise SettingsError("boundary resolution must be > 0 mm, got %r" % (resolution,))
     pts, owner, h = _segment_points(seg, resolution)
     owner = np.append(owner, -1)          # index len(pts) = "no neighbour"
-    tree = cKDTree(pts)
     n_pts = len(pts)
     scale = float(np.abs(pts).max()) + 1.0
     eps = ROUNDING_EPS * scale
@@ -158,6 +157,7 @@ def distance_to_segments(samples, seg, resolution, max_distance=None):
         grid = grid_search.grid_for(pts, WITHIN_GRID_CELL * bound)
         if grid is not None:
             return _within_by_grid(samples, seg, owner, grid, bound, float(max_distance))
+    tree = cKDTree(pts)                   # the k-d tree path only: the grid's needs none
     pending = np.arange(len(samples))
     if max_distance is not None:
         # Most samples are far from the boundary: drop them with one cheap query (by a grid

@@ -329,7 +329,7 @@ def segment_weights(topology, segs, seg, frac):
     fraction ``frac`` (k,) along segments ``seg`` (k,) int64:
     ``(1 - frac) · start weights + frac · end weights`` (:func:`segment_end_weights`), in one
     compiled pass where numba is (the same numbers; the numpy way gathered the segments'
-    arrays twice over: 0.15-0.2 s for a million points)."""
+    arrays twice over: 0.15-0.2 s for a million points, against 0.04 s, measured once)."""
     if _nb is None or not len(seg):
         b0 = segment_end_weights(topology, segs, seg, at_end=False)
         b1 = segment_end_weights(topology, segs, seg, at_end=True)

@@ -291,7 +291,9 @@ def uniformity_map(panels, pitch, figures, nn, title="", spacing=None, dpi=DPI, 
 
 def _histogram(ax, rel):
     """The spacing histogram (200 bins over 0..2 d, counts on a log axis) as one filled step
-    outline: 200 bars are 200 artists, which cost a fifth of a map's drawing."""
+    outline: 200 bars are 200 artists, which with the log axis' mathtext labels cost a
+    fifth of a million-point map's drawing (measured once; make bench, section *map*,
+    times the whole map)."""
     from matplotlib.ticker import FuncFormatter, NullLocator
 
     counts, edges = np.histogram(rel, bins=200, range=(0.0, 2.0))
