@@ -406,6 +406,45 @@ class MicroPatternFeatureTest(unittest.TestCase):
         self.doc.recompute()
         self.assertTrue(tex.Status.startswith("error: Arc has no solid to texture"), tex.Status)
 
+    def test_faces_inside_a_partdesign_body(self):
+        """A face of a Pad inside a Body (what clicking the solid in the 3D view selects) is
+        patterned and textured from outside the Body as any other face: Global links, so
+        FreeCAD's scope check stays quiet at every recompute (``tests/test_freecad_suites.py``
+        fails on its "out of the allowed scope" message); the pattern follows the Pad."""
+        import Part
+        from freecad_micropattern.cad.texture.feature import make_texture
+        body = self.doc.addObject("PartDesign::Body", "Body")
+        sketch = body.newObject("Sketcher::SketchObject", "Sketch")
+        support = "AttachmentSupport" if hasattr(sketch, "AttachmentSupport") else "Support"
+        setattr(sketch, support, (body.Origin.OriginFeatures[3], [""]))       # XY plane
+        sketch.MapMode = "FlatFace"
+        corners = [FreeCAD.Vector(*c) for c in ((0, 0, 0), (12, 0, 0), (12, 6, 0), (0, 6, 0))]
+        for i in range(4):
+            sketch.addGeometry(Part.LineSegment(corners[i], corners[(i + 1) % 4]))
+        pad = body.newObject("PartDesign::Pad", "Pad")
+        pad.Profile, pad.Length = sketch, 4.0
+        self.doc.recompute()
+        top = 1 + [i for i, f in enumerate(pad.Shape.Faces)
+                   if abs(f.CenterOfMass.z - 4.0) < 1e-9][0]
+        obj = freecad_micropattern.make_pattern([(pad, "Face%d" % top)], pitch=1.0)
+        self.assertEqual(obj.getTypeIdOfProperty("Faces"), "App::PropertyLinkSubListGlobal")
+        self.assertNotIn(obj, body.Group)
+        self.assertEqual(obj.Count, 72)
+        self.assertEqual({round(v.z, 9) for v in obj.Points}, {4.0})
+        tex = make_texture(pattern=obj, doc=self.doc, feature="sphere", diameter=0.4,
+                           depth=0.05)
+        for name in ("Pattern", "Base", "Tool"):
+            self.assertEqual(tex.getTypeIdOfProperty(name), "App::PropertyLinkGlobal")
+        self.assertEqual((tex.Status, tex.FeatureCount), ("ok", 72))
+        self.assertLess(tex.Shape.Volume, pad.Shape.Volume)
+        pad.Length = 7.0
+        self.doc.recompute()
+        self.assertEqual((obj.Status, obj.Count), ("ok", 72))
+        self.assertEqual({round(v.z, 9) for v in obj.Points}, {7.0})
+        self.assertEqual(tex.Status, "ok")
+        self.assertAlmostEqual(tex.Shape.BoundBox.ZMax, 7.0, places=9)
+        self.assertEqual([o.Name for o in self.doc.Objects if "Invalid" in o.State], [])
+
     def test_gcode_properties_are_the_cli_flags(self):
         """The feature's G-code group drills as the command line's flags do, byte for byte;
         editing it does not recompute the pattern; a value the CLI refuses is refused."""

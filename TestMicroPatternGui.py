@@ -756,6 +756,57 @@ class MicroPatternGuiTest(unittest.TestCase):
         self.assertLess((first.Placement.Base - FreeCAD.Vector(*pts[0])).Length, 1e-9)
         Gui.ActiveDocument.ActiveView.setActiveObject("pdbody", None)
 
+    def test_12b_a_face_inside_a_body_picked_by_a_click(self):
+        """A click on a Pad's face in a PartDesign Body adds that face; the pattern OK makes of
+        it, outside the Body, links into it without FreeCAD's "out of the allowed scope" at
+        each recompute (Global links, cad/link_scope.py), and follows the Pad."""
+        import Part
+        doc = FreeCAD.newDocument("MicroPatternBody")
+        try:
+            body = doc.addObject("PartDesign::Body", "Body")
+            sketch = body.newObject("Sketcher::SketchObject", "Sketch")
+            support = "AttachmentSupport" if hasattr(sketch, "AttachmentSupport") else "Support"
+            setattr(sketch, support, (body.Origin.OriginFeatures[3], [""]))     # XY plane
+            sketch.MapMode = "FlatFace"
+            corners = [FreeCAD.Vector(*c) for c in ((0, 0, 0), (12, 0, 0), (12, 6, 0),
+                                                    (0, 6, 0))]
+            for i in range(4):
+                sketch.addGeometry(Part.LineSegment(corners[i], corners[(i + 1) % 4]))
+            pad = body.newObject("PartDesign::Pad", "Pad")
+            pad.Profile, pad.Length = sketch, 4.0
+            doc.recompute()
+            top = 1 + [i for i, f in enumerate(pad.Shape.Faces)
+                       if abs(f.CenterOfMass.z - 4.0) < 1e-9][0]
+            Gui.ActiveDocument.ActiveView.viewTop()
+            Gui.SendMsgToActiveView("ViewFit")
+            testing.process(0.1)
+            panel = _open_panel_on()
+            testing.click_in_view(pad.Shape.Faces[top - 1].CenterOfMass)
+            testing.process(0.05)
+            self.assertEqual([panel.face_list.item(i).text()
+                              for i in range(panel.face_list.count())], ["Pad.Face%d" % top])
+            testing.type_text(panel.fields["pitch"].editor, "1 mm")
+            _wait_preview(panel)
+            self.assertEqual(panel.last_error, "")
+            self.assertTrue(panel.accept())
+            testing.process(0.05)
+            obj = [o for o in doc.Objects if feature.is_pattern(o)][0]
+            self.assertNotIn(obj, body.Group)
+            self.assertEqual([(o.Name, subs) for o, subs in obj.Faces],
+                             [("Pad", ("Face%d" % top,))])
+            self.assertEqual((obj.Status, obj.Count), ("ok", 72))
+            pad.Length = 7.0
+            doc.recompute()
+            testing.process(0.05)
+            self.assertEqual((obj.Status, obj.Count), ("ok", 72))
+            self.assertEqual({round(v.z, 9) for v in obj.Points}, {7.0})
+            self.assertNotIn("out of the allowed scope", testing.report_view_text())
+        finally:
+            FreeCAD.closeDocument(doc.Name)
+            FreeCAD.setActiveDocument(State.doc.Name)
+            testing.process(0.1)
+        self.assertEqual(Gui.ActiveDocument.Document.Name, State.doc.Name)
+
     # ---------------------------------------------------------------- picture and speed
 
     def test_13_screenshot(self):

@@ -64,6 +64,10 @@ def _env(home, **extra):
     return env
 
 
+#: What FreeCAD says at each recompute of a plain link from outside a Body into it.
+SCOPE_WARNING = "out of the allowed scope"
+
+
 def _check(code, output, what):
     ran = re.findall(r"^Ran (\d+) tests? in", output, re.MULTILINE)
     assert code == 0, "%s exited %d:\n%s" % (what, code, output[-8000:])
@@ -71,6 +75,9 @@ def _check(code, output, what):
     assert re.search(r"^OK\b", output, re.MULTILINE), "%s did not pass:\n%s" % (
         what, output[-8000:])
     assert "Traceback" not in output, "%s printed a traceback:\n%s" % (what, output[-8000:])
+    # a link of ours into a PartDesign Body must be a Global one (cad/link_scope.py)
+    assert SCOPE_WARNING not in output, "%s: a link out of its scope:\n%s" % (
+        what, output[-8000:])
 
 
 def _timings(output):
@@ -101,6 +108,7 @@ def test_gui_suite(tmp_path):
     assert report.exists(), "the GUI suite did not save the Report view"
     text = report.read_text(encoding="utf-8", errors="replace")
     assert "Traceback" not in text, "the Report view shows a traceback:\n" + text[-8000:]
+    assert SCOPE_WARNING not in text, "the Report view: a link out of its scope:\n" + text
     assert os.path.exists(SCREENSHOT), "no screenshot at %s" % SCREENSHOT
     for name in ("1_create", "2_preview", "3_result", "4_texture"):     # the README's tour
         tour = os.path.join(os.path.dirname(SCREENSHOT), "tour_%s.png" % name)

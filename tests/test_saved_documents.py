@@ -56,6 +56,19 @@ def test_headless_document_opens_and_recomputes_unchanged(tmp_path):
         assert pat.getTypeIdOfProperty("PitchUsed") == "App::PropertyLength"
         assert pat.Area.Value > 0 and str(pat.Area.Unit) == str(FreeCAD.Units.Area)
         assert "CoveragePercent" in pat.PropertiesList and "GcodeCycle" in pat.PropertiesList
+        # 0.1.0 saved plain links, which FreeCAD finds out of scope when they reach into a
+        # PartDesign Body: now Global ones, the same links, nothing marked for a recompute
+        assert [(o.Name, subs) for o, subs in pat.Faces] == [("Box", ("Face6",))]
+        assert [(o.Name, subs) for o, subs in cyl.Faces] == [("Cylinder", ("Face1",))]
+        assert {pat.getTypeIdOfProperty("Faces"), cyl.getTypeIdOfProperty("Faces")} == {
+            "App::PropertyLinkSubListGlobal"}
+        assert pat.getGroupOfProperty("Faces") == "Pattern"
+        assert (tex.Pattern, tex.Base, tex.Tool) == (pat, None, None)
+        assert {tex.getTypeIdOfProperty(n) for n in ("Pattern", "Base", "Tool")} == {
+            "App::PropertyLinkGlobal"}
+        # (FreeCAD 1.0 marks every object of a 0.20 file, the box too; 0.20.2 none)
+        touched = {o.Name for o in doc.Objects if "Touched" in o.State}
+        assert touched in (set(), {o.Name for o in doc.Objects}), touched
         area = pat.Area.Value
         for obj in (pat, cyl, tex):
             obj.touch()

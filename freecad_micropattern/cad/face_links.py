@@ -1,6 +1,6 @@
 """Face links of a feature: ``[(obj, ("Face1", ...)), ...]`` to faces in global coordinates.
 
-A MicroPattern feature's ``Faces`` (a ``PropertyLinkSubList``) is resolved
+A MicroPattern feature's ``Faces`` (a ``PropertyLinkSubListGlobal``) is resolved
 exactly as the command line resolves faces in an FCStd file: global
 placement applied (:func:`global_shape`), ordered by document object and face
 number, labelled ``Name.FaceN``.  So the feature and ``python3 -m

@@ -2,8 +2,9 @@
 
 A ``Part::FeaturePython`` whose proxy is :class:`MicroPatternFeature`
 (proxy ``Type`` ``"MicroPattern"``).  It links to faces of other objects
-(``Faces``, a ``PropertyLinkSubList``), holds every pattern setting as a
-property made from :data:`engine.settings.FIELDS`, and after a recompute
+(``Faces``, a ``PropertyLinkSubListGlobal``, so faces inside a PartDesign Body too:
+:mod:`.link_scope`), holds every pattern setting as a property made from
+:data:`engine.settings.FIELDS`, and after a recompute
 carries the results as read-only properties (``Points``, ``Normals``,
 ``Count``, ``Coverage``, ``Within5``, ``Holes``, ``Unreachable`` ...).  Its
 ``Shape`` is a compound of one vertex per point, so other tools (Draft

@@ -16,6 +16,7 @@ from ..engine.settings import FIELDS, Settings
 from ..engine.errors import MicroPatternError, SettingsError
 from ..engine import kinematics, machine_export
 from .freecad_env import QT_TRANSLATE_NOOP, import_freecad
+from .link_scope import make_global
 
 FreeCAD, Part, Mesh, MeshPart = import_freecad()
 
@@ -23,6 +24,8 @@ FreeCAD, Part, Mesh, MeshPart = import_freecad()
 TYPE = "MicroPattern"
 
 SETTINGS_GROUP = "Pattern"
+#: The faces' link: Global, so that it may reach into a PartDesign Body (:mod:`.link_scope`).
+FACES_TYPE = "App::PropertyLinkSubListGlobal"
 MACHINE_GROUP = "Machine"
 RESULTS_GROUP = "Results"
 
@@ -304,7 +307,8 @@ def add_properties(obj):
     the new settings with their defaults).
     """
     added = []
-    if _add(obj, "App::PropertyLinkSubList", "Faces", SETTINGS_GROUP,
+    make_global(obj, "Faces", FACES_TYPE)
+    if _add(obj, FACES_TYPE, "Faces", SETTINGS_GROUP,
             QT_TRANSLATE_NOOP("App::Property",
                               "the faces to pattern (patterned together as one surface)")):
         added.append("Faces")

@@ -27,6 +27,7 @@ from ...engine.budget import DEFAULT_TIME_LIMIT
 from ...engine.errors import MicroPatternError
 from ..face_links import global_shape
 from ..freecad_env import QT_TRANSLATE_NOOP, import_freecad
+from ..link_scope import make_global
 from ..proxy_state import ProxyState
 from .checks import measured_change
 from .spec import KINDS, STRATEGIES, TextureSpec
@@ -61,9 +62,9 @@ def _rows(group, attributes, rows):
 
 #: (type, name, group, doc, default, attributes) of every property, inputs first.
 PROPERTIES = _rows(GROUP, 0, (
-    ("App::PropertyLink", "Pattern", QT_TRANSLATE_NOOP(
+    ("App::PropertyLinkGlobal", "Pattern", QT_TRANSLATE_NOOP(
         "App::Property", "the MicroPattern feature whose points are textured")),
-    ("App::PropertyLink", "Base", QT_TRANSLATE_NOOP(
+    ("App::PropertyLinkGlobal", "Base", QT_TRANSLATE_NOOP(
         "App::Property", "the solid to texture (default: the pattern's first object)")),
     ("App::PropertyEnumeration", "Feature", QT_TRANSLATE_NOOP(
         "App::Property", "sphere (dimple/bump), hole, cone or tool")),
@@ -77,7 +78,7 @@ PROPERTIES = _rows(GROUP, 0, (
         "App::Property", "holes end in a drill point (else flat)")),
     ("App::PropertyAngle", "PointAngle", QT_TRANSLATE_NOOP(
         "App::Property", "included angle of the drill point")),
-    ("App::PropertyLink", "Tool", QT_TRANSLATE_NOOP(
+    ("App::PropertyLinkGlobal", "Tool", QT_TRANSLATE_NOOP(
         "App::Property", "solid used as the tool for Feature = tool (its z along the normal)")),
     ("App::PropertyBool", "SkipBoundary", QT_TRANSLATE_NOOP(
         "App::Property", "leave out features that cross the face boundary")),
@@ -133,6 +134,7 @@ def add_properties(obj):
     have = set(obj.PropertiesList)
     for type_id, name, group, doc, default, attr in PROPERTIES:
         if name in have:
+            make_global(obj, name, type_id)     # a link an older document saved plain
             continue
         obj.addProperty(type_id, name, group, doc, attr)
         if default is not None:
