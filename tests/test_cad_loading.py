@@ -61,6 +61,65 @@ def test_fcstd_objects_labels_and_global_placement(data):
     assert abs(by_name["Fillet"].shape.Faces[7].Area - (41.3 - 6.6) * (29.7 - 6.6)) < 1e-6
 
 
+def test_links_in_moved_containers_are_patterned_where_they_are_shown(tmp_path):
+    """An App::Link inside an App::Part (how an assembly holds its parts: FreeCAD 1.0's
+    Assembly, Assembly4) and one in a nested App::Part, both moved by odd angles: the command
+    line on the saved document and the feature put the points on the faces where FreeCAD
+    shows them (``Part.getShape`` from the outermost container), not at the container's
+    origin; so do the App::Part's own objects."""
+    import numpy as np
+
+    from cli_support import ok, run_cli
+    from freecad_micropattern.cad.face_links import resolve_faces
+
+    path = str(tmp_path / "assembly.FCStd")
+    doc = FreeCAD.newDocument("LinkAssembly")
+    try:
+        box = doc.addObject("Part::Box", "Box")
+        box.Length, box.Width, box.Height = 10.0, 6.0, 3.0
+        box.Placement.Base = FreeCAD.Vector(-40.0, -40.0, 0.0)
+        outer = doc.addObject("App::Part", "Assembly")
+        outer.Placement = FreeCAD.Placement(FreeCAD.Vector(30.0, 0.0, 2.0),
+                                            FreeCAD.Rotation(FreeCAD.Vector(1, 2, 3), 37.3))
+        inner = doc.addObject("App::Part", "SubAssembly")
+        inner.Placement = FreeCAD.Placement(FreeCAD.Vector(0.0, -15.0, 0.0),
+                                            FreeCAD.Rotation(FreeCAD.Vector(0, 0, 1), 23.9))
+        outer.addObject(inner)
+        link = doc.addObject("App::Link", "Link")
+        link.setLink(box)
+        link.LinkPlacement = FreeCAD.Placement(FreeCAD.Vector(0.0, 10.0, 0.0),
+                                               FreeCAD.Rotation(FreeCAD.Vector(0, 1, 0), 11.0))
+        outer.addObject(link)
+        deep = doc.addObject("App::Link", "DeepLink")
+        deep.setLink(box)
+        inner.addObject(deep)
+        own = doc.addObject("Part::Cylinder", "Pin")
+        inner.addObject(own)
+        doc.recompute()
+        shown = {"Link.Face6": Part.getShape(outer, "Link.Face6", needSubElement=True),
+                 "DeepLink.Face6": Part.getShape(outer, "SubAssembly.DeepLink.Face6",
+                                                 needSubElement=True),
+                 "Pin.Face1": Part.getShape(outer, "SubAssembly.Pin.Face1",
+                                            needSubElement=True)}
+        # not where the linked box itself is: the test would prove nothing
+        assert shown["Link.Face6"].distToShape(box.Shape.Faces[5])[0] > 10.0
+        for spec, face in shown.items():
+            name, sub = spec.split(".")
+            (_, resolved), = resolve_faces([(doc.getObject(name), (sub,))])
+            assert abs(resolved.Area - face.Area) < 1e-9 * face.Area
+            assert resolved.CenterOfMass.distanceToPoint(face.CenterOfMass) < 1e-9, spec
+        doc.saveAs(path)
+    finally:
+        FreeCAD.closeDocument(doc.Name)
+    for spec, face in shown.items():
+        csv = tmp_path / ("%s.csv" % spec.replace(".", "_"))
+        ok(run_cli("pattern", path, "--faces", spec, "--pitch", "1", "--out", csv, "--quiet"))
+        rows = np.loadtxt(str(csv), delimiter=",", skiprows=1, ndmin=2)
+        assert len(rows) > 20, spec
+        far = max(face.distToShape(Part.Vertex(FreeCAD.Vector(*p)))[0] for p in rows[::7, 5:8])
+        assert far < 1e-6, (spec, far)
+
+
 def test_fcstd_already_open_document_is_left_open(data):
     path = os.path.join(data, "parts.FCStd")
     doc = FreeCAD.openDocument(path, hidden=True)

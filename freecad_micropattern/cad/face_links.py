@@ -26,7 +26,16 @@ def global_shape(obj):
     face links and the texture feature's base and tool.
     """
     if obj.isDerivedFrom("App::Link"):
-        return Part.getShape(obj)
+        # the link's own placement is in its shape; a container's (an App::Part, the
+        # Assembly that holds the link) is not: a Link in a moved App::Part was patterned
+        # where the App::Part's origin is, not where the 3D view shows it
+        shape = Part.getShape(obj)
+        group = obj.getParentGeoFeatureGroup()
+        if group is not None:
+            outer = group.getGlobalPlacement()
+            if not outer.isIdentity():
+                shape.Placement = outer.multiply(shape.Placement)
+        return shape
     shape = obj.Shape.copy()
     if hasattr(obj, "getGlobalPlacement") and hasattr(obj, "Placement"):
         parents = obj.getGlobalPlacement().multiply(obj.Placement.inverse())
