@@ -807,6 +807,49 @@ class MicroPatternGuiTest(unittest.TestCase):
             testing.process(0.1)
         self.assertEqual(Gui.ActiveDocument.Document.Name, State.doc.Name)
 
+    def test_12c_a_linked_part_in_an_assembly_picked_by_a_click(self):
+        """A click on a face of an App::Link inside a moved App::Part (how an assembly holds
+        its parts) adds ``Link.FaceN``, and the pattern lies on the face where the 3D view
+        shows it, not at the App::Part's origin."""
+        import Part
+        doc = FreeCAD.newDocument("MicroPatternAssembly")
+        try:
+            box = doc.addObject("Part::Box", "Box")
+            box.Length, box.Width, box.Height = 10.0, 6.0, 3.0
+            box.Placement.Base = FreeCAD.Vector(-40.0, -40.0, 0.0)
+            box.Visibility = False
+            assembly = doc.addObject("App::Part", "Assembly")
+            assembly.Placement = FreeCAD.Placement(FreeCAD.Vector(30.0, 0.0, 0.0),
+                                                   FreeCAD.Rotation(FreeCAD.Vector(0, 0, 1), 30))
+            link = doc.addObject("App::Link", "Link")
+            link.setLink(box)
+            link.LinkPlacement = FreeCAD.Placement(FreeCAD.Vector(0.0, 10.0, 0.0),
+                                                   FreeCAD.Rotation())
+            assembly.addObject(link)
+            doc.recompute()
+            shown = Part.getShape(assembly, "Link.Face6", needSubElement=True)
+            Gui.ActiveDocument.ActiveView.viewTop()
+            Gui.SendMsgToActiveView("ViewFit")
+            testing.process(0.1)
+            panel = _open_panel_on()
+            testing.click_in_view(shown.CenterOfMass)
+            testing.process(0.05)
+            self.assertEqual([panel.face_list.item(i).text()
+                              for i in range(panel.face_list.count())], ["Link.Face6"])
+            testing.type_text(panel.fields["pitch"].editor, "1 mm")
+            _wait_preview(panel)
+            self.assertTrue(panel.accept())
+            testing.process(0.05)
+            obj = [o for o in doc.Objects if feature.is_pattern(o)][0]
+            self.assertEqual((obj.Status, obj.Count), ("ok", 60))
+            far = max(shown.distToShape(Part.Vertex(p))[0] for p in obj.Points)
+            self.assertLess(far, 1e-6)
+        finally:
+            FreeCAD.closeDocument(doc.Name)
+            FreeCAD.setActiveDocument(State.doc.Name)
+            testing.process(0.1)
+        self.assertEqual(Gui.ActiveDocument.Document.Name, State.doc.Name)
+
     # ---------------------------------------------------------------- picture and speed
 
     def test_13_screenshot(self):
