@@ -785,6 +785,16 @@ def test_invalid_machine_profiles_name_the_field(tmp_path, changes, text):
     (["--gcode", "x.ngc", "--spindle", "nan"], "spindle must be >= 0 rpm and finite, got nan "
                                                "(option --spindle)"),
     (["--gcode", "x.ngc", "--spindle", "inf"], "(option --spindle)"),
+    # the option is --drill-depth (texture's --depth is the dimple's): the error names it so
+    (["--gcode", "x.ngc", "--drill-depth", "0"], "depth must be > 0 mm and finite, got 0.0 "
+                                                 "(option --drill-depth)"),
+    # T0 / H0 is no tool and no length offset on LinuxCNC
+    (["--gcode", "x.ngc", "--tool", "0"], "tool must be > 0 (T0 and H0 mean no tool"),
+    # a canned G81 or G83 has no dwell word: the header named a dwell the program did not make
+    (["--machine", "linuxcnc-xyzac-trt", "--gcode", "x.ngc", "--dwell", "2"],
+     "a dwell of 2 s needs cycle G82 (drill and dwell) in the linuxcnc dialect"),
+    (["--gcode", "x.ngc", "--cycle", "G83", "--peck", "0.1", "--dwell", "1"],
+     "its canned G83 does not dwell at the bottom (option --dwell)"),
 ])
 def test_bad_machine_options(tmp_path, args, text):
     args = [str(tmp_path / a) if a.endswith(".ngc") else a for a in args]

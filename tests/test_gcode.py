@@ -193,9 +193,17 @@ def test_bad_options_and_machines(plans):
                          ({"depth": 0}, "depth"), ({"clearance": 0}, "clearance"),
                          ({"cycle": "G82", "dwell": 0}, "dwell"),
                          ({"laser_mode": "M99"}, "laser mode"), ({"feed": -1}, "feed"),
-                         ({"decimals": 12}, "decimals")):
+                         ({"decimals": 12}, "decimals"), ({"tool": 0}, "tool must be > 0"),
+                         ({"dwell": 1.0}, "needs cycle G82"),
+                         ({"cycle": "G83", "dwell": 1.0}, "needs cycle G82")):
         with pytest.raises(MicroPatternError, match=text):
             gcode.GcodeOptions(**kwargs).validated()
+    with pytest.raises(MicroPatternError) as depth:
+        gcode.GcodeOptions(depth=-1).validated()
+    assert depth.value.setting == "drill_depth"         # the command line's --drill-depth
+    # the TCP dialects drill by G1 moves and make a dwell after any cycle (G4)
+    for dialect in ("linuxcnc-tcp", "tcp"):
+        assert gcode.GcodeOptions(dialect=dialect, dwell=1.0).validated().dwell == 1.0
     p, n, rows = holes()
     flipped = load_profile("thesis").replace(signs=[1, 1, -1])
     plan2 = ordering.plan_machining(p[:20], n[:20], flipped, compare=False)

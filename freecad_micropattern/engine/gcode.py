@@ -78,19 +78,21 @@ ORDER_HELP = ("machining order of the rows: none (the pattern's order, as the th
 TOLERANCE_HELP = ("normals within this angle share one rotary setting [deg] (default: 0, "
                   "equal settings only)")
 
-def _number(name, value, unit, positive=False, integer=False, why=""):
+def _number(name, value, unit, positive=False, integer=False, why="", setting=None):
     """``value`` as a float checked to be a finite real number >= 0 (> 0 when ``positive``;
-    a whole number when ``integer``); else MicroPatternError with ``setting=name``."""
+    a whole number when ``integer``); else MicroPatternError with ``setting`` (default
+    ``name``: the command line names the option after it)."""
     words = name.replace("_", " ")
-    value = check_number(words, value, unit, setting=name, finite=False)
+    setting = setting or name
+    value = check_number(words, value, unit, setting=setting, finite=False)
     bound = "> 0" if positive else ">= 0"
     if not np.isfinite(value) or value < 0 or (positive and value == 0):
         raise MicroPatternError("%s must be %s%s%s and finite, got %r"
                                 % (words, bound, " " + unit if unit else "", why, value),
-                                setting=name)
+                                setting=setting)
     if integer and value != int(value):
-        raise MicroPatternError("%s must be a whole number >= 0, got %r" % (words, value),
-                                setting=name)
+        raise MicroPatternError("%s must be a whole number %s, got %r" % (words, bound, value),
+                                setting=setting)
     return value
 
 
@@ -135,7 +137,9 @@ class GcodeOptions:
         if self.laser_mode not in LASER_MODES:
             raise MicroPatternError("laser mode must be M64 (immediate) or M62 (with motion), "
                                     "got %r" % (self.laser_mode,), setting="laser_mode")
-        depth = _number("depth", self.depth, "mm", positive=self.cycle != "laser")
+        # the pattern command's option is --drill-depth (texture's --depth is the dimple's)
+        depth = _number("depth", self.depth, "mm", positive=self.cycle != "laser",
+                        setting="drill_depth")
         clearance = _number("clearance", self.clearance, "mm", positive=True,
                             why=" (the R plane above the surface)")
         if self.feed is not None:
@@ -145,9 +149,17 @@ class GcodeOptions:
             dwell = 0.5 if self.cycle == "G82" else 0.05 if self.cycle == "laser" else 0.0
         dwell = _number("dwell", dwell, "s", positive=self.cycle in ("G82", "laser"),
                         why=" for %s" % self.cycle if self.cycle in ("G82", "laser") else "")
+        if dwell > 0 and self.cycle in ("G81", "G83") and self.dialect == "linuxcnc":
+            # canned G81 and G83 have no P word: the dwell was named in the header, not made
+            # (the TCP dialects drill by G1 moves and dwell with G4 after any cycle)
+            raise MicroPatternError("a dwell of %g s needs cycle G82 (drill and dwell) in the "
+                                    "linuxcnc dialect: its canned %s does not dwell at the "
+                                    "bottom" % (dwell, self.cycle), setting="dwell")
         peck = self.peck if self.peck is not None else (clearance + depth) / 3.0
         peck = _number("peck", peck, "mm", positive=self.cycle == "G83")
-        tool = _number("tool", self.tool, "", integer=True)
+        # T0 / H0 is "no tool, no length offset" on LinuxCNC (and most controls)
+        tool = _number("tool", self.tool, "", positive=True, integer=True,
+                       why=" (T0 and H0 mean no tool and no length offset)")
         for name in ("spindle", "spinup", "blend"):
             _number(name, getattr(self, name), {"spindle": "rpm", "spinup": "s",
                                                 "blend": "mm"}[name])
