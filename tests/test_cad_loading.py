@@ -185,6 +185,37 @@ def test_describe_cad_file(data):
     json.dumps(info)
 
 
+def test_describe_gives_tight_boxes(tmp_path):
+    """info's boxes are the geometry's, not OpenCASCADE's quick ones (control points and
+    tolerances: ±21.65 for this Ø40 cylinder with a fillet, a torus 1 mm too big a side)."""
+    cyl = Part.makeCylinder(20.0, 30.0)
+    cyl = cyl.makeFillet(3.0, [e for e in cyl.Edges if abs(e.BoundBox.ZMin - 30.0) < 1e-9])
+    torus = Part.makeTorus(10.0, 2.0)
+    torus.rotate(FreeCAD.Vector(0, 0, 0), FreeCAD.Vector(1, 2, 3), 37.3)
+    torus.translate(FreeCAD.Vector(100.0, 0.0, 0.0))
+    assert cyl.BoundBox.XMax > 21.0                 # the quick box, which info must not give
+    for shape, name in ((cyl, "cyl.step"), (torus, "torus.step")):
+        path = str(tmp_path / name)
+        shape.exportStep(path)
+        info = describe_file(path)
+        if name == "cyl.step":
+            assert info["bbox"] == pytest.approx([-20, -20, 0, 20, 20, 30], abs=1e-6)
+        else:
+            # the extremes of the tube, sampled finely, touch the box on every side
+            face = torus.Faces[0]
+            u0, u1, v0, v1 = face.ParameterRange
+            import numpy as np
+            pts = np.array([tuple(face.valueAt(u, v)) for u in np.linspace(u0, u1, 400)
+                            for v in np.linspace(v0, v1, 400)])
+            lo, hi = np.array(info["bbox"][:3]), np.array(info["bbox"][3:])
+            assert np.all(pts.min(axis=0) >= lo - 1e-6) and np.all(pts.max(axis=0) <= hi + 1e-6)
+            assert np.all(pts.min(axis=0) - lo < 1e-3) and np.all(hi - pts.max(axis=0) < 1e-3)
+        whole = info["bbox"]
+        for f in info["faces"]:
+            assert all(f["bbox"][i] >= whole[i] - 1e-9 for i in range(3))
+            assert all(f["bbox"][i] <= whole[i] + 1e-9 for i in range(3, 6))
+
+
 def test_describe_fcstd_and_mesh(data):
     info = describe_file(os.path.join(data, "parts.FCStd"))
     names = [f["name"] for f in info["faces"]]

@@ -352,6 +352,17 @@ def _bbox(bb):
     return [bb.XMin, bb.YMin, bb.ZMin, bb.XMax, bb.YMax, bb.ZMax]
 
 
+def tight_box(shape):
+    """The smallest axis-aligned box of ``shape`` (a FreeCAD BoundBox, mm): ``BoundBox`` holds
+    the surfaces' control points and tolerances (a Ø40 cylinder with a 3 mm fillet read
+    ±21.65 mm, a torus 1 mm too big a side), what a machinist sizes stock and fixtures by
+    must not be; ``optimalBoundingBox`` measures the geometry itself."""
+    try:
+        return shape.optimalBoundingBox()
+    except Exception:  # noqa: BLE001 - a shape OpenCASCADE cannot bound exactly
+        return shape.BoundBox
+
+
 def surface_type(face):
     """Class name of a face's surface (``Plane``, ``Cylinder``, ``BSplineSurface``...)."""
     try:
@@ -394,10 +405,10 @@ def describe_file(path):
                                    else "Face%d" % (k + 1)),
                           "object": obj.name, "surface": surface_type(f),
                           "orientation": f.Orientation, "area_mm2": float(f.Area),
-                          "bbox": _bbox(f.BoundBox)})
+                          "bbox": _bbox(tight_box(f))})
         if final:
             area += float(obj.shape.Area)
-            obb = obj.shape.BoundBox
+            obb = tight_box(obj.shape)
             bb = obb if bb is None else bb.united(obb)
     return {"path": name, "kind": model.kind, "objects": objects, "faces": faces,
             "n_faces": len(faces), "area_mm2": area, "bbox": _bbox(bb) if bb is not None else None}
