@@ -252,6 +252,29 @@ def test_a_strip_narrower_than_two_rows_gets_one_along_its_middle(tmp_path):
     np.testing.assert_allclose(r.points[:, 0], 1.0, atol=1e-9)
 
 
+@pytest.mark.parametrize("pitch", [3.5, 4.0, 4.4])
+def test_a_fillet_band_narrower_than_two_rows_gets_one_closed_ring(pitch):
+    """The 3 mm fillet round the top of a Ø40 cylinder, alone, with the default settings: a
+    band 4.71 mm wide along the surface that the middle plane in space cuts 1.57 mm from one
+    edge and 3.14 mm from the other.  The rows at ±d/2 from that cut were both too near an
+    edge (no points upright; the auto direction took x: 26 points with two gaps of 2 d); one
+    closed ring along the band's middle, divided evenly, is what fits."""
+    cyl = Part.makeCylinder(20.0, 30.0)
+    cyl = cyl.makeFillet(3.0, [e for e in cyl.Edges if abs(e.BoundBox.ZMin - 30.0) < 1e-9])
+    band = next(f for f in cyl.Faces if type(f.Surface).__name__ == "Toroid")
+    r = pattern_faces([("Face2", band)], Settings(pitch=pitch))
+    q = r.quality
+    middle = 2 * np.pi * (17.0 + 3.0 * np.cos(np.pi / 4))   # the ring's length, its middle
+    assert r.count == int(np.floor(middle / pitch + 1e-9)), (r.count, middle / pitch)
+    assert q["within5"] == 1.0 and q["crowded"] == 0.0, q
+    assert q["nn_max"] - q["nn_min"] < 0.01 * pitch, q                  # divided evenly
+    # on the band's middle: 3 mm from the fillet's axis circle, 45° round it
+    rho = np.hypot(r.points[:, 0], r.points[:, 1])
+    np.testing.assert_allclose(np.hypot(rho - 17.0, r.points[:, 2] - 27.0), 3.0, atol=1e-6)
+    np.testing.assert_allclose(np.arctan2(r.points[:, 2] - 27.0, rho - 17.0), np.pi / 4,
+                               atol=0.02)
+
+
 def test_micro_pitch_on_a_small_radius_follows_the_arc():
     """A quarter cylinder of R = 1 mm at d = 0.021 mm with the default settings (issue 13:
     within ±5 % was 0.524, 0.912 with --deflection 0.001): FreeCAD meshes it as 64 slivers

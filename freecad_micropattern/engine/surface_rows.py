@@ -367,15 +367,19 @@ def _on_one_plane(topology, u, f, level0):
 
 
 def _narrow_face_levels(field, levels, margin):
-    """``levels``, or one row on the seed itself when none of them is farther than the margin
-    from both ends of the field (a strip narrower than d + 2·margin across the rows: rows at
-    ±d/2 from its middle are both too near its edges, a row along its middle fits)."""
+    """``levels``, or one row when none of them is farther than the margin from both ends of
+    the field (a strip narrower than d + 2·margin across the rows: rows at ±d/2 from the seed
+    are both too near its edges, a row along it fits): on the seed itself when the seed is
+    far enough from both ends, else in the middle of what the margin leaves.  (The seed plane
+    halves the strip in space, not along the surface: on a 3 mm fillet band cut at its middle
+    height the seed lay 1.57 mm from one edge and 3.14 mm from the other, and at d = 4 mm no
+    row was left; its middle holds one closed row.)"""
     if len(field) == 0:
         return levels
     lo, hi = float(field.min()) + margin, float(field.max()) - margin
-    if np.any((levels >= lo) & (levels <= hi)) or not lo <= 0.0 <= hi:
+    if np.any((levels >= lo) & (levels <= hi)) or lo > hi:
         return levels
-    return np.zeros(1)
+    return np.zeros(1) if lo <= 0.0 <= hi else np.array([0.5 * (lo + hi)])
 
 
 def _row_levels(phi, f, level0, seed_used, reach, spacing, margin):
