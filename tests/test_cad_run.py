@@ -242,6 +242,23 @@ def test_rows_from_the_boundary_of_a_flat_ring_are_circles():
     assert off.max() < 0.05 and np.median(off) < 0.01 and r.quality["crowded"] == 0.0
 
 
+def test_the_coarsest_deflection_allowed_keeps_the_points_out_of_the_holes(tmp_path):
+    """A plate with a Ø6 and a Ø1.6 through hole, meshed as coarsely as allowed (the margin,
+    d / 2): every point lies on the plate's top face, none in a hole (at 50 mm, now refused,
+    points were placed inside the holes, and the report called them exact)."""
+    plate = Part.makeBox(30, 20, 4).cut(Part.makeCylinder(3, 4, FreeCAD.Vector(10, 10, 0)))
+    plate = plate.cut(Part.makeCylinder(0.8, 4, FreeCAD.Vector(22, 6, 0)))
+    top = next(f for f in plate.Faces if abs(f.CenterOfMass.z - 4) < 1e-9)
+    with pytest.raises(SettingsError, match="coarser than the 0.5 mm margin"):
+        pattern_faces([("Face1", top)], Settings(pitch=1.0, deflection=50.0))
+    r = pattern_faces([("Face1", top)], Settings(pitch=1.0, deflection=0.5))
+    assert r.tessellation["deflection_mm"] == 0.5 and r.count > 400
+    off = [top.distToShape(Part.Vertex(FreeCAD.Vector(*p)))[0] for p in r.points]
+    assert max(off) < 1e-6
+    for centre, radius in (((10, 10), 3.0), ((22, 6), 0.8)):
+        assert np.hypot(r.points[:, 0] - centre[0], r.points[:, 1] - centre[1]).min() > radius
+
+
 def test_a_strip_narrower_than_two_rows_gets_one_along_its_middle(tmp_path):
     """A 2 mm wide, 30 mm long face at d = 1.2 mm with the rows across its width: rows at
     ±d/2 from its middle are both nearer its edges than the margin, so one row runs along the

@@ -22,6 +22,12 @@ from freecad_micropattern.engine.settings import FIELDS, parse_direction
     (dict(pitch=1, deflection=0), "deflection must be > 0 mm, got 0"),
     # below ~1e-8 mm OpenCASCADE's mesher aborts the process (issue 14)
     (dict(pitch=1, deflection=1e-9), "deflection must be at least 1e-06 mm"),
+    # a mesh coarser than the margin puts its edges inside holes: points off the part
+    (dict(pitch=1, deflection=50), "deflection 50 mm is coarser than the 0.5 mm margin the "
+                                   "points keep from the faces' edges"),
+    (dict(pitch=1, margin=0.2, deflection=0.3), "give at most 0.2 mm"),
+    (dict(pitch=1, margin=0, deflection=0.06), "give at most 0.05 mm"),
+    (dict(dimple_diameter=0.1, density=0.2, deflection=0.1), "coarser than the 0.09908 mm"),
     (dict(pitch=1, max_a=200), "max_a must be between 0 and 180 deg, got 200"),
     (dict(pitch=1, normals="bent"), "normals must be one of exact, smooth, facet, got 'bent'"),
     (dict(pitch=1, placement="random"), "placement must be one of centred, thesis, got 'random'"),
