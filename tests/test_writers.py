@@ -327,3 +327,52 @@ def test_a_run_killed_during_a_write_leaves_a_temporary_the_next_run_removes(tmp
     atomic_write(str(target), lambda h: h.write("the new result\n"))
     assert sorted(os.listdir(str(tmp_path))) == sorted(["big.csv", mine.name])
     assert target.read_text() == "the new result\n"
+
+
+def test_temporaries_are_told_apart_by_their_lock_not_only_their_pid(tmp_path):
+    """In a container or a chroot with its own PID namespace every run can have the same pid
+    (the Debian 13 root runs each as pid 9), and a dead run's pid can be a live process of
+    another namespace: a killed run's temporary that carries a live pid was never removed
+    (71 MB left), and one that carries a dead pid could belong to a run still writing.  A
+    writer holds a lock on its temporary until it is renamed; a temporary nobody holds goes
+    once its pid is gone or it is older than a few seconds, a held one stays."""
+    import subprocess
+    import sys
+
+    from freecad_micropattern.engine import temp_files
+
+    target = tmp_path / "part.csv"
+    # a killed run's, with this (live) process' pid, nobody holding it, a minute old
+    left = tmp_path / (".part.csv.pid%d.abcd.tmp" % os.getpid())
+    left.write_text("x" * 1000)
+    os.utime(str(left), (left.stat().st_mtime - 60,) * 2)
+    # a run still writing, whose pid is dead here (another namespace's): it holds its lock
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                          capture_output=True, text=True).stdout.strip()
+    held = tmp_path / (".part.csv.pid%s.efgh.tmp" % dead)
+    held.write_text("in progress")
+    holder = subprocess.Popen(
+        [sys.executable, "-c", "import fcntl, sys, time\n"
+         "f = open(sys.argv[1])\nfcntl.flock(f, fcntl.LOCK_EX)\n"
+         "print('held', flush=True)\ntime.sleep(60)\n", str(held)],
+        stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        atomic_write(str(target), lambda h: h.write("new\n"))
+        assert sorted(os.listdir(str(tmp_path))) == sorted(["part.csv", held.name])
+    finally:
+        holder.kill()
+        holder.wait()
+    # its writer gone, the lock goes with it, and the next write clears the file
+    assert temp_files.remove_stale_temporaries(str(target), str(tmp_path)) == 1
+    assert os.listdir(str(tmp_path)) == ["part.csv"]
+    # while a write is under way its own temporary is held
+    seen = []
+
+    def write(handle):
+        name = [n for n in os.listdir(str(tmp_path)) if n.endswith(".tmp")][0]
+        seen.append(temp_files._held(str(tmp_path / name)))
+        handle.write("again\n")
+
+    atomic_write(str(target), write)
+    assert seen == [True] and target.read_text() == "again\n"

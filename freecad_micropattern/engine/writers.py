@@ -25,7 +25,9 @@ from typing import Optional, Union
 import numpy as np
 from numpy.typing import ArrayLike
 
+from . import temp_files
 from .errors import MicroPatternError
+from .temp_files import temporary_prefix  # noqa: F401  (re-exported: texture files)
 from .machine_report import CSV_COLUMNS
 
 #: A file path as the writers take it.
@@ -102,48 +104,10 @@ def _final_mode(name):
         return 0o666 & ~umask
 
 
-def temporary_prefix(path):
-    """How the temporary files of ``path`` start: ``.NAME.pid<this process>.`` (hidden, and
-    recognisable: :func:`remove_stale_temporaries` knows whose they are)."""
-    return ".%s.pid%d." % (os.path.basename(path), os.getpid())
-
-
-def _alive(pid):
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except (PermissionError, OSError):
-        return True                     # someone else's process: leave its files alone
-    return True
-
-
 def remove_stale_temporaries(path):
-    """Remove the temporary files of ``path`` that a killed run left (its process is gone).
-
-    Returns how many were removed.  A run killed with ``kill -9`` (or a power
-    cut) during a large write leaves ``.NAME.pid<pid>.XXXX.tmp`` beside NAME;
-    the next run writing NAME clears them.
-    """
-    folder, base = _folder_of(path), os.path.basename(path)
-    head = "." + base + ".pid"
-    removed = 0
-    try:
-        names = os.listdir(folder)
-    except OSError:
-        return 0
-    for entry in names:
-        if not (entry.startswith(head) and entry.endswith((".tmp", ".tmp.step"))):
-            continue
-        pid = entry[len(head):].split(".", 1)[0]
-        if not pid.isdigit() or _alive(int(pid)):
-            continue
-        try:
-            os.unlink(os.path.join(folder, entry))
-            removed += 1
-        except OSError:
-            pass
-    return removed
+    """Remove the temporaries of ``path`` that killed runs left (:mod:`.temp_files`); how
+    many."""
+    return temp_files.remove_stale_temporaries(path, _folder_of(path))
 
 
 _PENDING = threading.local()
@@ -167,24 +131,28 @@ def transaction():
         yield
     except BaseException:
         _PENDING.files = None
-        for tmp, _ in files:
-            try:
-                os.unlink(tmp)
-            except OSError:
-                pass
+        for tmp, _, lock in files:
+            _discard(tmp, lock)
         raise
     _PENDING.files = None
-    for i, (tmp, name) in enumerate(files):
+    for i, (tmp, name, lock) in enumerate(files):
         try:
             os.replace(tmp, name)
+            temp_files.release(lock)
         except OSError as exc:
-            for rest, _ in files[i:]:
-                try:
-                    os.unlink(rest)
-                except OSError:
-                    pass
+            for rest, _, held in files[i:]:
+                _discard(rest, held)
             raise MicroPatternError("cannot write %s: %s" % (name, exc.strerror or exc)) \
                 from exc
+
+
+def _discard(tmp, lock):
+    """Remove a temporary and let go of its lock."""
+    try:
+        os.unlink(tmp)
+    except OSError:
+        pass
+    temp_files.release(lock)
 
 
 def atomic_write(path, write_fn, mode="w"):
@@ -203,7 +171,8 @@ def atomic_write(path, write_fn, mode="w"):
     folder = _folder_of(name)
     remove_stale_temporaries(name)
     try:
-        fd, tmp = tempfile.mkstemp(prefix=temporary_prefix(name), suffix=".tmp", dir=folder)
+        # held until renamed: another run sees it is in use (:mod:`.temp_files`)
+        fd, tmp, lock = temp_files.make_temporary(name, folder)
     except OSError as exc:
         raise MicroPatternError("cannot write %s: %s" % (name, exc.strerror or exc)) from None
     try:
@@ -219,13 +188,11 @@ def atomic_write(path, write_fn, mode="w"):
         pending = getattr(_PENDING, "files", None)
         if pending is None:
             os.replace(tmp, name)
+            temp_files.release(lock)
         else:
-            pending.append((tmp, name))         # renamed when the transaction ends
+            pending.append((tmp, name, lock))   # renamed when the transaction ends
     except BaseException as exc:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
+        _discard(tmp, lock)
         if isinstance(exc, OSError):
             raise MicroPatternError("cannot write %s: %s" % (name, exc.strerror or exc)) from exc
         raise

@@ -9,7 +9,6 @@ files too (:func:`load_tool`).
 import os
 import re
 import shutil
-import tempfile
 import time
 
 from ...engine.tolerances import STEP_ROUNDTRIP_TOLERANCE
@@ -83,14 +82,17 @@ def write_step(shape, path):
 
 def export_step(shape, path):
     """Write ``shape`` to a STEP file atomically (temporary file in the same folder, renamed)."""
-    from ...engine.writers import check_writable, remove_stale_temporaries, temporary_prefix
+    from ...engine import temp_files
+    from ...engine.writers import check_writable, remove_stale_temporaries
 
     name = check_writable(path)
     folder = os.path.dirname(name)
     remove_stale_temporaries(name)
-    # the name ends in .step: FreeCAD picks the writer by the extension
-    handle, tmp = tempfile.mkstemp(prefix=temporary_prefix(name), suffix=".tmp.step",
-                                   dir=folder)
+    # the name ends in .step: FreeCAD picks the writer by the extension.  The lock stays with
+    # the file while OpenCASCADE writes it by name (the same file, truncated); write_step's
+    # fixed-header copy replaces it a moment before the rename (``.header`` meanwhile, a
+    # name the cleaner does not take)
+    handle, tmp, lock = temp_files.make_temporary(name, folder, suffix=".tmp.step")
     os.close(handle)
     try:
         write_step(shape, tmp)
@@ -104,6 +106,8 @@ def export_step(shape, path):
         if os.path.exists(tmp):
             os.remove(tmp)
         raise
+    finally:
+        temp_files.release(lock)
     return name
 
 
