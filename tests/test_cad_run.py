@@ -292,6 +292,30 @@ def test_a_fillet_band_narrower_than_two_rows_gets_one_closed_ring(pitch):
                                atol=0.02)
 
 
+def test_a_coarse_stl_of_a_cylinder_is_patterned_as_well_as_its_step(tmp_path):
+    """A closed Ø20 × 20 cylinder exported as a coarse STL (MeshPart at 0.1 rad: 500 triangles,
+    the caps strips of slivers from rim to rim with no vertex inside): its caps held one
+    distance value, no row crossed them and the points there were holes filled at random
+    (within ±5 % 0.80 against the STEP's 1.00).  A coarse mesh file is refined as a curved
+    CAD face is, and patterned as the STEP is; a fine one is left as it is."""
+    cyl = Part.makeCylinder(10.0, 20.0)
+    step, stl = str(tmp_path / "cyl.step"), str(tmp_path / "cyl.stl")
+    cyl.exportStep(step)
+    mesh = MeshPart.meshFromShape(Shape=cyl, LinearDeflection=0.01, AngularDeflection=0.1)
+    mesh.write(stl)
+    assert mesh.CountFacets == 500
+    from_step = pattern_file(step, Settings(pitch=0.5))
+    from_stl = pattern_file(stl, Settings(pitch=0.5))
+    q = from_stl.quality
+    assert q["within5"] > 0.99 and q["holes"] < 0.001 and q["crowded"] == 0.0, q
+    assert abs(from_stl.count - from_step.count) < 0.01 * from_step.count
+    assert from_stl.info["engine"]["refined_mesh"]["from_triangles"] == 500
+    # the bundled glass STL (MeshPart at 0.012 mm: 47 k triangles) needs no copy
+    glass = os.path.join(HERE, "..", "resources", "samples", "glass.stl")
+    again = pattern_file(glass, Settings(pitch=0.5))
+    assert again.info["engine"].get("refined_mesh") is None and again.count > 10000
+
+
 def test_micro_pitch_on_a_small_radius_follows_the_arc():
     """A quarter cylinder of R = 1 mm at d = 0.021 mm with the default settings (issue 13:
     within ±5 % was 0.524, 0.912 with --deflection 0.001): FreeCAD meshes it as 64 slivers

@@ -284,9 +284,13 @@ def test_pitch_larger_than_the_face(tmp_path):
 
 
 def test_no_points_for_another_reason_says_what_to_try(tmp_path):
-    # Slicing the XZ plane with planes normal to Y finds nothing.
-    bad(run_cli("pattern", PLANE_STL, "--pitch", "1", "--direction", "y",
-                "--out", tmp_path / "x.csv"), "no points were placed", "--direction")
+    # Slicing the XZ plane with planes normal to Y finds nothing.  (The default geodesic rows
+    # then start from the plane's rim, on the STL as on the STEP of that plane: 961 points.)
+    bad(run_cli("pattern", PLANE_STL, "--pitch", "1", "--direction", "y", "--method",
+                "slicing-chain", "--out", tmp_path / "x.csv"), "no points were placed",
+        "--direction")
+    ok(run_cli("pattern", PLANE_STL, "--pitch", "1", "--direction", "y", "--quiet",
+               "--out", tmp_path / "y.csv"))
 
 
 @pytest.mark.parametrize("args, text", [

@@ -159,9 +159,14 @@ def test_the_top_of_a_box_gets_its_rows_from_the_sides():
     assert 0.9 * expected < np.count_nonzero(on_top) < 1.1 * expected
     assert res.quality["holes"] < 0.005
     assert res.info["refined_mesh"]["from_triangles"] == 10
-    # the same mesh without face ids (as an STL is read) is patterned as before
+    # the same mesh without face ids (as an STL is read) is refined as a curved face is, and
+    # patterned as well (within ±5 % 0.68 when it was not: the top's two triangles held the
+    # distance of their corners, all 10 mm)
     plain = pattern(TriMesh(mesh.vertices, mesh.triangles), Settings(pitch=2.03, direction="z"))
-    assert "refined_mesh" not in plain.info
+    assert plain.info["refined_mesh"]["from_triangles"] == 10
+    on_top = np.abs(plain.points[:, 2] - 20.0) < 1e-9
+    assert 0.9 * expected < np.count_nonzero(on_top) < 1.1 * expected
+    assert plain.quality["within5"] > 0.95 and plain.quality["holes"] < 0.005, plain.quality
 
 
 def test_curved_slivers_become_strips_on_a_real_fillet():

@@ -146,6 +146,15 @@ def prepare_march(topology, direction, seed, refine_length, cache):
     return work
 
 
+#: A mesh file is refined (as a curved CAD face is) only when it is coarse: triangles with
+#: a side longer than this many refine lengths cover :data:`MESH_FILE_SHARE` of its area.
+#: An exported mesh is often fine for the pattern already (the 47 k glass STL was split to
+#: 81 k triangles for no better rows, 0.48 -> 0.75 s); what needs it is triangles many
+#: pitches long (an STL cylinder's 20 mm cap slivers).
+MESH_FILE_LENGTH = 4.0
+#: (an STL cylinder's long triangles cover 99.6 % of it, a box's 100 %; the glass meshed by
+#: MeshPart's 0.04-0.5 %)
+MESH_FILE_SHARE = 0.05
 #: A refined copy has at most this many triangles, or twice the input's.
 REFINED_TRIANGLES = 200_000
 #: A triangle whose longest side is this many times its shortest is a sliver: cut into
@@ -157,15 +166,24 @@ def refined(topology, length, cache=None):
     """``(fine Topology, parent (m',) int64)``: ``topology`` with no edge of a CAD face longer
     than ``length`` mm where a distance would be linear over more (:mod:`.subdivision`):
     planar faces' triangles and curved faces' large ones bisected, curved faces' slivers cut
-    into strips; None when there is nothing to split, or no face ids.  Cached per length in
-    ``cache``."""
+    into strips; None when there is nothing to split.  A mesh file (no face ids) has no
+    planar faces to tell; where it is coarse (:data:`MESH_FILE_LENGTH`) its large triangles
+    and slivers are split as a curved face's:
+    an STL cylinder's caps, strips of 20 mm slivers with no vertex inside, held one distance
+    value, so no row crossed them (the points there were the holes filled where rows meet,
+    within ±5 % 0.80 against 1.00 from the STEP).  Cached per length in ``cache``."""
     key = ("refined", round(float(length), 12))
     if cache is not None and key in cache:
         return cache[key]
     out = None
     mesh = topology.mesh
     planar = planar_faces(mesh)
-    if mesh.face_ids is not None and mesh.n_triangles:
+    if mesh.face_ids is None:
+        if not _coarse_mesh_file(mesh, MESH_FILE_LENGTH * length):
+            if cache is not None:
+                cache[key] = None
+            return None
+    if mesh.n_triangles:
         budget = max(REFINED_TRIANGLES, 2 * mesh.n_triangles)
         drive = bisected(mesh, length, planar)
         parent = np.arange(mesh.n_triangles, dtype=np.int64)
@@ -186,6 +204,16 @@ def refined(topology, length, cache=None):
     if cache is not None:
         cache[key] = out
     return out
+
+
+def _coarse_mesh_file(mesh, length):
+    """True when triangles with a side longer than ``length`` mm cover at least
+    :data:`MESH_FILE_SHARE` of ``mesh``'s area."""
+    if mesh.n_triangles == 0:
+        return False
+    areas = mesh.triangle_areas()
+    long = side_lengths(mesh).max(axis=1) > length
+    return float(areas[long].sum()) >= MESH_FILE_SHARE * float(areas.sum())
 
 
 def bisected(mesh, length, planar):
