@@ -206,13 +206,25 @@ def refined(topology, length, cache=None):
     return out
 
 
+#: Triangles :func:`_coarse_mesh_file` looks at (every k-th: the share is an estimate).
+COARSE_PROBES = 20_000
+
+
 def _coarse_mesh_file(mesh, length):
     """True when triangles with a side longer than ``length`` mm cover at least
-    :data:`MESH_FILE_SHARE` of ``mesh``'s area."""
-    if mesh.n_triangles == 0:
+    :data:`MESH_FILE_SHARE` of ``mesh``'s area, as every k-th of about
+    :data:`COARSE_PROBES` of them says (all of them took 36 ms on the 467 k glass, these
+    a few)."""
+    m = mesh.n_triangles
+    if m == 0:
         return False
-    areas = mesh.triangle_areas()
-    long = side_lengths(mesh).max(axis=1) > length
+    pick = np.arange(0, m, max(1, m // COARSE_PROBES))
+    corners = mesh.vertices[mesh.triangles[pick]]
+    sides = corners[:, [1, 2, 0]] - corners
+    lengths2 = np.einsum("ijk,ijk->ij", sides, sides)
+    normal = np.cross(sides[:, 0], -sides[:, 2])
+    areas = np.sqrt(np.einsum("ij,ij->i", normal, normal))
+    long = lengths2.max(axis=1) > length * length
     return float(areas[long].sum()) >= MESH_FILE_SHARE * float(areas.sum())
 
 
