@@ -16,6 +16,7 @@ set, receives the Report view's text at the end.  A faulthandler watchdog
 ends FreeCAD (exit code 1) if the suite hangs.
 """
 
+import contextlib
 import faulthandler
 import math
 import os
@@ -82,6 +83,38 @@ def _tour(test, name):
 
 def _wait_preview(panel, timeout=60.0):
     testing.wait_until(lambda: not panel.busy(), timeout, "the preview")
+
+
+@contextlib.contextmanager
+def _side_document(name):
+    """A new document for one test, closed afterwards, the suite's own active again."""
+    doc = FreeCAD.newDocument(name)
+    try:
+        yield doc
+    finally:
+        FreeCAD.closeDocument(doc.Name)
+        FreeCAD.setActiveDocument(State.doc.Name)
+        testing.process(0.1)
+
+
+def _pattern_by_a_click(test, doc, point, listed):
+    """Open the panel with nothing selected, click ``point`` (a FreeCAD.Vector) in the 3D
+    view seen from the top, check the panel lists ``listed``, and OK at d = 1 mm: the
+    pattern made."""
+    Gui.ActiveDocument.ActiveView.viewTop()
+    Gui.SendMsgToActiveView("ViewFit")
+    testing.process(0.1)
+    panel = _open_panel_on()
+    testing.click_in_view(point)
+    testing.process(0.05)
+    test.assertEqual([panel.face_list.item(i).text() for i in range(panel.face_list.count())],
+                     [listed])
+    testing.type_text(panel.fields["pitch"].editor, "1 mm")
+    _wait_preview(panel)
+    test.assertEqual(panel.last_error, "")
+    test.assertTrue(panel.accept())
+    testing.process(0.05)
+    return [o for o in doc.Objects if feature.is_pattern(o)][0]
 
 
 class MicroPatternGuiTest(unittest.TestCase):
@@ -761,8 +794,7 @@ class MicroPatternGuiTest(unittest.TestCase):
         it, outside the Body, links into it without FreeCAD's "out of the allowed scope" at
         each recompute (Global links, cad/link_scope.py), and follows the Pad."""
         import Part
-        doc = FreeCAD.newDocument("MicroPatternBody")
-        try:
+        with _side_document("MicroPatternBody") as doc:
             body = doc.addObject("PartDesign::Body", "Body")
             sketch = body.newObject("Sketcher::SketchObject", "Sketch")
             support = "AttachmentSupport" if hasattr(sketch, "AttachmentSupport") else "Support"
@@ -777,20 +809,8 @@ class MicroPatternGuiTest(unittest.TestCase):
             doc.recompute()
             top = 1 + [i for i, f in enumerate(pad.Shape.Faces)
                        if abs(f.CenterOfMass.z - 4.0) < 1e-9][0]
-            Gui.ActiveDocument.ActiveView.viewTop()
-            Gui.SendMsgToActiveView("ViewFit")
-            testing.process(0.1)
-            panel = _open_panel_on()
-            testing.click_in_view(pad.Shape.Faces[top - 1].CenterOfMass)
-            testing.process(0.05)
-            self.assertEqual([panel.face_list.item(i).text()
-                              for i in range(panel.face_list.count())], ["Pad.Face%d" % top])
-            testing.type_text(panel.fields["pitch"].editor, "1 mm")
-            _wait_preview(panel)
-            self.assertEqual(panel.last_error, "")
-            self.assertTrue(panel.accept())
-            testing.process(0.05)
-            obj = [o for o in doc.Objects if feature.is_pattern(o)][0]
+            obj = _pattern_by_a_click(self, doc, pad.Shape.Faces[top - 1].CenterOfMass,
+                                      "Pad.Face%d" % top)
             self.assertNotIn(obj, body.Group)
             self.assertEqual([(o.Name, subs) for o, subs in obj.Faces],
                              [("Pad", ("Face%d" % top,))])
@@ -801,10 +821,6 @@ class MicroPatternGuiTest(unittest.TestCase):
             self.assertEqual((obj.Status, obj.Count), ("ok", 72))
             self.assertEqual({round(v.z, 9) for v in obj.Points}, {7.0})
             self.assertNotIn("out of the allowed scope", testing.report_view_text())
-        finally:
-            FreeCAD.closeDocument(doc.Name)
-            FreeCAD.setActiveDocument(State.doc.Name)
-            testing.process(0.1)
         self.assertEqual(Gui.ActiveDocument.Document.Name, State.doc.Name)
 
     def test_12c_a_linked_part_in_an_assembly_picked_by_a_click(self):
@@ -812,8 +828,7 @@ class MicroPatternGuiTest(unittest.TestCase):
         its parts) adds ``Link.FaceN``, and the pattern lies on the face where the 3D view
         shows it, not at the App::Part's origin."""
         import Part
-        doc = FreeCAD.newDocument("MicroPatternAssembly")
-        try:
+        with _side_document("MicroPatternAssembly") as doc:
             box = doc.addObject("Part::Box", "Box")
             box.Length, box.Width, box.Height = 10.0, 6.0, 3.0
             box.Placement.Base = FreeCAD.Vector(-40.0, -40.0, 0.0)
@@ -828,26 +843,10 @@ class MicroPatternGuiTest(unittest.TestCase):
             assembly.addObject(link)
             doc.recompute()
             shown = Part.getShape(assembly, "Link.Face6", needSubElement=True)
-            Gui.ActiveDocument.ActiveView.viewTop()
-            Gui.SendMsgToActiveView("ViewFit")
-            testing.process(0.1)
-            panel = _open_panel_on()
-            testing.click_in_view(shown.CenterOfMass)
-            testing.process(0.05)
-            self.assertEqual([panel.face_list.item(i).text()
-                              for i in range(panel.face_list.count())], ["Link.Face6"])
-            testing.type_text(panel.fields["pitch"].editor, "1 mm")
-            _wait_preview(panel)
-            self.assertTrue(panel.accept())
-            testing.process(0.05)
-            obj = [o for o in doc.Objects if feature.is_pattern(o)][0]
+            obj = _pattern_by_a_click(self, doc, shown.CenterOfMass, "Link.Face6")
             self.assertEqual((obj.Status, obj.Count), ("ok", 60))
             far = max(shown.distToShape(Part.Vertex(p))[0] for p in obj.Points)
             self.assertLess(far, 1e-6)
-        finally:
-            FreeCAD.closeDocument(doc.Name)
-            FreeCAD.setActiveDocument(State.doc.Name)
-            testing.process(0.1)
         self.assertEqual(Gui.ActiveDocument.Document.Name, State.doc.Name)
 
     # ---------------------------------------------------------------- picture and speed
