@@ -48,14 +48,13 @@ def make_temporary(path, folder, suffix=".tmp"):
     it is held; a temporary found removed once held is made again.  Raises OSError."""
     import tempfile
 
-    for _ in range(3):
+    for attempt in range(3):
         fd, name = tempfile.mkstemp(prefix=temporary_prefix(path), suffix=suffix, dir=folder)
         lock = hold(fd)
-        if lock is None or os.fstat(fd).st_nlink > 0:
-            return fd, name, lock
+        if lock is None or os.fstat(fd).st_nlink > 0 or attempt == 2:
+            return fd, name, lock           # (removed thrice: its rename will fail, by name)
         release(lock)
         os.close(fd)
-    return fd, name, lock
 
 
 def release(lock):

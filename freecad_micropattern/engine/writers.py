@@ -27,7 +27,6 @@ from numpy.typing import ArrayLike
 
 from . import temp_files
 from .errors import MicroPatternError
-from .temp_files import temporary_prefix  # noqa: F401  (re-exported: texture files)
 from .machine_report import CSV_COLUMNS
 
 #: A file path as the writers take it.
