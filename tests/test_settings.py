@@ -27,6 +27,8 @@ from freecad_micropattern.engine.settings import FIELDS, parse_direction
                                    "points keep from the faces' edges"),
     (dict(pitch=1, margin=0.2, deflection=0.3), "give at most 0.2 mm"),
     (dict(pitch=1, margin=0, deflection=0.06), "give at most 0.05 mm"),
+    (dict(pitch=0.05, margin=0, deflection=0.011), "give at most 0.01 mm (the default is "
+                                                   "pitch / 20, at least 0.01 mm)"),
     (dict(dimple_diameter=0.1, density=0.2, deflection=0.1), "coarser than the 0.09908 mm"),
     (dict(pitch=1, max_a=200), "max_a must be between 0 and 180 deg, got 200"),
     (dict(pitch=1, normals="bent"), "normals must be one of exact, smooth, facet, got 'bent'"),

@@ -40,6 +40,7 @@ from scipy.spatial import cKDTree
 from ..engine import TriMesh
 from ..engine.errors import MicroPatternError
 from ..engine.tolerances import C_FLOAT_SLACK, OCC_CONFUSION, RELATIVE_EPS, SURFACE_CHECK_EPS
+from ..engine.settings import DEFAULT_DEFLECTION_FLOOR
 from .freecad_env import import_freecad
 from .sewing import share_edges
 from .surface_eval import occ_values
@@ -53,7 +54,7 @@ FreeCAD, Part, Mesh, MeshPart = import_freecad()
 DEFAULT_ANGULAR_DEFLECTION = 0.1
 
 
-MIN_DEFAULT_DEFLECTION = 0.01   # mm
+MIN_DEFAULT_DEFLECTION = DEFAULT_DEFLECTION_FLOOR   # mm (a --deflection up to it is allowed)
 
 
 def default_deflection(pitch, area):

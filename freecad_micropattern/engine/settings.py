@@ -193,23 +193,29 @@ def pitch_from_density(diameter, density, layout):
     return diameter * math.sqrt(math.pi / (4.0 * density))
 
 
+#: The default deflection's floor, mm (``cad.tessellate.MIN_DEFAULT_DEFLECTION``).
+DEFAULT_DEFLECTION_FLOOR = 0.01
+
+
 def _check_deflection_against_margin(s, deflection):
     """Refuse a tessellation coarser than the margin the points keep from the faces' edges:
     a mesh edge lies up to the deflection inside a hole or beyond a face's edge, and points the
     engine keeps the margin from it were placed off the part (a Ø6 hole meshed at 50 mm put 39
     points inside it, up to 0.76 mm off the face, while the refinement, which projects onto
-    the untrimmed surface, said they were exact).  Up to pitch / 20, the default's rule, is
-    allowed whatever the margin."""
+    the untrimmed surface, said they were exact).  What the default rule gives
+    (``cad.tessellate.default_deflection``: pitch / 20, at least
+    :data:`DEFAULT_DEFLECTION_FLOOR`) is allowed whatever the margin."""
     d = s.pitch if s.pitch is not None else pitch_from_density(
         s.dimple_diameter, s.density, s.layout_used)
     margin = d / 2.0 if s.margin is None else float(s.margin)
-    limit = max(margin, d / 20.0)
+    limit = max(margin, d / 20.0, DEFAULT_DEFLECTION_FLOOR)
     if deflection > limit * (1.0 + RELATIVE_EPS):
         raise SettingsError(
             "deflection %.4g mm is coarser than the %.4g mm margin the points keep from the "
             "faces' edges: the mesh's edges may then lie inside a hole or beyond a face's edge, "
-            "and points would land off the part; give at most %.4g mm (the default for pitch "
-            "%.4g mm is pitch / 20)" % (deflection, margin, limit, d), setting="deflection")
+            "and points would land off the part; give at most %.4g mm (the default is pitch / "
+            "20, at least %g mm)" % (deflection, margin, limit, DEFAULT_DEFLECTION_FLOOR),
+            setting="deflection")
 
 
 def validate(s):
