@@ -49,6 +49,26 @@ def make_parts(doc):
     return box, cyl
 
 
+def make_pad(doc, length=4.0):
+    """A PartDesign Body holding a 12 x 6 mm rectangle padded ``length`` mm up from the XY
+    plane, recomputed: (body, pad, the number of the pad's top face)."""
+    import Part
+    body = doc.addObject("PartDesign::Body", "Body")
+    sketch = body.newObject("Sketcher::SketchObject", "Sketch")
+    support = "AttachmentSupport" if hasattr(sketch, "AttachmentSupport") else "Support"
+    setattr(sketch, support, (body.Origin.OriginFeatures[3], [""]))       # XY plane
+    sketch.MapMode = "FlatFace"
+    corners = [FreeCAD.Vector(*c) for c in ((0, 0, 0), (12, 0, 0), (12, 6, 0), (0, 6, 0))]
+    for i in range(4):
+        sketch.addGeometry(Part.LineSegment(corners[i], corners[(i + 1) % 4]))
+    pad = body.newObject("PartDesign::Pad", "Pad")
+    pad.Profile, pad.Length = sketch, length
+    doc.recompute()
+    top = 1 + [i for i, f in enumerate(pad.Shape.Faces)
+               if abs(f.CenterOfMass.z - length) < 1e-9][0]
+    return body, pad, top
+
+
 def _radii(obj, centre=(40.0, 0.0)):
     pts = obj.Proxy.arrays(obj)[0]
     on_cylinder = pts[pts[:, 0] > 30.0]
@@ -411,21 +431,8 @@ class MicroPatternFeatureTest(unittest.TestCase):
         patterned and textured from outside the Body as any other face: Global links, so
         FreeCAD's scope check stays quiet at every recompute (``tests/test_freecad_suites.py``
         fails on its "out of the allowed scope" message); the pattern follows the Pad."""
-        import Part
         from freecad_micropattern.cad.texture.feature import make_texture
-        body = self.doc.addObject("PartDesign::Body", "Body")
-        sketch = body.newObject("Sketcher::SketchObject", "Sketch")
-        support = "AttachmentSupport" if hasattr(sketch, "AttachmentSupport") else "Support"
-        setattr(sketch, support, (body.Origin.OriginFeatures[3], [""]))       # XY plane
-        sketch.MapMode = "FlatFace"
-        corners = [FreeCAD.Vector(*c) for c in ((0, 0, 0), (12, 0, 0), (12, 6, 0), (0, 6, 0))]
-        for i in range(4):
-            sketch.addGeometry(Part.LineSegment(corners[i], corners[(i + 1) % 4]))
-        pad = body.newObject("PartDesign::Pad", "Pad")
-        pad.Profile, pad.Length = sketch, 4.0
-        self.doc.recompute()
-        top = 1 + [i for i, f in enumerate(pad.Shape.Faces)
-                   if abs(f.CenterOfMass.z - 4.0) < 1e-9][0]
+        body, pad, top = make_pad(self.doc)
         obj = freecad_micropattern.make_pattern([(pad, "Face%d" % top)], pitch=1.0)
         self.assertEqual(obj.getTypeIdOfProperty("Faces"), "App::PropertyLinkSubListGlobal")
         self.assertNotIn(obj, body.Group)

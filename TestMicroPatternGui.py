@@ -33,7 +33,7 @@ from freecad_micropattern.cad import feature
 from tools.feature_cli import command_line
 from freecad_micropattern.gui import preferences, task_panel, testing
 # Functions only: importing the test class would make FreeCAD's runner run it here too.
-from TestMicroPattern import make_parts, run_cli
+from TestMicroPattern import make_pad, make_parts, run_cli
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(freecad_micropattern.__file__)))
 #: The whole suite must finish within this (then the watchdog ends FreeCAD).
@@ -793,22 +793,8 @@ class MicroPatternGuiTest(unittest.TestCase):
         """A click on a Pad's face in a PartDesign Body adds that face; the pattern OK makes of
         it, outside the Body, links into it without FreeCAD's "out of the allowed scope" at
         each recompute (Global links, cad/link_scope.py), and follows the Pad."""
-        import Part
         with _side_document("MicroPatternBody") as doc:
-            body = doc.addObject("PartDesign::Body", "Body")
-            sketch = body.newObject("Sketcher::SketchObject", "Sketch")
-            support = "AttachmentSupport" if hasattr(sketch, "AttachmentSupport") else "Support"
-            setattr(sketch, support, (body.Origin.OriginFeatures[3], [""]))     # XY plane
-            sketch.MapMode = "FlatFace"
-            corners = [FreeCAD.Vector(*c) for c in ((0, 0, 0), (12, 0, 0), (12, 6, 0),
-                                                    (0, 6, 0))]
-            for i in range(4):
-                sketch.addGeometry(Part.LineSegment(corners[i], corners[(i + 1) % 4]))
-            pad = body.newObject("PartDesign::Pad", "Pad")
-            pad.Profile, pad.Length = sketch, 4.0
-            doc.recompute()
-            top = 1 + [i for i, f in enumerate(pad.Shape.Faces)
-                       if abs(f.CenterOfMass.z - 4.0) < 1e-9][0]
+            body, pad, top = make_pad(doc)
             obj = _pattern_by_a_click(self, doc, pad.Shape.Faces[top - 1].CenterOfMass,
                                       "Pad.Face%d" % top)
             self.assertNotIn(obj, body.Group)

@@ -316,6 +316,17 @@ def test_a_coarse_stl_of_a_cylinder_is_patterned_as_well_as_its_step(tmp_path):
     assert again.info["engine"].get("refined_mesh") is None and again.count > 10000
 
 
+def test_a_cone_keeps_its_rings_whole_in_square_and_drifts_in_hex():
+    """What the README says of hex on a cone: its rings change length row to row, so square
+    (each ring divided evenly) stays uniform while hex's half-pitch shift cannot hold."""
+    cone = Part.makeCone(10.0, 3.0, 15.0)
+    side = next(f for f in cone.Faces if type(f.Surface).__name__ == "Cone")
+    square = pattern_faces([("Face1", side)], Settings(pitch=0.5)).quality
+    hex_ = pattern_faces([("Face1", side)], Settings(pitch=0.5, layout="hex")).quality
+    assert square["within5"] > 0.99 and square["holes"] < 0.001, square
+    assert hex_["within5"] < 0.8 and hex_["holes"] > 0.01, hex_
+
+
 def test_micro_pitch_on_a_small_radius_follows_the_arc():
     """A quarter cylinder of R = 1 mm at d = 0.021 mm with the default settings (issue 13:
     within ±5 % was 0.524, 0.912 with --deflection 0.001): FreeCAD meshes it as 64 slivers

@@ -149,7 +149,8 @@ def prepare_march(topology, direction, seed, refine_length, cache):
 #: A mesh file is refined (as a curved CAD face is) only when it is coarse: triangles with
 #: a side longer than this many refine lengths cover :data:`MESH_FILE_SHARE` of its area.
 #: An exported mesh is often fine for the pattern already (the 47 k glass STL was split to
-#: 81 k triangles for no better rows, 0.48 -> 0.75 s); what needs it is triangles many
+#: 81 k triangles for no better rows, 0.48 -> 0.75 s, measured once; the bundled glass STL
+#: is checked to get no copy in tests/test_cad_run.py); what needs it is triangles many
 #: pitches long (an STL cylinder's 20 mm cap slivers).
 MESH_FILE_LENGTH = 4.0
 #: (an STL cylinder's long triangles cover 99.6 % of it, a box's 100 %; the glass meshed by
@@ -213,18 +214,16 @@ COARSE_PROBES = 20_000
 def _coarse_mesh_file(mesh, length):
     """True when triangles with a side longer than ``length`` mm cover at least
     :data:`MESH_FILE_SHARE` of ``mesh``'s area, as every k-th of about
-    :data:`COARSE_PROBES` of them says (all of them took 36 ms on the 467 k glass, these
-    a few)."""
+    :data:`COARSE_PROBES` of them says (all of them took 36 ms on the 467 k glass, these a
+    few; measured once, not in make bench)."""
     m = mesh.n_triangles
     if m == 0:
         return False
     pick = np.arange(0, m, max(1, m // COARSE_PROBES))
     corners = mesh.vertices[mesh.triangles[pick]]
     sides = corners[:, [1, 2, 0]] - corners
-    lengths2 = np.einsum("ijk,ijk->ij", sides, sides)
-    normal = np.cross(sides[:, 0], -sides[:, 2])
-    areas = np.sqrt(np.einsum("ij,ij->i", normal, normal))
-    long = lengths2.max(axis=1) > length * length
+    long = np.einsum("ijk,ijk->ij", sides, sides).max(axis=1) > length * length
+    areas = mesh.triangle_areas()[pick]         # kept by the mesh: the run's area reads them
     return float(areas[long].sum()) >= MESH_FILE_SHARE * float(areas.sum())
 
 
